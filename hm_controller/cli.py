@@ -1,0 +1,80 @@
+"""Command-line interface ``hmcacc``: a thin argparse layer, one library call per subcommand.
+
+Subcommands of other areas live beside their code and register themselves through a function
+``add_parser(subparsers)`` listed in :data:`SUBCOMMAND_MODULES`; a module that is absent (an area
+not installed) is skipped. Exit codes: 0 success, 2 bad input (a message names the problem),
+1 other failure; ``verify`` exits with the number of failed checks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import logging
+import sys
+
+from .validation import ParameterError
+
+__all__ = ["main", "build_parser", "EXIT_BAD_INPUT"]
+
+EXIT_BAD_INPUT = 2
+
+#: Modules that contribute subcommands: each has ``add_parser(subparsers)``, and the parser it adds
+#: sets ``func`` (a callable taking the parsed args and returning an exit code).
+SUBCOMMAND_MODULES = (
+    "hm_controller.sim.cli",
+    "hm_controller.fmu.cli",
+    "verification.cli",
+    "benchmarks.cli",
+)
+
+
+def _cmd_solve(args) -> int:
+    from .solve_io import solve_problem
+    text = sys.stdin.read() if args.input == "-" else open(args.input, encoding="utf-8").read()
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ParameterError(f"input is not valid JSON: {exc}") from None
+    out = solve_problem(data)
+    json.dump(out, sys.stdout, indent=None if args.compact else 2)
+    sys.stdout.write("\n")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``hmcacc`` argument parser with every available subcommand."""
+    parser = argparse.ArgumentParser(prog="hmcacc", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("solve", help="solve one GMPC problem given as JSON on stdin")
+    p.add_argument("input", nargs="?", default="-", help="JSON file (default: stdin)")
+    p.add_argument("--compact", action="store_true", help="single-line JSON output")
+    p.set_defaults(func=_cmd_solve)
+    for name in SUBCOMMAND_MODULES:
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name and name.startswith(exc.name):
+                continue
+            raise
+        mod.add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``hmcacc`` console script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except ParameterError as exc:
+        sys.stderr.write(f"hmcacc {args.command}: error: {exc}\n")
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

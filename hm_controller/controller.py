@@ -1,0 +1,261 @@
+"""The shared controller's step API: Theorem 1 + Theorem 2 + constraints + fusion (Eq. (6)).
+
+:class:`SharedController` is what the platoon simulator and the FMU wrapper use. At each control
+step it
+
+1. asks the authority schedule for ``alpha_{h,1..K-1}`` over the horizon,
+2. builds (or reuses, while ``alpha`` is unchanged) the human reaction function (Theorem 1) and the
+   condensed, constrained GMPC (Theorem 2 with Eqs. (36)-(37) enforced),
+3. solves the machine QP for the measured state and the predecessor's previewed plan,
+4. fuses the driver's actual command with the machine's first command (Eq. (6)), and
+5. returns the plan to broadcast: the predicted fused accelerations ``u_1 .. u_{K-1}``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .dynamics import PairModel
+from .gmpc import CondensedGMPC, param_vector
+from .human import alpha_sequence
+from .params import HUMAN_DEFAULT, MACHINE_DEFAULT, NO_CONSTRAINTS, Constraints, Weights
+from .qp import ConstrainedGMPC, QPResult
+from .schedules import AuthoritySchedule, ConstantAuthority
+from .validation import ParameterError, check_finite, check_int_range, check_positive
+
+__all__ = ["ControllerConfig", "StepResult", "SharedController", "shift_plan", "condensed_cached",
+           "solve_gmpc"]
+
+log = logging.getLogger(__name__)
+
+#: Number of condensed QPs kept in the process-wide cache (shared by all controllers).
+CACHE_SIZE = 64
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Configuration of one shared controller.
+
+    Parameters
+    ----------
+    dt : float
+        Control interval [s], > 0.
+    horizon : int
+        ``K`` (number of predicted states), >= 2.
+    human, machine : Weights
+        Objectives of the human model (Theorem 1) and of the machine (Eq. (34)).
+    constraints : Constraints
+        Bounds of the machine QP.
+    """
+
+    dt: float = 0.1
+    horizon: int = 30
+    human: Weights = HUMAN_DEFAULT
+    machine: Weights = MACHINE_DEFAULT
+    constraints: Constraints = NO_CONSTRAINTS
+
+    def __post_init__(self):
+        object.__setattr__(self, "dt", check_positive("dt", self.dt))
+        object.__setattr__(self, "horizon", check_int_range("horizon", self.horizon, 2))
+        for nm in ("human", "machine"):
+            if not isinstance(getattr(self, nm), Weights):
+                raise ParameterError(f"{nm} must be a Weights instance, got {type(getattr(self, nm)).__name__}")
+        if not isinstance(self.constraints, Constraints):
+            raise ParameterError(f"constraints must be a Constraints instance, got {type(self.constraints).__name__}")
+
+    @property
+    def model(self) -> PairModel:
+        """The discretised pair model (Eq. (12))."""
+        return PairModel(self.dt)
+
+
+_CACHE: "OrderedDict[tuple, CondensedGMPC]" = OrderedDict()
+
+
+def condensed_cached(cfg: ControllerConfig, alpha: np.ndarray) -> CondensedGMPC:
+    """The condensed GMPC for ``alpha``, from a process-wide LRU cache keyed by config and alpha."""
+    key = (cfg.dt, cfg.horizon, cfg.human, cfg.machine, np.asarray(alpha, float).tobytes())
+    hit = _CACHE.get(key)
+    if hit is not None:
+        _CACHE.move_to_end(key)
+        return hit
+    cond = CondensedGMPC.build(cfg.model, alpha, cfg.human, cfg.machine, cfg.horizon)
+    _CACHE[key] = cond
+    if len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return cond
+
+
+def shift_plan(plan, age: int, n: int) -> np.ndarray | None:
+    """Align a received plan with the current step (MATH.md section 6).
+
+    A plan ``[a_1 .. a_m]`` computed ``age`` steps ago is shifted by ``age`` steps and padded to
+    length ``n`` by holding its last value.
+
+    Parameters
+    ----------
+    plan : array_like or None
+        Predecessor's broadcast plan [m/s^2] (``None``: no plan).
+    age : int
+        Steps since the plan was computed, >= 0.
+    n : int
+        Required length ``K - 1``.
+    """
+    if plan is None:
+        return None
+    plan = np.asarray(plan, dtype=float)
+    age = check_int_range("age", age, 0)
+    out = np.empty(n)
+    tail = plan[age:age + n]
+    out[:tail.size] = tail
+    out[tail.size:] = tail[-1] if tail.size else (plan[-1] if plan.size else 0.0)
+    return out
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Output of one controller step.
+
+    Attributes
+    ----------
+    u_m : float
+        Machine command ``u_{m,1}`` [m/s^2].
+    u_h_pred : float
+        Predicted human reaction ``u_{h,1}`` (Theorem 1) [m/s^2].
+    u_driver : float
+        Driver's command used in the fusion [m/s^2].
+    u : float
+        Fused command ``alpha_h u_driver + alpha_m u_m`` (Eq. (6)) [m/s^2].
+    alpha_h : float
+        Human share at this step [-].
+    plan : ndarray (K-1,)
+        Plan to broadcast: predicted fused accelerations [m/s^2].
+    machine_plan, human_plan : ndarray (K-1,)
+        Predicted ``U_m`` and ``U_h`` [m/s^2].
+    states : ndarray (K, 2)
+        Predicted ``[dv, g]`` [m/s, m].
+    status : str
+        QP status (``optimal``, ``softened``, ``fallback``).
+    active, violated : tuple of str
+        Active / violated constraint names.
+    """
+
+    u_m: float
+    u_h_pred: float
+    u_driver: float
+    u: float
+    alpha_h: float
+    plan: np.ndarray
+    machine_plan: np.ndarray
+    human_plan: np.ndarray
+    states: np.ndarray
+    status: str
+    active: tuple
+    violated: tuple
+    alphas: np.ndarray = field(repr=False, default=None)
+
+
+def _expand(cond: CondensedGMPC, qp: QPResult, p: np.ndarray):
+    U = qp.U_m
+    return (cond.human_commands(U, p), cond.fused(U, p), cond.states(U, p))
+
+
+def solve_gmpc(cfg: ControllerConfig, alpha_h, state, preview=None, speed: float = 0.0):
+    """Solve one machine QP from scratch (no warm start): the ``hmcacc solve`` core.
+
+    Returns
+    -------
+    (QPResult, U_h, plan, X)
+        Machine result, predicted human commands, predicted fused plan [m/s^2] and states.
+    """
+    alpha = alpha_sequence(alpha_h, cfg.horizon)
+    p = param_vector(cfg.horizon, state, cfg.human.gap_ref, cfg.machine.gap_ref, preview, speed)
+    cond = condensed_cached(cfg, alpha)
+    qp = ConstrainedGMPC(cond, cfg.constraints).solve(p)
+    return (qp, *_expand(cond, qp, p))
+
+
+class SharedController:
+    """Human-machine shared controller of one CAV (Section II).
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        Weights, horizon, interval and constraints.
+    schedule : AuthoritySchedule, optional
+        Authority schedule; default a constant ``alpha_h = 0``.
+    """
+
+    def __init__(self, config: ControllerConfig, schedule: AuthoritySchedule | None = None):
+        if not isinstance(config, ControllerConfig):
+            raise ParameterError(f"config must be a ControllerConfig, got {type(config).__name__}")
+        self.config = config
+        self.schedule = ConstantAuthority(0.0) if schedule is None else schedule
+        if not isinstance(self.schedule, AuthoritySchedule):
+            raise ParameterError(f"schedule must be an AuthoritySchedule, got {type(schedule).__name__}")
+        self.n = config.horizon - 1
+        self._solver: ConstrainedGMPC | None = None
+        self._alpha_key: bytes | None = None
+        self.last: StepResult | None = None
+
+    def reset(self) -> None:
+        """Forget the warm start and the schedule's state."""
+        self._solver = None
+        self._alpha_key = None
+        self.last = None
+        self.schedule.reset()
+
+    def solver_for(self, alpha: np.ndarray) -> ConstrainedGMPC:
+        """The constrained solver for ``alpha``; reused (warm) while ``alpha`` is unchanged."""
+        key = alpha.tobytes()
+        if self._solver is None or key != self._alpha_key:
+            warm = self._solver.shifted_sense() if self._solver is not None else None
+            self._solver = ConstrainedGMPC(condensed_cached(self.config, alpha), self.config.constraints, warm)
+            self._alpha_key = key
+        return self._solver
+
+    def step(self, t: float, speed: float, pred_speed: float, gap: float, u_driver: float | None = None,
+             preview=None) -> StepResult:
+        """One control step.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        speed, pred_speed : float
+            Own and predecessor speeds [m/s].
+        gap : float
+            Gap to the predecessor [m].
+        u_driver : float or None
+            Driver's current command [m/s^2]; ``None`` uses the predicted reaction ``u_{h,1}``.
+        preview : array_like (K-1,) or None
+            Predecessor's plan aligned with this step (see :func:`shift_plan`) [m/s^2].
+
+        Returns
+        -------
+        StepResult
+        """
+        cfg = self.config
+        t = check_finite("t", t)
+        v = check_finite("speed", speed)
+        vp = check_finite("pred_speed", pred_speed)
+        g = check_finite("gap", gap)
+        self.schedule.update(t, g)
+        alpha = self.schedule.horizon(t, cfg.dt, self.n)
+        p = param_vector(cfg.horizon, (vp - v, g), cfg.human.gap_ref, cfg.machine.gap_ref, preview, v)
+        solver = self.solver_for(alpha)
+        qp = solver.solve(p)
+        U_h, plan, X = _expand(solver.cond, qp, p)
+        u_m = float(qp.U_m[0])
+        u_hp = float(U_h[0])
+        ud = u_hp if u_driver is None else check_finite("u_driver", u_driver)
+        a = float(alpha[0])
+        res = StepResult(u_m=u_m, u_h_pred=u_hp, u_driver=ud, u=a * ud + (1.0 - a) * u_m, alpha_h=a,
+                         plan=plan, machine_plan=qp.U_m, human_plan=U_h, states=X, status=qp.status,
+                         active=qp.active, violated=qp.violated, alphas=alpha)
+        self.last = res
+        return res

@@ -1,0 +1,82 @@
+"""Vehicle-pair model of the shared controller, Eqs. (1)-(12), with the sign fix of MATH.md section 1.
+
+State ``x = [dv, g]`` with ``dv = v_p - v`` [m/s] (predecessor minus ego) and ``g = x_p - x`` [m].
+Continuous model (Eq. (11)): ``dx/dt = A' x + B' u + C' a_p`` with
+``A' = [[0, 0], [1, 0]]``, ``B' = [-1, 0]^T``, ``C' = [1, 0]^T``.
+Forward-Euler discretisation (Eq. (12)): ``A = I + A' dt``, ``B = B' dt``, ``C = C' dt``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .validation import check_positive
+
+__all__ = ["PairModel", "A_CONT", "B_CONT", "C_CONT"]
+
+A_CONT = np.array([[0.0, 0.0], [1.0, 0.0]])
+B_CONT = np.array([-1.0, 0.0])
+C_CONT = np.array([1.0, 0.0])
+
+
+@dataclass(frozen=True)
+class PairModel:
+    """Discrete ego/predecessor pair model, Eq. (12).
+
+    Parameters
+    ----------
+    dt : float
+        Control interval [s], > 0.
+    """
+
+    dt: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "dt", check_positive("dt", self.dt))
+
+    @property
+    def A(self) -> np.ndarray:
+        """``A = I + A' dt`` (Eq. (12))."""
+        return np.eye(2) + A_CONT * self.dt
+
+    @property
+    def B(self) -> np.ndarray:
+        """``B = B' dt`` [s] (Eq. (12)), shape (2,)."""
+        return B_CONT * self.dt
+
+    @property
+    def C(self) -> np.ndarray:
+        """``C = C' dt`` [s] (Eq. (12)), shape (2,)."""
+        return C_CONT * self.dt
+
+    def step(self, x, u: float, a_p: float = 0.0) -> np.ndarray:
+        """One step of Eq. (12) with the fused command ``u`` [m/s^2] and ``a_p`` [m/s^2].
+
+        Parameters
+        ----------
+        x : array_like, shape (2,)
+            ``[dv, g]`` [m/s, m].
+        u : float
+            Fused ego acceleration, Eq. (6) [m/s^2].
+        a_p : float
+            Predecessor acceleration [m/s^2].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``x_{k+1}`` [m/s, m].
+        """
+        x = np.asarray(x, dtype=float)
+        return self.A @ x + self.B * u + self.C * a_p
+
+    def simulate(self, x1, u, a_p=None) -> np.ndarray:
+        """States ``x_1 .. x_K`` for commands ``u_1 .. u_{K-1}`` (Eq. (12)), shape (K, 2)."""
+        u = np.asarray(u, dtype=float)
+        a_p = np.zeros_like(u) if a_p is None else np.asarray(a_p, dtype=float)
+        X = np.empty((u.size + 1, 2))
+        X[0] = x1
+        for k in range(u.size):
+            X[k + 1] = self.step(X[k], u[k], a_p[k])
+        return X

@@ -1,0 +1,91 @@
+"""Equilibrium gaps of the shared controller for a constant authority.
+
+With constant ``alpha_h``, no active constraint and a predecessor at constant speed, a follower
+is at rest relative to its predecessor (``dv = 0``) when the fused command ``u_1`` of the
+receding-horizon controller is zero. The gap references of the human and the machine differ,
+so the equilibrium gap lies between them and depends on ``alpha_h``. Because the
+finite-horizon plan at that state need not be zero, a follower's equilibrium also depends on the
+plan its predecessor broadcasts: :func:`platoon_equilibrium` chains the computation down the
+platoon (docs/simulation_loop.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .controller import ControllerConfig, condensed_cached, shift_plan
+from .gmpc import P_AP, P_GAP, P_GH, P_GM, P_V
+from .human import alpha_sequence
+from .validation import ParameterError, check_int_range
+
+__all__ = ["equilibrium_gap", "platoon_equilibrium"]
+
+
+def equilibrium_gap(cfg: ControllerConfig, alpha_h: float, speed: float, preview=None):
+    """Gap [m] at which the fused command is zero for ``dv = 0``, and the plan broadcast there.
+
+    Parameters
+    ----------
+    cfg : ControllerConfig
+        Controller configuration (constraints are assumed inactive).
+    alpha_h : float
+        Constant human share [-].
+    speed : float
+        Common speed [m/s] (enters only through speed constraints; kept for completeness).
+    preview : array_like (K-1,) or None
+        Predecessor's aligned plan [m/s^2].
+
+    Returns
+    -------
+    gap : float
+        Equilibrium gap [m].
+    plan : ndarray (K-1,)
+        Predicted fused accelerations at that state [m/s^2].
+    """
+    alpha = alpha_sequence(float(alpha_h), cfg.horizon)
+    cond = condensed_cached(cfg, alpha)
+    n = cond.n
+    p = np.zeros(P_AP + n)
+    p[P_V] = speed
+    p[P_GH] = cfg.human.gap_ref
+    p[P_GM] = cfg.machine.gap_ref
+    if preview is not None:
+        p[P_AP:] = preview
+    # fused u_1 = (Uf_U G + Uf_p)[0] @ p, linear in the gap entry of p
+    row = cond.Uf_U[0] @ cond.gain + cond.Uf_p[0]
+    slope = row[P_GAP]
+    if abs(slope) < 1e-14:
+        raise ParameterError(f"no equilibrium gap: the fused command does not depend on the gap "
+                             f"(alpha_h={alpha_h}, human.q_g={cfg.human.q_g}, machine.q_g={cfg.machine.q_g})")
+    p[P_GAP] = 0.0
+    p[P_GAP] = -(row @ p) / slope
+    U = cond.gain @ p
+    return float(p[P_GAP]), cond.fused(U, p)
+
+
+def platoon_equilibrium(cfg: ControllerConfig, alpha_h: float, speed: float, n_cav: int,
+                        v2v_delay: int = 1):
+    """Equilibrium gaps [m] of ``n_cav`` CAVs behind a leader that broadcasts nothing.
+
+    Parameters
+    ----------
+    v2v_delay : int
+        Age [steps] of the predecessor's plan when it is used (>= 1).
+
+    Returns
+    -------
+    gaps : ndarray (n_cav,)
+        Equilibrium gap of each CAV [m].
+    plans : list of ndarray
+        The plan each CAV broadcasts at equilibrium [m/s^2].
+    """
+    n_cav = check_int_range("n_cav", n_cav, 0)
+    d = check_int_range("v2v_delay", v2v_delay, 0)
+    gaps, plans = [], []
+    preview = None
+    for _ in range(n_cav):
+        g, plan = equilibrium_gap(cfg, alpha_h, speed, preview)
+        gaps.append(g)
+        plans.append(plan)
+        preview = shift_plan(plan, d, cfg.horizon - 1)
+    return np.array(gaps), plans

@@ -1,0 +1,175 @@
+"""Parameter sets of the shared controller, as frozen dataclasses validated on construction.
+
+Conventions follow ``shared/MATH.md``: state ``x = [dv, g]`` with ``dv = v_p - v`` [m/s] and
+``g = x_p - x`` [m]; references ``x_h^ref = [0, g_h^ref]`` and ``x_m^ref = [0, g_m^ref]``
+(MATH.md section 5).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .validation import ParameterError, check_nonnegative, check_positive
+
+__all__ = ["Weights", "Constraints", "NO_CONSTRAINTS", "HUMAN_DEFAULT", "MACHINE_DEFAULT"]
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Quadratic weights and gap reference of one player's objective.
+
+    Eqs. (15)-(16) for the human, (38)-(39) for the machine.
+
+    Parameters
+    ----------
+    q_v : float
+        Weight on the speed difference ``dv`` [1/(m/s)^2], >= 0.
+    q_g : float
+        Weight on the gap error ``g - gap_ref`` [1/m^2], >= 0.
+    r : float
+        Weight on the player's own acceleration command [1/(m/s^2)^2], > 0.
+    gap_ref : float
+        Desired gap [m], >= 0.
+    q_v_terminal, q_g_terminal : float or None
+        Terminal weights of ``x_K``; ``None`` means equal to the running weight.
+    name : str
+        Name used in error messages (``"human"`` or ``"machine"``).
+    """
+
+    q_v: float
+    q_g: float
+    r: float
+    gap_ref: float
+    q_v_terminal: float | None = None
+    q_g_terminal: float | None = None
+    name: str = "weights"
+
+    def __post_init__(self):
+        n = self.name
+        object.__setattr__(self, "q_v", check_nonnegative(f"{n}.q_v", self.q_v))
+        object.__setattr__(self, "q_g", check_nonnegative(f"{n}.q_g", self.q_g))
+        object.__setattr__(self, "r", check_positive(f"{n}.r", self.r))
+        object.__setattr__(self, "gap_ref", check_nonnegative(f"{n}.gap_ref", self.gap_ref))
+        for key in ("q_v_terminal", "q_g_terminal"):
+            val = getattr(self, key)
+            if val is not None:
+                object.__setattr__(self, key, check_nonnegative(f"{n}.{key}", val))
+
+    @property
+    def Q(self) -> np.ndarray:
+        """Running state weight ``diag(q_v, q_g)``."""
+        return np.diag([self.q_v, self.q_g])
+
+    @property
+    def Q_terminal(self) -> np.ndarray:
+        """Terminal state weight ``diag(q_v^K, q_g^K)``."""
+        qv = self.q_v if self.q_v_terminal is None else self.q_v_terminal
+        qg = self.q_g if self.q_g_terminal is None else self.q_g_terminal
+        return np.diag([qv, qg])
+
+    def with_gap_ref(self, gap_ref: float) -> "Weights":
+        """Return a copy with another gap reference [m]."""
+        from dataclasses import replace
+        return replace(self, gap_ref=gap_ref)
+
+    @classmethod
+    def from_dict(cls, data: dict, name: str) -> "Weights":
+        """Build from a mapping with keys ``q_v, q_g, r, gap_ref`` (+ optional terminals)."""
+        if not isinstance(data, dict):
+            raise ParameterError(f"{name} must be an object with q_v, q_g, r, gap_ref, got {data!r}")
+        allowed = {"q_v", "q_g", "r", "gap_ref", "q_v_terminal", "q_g_terminal"}
+        unknown = set(data) - allowed
+        if unknown:
+            raise ParameterError(f"{name} has unknown keys {sorted(unknown)}; allowed {sorted(allowed)}")
+        missing = {"q_v", "q_g", "r", "gap_ref"} - set(data)
+        if missing:
+            raise ParameterError(f"{name} is missing keys {sorted(missing)}")
+        return cls(name=name, **data)
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Inequality constraints (36)-(37) of the machine's GMPC, made explicit.
+
+    Every bound may be infinite (``-inf``/``inf``) to switch it off.
+
+    Parameters
+    ----------
+    u_min, u_max : float
+        Bounds on the machine command ``u_m`` [m/s^2] (Eq. (37)).
+    a_min, a_max : float
+        Bounds on the fused acceleration ``alpha_h u_h + alpha_m u_m`` [m/s^2], with ``u_h`` the
+        predicted human reaction (Theorem 1).
+    gap_min : float
+        Minimum predicted gap [m] on ``x_2 .. x_K`` (Eq. (36)).
+    v_min, v_max : float
+        Bounds on the predicted own speed [m/s] on ``x_2 .. x_K`` (Eq. (36)).
+    soft_penalty : float
+        Exact-penalty weight [1/m] of the slack used when the state constraints are infeasible.
+    """
+
+    u_min: float = -math.inf
+    u_max: float = math.inf
+    a_min: float = -math.inf
+    a_max: float = math.inf
+    gap_min: float = -math.inf
+    v_min: float = -math.inf
+    v_max: float = math.inf
+    soft_penalty: float = 1.0e4
+
+    def __post_init__(self):
+        for key in ("u_min", "u_max", "a_min", "a_max", "gap_min", "v_min", "v_max"):
+            val = getattr(self, key)
+            try:
+                val = float(val)
+            except (TypeError, ValueError):
+                raise ParameterError(f"constraints.{key} must be a real number or +-inf, got {val!r}") from None
+            if math.isnan(val):
+                raise ParameterError(f"constraints.{key} must be a real number or +-inf, got nan")
+            object.__setattr__(self, key, val)
+        for lo, hi in (("u_min", "u_max"), ("a_min", "a_max"), ("v_min", "v_max")):
+            if getattr(self, lo) > getattr(self, hi):
+                raise ParameterError(
+                    f"constraints.{lo} must be <= constraints.{hi}, got {getattr(self, lo)} > {getattr(self, hi)}")
+        if self.u_min > 0 or self.u_max < 0:
+            raise ParameterError(f"constraints.[u_min, u_max] must contain 0, got [{self.u_min}, {self.u_max}]")
+        if self.a_min > 0 or self.a_max < 0:
+            raise ParameterError(f"constraints.[a_min, a_max] must contain 0, got [{self.a_min}, {self.a_max}]")
+        object.__setattr__(self, "soft_penalty", check_positive("constraints.soft_penalty", self.soft_penalty))
+
+    @property
+    def any_state(self) -> bool:
+        """True if a gap or speed bound is set."""
+        return (math.isfinite(self.gap_min) or math.isfinite(self.v_min)
+                or math.isfinite(self.v_max))
+
+    @property
+    def any(self) -> bool:
+        """True if any bound is finite."""
+        return self.any_state or any(math.isfinite(getattr(self, k))
+                                     for k in ("u_min", "u_max", "a_min", "a_max"))
+
+    @classmethod
+    def from_dict(cls, data: dict | None) -> "Constraints":
+        """Build from a mapping; absent keys mean no bound."""
+        if data is None:
+            return cls()
+        if not isinstance(data, dict):
+            raise ParameterError(f"constraints must be an object, got {data!r}")
+        allowed = {"u_min", "u_max", "a_min", "a_max", "gap_min", "v_min", "v_max", "soft_penalty"}
+        unknown = set(data) - allowed
+        if unknown:
+            raise ParameterError(f"constraints has unknown keys {sorted(unknown)}; allowed {sorted(allowed)}")
+        vals = {k: (math.inf if v is None and k.endswith("max") else -math.inf if v is None else v)
+                for k, v in data.items()}
+        return cls(**vals)
+
+
+NO_CONSTRAINTS = Constraints()
+
+#: Default weights (the ``paper`` preset overrides them; see hm_controller.presets).
+HUMAN_DEFAULT = Weights(q_v=1.0, q_g=0.1, r=1.0, gap_ref=20.0, name="human")
+MACHINE_DEFAULT = Weights(q_v=1.0, q_g=0.01, r=1.0, gap_ref=20.0, name="machine")

@@ -1,0 +1,288 @@
+"""Inequality-constrained machine QP: the constraints (36)-(37) of the GMPC, enforced.
+
+The condensed QP of :class:`~hm_controller.gmpc.CondensedGMPC` is solved with the constraints
+
+* ``u_min <= u_{m,k} <= u_max`` (Eq. (37)), simple bounds;
+* ``a_min <= alpha_h u_h + alpha_m u_m <= a_max`` on the fused acceleration (Eq. (6)) with the
+  predicted human reaction ``u_h`` of Eq. (44), affine in ``U_m``;
+* ``g_k >= gap_min`` and ``v_min <= v_k <= v_max`` on the predicted states ``k = 2 .. K``
+  (Eq. (36)),
+
+by DAQP, a dual active-set method (Arnström, Bemporad, Axehill 2022). The workspace is set up
+once per authority sequence and updated in place while the authority is unchanged, so every
+step is warm-started from the previous step's working set; when the authority changes the new
+workspace is seeded with the previous active set shifted by one step (receding horizon).
+
+If the hard QP is infeasible (for example the predecessor brakes harder than the bounds let the
+ego vehicle follow), the general constraints are softened with an exact L1 penalty on one slack
+per constraint kind (gap [m], speed [m/s], fused acceleration [m/s^2]) and the status says
+``"softened"``. If even that fails, the machine commands full braking (``"fallback"``). The
+result never contains NaN.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import daqp
+import numpy as np
+
+from .gmpc import CondensedGMPC
+from .params import Constraints
+
+__all__ = ["QPResult", "ConstraintMatrices", "ConstrainedGMPC", "STATUS_OPTIMAL",
+           "STATUS_SOFTENED", "STATUS_FALLBACK", "ACTIVE_TOL"]
+
+log = logging.getLogger(__name__)
+
+STATUS_OPTIMAL = "optimal"
+STATUS_SOFTENED = "softened"
+STATUS_FALLBACK = "fallback"
+
+#: A constraint counts as active when its multiplier exceeds this (DAQP's dual values).
+ACTIVE_TOL = 1e-10
+#: DAQP's representation of an absent bound.
+DAQP_INF = 1e30
+#: Primal feasibility tolerance given to DAQP (tight: results are compared to 1e-9).
+PRIMAL_TOL = 1e-10
+#: Quadratic weight on the slacks of the softened problem (keeps it strictly convex).
+SLACK_QUAD = 1.0
+#: Fallback braking when ``u_min`` is unbounded [m/s^2].
+FALLBACK_BRAKE = -9.0
+
+_KIND_UNITS = {"a": "m/s^2", "gap": "m", "v": "m/s"}
+
+
+@dataclass(frozen=True)
+class QPResult:
+    """Solution of one constrained machine QP.
+
+    Attributes
+    ----------
+    U_m : ndarray (K-1,)
+        Machine sequence [m/s^2].
+    status : str
+        ``"optimal"``, ``"softened"`` or ``"fallback"``.
+    active : tuple of str
+        Names of the active constraints, e.g. ``"u_min[0]"``, ``"gap_min[4]"`` (index ``i`` is the
+        paper's control step ``i + 1`` for ``u`` and state ``i + 2`` for gap and speed).
+    violated : tuple of str
+        Constraints violated by the prediction (only when softened or not enforceable).
+    iterations : int
+        Active-set iterations.
+    lam_bounds, lam_rows : ndarray
+        Multipliers of the simple bounds and of the general rows (positive: upper bound active,
+        negative: lower bound active).
+    """
+
+    U_m: np.ndarray
+    status: str
+    active: tuple
+    violated: tuple
+    iterations: int
+    lam_bounds: np.ndarray
+    lam_rows: np.ndarray
+
+
+@dataclass(frozen=True)
+class ConstraintMatrices:
+    """General constraint rows ``lo - Ap p <= A U <= hi - Ap p`` of the condensed QP.
+
+    ``u_lo``/``u_hi`` are the simple bounds on ``U`` (length ``n``); ``names`` label the rows.
+    """
+
+    A: np.ndarray
+    Ap: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    kinds: tuple
+    names: tuple
+    u_lo: np.ndarray
+    u_hi: np.ndarray
+    const_rows: tuple  # (Ap row, lo, hi, name) of rows the machine cannot influence
+
+    @classmethod
+    def build(cls, cond: CondensedGMPC, cons: Constraints) -> "ConstraintMatrices":
+        """Assemble the constraint rows for one condensed QP."""
+        n = cond.n
+        blocks = []
+        if math.isfinite(cons.a_min) or math.isfinite(cons.a_max):
+            blocks.append(("a", cond.Uf_U, cond.Uf_p, cons.a_min, cons.a_max, "a"))
+        if math.isfinite(cons.gap_min):
+            blocks.append(("gap", cond.X_U[1:, 1, :], cond.X_p[1:, 1, :], cons.gap_min, math.inf, "gap_min"))
+        if math.isfinite(cons.v_min) or math.isfinite(cons.v_max):
+            blocks.append(("v", cond.V_U[1:], cond.V_p[1:], cons.v_min, cons.v_max, "v"))
+        rows_A, rows_p, lo, hi, kinds, names, const = [], [], [], [], [], [], []
+        for kind, AU, Ap, lb, ub, label in blocks:
+            for i in range(n):
+                name = f"{label}[{i}]"
+                if np.max(np.abs(AU[i])) < 1e-13:
+                    const.append((Ap[i], lb, ub, name))
+                    continue
+                rows_A.append(AU[i])
+                rows_p.append(Ap[i])
+                lo.append(lb)
+                hi.append(ub)
+                kinds.append(kind)
+                names.append(name)
+        npar = cond.Fp.shape[1]
+        return cls(A=np.array(rows_A).reshape(-1, n), Ap=np.array(rows_p).reshape(-1, npar),
+                   lo=np.array(lo, dtype=float), hi=np.array(hi, dtype=float), kinds=tuple(kinds),
+                   names=tuple(names), u_lo=np.full(n, cons.u_min), u_hi=np.full(n, cons.u_max),
+                   const_rows=tuple(const))
+
+    @property
+    def m(self) -> int:
+        """Number of general rows."""
+        return self.A.shape[0]
+
+    def bounds(self, p: np.ndarray):
+        """DAQP bounds ``(bupper, blower)`` for parameter vector ``p`` (simple bounds first)."""
+        shift = self.Ap @ p
+        bu = np.concatenate([self.u_hi, self.hi - shift])
+        bl = np.concatenate([self.u_lo, self.lo - shift])
+        np.clip(bu, -DAQP_INF, DAQP_INF, out=bu)
+        np.clip(bl, -DAQP_INF, DAQP_INF, out=bl)
+        return bu, bl
+
+    def violations(self, U: np.ndarray, p: np.ndarray, tol: float = 1e-7) -> tuple:
+        """Names of rows (including the uninfluenceable ones) violated by ``U``."""
+        out = []
+        if self.m:
+            val = self.A @ U + self.Ap @ p
+            for j in np.flatnonzero((val < self.lo - tol) | (val > self.hi + tol)):
+                out.append(self.names[j])
+        for ap, lb, ub, name in self.const_rows:
+            v = ap @ p
+            if v < lb - tol or v > ub + tol:
+                out.append(name)
+        return tuple(out)
+
+
+def _active_names(lam_b, lam_r, cm: ConstraintMatrices) -> tuple:
+    names = []
+    for i in np.flatnonzero(np.abs(lam_b) > ACTIVE_TOL):
+        names.append(f"u_max[{i}]" if lam_b[i] > 0 else f"u_min[{i}]")
+    for j in np.flatnonzero(np.abs(lam_r) > ACTIVE_TOL):
+        nm = cm.names[j]
+        if cm.kinds[j] == "gap":
+            names.append(nm)
+        else:
+            label, idx = nm.split("[")
+            names.append(f"{label}_{'max' if lam_r[j] > 0 else 'min'}[{idx}")
+    return tuple(names)
+
+
+class ConstrainedGMPC:
+    """Constrained, warm-started solver of the condensed machine QP for one authority sequence.
+
+    Parameters
+    ----------
+    cond : CondensedGMPC
+        The condensed QP (fixes the authority sequence).
+    constraints : Constraints
+        Bounds (36)-(37) and the fused-acceleration bounds.
+    warm_sense : ndarray of int32, optional
+        DAQP working-set flags to seed the first solve (from a previous authority sequence).
+    """
+
+    def __init__(self, cond: CondensedGMPC, constraints: Constraints, warm_sense=None):
+        self.cond = cond
+        self.constraints = constraints
+        self.cm = ConstraintMatrices.build(cond, constraints)
+        self._model = None
+        self._sense = (np.zeros(cond.n + self.cm.m, dtype=np.int32) if warm_sense is None
+                       or len(warm_sense) != cond.n + self.cm.m else np.asarray(warm_sense, np.int32))
+        self._unconstrained = (not constraints.any)
+
+    @property
+    def n(self) -> int:
+        """Number of decision variables."""
+        return self.cond.n
+
+    def shifted_sense(self) -> np.ndarray:
+        """The current working set shifted by one step, to seed the next horizon."""
+        n, m = self.n, self.cm.m
+        s = self._sense
+        out = np.zeros_like(s)
+        out[:n - 1] = s[1:n]
+        # general rows are blocks of consecutive steps per kind: shift within a block
+        kinds = self.cm.kinds
+        for j in range(m - 1):
+            if kinds[j] == kinds[j + 1]:
+                out[n + j] = s[n + j + 1]
+        return out
+
+    def solve(self, p: np.ndarray) -> QPResult:
+        """Solve the QP for parameter vector ``p`` (see :func:`~hm_controller.gmpc.param_vector`)."""
+        cond, cm = self.cond, self.cm
+        n = cond.n
+        if self._unconstrained:
+            U = cond.solve_unconstrained(p)
+            return QPResult(U, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(0))
+        f = cond.Fp @ p
+        bu, bl = cm.bounds(p)
+        if self._model is None:
+            self._model = daqp.Model()
+            self._model.setup(cond.H, f, cm.A if cm.m else np.zeros((0, n)), bu, bl, self._sense.copy())
+            self._model.settings = {"primal_tol": PRIMAL_TOL}
+        else:
+            self._model.update(f=f, bupper=bu, blower=bl)
+        x, _, flag, info = self._model.solve()
+        if flag == 1:
+            lam = np.asarray(info["lam"], dtype=float)
+            self._sense = np.where(lam > ACTIVE_TOL, 1, np.where(lam < -ACTIVE_TOL, 3, 0)).astype(np.int32)
+            U = np.asarray(x, dtype=float)
+            lam_b, lam_r = lam[:n], lam[n:]
+            viol = cm.violations(U, p)
+            return QPResult(U, STATUS_OPTIMAL, _active_names(lam_b, lam_r, cm), viol,
+                            int(info["iterations"]), lam_b, lam_r)
+        log.debug("hard GMPC QP not solved (DAQP exitflag %d); softening", flag)
+        self._model = None      # the workspace is in an unknown state: rebuild next time
+        self._sense = np.zeros_like(self._sense)
+        return self._solve_soft(p, f)
+
+    def _solve_soft(self, p, f) -> QPResult:
+        """Exact-penalty relaxation of the general rows, one slack per kind."""
+        cond, cm = self.cond, self.cm
+        n = cond.n
+        kinds = sorted(set(cm.kinds))
+        ns = len(kinds)
+        rho = self.constraints.soft_penalty
+        shift = cm.Ap @ p
+        rows, ub = [], []
+        for j in range(cm.m):
+            s_col = np.zeros(ns)
+            s_col[kinds.index(cm.kinds[j])] = 1.0
+            if math.isfinite(cm.hi[j]):
+                rows.append(np.concatenate([cm.A[j], -s_col]))
+                ub.append(cm.hi[j] - shift[j])
+            if math.isfinite(cm.lo[j]):
+                rows.append(np.concatenate([-cm.A[j], -s_col]))
+                ub.append(-(cm.lo[j] - shift[j]))
+        H = np.zeros((n + ns, n + ns))
+        H[:n, :n] = cond.H
+        H[n:, n:] = SLACK_QUAD * np.eye(ns)
+        fz = np.concatenate([f, np.full(ns, rho)])
+        A = np.array(rows).reshape(-1, n + ns)
+        bu = np.concatenate([np.clip(cm.u_hi, -DAQP_INF, DAQP_INF), np.full(ns, DAQP_INF), ub])
+        bl = np.concatenate([np.clip(cm.u_lo, -DAQP_INF, DAQP_INF), np.zeros(ns),
+                             np.full(len(ub), -DAQP_INF)])
+        x, _, flag, info = daqp.solve(H, fz, A, bu, bl, np.zeros(n + ns + len(ub), dtype=np.int32),
+                                      primal_tol=PRIMAL_TOL)
+        if flag == 1 and np.all(np.isfinite(x)):
+            U = np.asarray(x[:n], dtype=float)
+            lam = np.asarray(info["lam"], dtype=float)
+            viol = cm.violations(U, p)
+            active = tuple(f"u_max[{i}]" if lam[i] > 0 else f"u_min[{i}]"
+                           for i in np.flatnonzero(np.abs(lam[:n]) > ACTIVE_TOL))
+            slack = {k: float(x[n + i]) for i, k in enumerate(kinds)}
+            log.info("GMPC softened: slacks %s", {k: f"{v:.3g} {_KIND_UNITS[k]}" for k, v in slack.items()})
+            return QPResult(U, STATUS_SOFTENED, active, viol, int(info["iterations"]),
+                            lam[:n], np.zeros(cm.m))
+        log.warning("softened GMPC QP failed (DAQP exitflag %d); full braking", flag)
+        brake = self.constraints.u_min if math.isfinite(self.constraints.u_min) else FALLBACK_BRAKE
+        U = np.full(n, brake)
+        return QPResult(U, STATUS_FALLBACK, (), cm.violations(U, p), 0, np.zeros(n), np.zeros(cm.m))

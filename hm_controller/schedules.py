@@ -1,0 +1,182 @@
+"""Authority schedules for the fusion of Eq. (6): ``u = alpha_h u_h + alpha_m u_m``.
+
+A schedule gives the human's share ``alpha_h`` in [0, 1] at a time [s] (and, for the gap-aware
+schedule, a gap [m]); ``alpha_m = 1 - alpha_h`` always. The controller asks a schedule for the
+whole horizon ``alpha_{h,1..K-1}`` (:meth:`AuthoritySchedule.horizon`), so a ramp is planned
+with its future values (time-varying ``alpha`` in Theorems 1 and 2).
+
+Users write their own schedule by subclassing :class:`AuthoritySchedule` and implementing
+:meth:`~AuthoritySchedule.alpha_h`.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from .validation import ParameterError, check_finite, check_nonnegative, check_range
+
+__all__ = ["AuthoritySchedule", "ConstantAuthority", "DirectTakeover", "LinearGradient",
+           "GapAwareAuthority", "fuse", "make_schedule", "SCHEDULE_NAMES"]
+
+
+def fuse(u_h: float, u_m: float, alpha_h: float) -> float:
+    """Fused command of Eq. (6), ``alpha_h u_h + (1 - alpha_h) u_m`` [m/s^2]."""
+    a = check_range("alpha_h", alpha_h, 0.0, 1.0)
+    return a * u_h + (1.0 - a) * u_m
+
+
+class AuthoritySchedule(ABC):
+    """Base class: the human's authority share over time.
+
+    Implementers provide :meth:`alpha_h`; stateful schedules also override :meth:`update`
+    (called once per control step with the measured gap) and :meth:`reset`.
+    """
+
+    @abstractmethod
+    def alpha_h(self, t: float) -> float:
+        """Human share ``alpha_h`` [-] in [0, 1] at time ``t`` [s]."""
+
+    def update(self, t: float, gap: float) -> None:  # noqa: B027 - optional hook
+        """Observe the measured gap [m] at time ``t`` [s] (stateful schedules only)."""
+
+    def reset(self) -> None:  # noqa: B027 - optional hook
+        """Return to the initial state."""
+
+    def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
+        """``alpha_{h,1..n}`` at times ``t, t + dt, ..., t + (n-1) dt`` [-]."""
+        out = np.array([self.alpha_h(t + i * dt) for i in range(n)], dtype=float)
+        if np.any(~np.isfinite(out)) or np.any(out < 0.0) or np.any(out > 1.0):
+            bad = out[(~np.isfinite(out)) | (out < 0) | (out > 1)][0]
+            raise ParameterError(f"{type(self).__name__}.alpha_h must lie in [0, 1], got {bad}")
+        return out
+
+    def is_constant(self) -> bool:
+        """True if ``alpha_h`` never changes (lets the controller reuse one factorisation)."""
+        return False
+
+
+class ConstantAuthority(AuthoritySchedule):
+    """Constant human share ``alpha_h`` [-]."""
+
+    def __init__(self, alpha_h: float):
+        self.value = check_range("alpha_h", alpha_h, 0.0, 1.0)
+
+    def alpha_h(self, t: float) -> float:
+        return self.value
+
+    def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
+        return np.full(n, self.value)
+
+    def is_constant(self) -> bool:
+        return True
+
+    def __repr__(self):
+        return f"ConstantAuthority({self.value})"
+
+
+class DirectTakeover(AuthoritySchedule):
+    """``alpha_h`` jumps from 0 to 1 at the takeover request ``t_takeover`` [s]."""
+
+    def __init__(self, t_takeover: float = 0.0):
+        self.t_takeover = check_finite("t_takeover", t_takeover)
+
+    def alpha_h(self, t: float) -> float:
+        return 1.0 if t >= self.t_takeover - 1e-12 else 0.0
+
+    def __repr__(self):
+        return f"DirectTakeover(t_takeover={self.t_takeover})"
+
+
+class LinearGradient(AuthoritySchedule):
+    """``alpha_h`` rises linearly from ``start`` to ``end`` over ``ramp_time`` [s] from ``t_takeover``."""
+
+    def __init__(self, t_takeover: float = 0.0, ramp_time: float = 10.0, start: float = 0.0,
+                 end: float = 1.0):
+        self.t_takeover = check_finite("t_takeover", t_takeover)
+        self.ramp_time = check_range("ramp_time", ramp_time, 0.0, math.inf, lo_open=True, hi_open=True)
+        self.start = check_range("start", start, 0.0, 1.0)
+        self.end = check_range("end", end, 0.0, 1.0)
+
+    def alpha_h(self, t: float) -> float:
+        s = (t - self.t_takeover) / self.ramp_time
+        s = min(max(s, 0.0), 1.0)
+        return self.start + (self.end - self.start) * s
+
+    def __repr__(self):
+        return (f"LinearGradient(t_takeover={self.t_takeover}, ramp_time={self.ramp_time}, "
+                f"start={self.start}, end={self.end})")
+
+
+class GapAwareAuthority(AuthoritySchedule):
+    """Hold ``alpha_h`` at most ``cap`` until the gap exceeds ``gap_threshold``, then release.
+
+    The paper's conclusion: "human control authority should be set below 0.3 until the
+    following gap is sufficiently large". Before release ``alpha_h = min(inner(t), cap)``; once the
+    measured gap first reaches ``gap_threshold`` [m] (latched), the cap rises linearly to 1 over
+    ``release_time`` [s], so the authority never jumps.
+
+    Parameters
+    ----------
+    inner : AuthoritySchedule
+        The schedule followed once released (e.g. a direct takeover or a ramp).
+    cap : float
+        Maximum ``alpha_h`` [-] before release, in [0, 1].
+    gap_threshold : float
+        Gap [m] that releases the cap.
+    release_time : float
+        Time [s] over which the cap rises from ``cap`` to 1 after release, >= 0.
+    """
+
+    def __init__(self, inner: AuthoritySchedule, cap: float = 0.3, gap_threshold: float = 20.0,
+                 release_time: float = 5.0):
+        if not isinstance(inner, AuthoritySchedule):
+            raise ParameterError(f"inner must be an AuthoritySchedule, got {type(inner).__name__}")
+        self.inner = inner
+        self.cap = check_range("cap", cap, 0.0, 1.0)
+        self.gap_threshold = check_nonnegative("gap_threshold", gap_threshold)
+        self.release_time = check_nonnegative("release_time", release_time)
+        self.t_release: float | None = None
+
+    def reset(self) -> None:
+        self.t_release = None
+        self.inner.reset()
+
+    def update(self, t: float, gap: float) -> None:
+        self.inner.update(t, gap)
+        if self.t_release is None and check_finite("gap", gap) >= self.gap_threshold:
+            self.t_release = float(t)
+
+    def current_cap(self, t: float) -> float:
+        """Cap on ``alpha_h`` at time ``t`` [s] given the release state."""
+        if self.t_release is None:
+            return self.cap
+        if self.release_time == 0.0:
+            return 1.0
+        return min(1.0, self.cap + (1.0 - self.cap) * max(t - self.t_release, 0.0) / self.release_time)
+
+    def alpha_h(self, t: float) -> float:
+        return min(self.inner.alpha_h(t), self.current_cap(t))
+
+    def __repr__(self):
+        return (f"GapAwareAuthority({self.inner!r}, cap={self.cap}, gap_threshold={self.gap_threshold}, "
+                f"release_time={self.release_time})")
+
+
+SCHEDULE_NAMES = ("direct", "constant", "linear", "gap-aware")
+
+
+def make_schedule(name: str, *, alpha_h: float = 0.3, t_takeover: float = 0.0, ramp_time: float = 10.0,
+                  cap: float = 0.3, gap_threshold: float = 20.0, release_time: float = 5.0) -> AuthoritySchedule:
+    """Build a schedule by name (``direct``, ``constant``, ``linear``, ``gap-aware``)."""
+    if name == "direct":
+        return DirectTakeover(t_takeover)
+    if name == "constant":
+        return ConstantAuthority(alpha_h)
+    if name == "linear":
+        return LinearGradient(t_takeover, ramp_time)
+    if name == "gap-aware":
+        return GapAwareAuthority(DirectTakeover(t_takeover), cap, gap_threshold, release_time)
+    raise ParameterError(f"schedule must be one of {', '.join(SCHEDULE_NAMES)}, got {name!r}")

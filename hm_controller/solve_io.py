@@ -1,0 +1,68 @@
+"""JSON problem format of ``hmcacc solve``: parse a problem, solve it, serialise the solution.
+
+Input (one JSON object)::
+
+    {"dt": 0.1, "horizon": 30, "alpha_h": 0.3 | [K-1 numbers],
+     "human":   {"q_v": .., "q_g": .., "r": .., "gap_ref": .., ["q_v_terminal", "q_g_terminal"]},
+     "machine": {... same keys ...},
+     "state": {"dv": .., "gap": ..},            # dv = v_p - v [m/s], gap [m]
+     "speed": 20.0,                            # optional own speed [m/s] (for v_min/v_max)
+     "preview": [K-1 numbers] | null,          # predecessor accelerations [m/s^2]
+     "constraints": {"u_min", "u_max", "a_min", "a_max", "gap_min", "v_min", "v_max"}}
+
+Output: ``{"u_m": [K-1], "u_h": [K-1], "u": [K-1], "x": [[dv, gap] x K], "status": str,
+"active": [names], "violated": [names], "cost": float}``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .controller import ControllerConfig, condensed_cached, solve_gmpc
+from .gmpc import param_vector
+from .human import alpha_sequence
+from .params import Constraints, Weights
+from .validation import ParameterError, check_finite
+
+__all__ = ["parse_problem", "solve_problem"]
+
+_KEYS = {"dt", "horizon", "alpha_h", "human", "machine", "state", "preview", "constraints", "speed"}
+
+
+def parse_problem(data: dict):
+    """Validate a problem mapping; return ``(config, alpha_h, state, preview, speed)``."""
+    if not isinstance(data, dict):
+        raise ParameterError(f"problem must be a JSON object, got {type(data).__name__}")
+    unknown = set(data) - _KEYS
+    if unknown:
+        raise ParameterError(f"problem has unknown keys {sorted(unknown)}; allowed {sorted(_KEYS)}")
+    for key in ("dt", "horizon", "alpha_h", "human", "machine", "state"):
+        if key not in data:
+            raise ParameterError(f"problem is missing the key {key!r}")
+    st = data["state"]
+    if not isinstance(st, dict) or set(st) != {"dv", "gap"}:
+        raise ParameterError(f"state must be an object with keys dv and gap, got {st!r}")
+    state = (check_finite("state.dv", st["dv"]), check_finite("state.gap", st["gap"]))
+    cfg = ControllerConfig(dt=data["dt"], horizon=data["horizon"],
+                           human=Weights.from_dict(data["human"], "human"),
+                           machine=Weights.from_dict(data["machine"], "machine"),
+                           constraints=Constraints.from_dict(data.get("constraints")))
+    speed = check_finite("speed", data.get("speed", 0.0))
+    return cfg, data["alpha_h"], state, data.get("preview"), speed
+
+
+def _jsonable(x: float):
+    return float(x) if math.isfinite(x) else None
+
+
+def solve_problem(data: dict) -> dict:
+    """Solve one JSON problem (see module docstring) and return the solution mapping."""
+    cfg, alpha, state, preview, speed = parse_problem(data)
+    qp, U_h, plan, X = solve_gmpc(cfg, alpha, state, preview, speed)
+    p = param_vector(cfg.horizon, state, cfg.human.gap_ref, cfg.machine.gap_ref, preview, speed)
+    cost = condensed_cached(cfg, alpha_sequence(alpha, cfg.horizon)).cost(qp.U_m, p)
+    return {"u_m": [float(v) for v in qp.U_m], "u_h": [float(v) for v in U_h],
+            "u": [float(v) for v in plan], "x": np.asarray(X).tolist(), "status": qp.status,
+            "active": list(qp.active), "violated": list(qp.violated), "cost": _jsonable(cost)}

@@ -1,0 +1,106 @@
+"""Input validation shared by every public entry point.
+
+Every check raises :class:`ParameterError` (a :class:`ValueError`) whose message names the
+parameter, the expected range and the value given, e.g.
+``"alpha_h must lie in [0, 1], got 1.3"``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable
+
+import numpy as np
+
+__all__ = [
+    "ParameterError",
+    "check_finite",
+    "check_range",
+    "check_positive",
+    "check_nonnegative",
+    "check_int_range",
+    "check_array",
+]
+
+
+class ParameterError(ValueError):
+    """A parameter or input lies outside its admissible range."""
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def check_finite(name: str, value) -> float:
+    """Return ``value`` as float, raising if it is not a finite real number."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a finite real number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ParameterError(f"{name} must be a finite real number, got {_fmt(x)}")
+    return x
+
+
+def check_range(name: str, value, lo: float, hi: float, *, lo_open: bool = False,
+                hi_open: bool = False) -> float:
+    """Return ``value`` as float, raising unless ``lo (<|<=) value (<|<=) hi``."""
+    x = check_finite(name, value)
+    bad_lo = x <= lo if lo_open else x < lo
+    bad_hi = x >= hi if hi_open else x > hi
+    if bad_lo or bad_hi:
+        lb = "(" if lo_open else "["
+        rb = ")" if hi_open else "]"
+        lo_s = "-inf" if lo == -math.inf else _fmt(lo)
+        hi_s = "inf" if hi == math.inf else _fmt(hi)
+        raise ParameterError(f"{name} must lie in {lb}{lo_s}, {hi_s}{rb}, got {_fmt(x)}")
+    return x
+
+
+def check_positive(name: str, value) -> float:
+    """Return ``value`` as float, raising unless it is finite and > 0."""
+    return check_range(name, value, 0.0, math.inf, lo_open=True, hi_open=True)
+
+
+def check_nonnegative(name: str, value) -> float:
+    """Return ``value`` as float, raising unless it is finite and >= 0."""
+    return check_range(name, value, 0.0, math.inf, hi_open=True)
+
+
+def check_int_range(name: str, value, lo: int, hi: int | None = None) -> int:
+    """Return ``value`` as int, raising unless it is an integer in ``[lo, hi]``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            rng = f"[{lo}, {'inf' if hi is None else hi}]"
+            raise ParameterError(f"{name} must be an integer in {rng}, got {value!r}")
+    v = int(value)
+    if v < lo or (hi is not None and v > hi):
+        rng = f"[{lo}, {'inf' if hi is None else hi}]"
+        raise ParameterError(f"{name} must be an integer in {rng}, got {v}")
+    return v
+
+
+def check_array(name: str, value: Iterable[float], length: int | None = None, *,
+                lo: float = -math.inf, hi: float = math.inf) -> np.ndarray:
+    """Return ``value`` as a finite 1-D float array of the given length within ``[lo, hi]``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a sequence of real numbers, got {value!r}") from None
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ParameterError(f"{name} must be one-dimensional, got shape {arr.shape}")
+    if length is not None and arr.size != length:
+        raise ParameterError(f"{name} must have length {length}, got length {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        i = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise ParameterError(f"{name} must be finite, got {arr[i]!r} at index {i}")
+    if np.any(arr < lo) or np.any(arr > hi):
+        i = int(np.flatnonzero((arr < lo) | (arr > hi))[0])
+        raise ParameterError(f"{name} must lie in [{_fmt(lo)}, {_fmt(hi)}], got {arr[i]!r} at index {i}")
+    return arr
