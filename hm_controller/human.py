@@ -23,7 +23,7 @@ import numpy as np
 
 from .dynamics import PairModel
 from .params import Weights
-from .validation import ParameterError, check_array, check_int_range
+from .validation import ParameterError, check_array, check_int_range, check_range
 
 __all__ = ["HumanReaction", "human_reaction", "alpha_sequence"]
 
@@ -40,8 +40,7 @@ def alpha_sequence(alpha_h, horizon: int) -> np.ndarray:
     """
     K = check_int_range("horizon", horizon, 2)
     if np.ndim(alpha_h) == 0:
-        a = check_array("alpha_h", [alpha_h], 1, lo=0.0, hi=1.0)
-        return np.full(K - 1, a[0])
+        return np.full(K - 1, check_range("alpha_h", alpha_h, 0.0, 1.0))
     return check_array("alpha_h", alpha_h, K - 1, lo=0.0, hi=1.0)
 
 

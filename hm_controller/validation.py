@@ -47,15 +47,21 @@ def check_finite(name: str, value) -> float:
 def check_range(name: str, value, lo: float, hi: float, *, lo_open: bool = False,
                 hi_open: bool = False) -> float:
     """Return ``value`` as float, raising unless ``lo (<|<=) value (<|<=) hi``."""
-    x = check_finite(name, value)
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = math.nan
+        shown = repr(value)
+    else:
+        shown = _fmt(x)
     bad_lo = x <= lo if lo_open else x < lo
     bad_hi = x >= hi if hi_open else x > hi
-    if bad_lo or bad_hi:
+    if bad_lo or bad_hi or not math.isfinite(x):
         lb = "(" if lo_open else "["
         rb = ")" if hi_open else "]"
         lo_s = "-inf" if lo == -math.inf else _fmt(lo)
         hi_s = "inf" if hi == math.inf else _fmt(hi)
-        raise ParameterError(f"{name} must lie in {lb}{lo_s}, {hi_s}{rb}, got {_fmt(x)}")
+        raise ParameterError(f"{name} must lie in {lb}{lo_s}, {hi_s}{rb}, got {shown}")
     return x
 
 
@@ -97,10 +103,12 @@ def check_array(name: str, value: Iterable[float], length: int | None = None, *,
         raise ParameterError(f"{name} must be one-dimensional, got shape {arr.shape}")
     if length is not None and arr.size != length:
         raise ParameterError(f"{name} must have length {length}, got length {arr.size}")
+    bounded = math.isfinite(lo) or math.isfinite(hi)
     if not np.all(np.isfinite(arr)):
         i = int(np.flatnonzero(~np.isfinite(arr))[0])
-        raise ParameterError(f"{name} must be finite, got {arr[i]!r} at index {i}")
+        what = f"lie in [{_fmt(lo)}, {_fmt(hi)}]" if bounded else "be finite"
+        raise ParameterError(f"{name} must {what}, got {float(arr[i])!r} at index {i}")
     if np.any(arr < lo) or np.any(arr > hi):
         i = int(np.flatnonzero((arr < lo) | (arr > hi))[0])
-        raise ParameterError(f"{name} must lie in [{_fmt(lo)}, {_fmt(hi)}], got {arr[i]!r} at index {i}")
+        raise ParameterError(f"{name} must lie in [{_fmt(lo)}, {_fmt(hi)}], got {float(arr[i])!r} at index {i}")
     return arr
