@@ -43,6 +43,11 @@ def _cmd_solve(args) -> int:
     return 0
 
 
+def _unavailable(sub, module: str, exc: Exception) -> None:
+    """Log that a subcommand module failed to import, so the other subcommands still work."""
+    logging.getLogger(__name__).warning("subcommands of %s unavailable: %s", module, exc)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``hmcacc`` argument parser with every available subcommand."""
     parser = argparse.ArgumentParser(prog="hmcacc", description=__doc__.splitlines()[0])
@@ -57,8 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
             mod = importlib.import_module(name)
         except ModuleNotFoundError as exc:
             if exc.name and name.startswith(exc.name):
-                continue
-            raise
+                continue            # that area is not part of this installation
+            _unavailable(sub, name, exc)
+            continue
+        except ImportError as exc:
+            _unavailable(sub, name, exc)
+            continue
         mod.add_parser(sub)
     return parser
 

@@ -128,41 +128,30 @@ class CondensedGMPC:
         return cls.from_reaction(model, react, machine)
 
     @classmethod
-    def from_reaction(cls, model: PairModel, react: HumanReaction, machine: Weights) -> "CondensedGMPC":
-        """Condense the GMPC given the human reaction function of Theorem 1."""
+    def from_reaction(cls, model: PairModel, react: HumanReaction, machine: Weights,
+                      reference: bool = False) -> "CondensedGMPC":
+        """Condense the GMPC given the human reaction function of Theorem 1.
+
+        Parameters
+        ----------
+        reference : bool
+            Use the step-by-step forward substitution (:func:`_predict_reference`) instead of the
+            production triangular solve (:func:`_predict`); both give the same matrices.
+        """
         if not isinstance(machine, Weights):
             raise ParameterError(f"machine weights must be a Weights instance, got {type(machine).__name__}")
         alpha = react.alpha_h
         n = alpha.size
-        K = n + 1
-        npar = P_AP + n
-        A, B, C, dt = model.A, model.B, model.C, model.dt
-        X_U = np.zeros((K, 2, n))
-        X_p = np.zeros((K, 2, npar))
-        X_p[0, 0, P_DV] = 1.0
-        X_p[0, 1, P_GAP] = 1.0
-        Uh_U = np.zeros((n, n))
-        Uh_p = np.zeros((n, npar))
-        V_U = np.zeros((K, n))
-        V_p = np.zeros((K, npar))
-        V_p[0, P_V] = 1.0
-        for i in range(n):
-            ah = alpha[i]
-            # Eq. (18)/(44): u_h = K x + L U + g_h ell
-            Uh_U[i] = react.K_h[i] @ X_U[i] + react.L[i]
-            Uh_p[i] = react.K_h[i] @ X_p[i]
-            Uh_p[i, P_GH] += react.ell[i]
-            # Eq. (40): x_{k+1} = A x + B (alpha_h u_h + alpha_m u_m) + C a^p
-            fu_U = ah * Uh_U[i]
-            fu_U[i] += 1.0 - ah
-            fu_p = ah * Uh_p[i]
-            X_U[i + 1] = A @ X_U[i] + np.outer(B, fu_U)
-            X_p[i + 1] = A @ X_p[i] + np.outer(B, fu_p)
-            X_p[i + 1, :, P_AP + i] += C
-            V_U[i + 1] = V_U[i] + dt * fu_U
-            V_p[i + 1] = V_p[i] + dt * fu_p
-        Uf_U = alpha[:, None] * Uh_U + np.diag(1.0 - alpha)
+        X_U, X_p, Uh_U, Uh_p = (_predict_reference if reference else _predict)(model, react)
+        # Eq. (6): fused u = alpha_h u_h + alpha_m u_m; speeds v_{k+1} = v_k + dt u_k
+        Uf_U = alpha[:, None] * Uh_U
+        Uf_U[np.arange(n), np.arange(n)] += 1.0 - alpha
         Uf_p = alpha[:, None] * Uh_p
+        V_U = np.zeros((n + 1, n))
+        V_p = np.zeros((n + 1, Uh_p.shape[1]))
+        V_p[:, P_V] = 1.0
+        np.cumsum(model.dt * Uf_U, axis=0, out=V_U[1:])
+        V_p[1:] += np.cumsum(model.dt * Uf_p, axis=0)
         # Machine cost (34), (38)-(39) on x_2..x_K (the x_1 term is a constant).
         Q = np.broadcast_to(machine.Q, (n, 2, 2)).copy()
         Q[-1] = machine.Q_terminal
@@ -220,6 +209,72 @@ class CondensedGMPC:
         """Machine cost (34) without the constant ``x_1`` term and constant offset."""
         U = np.asarray(U, dtype=float)
         return 0.5 * U @ self.H @ U + (self.Fp @ p) @ U
+
+
+def _predict_reference(model: PairModel, react: HumanReaction):
+    """Shared dynamics (40) by step-by-step forward substitution (reference implementation).
+
+    Returns ``X_U (K, 2, n)``, ``X_p (K, 2, npar)``, ``Uh_U (n, n)``, ``Uh_p (n, npar)`` with
+    ``x_k = X_U[k] U + X_p[k] p`` and ``u_h = Uh_U U + Uh_p p`` (Eq. (44)).
+    """
+    alpha = react.alpha_h
+    n = alpha.size
+    npar = P_AP + n
+    A, B, C = model.A, model.B, model.C
+    X_U = np.zeros((n + 1, 2, n))
+    X_p = np.zeros((n + 1, 2, npar))
+    X_p[0, 0, P_DV] = 1.0
+    X_p[0, 1, P_GAP] = 1.0
+    Uh_U = np.zeros((n, n))
+    Uh_p = np.zeros((n, npar))
+    for i in range(n):
+        ah = alpha[i]
+        # Eq. (18)/(44): u_h = K x + L U + g_h ell
+        Uh_U[i] = react.K_h[i] @ X_U[i] + react.L[i]
+        Uh_p[i] = react.K_h[i] @ X_p[i]
+        Uh_p[i, P_GH] += react.ell[i]
+        # Eq. (40): x_{k+1} = A x + B (alpha_h u_h + alpha_m u_m) + C a^p
+        fu_U = ah * Uh_U[i]
+        fu_U[i] += 1.0 - ah
+        X_U[i + 1] = A @ X_U[i] + np.outer(B, fu_U)
+        X_p[i + 1] = A @ X_p[i] + np.outer(B, ah * Uh_p[i])
+        X_p[i + 1, :, P_AP + i] += C
+    return X_U, X_p, Uh_U, Uh_p
+
+
+def _predict(model: PairModel, react: HumanReaction):
+    """Shared dynamics (40) as one block lower-bidiagonal triangular solve (production).
+
+    ``x_{k+1} - N_k x_k = (B_{h,k} L_k + B_{m,k} e_k^T) U + B_{h,k} ell_k g_h + C a^p_k``, with
+    ``N_k = A + B_{h,k} K_{h,k}`` (Eq. (23)) and ``x_1`` from ``p``; same outputs as
+    :func:`_predict_reference`.
+    """
+    alpha = react.alpha_h
+    n = alpha.size
+    npar = P_AP + n
+    dt = model.dt
+    idx = np.arange(n)
+    m = 2 * (n + 1)
+    sys_ = np.eye(m)
+    for a_ in range(2):
+        for b_ in range(2):
+            sys_[2 * idx + 2 + a_, 2 * idx + b_] = -react.N[:, a_, b_]
+    rhs = np.zeros((m, n + npar))
+    rhs[0, n + P_DV] = 1.0
+    rhs[1, n + P_GAP] = 1.0
+    bh = -alpha * dt                           # first entry of B_{h,k}; the second is 0
+    rhs[2 * idx + 2, :n] = bh[:, None] * react.L
+    rhs[2 * idx + 2, idx] += -(1.0 - alpha) * dt
+    rhs[2 * idx + 2, n + P_GH] = bh * react.ell
+    rhs[2 * idx + 2, n + P_AP + idx] = dt      # C = [dt, 0]
+    sol = sla.solve_triangular(sys_, rhs, lower=True, unit_diagonal=True, check_finite=False)
+    sol = sol.reshape(n + 1, 2, n + npar)
+    X_U = np.ascontiguousarray(sol[:, :, :n])
+    X_p = np.ascontiguousarray(sol[:, :, n:])
+    Uh_U = np.einsum("ia,ian->in", react.K_h, X_U[:n]) + react.L
+    Uh_p = np.einsum("ia,ian->in", react.K_h, X_p[:n])
+    Uh_p[:, P_GH] += react.ell
+    return X_U, X_p, Uh_U, Uh_p
 
 
 @dataclass(frozen=True)

@@ -20,12 +20,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 
 from .dynamics import PairModel
 from .params import Weights
 from .validation import ParameterError, check_array, check_int_range, check_range
 
-__all__ = ["HumanReaction", "human_reaction", "alpha_sequence"]
+__all__ = ["HumanReaction", "human_reaction", "human_reaction_reference", "alpha_sequence"]
 
 
 def alpha_sequence(alpha_h, horizon: int) -> np.ndarray:
@@ -149,8 +150,11 @@ class HumanReaction:
         return X, U_h
 
 
-def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) -> HumanReaction:
-    """Backward recursion of Theorem 1, Eqs. (19)-(26), with ``F_k`` affine in ``U_m``.
+def human_reaction_reference(model: PairModel, alpha_h, weights: Weights, horizon: int) -> HumanReaction:
+    """Backward recursion of Theorem 1, Eqs. (19)-(26), written with 2x2 matrices as printed.
+
+    Reference implementation (kept for the tests): :func:`human_reaction` computes the same
+    quantities with scalar arithmetic and one triangular solve.
 
     Parameters
     ----------
@@ -206,5 +210,102 @@ def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) ->
     L = np.einsum("ij,ijn->in", T_h, Phi[1:])
     L[np.arange(n), np.arange(n)] += P_h
     ell = np.einsum("ij,ij->i", T_h, phi[1:])
+    return HumanReaction(model=model, alpha_h=alpha, weights=weights, K_h=K_h, P_h=P_h, H_h=H_h,
+                         T_h=T_h, D=D, N=N, M=M, Phi=Phi, phi=phi, L=L, ell=ell)
+
+
+def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) -> HumanReaction:
+    """Backward recursion of Theorem 1, Eqs. (19)-(26), with ``F_k`` affine in ``U_m``.
+
+    Production implementation. Because the state is 2-D and ``B = [-dt, 0]^T``, the Riccati
+    recursion (19)-(25) is scalar arithmetic; the affine map of ``F_k`` (Eq. (26), ``M = 0``)
+    ``Phi_k = N_k^T (Phi_{k+1} + D_{k+1} B_{m,k} e_k^T)`` is the block upper-bidiagonal system
+    ``Phi_k - N_k^T Phi_{k+1} = N_k^T D_{k+1} B_{m,k} e_k^T``, solved by one triangular solve.
+    Results equal :func:`human_reaction_reference` to rounding.
+
+    Parameters
+    ----------
+    model : PairModel
+        Discretised pair model (Eq. (12)), giving ``dt`` [s].
+    alpha_h : float or array_like
+        ``alpha_{h,1..K-1}`` [-] in [0, 1]; ``alpha_m = 1 - alpha_h``.
+    weights : Weights
+        Human weights ``q_h^v, q_h^g, R_h`` and reference ``g_h^ref`` [m].
+    horizon : int
+        ``K`` >= 2.
+
+    Returns
+    -------
+    HumanReaction
+    """
+    alpha = alpha_sequence(alpha_h, horizon)
+    if not isinstance(weights, Weights):
+        raise ParameterError(f"human weights must be a Weights instance, got {type(weights).__name__}")
+    n = alpha.size
+    dt = float(model.dt)
+    r = float(weights.r)
+    qv, qg = float(weights.q_v), float(weights.q_g)
+    QK = weights.Q_terminal
+    d00, d01, d11 = float(QK[0, 0]), 0.0, float(QK[1, 1])
+    alist = alpha.tolist()
+    Dl = [None] * (n + 1)
+    Dl[n] = (d00, d01, d11)
+    rows = [None] * n          # (k0, k1, P, H, n00, n01, c0, c1) per step
+    for i in range(n - 1, -1, -1):
+        a = alist[i]
+        bh = -a * dt
+        bm = -(1.0 - a) * dt
+        H = 1.0 / (r + bh * bh * d00)                    # Eq. (19)
+        k0 = -H * bh * (d00 + dt * d01)                  # Eq. (20): -H B_h^T D A
+        k1 = -H * bh * d01
+        P = -H * bh * bm * d00                           # Eq. (21)
+        n00 = 1.0 + bh * k0                              # Eq. (23): N = A + B_h K
+        n01 = bh * k1                                    # N = [[n00, n01], [dt, 1]]
+        # c = N^T D B_m  (column added to Phi at step i, Eq. (26))
+        c0 = n00 * d00 * bm + dt * d01 * bm
+        c1 = n01 * d00 * bm + d01 * bm
+        # Eq. (25): D = Q + r K^T K + N^T D N
+        e00 = n00 * d00 + dt * d01
+        e01 = n00 * d01 + dt * d11
+        e10 = n01 * d00 + d01
+        e11 = n01 * d01 + d11
+        nd00 = qv + r * k0 * k0 + e00 * n00 + e01 * dt
+        nd01 = r * k0 * k1 + e00 * n01 + e01
+        nd11 = qg + r * k1 * k1 + e10 * n01 + e11
+        d00, d01, d11 = nd00, nd01, nd11
+        Dl[i] = (d00, d01, d11)
+        rows[i] = (k0, k1, P, H, n00, n01, c0, c1)
+    R = np.array(rows)
+    Dv = np.array(Dl)
+    K_h = R[:, 0:2].copy()
+    P_h = R[:, 2].copy()
+    H_h = R[:, 3].copy()
+    N = np.empty((n, 2, 2))
+    N[:, 0, 0], N[:, 0, 1], N[:, 1, 0], N[:, 1, 1] = R[:, 4], R[:, 5], dt, 1.0
+    D = np.empty((n + 1, 2, 2))
+    D[:, 0, 0], D[:, 0, 1], D[:, 1, 0], D[:, 1, 1] = Dv[:, 0], Dv[:, 1], Dv[:, 1], Dv[:, 2]
+    Bh = np.zeros((n, 2))
+    Bh[:, 0] = -alpha * dt
+    T_h = -H_h[:, None] * Bh
+    # Eq. (24), identically zero; kept for the check of MATH.md section 3
+    M = -np.einsum("ia,ib->iab", K_h * r + np.einsum("iba,ibc,ic->ia", N, D[1:], Bh), H_h[:, None] * Bh)
+    # Phi, phi: (I - U_N) [Phi_1; ...; Phi_K] = rhs, U_N with blocks N_k^T at (k, k+1)
+    sys_ = np.eye(2 * (n + 1))
+    idx = np.arange(n)
+    for a_ in range(2):
+        for b_ in range(2):
+            sys_[2 * idx + a_, 2 * idx + 2 + b_] = -N[:, b_, a_]
+    rhs = np.zeros((2 * (n + 1), n + 1))
+    rhs[2 * idx, idx] = R[:, 6]
+    rhs[2 * idx + 1, idx] = R[:, 7]
+    rhs[2 * idx + 1, n] = -qg                   # -Q_k x_ref per metre of g_ref
+    rhs[2 * n + 1, n] = -QK[1, 1]
+    sol = sla.solve_triangular(sys_, rhs, lower=False, unit_diagonal=True, check_finite=False)
+    sol = sol.reshape(n + 1, 2, n + 1)
+    Phi = np.ascontiguousarray(sol[:, :, :n])
+    phi = np.ascontiguousarray(sol[:, :, n])
+    L = -(H_h * Bh[:, 0])[:, None] * Phi[1:, 0, :]
+    L[idx, idx] += P_h
+    ell = -(H_h * Bh[:, 0]) * phi[1:, 0]
     return HumanReaction(model=model, alpha_h=alpha, weights=weights, K_h=K_h, P_h=P_h, H_h=H_h,
                          T_h=T_h, D=D, N=N, M=M, Phi=Phi, phi=phi, L=L, ell=ell)

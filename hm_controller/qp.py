@@ -114,24 +114,24 @@ class ConstraintMatrices:
             blocks.append(("gap", cond.X_U[1:, 1, :], cond.X_p[1:, 1, :], cons.gap_min, math.inf, "gap_min"))
         if math.isfinite(cons.v_min) or math.isfinite(cons.v_max):
             blocks.append(("v", cond.V_U[1:], cond.V_p[1:], cons.v_min, cons.v_max, "v"))
+        npar = cond.Fp.shape[1]
         rows_A, rows_p, lo, hi, kinds, names, const = [], [], [], [], [], [], []
         for kind, AU, Ap, lb, ub, label in blocks:
-            for i in range(n):
-                name = f"{label}[{i}]"
-                if np.max(np.abs(AU[i])) < 1e-13:
-                    const.append((Ap[i], lb, ub, name))
-                    continue
-                rows_A.append(AU[i])
-                rows_p.append(Ap[i])
-                lo.append(lb)
-                hi.append(ub)
-                kinds.append(kind)
-                names.append(name)
-        npar = cond.Fp.shape[1]
-        return cls(A=np.array(rows_A).reshape(-1, n), Ap=np.array(rows_p).reshape(-1, npar),
-                   lo=np.array(lo, dtype=float), hi=np.array(hi, dtype=float), kinds=tuple(kinds),
-                   names=tuple(names), u_lo=np.full(n, cons.u_min), u_hi=np.full(n, cons.u_max),
-                   const_rows=tuple(const))
+            live = np.max(np.abs(AU), axis=1) >= 1e-13
+            for i in np.flatnonzero(~live):
+                const.append((Ap[i], lb, ub, f"{label}[{i}]"))
+            keep = np.flatnonzero(live)
+            rows_A.append(AU[keep])
+            rows_p.append(Ap[keep])
+            lo.append(np.full(keep.size, lb))
+            hi.append(np.full(keep.size, ub))
+            kinds.extend([kind] * keep.size)
+            names.extend(f"{label}[{i}]" for i in keep)
+        cat = (lambda xs, w: np.concatenate(xs) if xs else np.zeros((0, w)))
+        return cls(A=cat(rows_A, n).reshape(-1, n), Ap=cat(rows_p, npar).reshape(-1, npar),
+                   lo=np.concatenate(lo) if lo else np.zeros(0), hi=np.concatenate(hi) if hi else np.zeros(0),
+                   kinds=tuple(kinds), names=tuple(names), u_lo=np.full(n, cons.u_min),
+                   u_hi=np.full(n, cons.u_max), const_rows=tuple(const))
 
     @property
     def m(self) -> int:

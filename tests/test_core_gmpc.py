@@ -129,3 +129,15 @@ def test_infeasible_gap_is_softened_never_nan():
     assert any(v.startswith("gap_min") for v in res.violated)
     assert np.all(np.isfinite(res.U_m))
     assert np.all(res.U_m >= -3 - 1e-9) and np.all(res.U_m <= 2 + 1e-9)
+
+
+@pytest.mark.parametrize("K", [2, 4, 31, 90])
+def test_fast_condensation_equals_reference(rng, K):
+    model, hw, mw, alpha, x1, ap = instance(rng, K)
+    from hm_controller import human_reaction
+    react = human_reaction(model, alpha, hw, K)
+    fast = CondensedGMPC.from_reaction(model, react, mw)
+    ref = CondensedGMPC.from_reaction(model, react, mw, reference=True)
+    for name in ("X_U", "X_p", "Uh_U", "Uh_p", "Uf_U", "Uf_p", "V_U", "V_p", "H", "Fp"):
+        a, b = getattr(fast, name), getattr(ref, name)
+        assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, np.max(np.abs(b))), name

@@ -90,3 +90,16 @@ def test_zero_human_authority_gives_zero_command(rng):
     react = human_reaction(PairModel(0.1), 0.0, random_weights(rng, "h"), K)
     _, U_h = react.rollout([1.0, 5.0], rng.normal(size=K - 1))
     assert np.max(np.abs(U_h)) == 0.0
+
+
+@pytest.mark.parametrize("K", [2, 3, 17, 101])
+def test_fast_recursion_equals_reference(rng, K):
+    """The scalar/triangular-solve production recursion equals the printed 2x2 form."""
+    from hm_controller.human import human_reaction_reference
+    model, w = PairModel(rng.uniform(0.02, 0.4)), random_weights(rng, "human")
+    alpha = rng.uniform(0, 1, K - 1)
+    fast, ref = human_reaction(model, alpha, w, K), human_reaction_reference(model, alpha, w, K)
+    for name in ("K_h", "P_h", "H_h", "T_h", "D", "N", "M", "Phi", "phi", "L", "ell"):
+        a, b = getattr(fast, name), getattr(ref, name)
+        assert a.shape == b.shape
+        assert np.max(np.abs(a - b), initial=0.0) <= 1e-10 * max(1.0, np.max(np.abs(b), initial=0.0)), name
