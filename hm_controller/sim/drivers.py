@@ -1,0 +1,178 @@
+"""Simulated drivers of the CAVs and the upstream traffic (docs/simulation_loop.md, step 3).
+
+Every driver perceives with a reaction delay of ``r = round(tau_r / dt)`` steps: at step ``k`` it
+acts on what it saw at step ``max(k - r, 0)`` (before step ``r`` it outputs its step-0 value).
+
+* ``mpc``: the paper's human (Theorem 1), the Stackelberg follower: ``u_drv(k) = u_h_pred(k - r)``,
+  the first command of the reaction function the controller evaluated at step ``k - r`` on the
+  state measured then and the machine plan announced then. It has no preview.
+* ``idm``: the Intelligent Driver Model on the delayed own speed, predecessor speed and gap: a
+  driver the machine did not plan with.
+* ``recorded``: commands replayed from a CSV (columns ``time`` and ``u``, or ``u1 .. un`` for each
+  CAV), linearly interpolated at ``t_k`` and held beyond the table's ends.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..presets import IDMParams
+from ..validation import ParameterError
+
+__all__ = ["DRIVER_KINDS", "idm_acceleration", "RecordedCommands", "load_recorded_commands",
+           "DriverModel"]
+
+DRIVER_KINDS = ("mpc", "idm", "recorded")
+
+
+def idm_acceleration(v, v_pred, gap, idm: IDMParams) -> np.ndarray:
+    """IDM acceleration [m/s^2] (Treiber et al. 2000), vectorised.
+
+    ``a = a_max (1 - (v / v0)^delta - (s* / s)^2)`` with
+    ``s* = s0 + max(0, v T + v (v - v_pred) / (2 sqrt(a_max b)))``.
+
+    Parameters
+    ----------
+    v, v_pred : array_like
+        Own and predecessor speeds [m/s].
+    gap : array_like
+        Gap to the predecessor [m]; a gap <= 0 gives the strongest braking the formula allows
+        (the gap is floored at 1 mm).
+    idm : IDMParams
+        Model parameters.
+    """
+    v = np.asarray(v, dtype=float)
+    dv = v - np.asarray(v_pred, dtype=float)
+    s = np.maximum(np.asarray(gap, dtype=float), 1e-3)
+    s_star = idm.s0 + np.maximum(0.0, v * idm.T + v * dv / (2.0 * math.sqrt(idm.a * idm.b)))
+    return idm.a * (1.0 - (np.maximum(v, 0.0) / idm.v0) ** idm.delta - (s_star / s) ** 2)
+
+
+@dataclass(frozen=True)
+class RecordedCommands:
+    """A table of recorded driver commands.
+
+    Attributes
+    ----------
+    time : ndarray (m,)
+        Strictly increasing times [s].
+    u : ndarray (m, c)
+        Commands [m/s^2]; ``c = 1`` (all CAVs) or one column per CAV.
+    """
+
+    time: np.ndarray
+    u: np.ndarray
+
+    def at(self, t: float, n_cav: int) -> np.ndarray:
+        """Commands [m/s^2] of the ``n_cav`` CAVs at time ``t`` [s] (linear interpolation)."""
+        cols = self.u.shape[1]
+        if cols not in (1, n_cav):
+            raise ParameterError(f"recorded commands must have 1 or n_cav = {n_cav} command columns, got {cols}")
+        vals = np.array([np.interp(t, self.time, self.u[:, j]) for j in range(cols)])
+        return np.broadcast_to(vals, (n_cav,)).copy() if cols == 1 else vals
+
+
+def read_numeric_csv(path, required: tuple, what: str):
+    """Read a CSV with a header into ``{column: ndarray}``; ``ParameterError`` if malformed.
+
+    Parameters
+    ----------
+    path : str or Path
+        File to read.
+    required : tuple of str
+        Columns that must be present (the first is the time [s], strictly increasing).
+    what : str
+        Name used in messages (e.g. ``"leader profile"``).
+    """
+    path = Path(path)
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as exc:
+        raise ParameterError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"{what} {str(path)!r} is not a UTF-8 text CSV file") from None
+    rows = [r for r in rows if r and any(c.strip() for c in r)]
+    if len(rows) < 3:
+        raise ParameterError(f"{what} {str(path)!r} must have a header and at least 2 data rows, "
+                             f"got {max(len(rows) - 1, 0)} data rows")
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise ParameterError(f"{what} {str(path)!r} must have columns {list(required)}, got header {header}")
+    data = {h: [] for h in header}
+    for lineno, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise ParameterError(f"{what} {str(path)!r} line {lineno}: expected {len(header)} fields, got {len(row)}")
+        for h, cell in zip(header, row):
+            try:
+                val = float(cell)
+            except ValueError:
+                raise ParameterError(f"{what} {str(path)!r} line {lineno}: column {h!r} must be a number, "
+                                     f"got {cell.strip()!r}") from None
+            if not math.isfinite(val):
+                raise ParameterError(f"{what} {str(path)!r} line {lineno}: column {h!r} must be finite, got {val}")
+            data[h].append(val)
+    out = {h: np.array(v) for h, v in data.items()}
+    t = out[required[0]]
+    if np.any(np.diff(t) <= 0):
+        i = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise ParameterError(f"{what} {str(path)!r}: column {required[0]!r} must be strictly increasing, "
+                             f"got {t[i]} then {t[i + 1]} (lines {i + 2}-{i + 3})")
+    return out
+
+
+def load_recorded_commands(path) -> RecordedCommands:
+    """Load recorded driver commands [m/s^2] from a CSV with columns ``time`` and ``u`` or ``u1..un``."""
+    data = read_numeric_csv(path, ("time",), "recorded driver")
+    if "u" in data:
+        cols = ["u"]
+    else:
+        cols = sorted((c for c in data if c.startswith("u") and c[1:].isdigit()), key=lambda c: int(c[1:]))
+        if not cols or cols != [f"u{j}" for j in range(1, len(cols) + 1)]:
+            raise ParameterError(f"recorded driver {str(path)!r} must have a column 'u' or columns u1..un, "
+                                 f"got {sorted(data)}")
+    return RecordedCommands(time=data["time"], u=np.column_stack([data[c] for c in cols]))
+
+
+@dataclass(frozen=True)
+class DriverModel:
+    """The driver model of the CAVs.
+
+    Parameters
+    ----------
+    kind : str
+        ``"mpc"``, ``"idm"`` or ``"recorded"``.
+    reaction_delay : float
+        Reaction delay ``tau_r`` [s], >= 0.
+    idm : IDMParams or None
+        Parameters of the IDM driver (``kind == "idm"``).
+    recorded : RecordedCommands or None
+        The table (``kind == "recorded"``).
+    """
+
+    kind: str = "mpc"
+    reaction_delay: float = 0.8
+    idm: IDMParams | None = None
+    recorded: RecordedCommands | None = None
+
+    def __post_init__(self):
+        if self.kind not in DRIVER_KINDS:
+            raise ParameterError(f"driver must be one of {', '.join(DRIVER_KINDS)}, got {self.kind!r}")
+        rd = float(self.reaction_delay)
+        if not math.isfinite(rd) or rd < 0:
+            raise ParameterError(f"reaction_delay must lie in [0, inf), got {self.reaction_delay!r}")
+        object.__setattr__(self, "reaction_delay", rd)
+        if self.kind == "idm" and self.idm is None:
+            object.__setattr__(self, "idm", IDMParams())
+        if self.kind == "recorded" and self.recorded is None:
+            raise ParameterError("driver 'recorded' needs a CSV of commands (--driver-csv)")
+
+    def steps(self, dt: float) -> int:
+        """Reaction delay in steps, ``round(tau_r / dt)``."""
+        return int(round(self.reaction_delay / dt))

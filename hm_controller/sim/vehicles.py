@@ -1,0 +1,76 @@
+"""Longitudinal vehicle dynamics, vectorised over vehicles (docs/simulation_loop.md, step 6).
+
+The paper's double integrator (Eq. (12)) and a first-order actuator lag with acceleration limits:
+
+``a(k+1) = a(k) + (dt / tau_a) (clip(u, a_min, a_max) - a(k))`` (``tau_a = 0``: ``a(k+1) = clip(u)``),
+``x(k+1) = x(k) + dt v(k)``, ``v(k+1) = max(v(k) + dt a(k+1), 0)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..validation import ParameterError, check_nonnegative, check_positive
+
+__all__ = ["VehicleModel"]
+
+
+@dataclass(frozen=True)
+class VehicleModel:
+    """First-order-lag vehicle with acceleration limits; speed never negative.
+
+    Parameters
+    ----------
+    dt : float
+        Step [s], > 0.
+    tau_a : float
+        Actuator time constant [s], >= 0 (0: the command acts in the same step). Stable forward
+        Euler requires ``tau_a == 0`` or ``tau_a >= dt``.
+    a_min, a_max : float
+        Acceleration limits [m/s^2] (``-inf``/``inf``: none).
+    """
+
+    dt: float
+    tau_a: float = 0.0
+    a_min: float = -math.inf
+    a_max: float = math.inf
+
+    def __post_init__(self):
+        object.__setattr__(self, "dt", check_positive("dt", self.dt))
+        object.__setattr__(self, "tau_a", check_nonnegative("actuator_lag", self.tau_a))
+        if 0.0 < self.tau_a < self.dt:
+            raise ParameterError(f"actuator_lag must be 0 or >= dt = {self.dt} s, got {self.tau_a}")
+        lo, hi = float(self.a_min), float(self.a_max)
+        if math.isnan(lo) or math.isnan(hi) or not lo <= 0.0 <= hi:
+            raise ParameterError(f"vehicle acceleration limits must satisfy a_min <= 0 <= a_max, got [{lo}, {hi}]")
+        object.__setattr__(self, "a_min", lo)
+        object.__setattr__(self, "a_max", hi)
+
+    @classmethod
+    def double_integrator(cls, dt: float) -> "VehicleModel":
+        """The paper's double integrator: no lag, no limits (Eq. (12))."""
+        return cls(dt=dt)
+
+    def step(self, x: np.ndarray, v: np.ndarray, a: np.ndarray, u: np.ndarray):
+        """Advance all vehicles by one step.
+
+        Parameters
+        ----------
+        x, v, a : ndarray
+            Positions [m], speeds [m/s] and accelerations [m/s^2] at step ``k``.
+        u : ndarray
+            Commanded accelerations [m/s^2] at step ``k``.
+
+        Returns
+        -------
+        (x1, v1, a1) : tuple of ndarray
+            The same quantities at step ``k + 1``.
+        """
+        uc = np.clip(u, self.a_min, self.a_max)
+        a1 = uc if self.tau_a == 0.0 else a + (self.dt / self.tau_a) * (uc - a)
+        x1 = x + self.dt * v
+        v1 = np.maximum(v + self.dt * a1, 0.0)
+        return x1, v1, a1
