@@ -1,0 +1,295 @@
+/*
+ * hmc_core.h -- numerical core of the human-machine shared controller (HMController FMU).
+ *
+ * A C99 port of hm_controller/ (human.py, gmpc.py, qp.py, schedules.py, controller.py):
+ *   - Theorem 1 (human reaction function, Eqs. (19)-(26), with F_k affine in U_m, Eq. (44)),
+ *   - Theorem 2 (the machine's game-based MPC, Eqs. (34)-(51)) in condensed form,
+ *   - the constraints (36)-(37) (bounds on u_m, on the fused acceleration, minimum gap, speed
+ *     bounds) enforced by a dual active-set QP solver (Goldfarb-Idnani, hmc_qp.h), softened with
+ *     one slack per constraint kind when infeasible, full braking as the last resort,
+ *   - the authority schedules and the fusion of Eq. (6).
+ * Conventions (shared/MATH.md): state x = [dv, g] with dv = v_p - v [m/s] and g = x_p - x [m];
+ * forward Euler, A = [[1, 0], [dt, 1]], B = [-dt, 0]^T, C = [dt, 0]^T (Eq. (12)); horizon K
+ * (states x_1..x_K, controls u_1..u_{K-1}); arrays are 0-based, index i is the paper's k = i + 1.
+ *
+ * Semantics are those of hm_controller.controller.SharedController.step (documented in
+ * docs/simulation_loop.md); the test tests/test_c_core.py checks agreement to 1e-9.
+ *
+ * Design rules:
+ *   - no global state: everything lives in the structs below, which contain NO pointers, so a
+ *     controller can be copied with memcpy (FMU get/set/serialise state) -- see hmc_controller_copy;
+ *   - no malloc in the step path. hmc_controller holds fixed-size arrays dimensioned by
+ *     HMC_MAX_HORIZON: with the default 128, sizeof(hmc_controller) is about 1.3 MB (a handful
+ *     of (K-1)x(K-1) matrices). Allocate it on the heap once per FMU instance
+ *     (hmc_controller_create, or your own allocator + hmc_controller_init), never on the stack.
+ *     hmc_result is about 6 kB;
+ *   - every function returns an error code (HMC_OK = 0) and, where a message buffer is passed
+ *     (or via hmc_last_error), a message naming the parameter, the expected range and the value
+ *     given, e.g. "alpha_h must lie in [0, 1], got 1.3". Nothing returns NaN: non-finite inputs
+ *     and parameters are rejected, and a non-finite result is reported as HMC_ERR_NUMERIC.
+ *   - an invalid call leaves the controller's state unchanged.
+ *
+ * Units: SI throughout; each field says its unit.
+ */
+#ifndef HMC_CORE_H
+#define HMC_CORE_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Largest horizon K (number of predicted states). May be overridden at compile time with
+ * -DHMC_MAX_HORIZON=..., identically for every translation unit (struct sizes depend on it). */
+#ifndef HMC_MAX_HORIZON
+#define HMC_MAX_HORIZON 128
+#endif
+/* Largest number of controls K - 1. */
+#define HMC_MAX_N (HMC_MAX_HORIZON - 1)
+
+/* ---- return codes ---------------------------------------------------------------------- */
+#define HMC_OK 0
+#define HMC_ERR_PARAM (-1)   /* a configuration parameter is out of range (message says which) */
+#define HMC_ERR_INPUT (-2)   /* a step input is NaN/inf or has a bad length (message says which) */
+#define HMC_ERR_NUMERIC (-3) /* a non-finite intermediate result (extreme inputs); no output written */
+#define HMC_ERR_STATE (-4)   /* NULL pointer or uninitialised controller */
+
+/* ---- QP status (hmc_result.status), as hm_controller.qp.STATUS_* ----------------------- */
+#define HMC_STATUS_OPTIMAL 0  /* the hard constrained QP was solved */
+#define HMC_STATUS_SOFTENED 1 /* hard QP infeasible: general rows softened (exact L1 penalty) */
+#define HMC_STATUS_FALLBACK 2 /* softened QP failed too: full braking u_m = u_min (or -9 m/s^2) */
+
+/* Length of message buffers that always suffice. */
+#define HMC_MSG_LEN 256
+
+/* ---- parameters ------------------------------------------------------------------------ */
+
+/* Quadratic weights and gap reference of one player (Eqs. (15)-(16) human, (38)-(39) machine).
+ * The terminal weights apply to x_K; set them equal to q_v, q_g for "same as running"
+ * (hm_controller.params.Weights with q_*_terminal = None). */
+typedef struct {
+    double q_v;          /* weight on dv [1/(m/s)^2], finite, >= 0 */
+    double q_g;          /* weight on g - gap_ref [1/m^2], finite, >= 0 */
+    double r;            /* weight on the player's own command [1/(m/s^2)^2], finite, > 0 */
+    double gap_ref;      /* desired gap [m], finite, >= 0 */
+    double q_v_terminal; /* terminal weight on dv [1/(m/s)^2], finite, >= 0 */
+    double q_g_terminal; /* terminal weight on the gap error [1/m^2], finite, >= 0 */
+} hmc_weights;
+
+/* Constraints of the machine QP (hm_controller.params.Constraints). Any bound may be
+ * -INFINITY/+INFINITY (switched off); NaN is rejected. [u_min, u_max] and [a_min, a_max] must
+ * contain 0; lower <= upper. */
+typedef struct {
+    double u_min, u_max;  /* bounds on the machine command u_{m,k} [m/s^2] (Eq. (37)) */
+    double a_min, a_max;  /* bounds on the fused acceleration alpha_h u_h + alpha_m u_m [m/s^2] */
+    double gap_min;       /* minimum predicted gap on x_2..x_K [m] (Eq. (36)) */
+    double v_min, v_max;  /* bounds on the predicted own speed on x_2..x_K [m/s] (Eq. (36)) */
+    double soft_penalty;  /* L1 penalty rho on the slacks when softened [per slack unit], > 0 */
+} hmc_constraints;
+
+/* Authority schedule kinds (hm_controller.schedules). */
+#define HMC_SCHED_CONSTANT 0  /* alpha_h = alpha_h (ConstantAuthority) */
+#define HMC_SCHED_DIRECT 1    /* alpha_h = 1 if t >= t_takeover - 1e-12 else 0 (DirectTakeover) */
+#define HMC_SCHED_LINEAR 2    /* start -> end linearly over ramp_time from t_takeover (LinearGradient) */
+#define HMC_SCHED_GAP_AWARE 3 /* min(inner(t), cap(t)); cap latched released when gap >= gap_threshold,
+                                 then rising linearly to 1 over release_time (GapAwareAuthority) */
+
+/* Authority schedule parameters. Fields not used by `kind` are ignored (but must not be NaN
+ * when used). For HMC_SCHED_GAP_AWARE the inner schedule is `inner_kind` (one of CONSTANT,
+ * DIRECT, LINEAR) with the same alpha_h / t_takeover / ramp_time / start / end fields;
+ * hm_controller.schedules.make_schedule("gap-aware", ...) uses inner_kind = HMC_SCHED_DIRECT. */
+typedef struct {
+    int kind;            /* HMC_SCHED_* */
+    int inner_kind;      /* inner schedule of GAP_AWARE: HMC_SCHED_CONSTANT/DIRECT/LINEAR */
+    double alpha_h;      /* CONSTANT: human share [-] in [0, 1] */
+    double t_takeover;   /* DIRECT, LINEAR: takeover request time [s], finite */
+    double ramp_time;    /* LINEAR: ramp duration [s], finite, > 0 */
+    double start, end;   /* LINEAR: alpha_h before / after the ramp [-], each in [0, 1] */
+    double cap;          /* GAP_AWARE: alpha_h cap before release [-] in [0, 1] */
+    double gap_threshold;/* GAP_AWARE: gap that releases the cap [m], finite, >= 0 */
+    double release_time; /* GAP_AWARE: time for the cap to rise to 1 after release [s], >= 0 */
+} hmc_schedule_config;
+
+/* Schedule with its state (the gap-aware latch). Plain data; copy freely. */
+typedef struct {
+    hmc_schedule_config cfg;
+    int released;        /* GAP_AWARE: 1 once the gap reached gap_threshold */
+    double t_release;    /* GAP_AWARE: time of the release [s] (valid if released) */
+} hmc_schedule;
+
+/* Configuration of one shared controller (hm_controller.controller.ControllerConfig). */
+typedef struct {
+    double dt;           /* control interval [s], finite, > 0 */
+    int horizon;         /* K, number of predicted states, in [2, HMC_MAX_HORIZON] */
+    hmc_weights human;   /* human model of Theorem 1 */
+    hmc_weights machine; /* machine objective, Eq. (34) */
+    hmc_constraints cons;
+    hmc_schedule_config schedule;
+} hmc_config;
+
+/* Fill `cfg` with the Python defaults: dt = 0.1 s, K = 30, human (q_v 1, q_g 0.1, r 1,
+ * gap_ref 20 m), machine (q_v 1, q_g 0.01, r 1, gap_ref 20 m), terminals equal to running
+ * weights, no constraints (all bounds infinite, soft_penalty 1e4), constant alpha_h = 0. */
+void hmc_config_default(hmc_config *cfg);
+
+/* Check a configuration. Returns HMC_OK, or HMC_ERR_PARAM with a message in msg (if msg is not
+ * NULL and len > 0) naming the parameter, the expected range and the value, e.g.
+ * "human.r must lie in (0, inf), got -1". */
+int hmc_config_check(const hmc_config *cfg, char *msg, size_t len);
+
+/* ---- authority schedules (hm_controller/schedules.py) --------------------------------- */
+
+/* Initialise a schedule from its parameters (checked; HMC_ERR_PARAM with message). */
+int hmc_schedule_init(hmc_schedule *s, const hmc_schedule_config *cfg, char *msg, size_t len);
+/* Forget the latch (AuthoritySchedule.reset). */
+void hmc_schedule_reset(hmc_schedule *s);
+/* Observe the measured gap [m] at time t [s] (AuthoritySchedule.update; latches GAP_AWARE).
+ * Returns HMC_ERR_INPUT if t or gap is not finite (state unchanged). */
+int hmc_schedule_update(hmc_schedule *s, double t, double gap);
+/* alpha_h [-] at time t [s] (AuthoritySchedule.alpha_h); t must be finite. */
+double hmc_schedule_alpha(const hmc_schedule *s, double t);
+/* alpha_{h,1..n} at times t, t + dt, ..., t + (n-1) dt (AuthoritySchedule.horizon) into
+ * alpha[0..n-1]; n in [1, HMC_MAX_N]. Returns HMC_OK or HMC_ERR_INPUT. */
+int hmc_schedule_horizon(const hmc_schedule *s, double t, double dt, int n, double *alpha);
+
+/* ---- Theorem 1 on its own: the human's reaction (for the HumanDriver FMU) --------------- */
+
+/* The human's commands u_{h,1..K-1} of Eq. (18)/(44) (Theorem 1, Eqs. (19)-(26)) answering the
+ * machine plan U_m, rolled out from x_1 = [dv, gap] along the dynamics
+ * x_{k+1} = A x_k + B (alpha_h u_h + alpha_m u_m) + C a^p_k (hm_controller.human.HumanReaction.rollout).
+ *   dt [s] > 0; horizon K in [2, HMC_MAX_HORIZON]; human: weights (gap_ref ignored, see gap_ref);
+ *   alpha_h[0..K-2] in [0, 1]; dv [m/s], gap [m] finite; U_m[0..K-2] [m/s^2] finite;
+ *   gap_ref [m] finite: the human's gap reference g_h^ref;
+ *   a_p[0..K-2] [m/s^2]: predecessor accelerations, or NULL for the human's own model (no preview);
+ *   U_h[0..K-2] (out) [m/s^2]; X (out, may be NULL): 2K values [dv_1, g_1, dv_2, g_2, ...].
+ * Returns HMC_OK, HMC_ERR_PARAM / HMC_ERR_INPUT (message), or HMC_ERR_NUMERIC. */
+int hmc_human_rollout(double dt, int horizon, const hmc_weights *human, const double *alpha_h,
+                      double dv, double gap, const double *U_m, double gap_ref, const double *a_p,
+                      double *U_h, double *X, char *msg, size_t len);
+
+/* Theorem 1's first command u_{h,1} [m/s^2] (Eq. (18): K_{h,1} x_1 + P_{h,1} u_{m,1} + S_{h,1})
+ * for the authority sequence alpha_h[0..K-2], state (dv [m/s], gap [m]), machine plan
+ * U_m[0..K-2] [m/s^2] and gap reference gap_ref [m]: what the MPC human driver answers the
+ * machine's announced plan with (docs/simulation_loop.md step 3). No preview. Output in *u_h1. */
+int hmc_human_first_command(double dt, int horizon, const hmc_weights *human,
+                            const double *alpha_h, double dv, double gap, const double *U_m,
+                            double gap_ref, double *u_h1, char *msg, size_t len);
+
+/* ---- the shared controller ------------------------------------------------------------- */
+
+/* Result of one step (hm_controller.controller.StepResult). Arrays hold n = K - 1 values
+ * (states K values); entries beyond are unspecified. */
+typedef struct {
+    int n;                       /* K - 1 */
+    double u_m;                  /* machine command u_{m,1} [m/s^2] */
+    double u_h_pred;             /* predicted human reaction u_{h,1} (Theorem 1) [m/s^2] */
+    double u_driver;             /* driver command used in the fusion [m/s^2] */
+    double u;                    /* fused command alpha_h u_driver + (1 - alpha_h) u_m, Eq. (6) [m/s^2] */
+    double alpha_h;              /* human share at this step [-] */
+    double plan[HMC_MAX_N];      /* plan to broadcast: predicted fused accelerations u_1..u_{K-1} [m/s^2] */
+    double machine_plan[HMC_MAX_N]; /* U_m = u_{m,1..K-1} [m/s^2] */
+    double human_plan[HMC_MAX_N];   /* predicted u_{h,1..K-1} (Eq. (44)) [m/s^2] */
+    double alphas[HMC_MAX_N];    /* alpha_{h,1..K-1} used [-] */
+    double states_dv[HMC_MAX_HORIZON];  /* predicted dv_1..dv_K [m/s] */
+    double states_gap[HMC_MAX_HORIZON]; /* predicted g_1..g_K [m] */
+    int status;                  /* HMC_STATUS_* */
+    int n_active;                /* number of active constraints (|multiplier| > 1e-10; when
+                                    softened only the bounds on u_m count, as in qp.py) */
+    int n_violated;              /* predicted constraint violations beyond 1e-7 (qp.py violations) */
+    int iterations;              /* active-set iterations of the last QP solved */
+    double slack_a, slack_gap, slack_v; /* slacks when softened [m/s^2], [m], [m/s]; else 0 */
+} hmc_result;
+
+/* Largest number of QP variables (K - 1 controls + 3 slacks). */
+#define HMC_MAX_NV (HMC_MAX_N + 3)
+/* Largest number of general constraint rows (fused acceleration, gap, speed). */
+#define HMC_MAX_ROWS (3 * HMC_MAX_N)
+
+/* The controller: configuration, schedule state, the condensation cached for the last alpha
+ * sequence (Theorem 1 gains, Hessian factor, constraint rows), the previous active set (warm
+ * start) and the QP workspace. Plain data without pointers: copyable with memcpy. Treat the
+ * fields as private; they are here only so that the size is known at compile time. */
+typedef struct {
+    int initialised;             /* magic value once hmc_controller_init succeeded */
+    hmc_config cfg;
+    hmc_schedule sched;
+    int n;                       /* K - 1 */
+    /* --- cache for one alpha sequence (rebuilt when alpha changes) --- */
+    int have_cache;
+    double alpha[HMC_MAX_N];
+    double Kh[HMC_MAX_N][2], Ph[HMC_MAX_N], Th[HMC_MAX_N], Nk[HMC_MAX_N][4], Dk[HMC_MAX_HORIZON][4];
+    double ell[HMC_MAX_N];
+    double W[HMC_MAX_N * HMC_MAX_N];      /* w_i = alpha_h L_i + alpha_m e_i (row-major, upper tri) */
+    double Lh[HMC_MAX_N * HMC_MAX_N];     /* Cholesky factor of the condensed Hessian H (lower) */
+    double Uf[HMC_MAX_N * HMC_MAX_N];     /* fused-acceleration rows Uf_U (row-major) */
+    double XUg[HMC_MAX_HORIZON * HMC_MAX_N]; /* gap rows X_U[s][1] (row-major, s = 0..n) */
+    double XUv[HMC_MAX_HORIZON * HMC_MAX_N]; /* speed rows V_U[s] (row-major, s = 0..n) */
+    double scratch[2 * HMC_MAX_HORIZON * HMC_MAX_N]; /* condensation temporaries */
+    int m;                       /* number of general QP rows */
+    int row_kind[HMC_MAX_ROWS];  /* 0 fused accel, 1 gap, 2 speed */
+    int row_step[HMC_MAX_ROWS];  /* step index i (control i or state i + 1) */
+    int row_of[3][HMC_MAX_N];    /* QP row of (kind, step) or -1 if dropped / absent */
+    double row_norm[HMC_MAX_ROWS];
+    int n_kinds;                 /* number of distinct row kinds present (slacks when softened) */
+    int kind_slack[3];           /* slack index of each kind or -1 */
+    /* --- warm start: previous active set as (type, index, side) codes --- */
+    int n_warm;
+    int warm[HMC_MAX_NV];
+    /* --- QP workspace --- */
+    double qp_Q[HMC_MAX_NV * HMC_MAX_NV];
+    double qp_R[HMC_MAX_NV * HMC_MAX_NV];
+    double qp_vec[12][HMC_MAX_ROWS + HMC_MAX_NV];
+    int qp_active[HMC_MAX_NV];
+    signed char qp_state[HMC_MAX_NV + HMC_MAX_ROWS];
+    int last_active[HMC_MAX_NV]; /* active constraint codes of the last step (for names) */
+    int n_last_active;
+    char msg[HMC_MSG_LEN];       /* last error message */
+} hmc_controller;
+
+/* Bytes of one hmc_controller (the binding and the FMU may allocate by this). */
+size_t hmc_controller_size(void);
+/* HMC_MAX_HORIZON of this build. */
+int hmc_max_horizon(void);
+
+/* Initialise a controller (user-allocated, e.g. by the FMU's allocator) from a configuration.
+ * Returns HMC_OK or HMC_ERR_PARAM with the message in msg (and in c->msg). */
+int hmc_controller_init(hmc_controller *c, const hmc_config *cfg, char *msg, size_t len);
+/* Convenience: malloc + init; NULL on failure (message in msg). Free with hmc_controller_destroy. */
+hmc_controller *hmc_controller_create(const hmc_config *cfg, char *msg, size_t len);
+void hmc_controller_destroy(hmc_controller *c);
+/* Forget the warm start, the cache and the schedule's latch (SharedController.reset). */
+void hmc_controller_reset(hmc_controller *c);
+/* Copy the whole state (FMU get/set state): memcpy of sizeof(hmc_controller). */
+void hmc_controller_copy(hmc_controller *dst, const hmc_controller *src);
+/* Change the schedule's takeover time t_takeover [s] (the FMU's takeover request), for the
+ * DIRECT and LINEAR schedules and the inner schedule of GAP_AWARE. Returns HMC_ERR_INPUT if
+ * not finite. The condensation cache is keyed by the alpha values, so this is always safe. */
+int hmc_controller_set_takeover(hmc_controller *c, double t_takeover);
+
+/* One control step (SharedController.step):
+ *   t [s], speed v [m/s], pred_speed v_p [m/s], gap [m]: finite;
+ *   u_driver [m/s^2]: the driver's current command, used if have_driver != 0 (finite); else the
+ *     predicted reaction u_{h,1} is used;
+ *   preview: the predecessor's plan aligned with this step, K - 1 values [m/s^2], or NULL (zeros);
+ *   res (out).
+ * Updates the schedule (gap-aware latch), rebuilds the condensation if alpha changed, solves the
+ * constrained QP warm-started from the previous active set, fuses (Eq. (6)).
+ * Returns HMC_OK, or HMC_ERR_INPUT / HMC_ERR_NUMERIC / HMC_ERR_STATE with a message available
+ * from hmc_last_error(c); on error the controller's state is unchanged and *res is not written. */
+int hmc_step(hmc_controller *c, double t, double speed, double pred_speed, double gap,
+             double u_driver, int have_driver, const double *preview, hmc_result *res);
+
+/* Last error message of this controller ("" if none). */
+const char *hmc_last_error(const hmc_controller *c);
+
+/* Number of active constraints of the last step and the name of the i-th one, as in
+ * hm_controller.qp ("u_max[3]", "a_min[0]", "gap_min[4]", "v_max[2]"; index i is the control
+ * step i + 1 for u and a, the state i + 2 for gap and v). Returns HMC_OK or HMC_ERR_INPUT. */
+int hmc_active_count(const hmc_controller *c);
+int hmc_active_name(const hmc_controller *c, int i, char *buf, size_t len);
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* HMC_CORE_H */
