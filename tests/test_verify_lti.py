@@ -1,87 +1,78 @@
-"""The follower LTI model (verification.lti) against a literal run of docs/simulation_loop.md.
+"""The follower LTI model (verification.lti) against the platoon simulator (hm_controller.sim).
 
-The reference below drives :class:`SharedController` step by step (the nonlinear code path:
-schedule, cached condensed QP, ``shift_plan``, the driver's delay line, the actuator lag, forward
-Euler on absolute positions and speeds), so it shares nothing with the LTI matrices but the
-controller itself.
+The simulator drives :class:`SharedController` step by step (schedule, cached condensed QP,
+``shift_plan``, the driver's delay line, the actuator lag, forward Euler on absolute positions and
+speeds), so it shares nothing with the LTI matrices but the controller itself.
 """
 
 import numpy as np
 import pytest
 
-from hm_controller.controller import ControllerConfig, SharedController, shift_plan
+from hm_controller.controller import ControllerConfig, shift_plan
 from hm_controller.equilibrium import equilibrium_gap
 from hm_controller.params import Weights
 from hm_controller.schedules import ConstantAuthority
+from hm_controller.sim.drivers import DriverModel
+from hm_controller.sim.platoon import simulate_follower
+from hm_controller.sim.vehicles import VehicleModel
 from hm_controller.validation import ParameterError
 from verification.lti import MONITORS, LoopParams, follower_lti, shift_matrix
 
 
-def literal_platoon(cfg, alpha, loop, a_lead, n_cav, v0=20.0):
-    """Literal per-step loop; returns plans (N, n_cav, K-1), accelerations and gaps (N, n_cav)."""
-    dt, n = cfg.dt, cfg.horizon - 1
-    r, d = loop.driver_delay, loop.v2v_delay
-    beta = 1.0 if loop.tau_a == 0 else dt / loop.tau_a
-    ctrls = [SharedController(cfg, ConstantAuthority(alpha)) for _ in range(n_cav)]
-    gaps0, prev = [], None
-    for _ in range(n_cav):
-        g, plan = equilibrium_gap(cfg, alpha, v0, prev)
-        gaps0.append(g)
-        prev = shift_plan(plan, d, n)
-    x = -np.concatenate([[0.0], np.cumsum(gaps0)])
-    v = np.full(n_cav + 1, v0)
-    a = np.zeros(n_cav + 1)
-    plans = [[] for _ in range(n_cav + 1)]
-    uh = [[] for _ in range(n_cav + 1)]
-    N = len(a_lead)
-    out_p, out_a, out_g = np.zeros((N, n_cav, n)), np.zeros((N, n_cav)), np.zeros((N, n_cav))
-    for k in range(N):
-        a_new = a.copy()
-        for i in range(1, n_cav + 1):
-            gap = x[i - 1] - x[i]
-            pv = None if i == 1 else shift_plan(plans[i - 1][max(k - d, 0)], d, n)
-            ud = None if r == 0 else (uh[i][k - r] if k >= r else (uh[i][0] if k else None))
-            res = ctrls[i - 1].step(k * dt, v[i], v[i - 1], gap, ud, pv)
-            if r and k == 0:          # the driver's step-0 value is the step-0 prediction
-                res = ctrls[i - 1].step(0.0, v[i], v[i - 1], gap, res.u_h_pred, pv)
-            uh[i].append(res.u_h_pred)
-            plans[i].append(res.plan)
-            a_new[i] = a[i] + beta * (res.u - a[i])
-            out_p[k, i - 1], out_a[k, i - 1], out_g[k, i - 1] = res.plan, a_new[i], gap
-        x = x + dt * v
-        v = v + dt * np.concatenate([[a_lead[k]], a_new[1:]])
-        a = a_new
-    return out_p, out_a, out_g, np.array(gaps0)
-
-
-@pytest.mark.parametrize("alpha,loop", [
-    (0.3, LoopParams(driver_delay=8, v2v_delay=1, tau_a=0.3)),
-    (0.7, LoopParams(driver_delay=3, v2v_delay=2, tau_a=0.0)),
-    (0.0, LoopParams(driver_delay=0, v2v_delay=1, tau_a=0.5)),
-])
-def test_lti_matches_literal_loop(alpha, loop):
-    cfg = ControllerConfig(dt=0.1, horizon=12,
-                           human=Weights(1.0, 0.2, 1.0, 25.0, name="human"),
-                           machine=Weights(1.0, 0.05, 0.5, 15.0, name="machine"))
-    N, n_cav = 120, 3
-    t = np.arange(N) * cfg.dt
-    a_lead = 0.8 * np.sin(2 * np.pi * 0.25 * t) + 0.3 * (t > 4.0)
-    P, Aa, Gp, gaps0 = literal_platoon(cfg, alpha, loop, a_lead, n_cav)
+def run_both(cfg, alpha, loop, pred_speed, pred_plans, n_cav):
+    """Simulator (hm_controller.sim.simulate_follower) and LTI model on the same input."""
+    dt = cfg.dt
+    res = simulate_follower(cfg, pred_speed, pred_plans, n_cav, schedule=lambda: ConstantAuthority(alpha),
+                            driver=DriverModel("mpc", reaction_delay=loop.driver_delay * dt),
+                            vehicle=VehicleModel(dt, loop.tau_a), v2v_delay=loop.v2v_delay)
     m = follower_lti(cfg, alpha, loop)
-    n = m.n
+    n, N = m.n, len(pred_speed) - 1
     W = np.zeros((N, n + 1))
-    W[:, n] = a_lead
+    W[:, n] = np.diff(pred_speed) / dt
     plan0 = None
+    if pred_plans is not None:
+        W[:, :n] = pred_plans
+        plan0 = pred_plans[0]
+    errs = []
     for i in range(n_cav):
-        Y, M, _ = m.simulate(m.initial_state(0.0, gaps0[i], 0.0, plan0), W)
-        scale = 1.0 + np.max(np.abs(Gp[:, i]))
-        assert np.max(np.abs(Y[:, :n] - P[:, i])) < 1e-9
-        assert np.max(np.abs(Y[:, n] - Aa[:, i])) < 1e-9
-        assert np.max(np.abs(M[:, MONITORS.index("gap")] - Gp[:, i])) < 1e-9 * scale
-        W, plan0 = Y, Y[0, :n]
-    # the run is not trivial: the gaps move by metres
-    assert np.ptp(Gp[:, -1]) > 0.5
+        Y, M, _ = m.simulate(m.initial_state(0.0, res.initial_gaps[i], 0.0, plan0), W)
+        errs.append((np.max(np.abs(Y[:, :n] - res.plans[:, i])),
+                     np.max(np.abs(Y[:, n] - res.a[1:, i + 1])),
+                     np.max(np.abs(M[:, MONITORS.index("gap")] - res.gap[:-1, i + 1]))))
+        W = Y
+        # the next CAV's queue starts with this CAV's equilibrium plan (simulate_follower's default)
+        plan0 = _eq_plan(cfg, alpha, res, i, loop)
+    return res, np.array(errs)
 
+
+def _eq_plan(cfg, alpha, res, i, loop):
+    from hm_controller.equilibrium import platoon_equilibrium
+    _, plans = platoon_equilibrium(cfg, alpha, float(res.v[0, 0]), i + 1, loop.v2v_delay)
+    return plans[i]
+
+
+CFG = ControllerConfig(dt=0.1, horizon=12, human=Weights(1.0, 0.2, 1.0, 25.0, name="human"),
+                       machine=Weights(1.0, 0.05, 0.5, 15.0, name="machine"))
+
+
+@pytest.mark.parametrize("alpha,loop,with_plans", [
+    (0.3, LoopParams(driver_delay=8, v2v_delay=1, tau_a=0.3), False),
+    (0.7, LoopParams(driver_delay=3, v2v_delay=2, tau_a=0.0), True),
+    (0.0, LoopParams(driver_delay=0, v2v_delay=1, tau_a=0.5), True),
+])
+def test_lti_matches_simulator(alpha, loop, with_plans):
+    N, n_cav = 120, 3
+    t = np.arange(N + 1) * CFG.dt
+    v = 20.0 + 1.5 * np.sin(2 * np.pi * 0.25 * t) + 0.3 * np.maximum(t - 4.0, 0.0)
+    plans = None
+    if with_plans:
+        rng = np.random.default_rng(7)
+        plans = 0.5 * rng.normal(size=(N, CFG.horizon - 1))
+    res, errs = run_both(CFG, alpha, loop, v, plans, n_cav)
+    assert res.collision is None
+    assert np.max(errs) < 1e-9, errs
+    # the run is not trivial: the last gap moves by metres
+    assert np.ptp(res.gap[:, -1]) > 0.5
 
 def test_shift_matrix_is_shift_plan():
     rng = np.random.default_rng(1)

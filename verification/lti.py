@@ -148,7 +148,7 @@ class FollowerLTI:
             names_w = [f"plan_in[{j}]" for j in range(n)] + ["a_in"]
             names_y = [f"plan[{j}]" for j in range(n)] + ["a"]
             ss = control.ss(self.A, self.B, self.C, self.D, self.dt, inputs=names_w, outputs=names_y,
-                            name=f"follower(alpha_h={self.alpha_h:g})")
+                            name=f"follower_alpha_h_{self.alpha_h:.6f}".replace(".", "p"))
             object.__setattr__(self, "_ss", ss)
         return self._ss
 
@@ -161,11 +161,13 @@ class FollowerLTI:
         return bool(np.max(np.abs(self.poles())) < 1.0 - margin)
 
     def initial_state(self, dv: float, gap: float, a: float = 0.0, plan_in=None) -> np.ndarray:
-        """State at step 0 with the delay lines filled with their step-0 values.
+        """State at step 0 with the delay lines filled as the simulator fills them.
 
-        The V2V queue holds ``plan_in`` (the predecessor's plan at step 0, zeros if ``None``) in
-        every slot; the driver's delay line holds ``u_h_pred(0)`` (docs/simulation_loop.md:
-        "before step r the driver outputs its value at step 0").
+        The V2V queue holds ``plan_in``, the predecessor's plan stamped at step ``-d`` (as
+        :func:`hm_controller.sim.platoon.simulate_platoon` treats its ``initial_plans``): at a
+        step ``k < d`` it is used with age ``k + d``, so slot ``P^(j)`` starts as
+        ``shift_plan(plan_in, d - j)``. The driver's delay line holds ``u_h_pred(0)``
+        (docs/simulation_loop.md: "before step r the driver outputs its value at step 0").
 
         Parameters
         ----------
@@ -176,13 +178,14 @@ class FollowerLTI:
         a : float
             Actuator acceleration [m/s^2].
         plan_in : array_like (n,), optional
-            Predecessor's plan at step 0 [m/s^2].
+            Predecessor's plan in the V2V queue before step 0 [m/s^2] (zeros if ``None``).
         """
         n, r, d = self.n, self.loop.driver_delay, self.loop.v2v_delay
         P0 = np.zeros(n) if plan_in is None else np.asarray(plan_in, float)
         s = np.zeros(self.nstates)
         s[0], s[1], s[2] = dv, gap, a
-        s[3 + r:] = np.tile(P0, d)
+        for j in range(1, d + 1):
+            s[3 + r + (j - 1) * n:3 + r + j * n] = shift_matrix(n, d - j) @ P0
         w0 = np.concatenate([P0, [0.0]])
         if r:
             # u_h_pred(0) does not depend on the driver's delay line
