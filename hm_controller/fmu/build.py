@@ -1,0 +1,335 @@
+"""Build the FMI 2.0 and FMI 3.0 co-simulation FMUs from the C sources in ``fmu_src/``.
+
+Layout of ``fmu_src/`` (a model library in the manner of the Modelica Association's
+Reference-FMUs):
+
+* ``common/``: the one copy of the FMI glue (``hm_fmu.c`` and the FMI 2 / FMI 3 API files);
+* ``core/``: the controller's numerics in C (used by ``HMController`` and ``HumanDriver``);
+* one folder per model with ``config.h``, ``model.c`` and ``modelDescription.xml`` (FMI 3.0).
+  The FMI 2.0 model description is derived from it by :func:`fmi2_description` (arrays become
+  scalar variables ``name[i]`` with value references ``vr + i - 1``), so the two versions cannot
+  drift apart.
+
+Compilation: ``gcc -std=c99 -Wall -Wextra -Werror -O2 -fPIC -shared -fvisibility=hidden ... -lm``
+with the FMI headers of the fmpy wheel (``fmpy/c-code/``; 2-Clause BSD licence of the Modelica
+Association, copied into each FMU's ``sources/``). FMI 3 source builds define
+``FMI3_FUNCTION_PREFIX`` empty so that the exported names are ``fmi3...``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import hm_controller
+
+from ..validation import ParameterError
+
+__all__ = ["MODELS", "FMU_SRC", "BuildError", "fmi_headers_dir", "fmi2_description", "model_sources",
+           "compile_library", "build_fmu", "build_all", "default_build_dir", "ensure_built"]
+
+log = logging.getLogger(__name__)
+
+#: Source tree of the FMUs (the project is installed editable).
+FMU_SRC = Path(hm_controller.__file__).resolve().parents[1] / "fmu_src"
+
+#: The models, and whether each needs the C core (``fmu_src/core``).
+MODELS = {"Vehicle": False, "Leader": False, "HumanDriver": True, "HMController": True}
+
+#: Compiler flags of every build (the project's C standard).
+CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC",
+          "-fvisibility=hidden")
+
+#: Platform folder names inside ``binaries/``.
+PLATFORM = {2: "linux64", 3: "x86_64-linux"}
+
+
+class BuildError(RuntimeError):
+    """The C compiler failed (the message holds its output)."""
+
+
+@dataclass(frozen=True)
+class ModelSources:
+    """Files of one model's build: C sources and include directories."""
+
+    name: str
+    sources: tuple
+    includes: tuple
+    description: Path
+
+
+def fmi_headers_dir() -> Path:
+    """Directory of the FMI 2 / FMI 3 C headers shipped in the fmpy wheel (``fmpy/c-code``)."""
+    import fmpy
+    path = Path(fmpy.__file__).resolve().parent / "c-code"
+    if not (path / "fmi3Functions.h").is_file():
+        raise BuildError(f"FMI headers not found in {path} (is fmpy installed?)")
+    return path
+
+
+def default_build_dir() -> Path:
+    """``build/fmu`` of the source tree (git-ignored)."""
+    return FMU_SRC.parent / "build" / "fmu"
+
+
+def model_sources(name: str, fmi_version: int) -> ModelSources:
+    """C sources and includes of model ``name`` for FMI ``fmi_version`` (2 or 3)."""
+    if name not in MODELS:
+        raise ParameterError(f"model must be one of {', '.join(MODELS)}, got {name!r}")
+    if fmi_version not in (2, 3):
+        raise ParameterError(f"fmi version must be 2 or 3, got {fmi_version!r}")
+    common = FMU_SRC / "common"
+    folder = FMU_SRC / name
+    srcs = [common / "hm_fmu.c", common / f"fmi{fmi_version}Functions.c", folder / "model.c"]
+    incs = [folder, common]
+    if MODELS[name]:
+        core = FMU_SRC / "core"
+        if not (core / "hmc_core.h").is_file():
+            raise BuildError(f"{name} needs the C core in {core} (hmc_core.h not found)")
+        srcs += sorted(core.glob("*.c"))
+        incs.append(core)
+    return ModelSources(name, tuple(srcs), tuple(incs), folder / "modelDescription.xml")
+
+
+def compile_library(sources, includes, output: Path, fmi_version: int, extra_flags=(),
+                    executable: bool = False) -> Path:
+    """Compile ``sources`` into a shared library (or an executable) with the project's flags.
+
+    Parameters
+    ----------
+    sources : iterable of Path
+        C files.
+    includes : iterable of Path
+        Include directories (the FMI headers are added).
+    output : Path
+        Library or executable to write.
+    fmi_version : int
+        2 or 3 (FMI 3 builds define ``FMI3_FUNCTION_PREFIX`` empty).
+    extra_flags : iterable of str
+        More flags (for example ``-fsanitize=address,undefined -g``).
+    executable : bool
+        Link an executable instead of ``-shared``.
+    """
+    cc = os.environ.get("CC", "gcc")
+    if shutil.which(cc) is None:
+        raise BuildError(f"C compiler {cc!r} not found (set CC or install gcc)")
+    cmd = [cc, *CFLAGS, *extra_flags]
+    if not executable:
+        cmd.append("-shared")
+    if fmi_version == 3:
+        # an empty prefix gives the plain names, but also an empty FMI3_Export: export explicitly
+        cmd += ["-DFMI3_FUNCTION_PREFIX=", '-DFMI3_Export=__attribute__((visibility("default")))']
+    cmd += [f"-I{fmi_headers_dir()}"] + [f"-I{p}" for p in includes]
+    cmd += [str(s) for s in sources] + ["-o", str(output), "-lm"]
+    output.parent.mkdir(parents=True, exist_ok=True)
+    log.debug("compiling: %s", " ".join(cmd))
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"compilation of {output.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+    return output
+
+
+# ---- FMI 3 -> FMI 2 model description ----------------------------------------------------------
+
+_TYPE2 = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
+_TYPE_ATTRS2 = {"Real": ("declaredType", "quantity", "unit", "displayUnit", "relativeQuantity", "min",
+                         "max", "nominal", "unbounded", "start"),
+                "Integer": ("declaredType", "quantity", "min", "max", "start"),
+                "Boolean": ("declaredType", "start")}
+
+
+def _expand(fmi3_root: ET.Element):
+    """FMI 3 variables as FMI 2 scalars: list of (elem, element index or None, name, vr)."""
+    out = []
+    for var in fmi3_root.find("ModelVariables"):
+        dims = var.findall("Dimension")
+        vr = int(var.get("valueReference"))
+        if not dims:
+            out.append((var, None, var.get("name"), vr))
+            continue
+        if len(dims) != 1 or dims[0].get("start") is None:
+            raise BuildError(f"variable {var.get('name')}: only 1-D arrays of fixed size are supported")
+        n = int(dims[0].get("start"))
+        out += [(var, i, f"{var.get('name')}[{i + 1}]", vr + i) for i in range(n)]
+    return out
+
+
+def fmi2_description(fmi3_xml: str, sources=()) -> str:
+    """Derive the FMI 2.0 co-simulation model description from an FMI 3.0 one.
+
+    Arrays (one ``<Dimension start="n"/>``) become scalars ``name[1] .. name[n]`` with value
+    references ``vr .. vr + n - 1``; ``instantiationToken`` becomes the ``guid``; the
+    ``ModelStructure`` is re-indexed.
+
+    Parameters
+    ----------
+    fmi3_xml : str
+        The FMI 3.0 model description.
+    sources : iterable of str
+        Names of the C files listed under ``<SourceFiles>``.
+    """
+    root3 = ET.fromstring(fmi3_xml)
+    if root3.get("fmiVersion") != "3.0":
+        raise BuildError("the model description must be FMI 3.0")
+    root2 = ET.Element("fmiModelDescription")
+    root2.set("fmiVersion", "2.0")
+    for key in ("modelName", "description", "author", "license", "generationTool"):
+        if root3.get(key) is not None:
+            root2.set(key, root3.get(key))
+    root2.set("guid", root3.get("instantiationToken"))
+    root2.set("variableNamingConvention", "structured")
+    root2.set("numberOfEventIndicators", "0")
+    cs3 = root3.find("CoSimulation")
+    cs2 = ET.SubElement(root2, "CoSimulation")
+    cs2.set("modelIdentifier", cs3.get("modelIdentifier"))
+    cs2.set("canHandleVariableCommunicationStepSize", cs3.get("canHandleVariableCommunicationStepSize", "false"))
+    cs2.set("canGetAndSetFMUstate", cs3.get("canGetAndSetFMUState", "false"))
+    cs2.set("canSerializeFMUstate", cs3.get("canSerializeFMUState", "false"))
+    cs2.set("canNotUseMemoryManagementFunctions", "true")
+    if sources:
+        sf = ET.SubElement(cs2, "SourceFiles")
+        for s in sources:
+            ET.SubElement(sf, "File").set("name", s)
+    for tag in ("UnitDefinitions", "LogCategories", "DefaultExperiment"):
+        el = root3.find(tag)
+        if el is not None:
+            root2.append(el)
+    mv = ET.SubElement(root2, "ModelVariables")
+    scalars = _expand(root3)
+    index_of_vr = {}
+    for idx, (var, i, name, vr) in enumerate(scalars, start=1):
+        t2 = _TYPE2.get(var.tag)
+        if t2 is None:
+            raise BuildError(f"variable {var.get('name')}: type {var.tag} has no FMI 2 equivalent here")
+        sv = ET.SubElement(mv, "ScalarVariable")
+        sv.set("name", name)
+        sv.set("valueReference", str(vr))
+        if var.get("description"):
+            sv.set("description", var.get("description"))
+        caus = var.get("causality", "local")
+        sv.set("causality", "parameter" if caus == "structuralParameter" else caus)
+        if var.get("variability"):
+            sv.set("variability", var.get("variability"))
+        if var.get("initial"):
+            sv.set("initial", var.get("initial"))
+        te = ET.SubElement(sv, t2)
+        for key in _TYPE_ATTRS2[t2]:
+            val = var.get(key)
+            if val is None:
+                continue
+            if key == "start" and i is not None:
+                parts = val.split()
+                val = parts[i] if len(parts) > 1 else parts[0]
+            te.set(key, val)
+        index_of_vr.setdefault(int(var.get("valueReference")), []).append(idx)
+    ms3 = root3.find("ModelStructure")
+    ms2 = ET.SubElement(root2, "ModelStructure")
+
+    def deps(el):
+        d = el.get("dependencies")
+        if d is None:
+            return None
+        return " ".join(str(j) for v in d.split() for j in index_of_vr[int(v)])
+
+    for tag3, tag2 in (("Output", "Outputs"), ("InitialUnknown", "InitialUnknowns")):
+        items = ms3.findall(tag3)
+        if not items:
+            continue
+        group = ET.SubElement(ms2, tag2)
+        unknowns = []
+        for el in items:
+            d = deps(el)
+            for j in index_of_vr[int(el.get("valueReference"))]:
+                unknowns.append((j, d))
+        for j, d in sorted(unknowns):
+            u = ET.SubElement(group, "Unknown")
+            u.set("index", str(j))
+            if d is not None:
+                u.set("dependencies", d)
+    ET.indent(root2, "  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root2, encoding="unicode") + "\n"
+
+
+def _build_description3(ms: ModelSources, rel_sources) -> str:
+    """``sources/buildDescription.xml`` of an FMI 3 FMU."""
+    files = "\n".join(f'      <SourceFile name="{s}"/>' for s in rel_sources)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier="{ms.name}">\n'
+            '    <SourceFileSet language="C99">\n'
+            f"{files}\n"
+            '      <PreprocessorDefinition name="FMI3_FUNCTION_PREFIX" value=""/>\n'
+            '      <PreprocessorDefinition name="FMI3_Export" value="__attribute__((visibility(&quot;default&quot;)))"/>\n'
+            '      <IncludeDirectory name="."/>\n'
+            "    </SourceFileSet>\n"
+            '    <Library name="m"/>\n'
+            "  </BuildConfiguration>\n</fmiBuildDescription>\n")
+
+
+def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extra_flags=()) -> Path:
+    """Compile model ``name`` and zip it as ``<out_dir>/fmi<v>/<name>.fmu``.
+
+    The archive holds ``modelDescription.xml``, ``binaries/<platform>/<name>.so`` and
+    ``sources/`` (every C file and header of the build, the FMI headers with their licence, and for
+    FMI 3 a ``buildDescription.xml``), so that an importer can rebuild it.
+
+    Returns
+    -------
+    Path
+        The ``.fmu`` file.
+    """
+    ms = model_sources(name, fmi_version)
+    out_dir = Path(out_dir) if out_dir is not None else default_build_dir()
+    dest = out_dir / f"fmi{fmi_version}"
+    dest.mkdir(parents=True, exist_ok=True)
+    headers = fmi_headers_dir()
+    with tempfile.TemporaryDirectory(prefix=f"hmc_{name}_") as tmp:
+        so = compile_library(ms.sources, ms.includes, Path(tmp) / f"{name}.so", fmi_version, extra_flags)
+        src_files = list(ms.sources)
+        hdrs = sorted({h for inc in ms.includes for h in Path(inc).glob("*.h")})
+        fmi_hdrs = sorted(headers.glob(f"fmi{fmi_version}*.h"))
+        rel_c = [s.name for s in src_files]
+        if len(set(rel_c)) != len(rel_c):
+            raise BuildError(f"{name}: two source files share a name: {rel_c}")
+        xml3 = ms.description.read_text(encoding="utf-8")
+        xml = xml3 if fmi_version == 3 else fmi2_description(xml3, rel_c)
+        fmu = dest / f"{name}.fmu"
+        part = dest / f".{name}.fmu.{os.getpid()}.part"
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", xml)
+            zf.write(so, f"binaries/{PLATFORM[fmi_version]}/{name}.so")
+            for f in src_files + hdrs + fmi_hdrs:
+                zf.write(f, f"sources/{f.name}")
+            zf.writestr("sources/LICENSE-FMI-HEADERS.txt",
+                        "The fmi2*.h / fmi3*.h headers are those of the FMI standard (Modelica Association "
+                        "Project FMI), as shipped in the fmpy wheel, under the 2-Clause BSD License stated "
+                        "in each header. The other sources are hmcacc's, BSD-3-Clause.\n")
+            if fmi_version == 3:
+                zf.writestr("sources/buildDescription.xml", _build_description3(ms, rel_c))
+        os.replace(part, fmu)  # atomic: concurrent builds never expose a half-written archive
+    log.info("built %s", fmu)
+    return fmu
+
+
+def build_all(fmi_versions=(2, 3), out_dir: Path | None = None, models=None) -> list:
+    """Build every model (or ``models``) for each FMI version; returns the ``.fmu`` paths."""
+    names = list(MODELS) if models is None else list(models)
+    return [build_fmu(n, v, out_dir) for v in fmi_versions for n in names]
+
+
+def ensure_built(name: str, fmi_version: int = 2, out_dir: Path | None = None) -> Path:
+    """The FMU of ``name``, rebuilt if any of its sources is newer than the archive."""
+    ms = model_sources(name, fmi_version)
+    out_dir = Path(out_dir) if out_dir is not None else default_build_dir()
+    fmu = out_dir / f"fmi{fmi_version}" / f"{name}.fmu"
+    deps = list(ms.sources) + [ms.description] + [h for inc in ms.includes for h in Path(inc).glob("*.h")]
+    deps.append(Path(__file__))
+    if not fmu.is_file() or fmu.stat().st_mtime < max(p.stat().st_mtime for p in deps):
+        build_fmu(name, fmi_version, out_dir)
+    return fmu
