@@ -36,6 +36,8 @@
 
 #include <stddef.h>
 
+#include "hmc_qp.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -45,7 +47,7 @@ extern "C" {
 #ifndef HMC_MAX_HORIZON
 #define HMC_MAX_HORIZON 128
 #endif
-/* Largest number of controls K - 1. */
+/* Largest number of controls K - 1 (HMC_MAX_HORIZON is also set by hmc_qp.h). */
 #define HMC_MAX_N (HMC_MAX_HORIZON - 1)
 
 /* ---- return codes ---------------------------------------------------------------------- */
@@ -140,6 +142,8 @@ int hmc_config_check(const hmc_config *cfg, char *msg, size_t len);
 
 /* ---- authority schedules (hm_controller/schedules.py) --------------------------------- */
 
+/* Check schedule parameters (HMC_ERR_PARAM with a message naming the parameter). */
+int hmc_schedule_check(const hmc_schedule_config *cfg, char *msg, size_t len);
 /* Initialise a schedule from its parameters (checked; HMC_ERR_PARAM with message). */
 int hmc_schedule_init(hmc_schedule *s, const hmc_schedule_config *cfg, char *msg, size_t len);
 /* Forget the latch (AuthoritySchedule.reset). */
@@ -201,10 +205,28 @@ typedef struct {
     double slack_a, slack_gap, slack_v; /* slacks when softened [m/s^2], [m], [m/s]; else 0 */
 } hmc_result;
 
-/* Largest number of QP variables (K - 1 controls + 3 slacks). */
-#define HMC_MAX_NV (HMC_MAX_N + 3)
-/* Largest number of general constraint rows (fused acceleration, gap, speed). */
-#define HMC_MAX_ROWS (3 * HMC_MAX_N)
+/* Theorem 1 gains for one authority sequence (scalar form, B = [-dt, 0]^T): per step i,
+ * K_h = [k0, k1] (Eq. (20)), P_h (Eq. (21)), T = -H_h B_h[0] (Eq. (47), S_h = T F_{k+1}[0]),
+ * N = [[n00, n01], [dt, 1]] (Eq. (23)), c = N^T D_{k+1} B_m (the column added to F, Eq. (26)),
+ * ell = T phi_{k+1}[0] (reference part of S_h per metre of g_h^ref). Private. */
+typedef struct {
+    int n;
+    double dt, qg, qg_terminal;
+    double alpha[HMC_MAX_N];
+    double k0[HMC_MAX_N], k1[HMC_MAX_N], P[HMC_MAX_N], T[HMC_MAX_N];
+    double n00[HMC_MAX_N], n01[HMC_MAX_N], c0[HMC_MAX_N], c1[HMC_MAX_N], ell[HMC_MAX_N];
+} hmc_gains;
+
+/* Per-step workspace of the controller (private). */
+typedef struct {
+    double x0d[HMC_MAX_HORIZON], x0g[HMC_MAX_HORIZON], v0[HMC_MAX_HORIZON]; /* U = 0 part */
+    double fused0[HMC_MAX_N], zy[HMC_MAX_N], fused[HMC_MAX_N];
+    double c[HMC_QP_MAX_NV], lb[HMC_QP_MAX_NV], ub[HMC_QP_MAX_NV];
+    double lo[HMC_QP_MAX_M], hi[HMC_QP_MAX_M];
+    int row_slack[HMC_QP_MAX_M];
+    int warm_qp[HMC_QP_MAX_NV];
+    int warm_new[HMC_QP_MAX_NV];
+} hmc_step_work;
 
 /* The controller: configuration, schedule state, the condensation cached for the last alpha
  * sequence (Theorem 1 gains, Hessian factor, constraint rows), the previous active set (warm
@@ -217,33 +239,28 @@ typedef struct {
     int n;                       /* K - 1 */
     /* --- cache for one alpha sequence (rebuilt when alpha changes) --- */
     int have_cache;
-    double alpha[HMC_MAX_N];
-    double Kh[HMC_MAX_N][2], Ph[HMC_MAX_N], Th[HMC_MAX_N], Nk[HMC_MAX_N][4], Dk[HMC_MAX_HORIZON][4];
-    double ell[HMC_MAX_N];
-    double W[HMC_MAX_N * HMC_MAX_N];      /* w_i = alpha_h L_i + alpha_m e_i (row-major, upper tri) */
+    hmc_gains g;
+    double W[HMC_MAX_N * HMC_MAX_N];      /* w_i = alpha_h L_i + alpha_m e_i (row-major, ld n) */
     double Lh[HMC_MAX_N * HMC_MAX_N];     /* Cholesky factor of the condensed Hessian H (lower) */
-    double Uf[HMC_MAX_N * HMC_MAX_N];     /* fused-acceleration rows Uf_U (row-major) */
-    double XUg[HMC_MAX_HORIZON * HMC_MAX_N]; /* gap rows X_U[s][1] (row-major, s = 0..n) */
-    double XUv[HMC_MAX_HORIZON * HMC_MAX_N]; /* speed rows V_U[s] (row-major, s = 0..n) */
+    double Uf[HMC_MAX_N * HMC_MAX_N];     /* fused-acceleration rows Uf_U (row-major, ld n) */
+    double XUg[HMC_MAX_HORIZON * HMC_MAX_N]; /* gap rows X_U[s][1], s = 0..n (ld n) */
+    double XUv[HMC_MAX_HORIZON * HMC_MAX_N]; /* speed rows V_U[s], s = 0..n (ld n) */
     double scratch[2 * HMC_MAX_HORIZON * HMC_MAX_N]; /* condensation temporaries */
     int m;                       /* number of general QP rows */
-    int row_kind[HMC_MAX_ROWS];  /* 0 fused accel, 1 gap, 2 speed */
-    int row_step[HMC_MAX_ROWS];  /* step index i (control i or state i + 1) */
-    int row_of[3][HMC_MAX_N];    /* QP row of (kind, step) or -1 if dropped / absent */
-    double row_norm[HMC_MAX_ROWS];
+    int row_kind[HMC_QP_MAX_M];  /* 0 fused accel, 1 gap, 2 speed */
+    int row_step[HMC_QP_MAX_M];  /* step index i (control i, or state i + 1) */
+    int row_of[3][HMC_MAX_N];    /* QP row of (kind, step), or -1 if dropped / absent */
+    double row_norm[HMC_QP_MAX_M];
+    int kind_on[3];              /* kind has a finite bound */
     int n_kinds;                 /* number of distinct row kinds present (slacks when softened) */
     int kind_slack[3];           /* slack index of each kind or -1 */
-    /* --- warm start: previous active set as (type, index, side) codes --- */
+    /* --- warm start: previous active set as codes ((kind + 1) HMC_MAX_N + step) 2 + side --- */
     int n_warm;
-    int warm[HMC_MAX_NV];
-    /* --- QP workspace --- */
-    double qp_Q[HMC_MAX_NV * HMC_MAX_NV];
-    double qp_R[HMC_MAX_NV * HMC_MAX_NV];
-    double qp_vec[12][HMC_MAX_ROWS + HMC_MAX_NV];
-    int qp_active[HMC_MAX_NV];
-    signed char qp_state[HMC_MAX_NV + HMC_MAX_ROWS];
-    int last_active[HMC_MAX_NV]; /* active constraint codes of the last step (for names) */
-    int n_last_active;
+    int warm[HMC_QP_MAX_NV];
+    int n_last_active;           /* active constraints of the last step (same codes) */
+    int last_active[HMC_QP_MAX_NV];
+    hmc_step_work sw;
+    hmc_qp_work qp;
     char msg[HMC_MSG_LEN];       /* last error message */
 } hmc_controller;
 

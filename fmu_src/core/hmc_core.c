@@ -1,0 +1,808 @@
+/*
+ * hmc_core.c -- the shared controller in C99 (see hmc_core.h): Theorem 1 (human reaction
+ * function), Theorem 2 (condensed game-based MPC), the constrained QP with softening and
+ * fallback (hm_controller/qp.py), and the step API (hm_controller/controller.py).
+ */
+#include "hmc_core.h"
+#include "hmc_internal.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define INIT_MAGIC 0x484d4331  /* "HMC1" */
+
+/* qp.py constants. */
+#define ACTIVE_TOL 1e-10      /* a constraint counts as active when its multiplier exceeds this */
+#define SLACK_QUAD 1.0        /* quadratic weight on the slacks of the softened problem */
+#define FALLBACK_BRAKE (-9.0) /* fallback braking when u_min is unbounded [m/s^2] */
+#define VIOLATION_TOL 1e-7    /* tolerance of ConstraintMatrices.violations [row units] */
+#define DROP_TOL 1e-13        /* rows with max |a_j| below this cannot be influenced: dropped */
+
+enum { KIND_A = 0, KIND_GAP = 1, KIND_V = 2, KIND_BOUND = -1 };
+
+/* ==== messages ============================================================================ */
+
+int hmc__fail(int code, char *buf, size_t len, const char *fmt, ...)
+{
+    if (buf && len > 0) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(buf, len, fmt, ap);
+        va_end(ap);
+    }
+    return code;
+}
+
+const char *hmc__repr(double x, char buf[32])
+{
+    if (isnan(x)) { snprintf(buf, 32, "nan"); return buf; }
+    if (isinf(x)) { snprintf(buf, 32, x > 0 ? "inf" : "-inf"); return buf; }
+    for (int prec = 1; prec <= 17; ++prec) {
+        snprintf(buf, 32, "%.*g", prec, x);
+        if (strtod(buf, NULL) == x) break;
+    }
+    if (!strpbrk(buf, ".e")) {
+        size_t l = strlen(buf);
+        if (l + 2 < 32) { buf[l] = '.'; buf[l + 1] = '0'; buf[l + 2] = '\0'; }
+    }
+    return buf;
+}
+
+int hmc__check_range(const char *name, double x, double lo, double hi, int lo_open, int hi_open,
+                     char *msg, size_t len)
+{
+    char bx[32], bl[32], bh[32];
+    if (!isfinite(x))
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "%s must be a finite real number, got %s", name,
+                         hmc__repr(x, bx));
+    int bad_lo = lo_open ? x <= lo : x < lo;
+    int bad_hi = hi_open ? x >= hi : x > hi;
+    if (bad_lo || bad_hi)
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "%s must lie in %s%s, %s%s, got %s", name,
+                         lo_open ? "(" : "[", hmc__repr(lo, bl), hmc__repr(hi, bh), hi_open ? ")" : "]",
+                         hmc__repr(x, bx));
+    return HMC_OK;
+}
+
+/* ==== configuration ======================================================================= */
+
+void hmc_config_default(hmc_config *cfg)
+{
+    if (!cfg) return;
+    memset(cfg, 0, sizeof *cfg);
+    cfg->dt = 0.1;
+    cfg->horizon = 30;
+    cfg->human = (hmc_weights){1.0, 0.1, 1.0, 20.0, 1.0, 0.1};
+    cfg->machine = (hmc_weights){1.0, 0.01, 1.0, 20.0, 1.0, 0.01};
+    cfg->cons = (hmc_constraints){-INFINITY, INFINITY, -INFINITY, INFINITY, -INFINITY, -INFINITY,
+                                  INFINITY, 1.0e4};
+    cfg->schedule.kind = HMC_SCHED_CONSTANT;
+    cfg->schedule.inner_kind = HMC_SCHED_DIRECT;
+    cfg->schedule.alpha_h = 0.0;
+    cfg->schedule.ramp_time = 10.0;
+    cfg->schedule.start = 0.0;
+    cfg->schedule.end = 1.0;
+    cfg->schedule.cap = 0.3;
+    cfg->schedule.gap_threshold = 20.0;
+    cfg->schedule.release_time = 5.0;
+}
+
+/* Weights.__post_init__: q >= 0, r > 0, gap_ref >= 0, all finite. */
+static int check_weights(const char *who, const hmc_weights *w, char *msg, size_t len)
+{
+    char name[48];
+    int rc;
+    const struct { const char *key; double val; int positive; } f[] = {
+        {"q_v", w->q_v, 0}, {"q_g", w->q_g, 0}, {"r", w->r, 1}, {"gap_ref", w->gap_ref, 0},
+        {"q_v_terminal", w->q_v_terminal, 0}, {"q_g_terminal", w->q_g_terminal, 0}};
+    for (size_t i = 0; i < sizeof f / sizeof f[0]; ++i) {
+        snprintf(name, sizeof name, "%s.%s", who, f[i].key);
+        if ((rc = hmc__check_range(name, f[i].val, 0.0, INFINITY, f[i].positive, 1, msg, len))) return rc;
+    }
+    return HMC_OK;
+}
+
+/* Constraints.__post_init__. */
+static int check_constraints(const hmc_constraints *c, char *msg, size_t len)
+{
+    char b1[32], b2[32], b3[32];
+    const struct { const char *key; double val; } f[] = {
+        {"u_min", c->u_min}, {"u_max", c->u_max}, {"a_min", c->a_min}, {"a_max", c->a_max},
+        {"gap_min", c->gap_min}, {"v_min", c->v_min}, {"v_max", c->v_max}};
+    for (size_t i = 0; i < sizeof f / sizeof f[0]; ++i)
+        if (isnan(f[i].val))
+            return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.%s must be a real number or +-inf, got nan",
+                             f[i].key);
+    const struct { const char *lo, *hi; double l, h; } pairs[] = {
+        {"u_min", "u_max", c->u_min, c->u_max}, {"a_min", "a_max", c->a_min, c->a_max},
+        {"v_min", "v_max", c->v_min, c->v_max}};
+    for (size_t i = 0; i < 3; ++i)
+        if (pairs[i].l > pairs[i].h)
+            return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.%s must be <= constraints.%s, got %s > %s",
+                             pairs[i].lo, pairs[i].hi, hmc__repr(pairs[i].l, b1), hmc__repr(pairs[i].h, b2));
+    if (c->u_min > 0 || c->u_max < 0)
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.[u_min, u_max] must contain 0, got [%s, %s]",
+                         hmc__repr(c->u_min, b1), hmc__repr(c->u_max, b2));
+    if (c->a_min > 0 || c->a_max < 0)
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.[a_min, a_max] must contain 0, got [%s, %s]",
+                         hmc__repr(c->a_min, b1), hmc__repr(c->a_max, b2));
+    if (c->gap_min == INFINITY || c->v_min == INFINITY || c->v_max == -INFINITY)
+        return hmc__fail(HMC_ERR_PARAM, msg, len,
+                         "constraints.gap_min, v_min must be < inf and v_max > -inf, got %s, %s, %s",
+                         hmc__repr(c->gap_min, b1), hmc__repr(c->v_min, b2), hmc__repr(c->v_max, b3));
+    return hmc__check_range("constraints.soft_penalty", c->soft_penalty, 0.0, INFINITY, 1, 1, msg, len);
+}
+
+static int check_horizon(int K, char *msg, size_t len)
+{
+    if (K < 2 || K > HMC_MAX_HORIZON)
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "horizon must be an integer in [2, %d], got %d",
+                         HMC_MAX_HORIZON, K);
+    return HMC_OK;
+}
+
+int hmc_config_check(const hmc_config *cfg, char *msg, size_t len)
+{
+    int rc;
+    if (!cfg) return hmc__fail(HMC_ERR_STATE, msg, len, "config must not be NULL");
+    if ((rc = hmc__check_range("dt", cfg->dt, 0.0, INFINITY, 1, 1, msg, len))) return rc;
+    if ((rc = check_horizon(cfg->horizon, msg, len))) return rc;
+    if ((rc = check_weights("human", &cfg->human, msg, len))) return rc;
+    if ((rc = check_weights("machine", &cfg->machine, msg, len))) return rc;
+    if ((rc = check_constraints(&cfg->cons, msg, len))) return rc;
+    return hmc_schedule_check(&cfg->schedule, msg, len);
+}
+
+/* Input arrays (hm_controller.validation.check_array): finite, optionally in [lo, hi]. */
+static int check_array(const char *name, const double *a, int n, double lo, double hi, char *msg,
+                       size_t len)
+{
+    char b1[32], b2[32], b3[32];
+    if (!a) return hmc__fail(HMC_ERR_INPUT, msg, len, "%s must not be NULL", name);
+    for (int i = 0; i < n; ++i) {
+        if (!isfinite(a[i]))
+            return hmc__fail(HMC_ERR_INPUT, msg, len, "%s must be finite, got %s at index %d", name,
+                             hmc__repr(a[i], b1), i);
+        if (a[i] < lo || a[i] > hi)
+            return hmc__fail(HMC_ERR_INPUT, msg, len, "%s must lie in [%s, %s], got %s at index %d", name,
+                             hmc__repr(lo, b1), hmc__repr(hi, b2), hmc__repr(a[i], b3), i);
+    }
+    return HMC_OK;
+}
+
+static int check_finite_input(const char *name, double x, char *msg, size_t len)
+{
+    char b[32];
+    if (!isfinite(x))
+        return hmc__fail(HMC_ERR_INPUT, msg, len, "%s must be a finite real number, got %s", name,
+                         hmc__repr(x, b));
+    return HMC_OK;
+}
+
+/* ==== Theorem 1 =========================================================================== */
+
+/* Backward recursion of Theorem 1, Eqs. (19)-(26), in scalar form (the state is 2-D and
+ * B = [-dt, 0]^T), as hm_controller.human.human_reaction. M_{h,k} of Eq. (24) vanishes
+ * (MATH.md section 3), so Eq. (26) reads F_k = -Q x_ref + N_k^T (D_{k+1} B_{m,k} u_{m,k} + F_{k+1}).
+ * Returns 0, or -1 if a gain is not finite. */
+static int gains_build(hmc_gains *g, double dt, int n, const double *alpha, const hmc_weights *w)
+{
+    const double r = w->r, qv = w->q_v, qg = w->q_g;
+    double d00 = w->q_v_terminal, d01 = 0.0, d11 = w->q_g_terminal;   /* D_K = Q_{h,K} */
+    double phi0 = 0.0, phi1 = -w->q_g_terminal;                        /* phi_K = -Q_{h,K} e_g */
+    g->n = n;
+    g->dt = dt;
+    g->qg = qg;
+    g->qg_terminal = w->q_g_terminal;
+    for (int i = n - 1; i >= 0; --i) {
+        const double a = alpha[i];
+        const double bh = -a * dt, bm = -(1.0 - a) * dt;
+        const double H = 1.0 / (r + bh * bh * d00);                    /* Eq. (19) */
+        const double k0 = -H * bh * (d00 + dt * d01);                  /* Eq. (20): -H B_h^T D A */
+        const double k1 = -H * bh * d01;
+        const double P = -H * bh * bm * d00;                           /* Eq. (21) */
+        const double n00 = 1.0 + bh * k0, n01 = bh * k1;               /* Eq. (23): N = A + B_h K */
+        const double T = -H * bh;                                      /* Eq. (47): T = -H B_h^T */
+        g->alpha[i] = a;
+        g->k0[i] = k0;
+        g->k1[i] = k1;
+        g->P[i] = P;
+        g->T[i] = T;
+        g->n00[i] = n00;
+        g->n01[i] = n01;
+        g->c0[i] = n00 * d00 * bm + dt * d01 * bm;                     /* c = N^T D_{k+1} B_m */
+        g->c1[i] = n01 * d00 * bm + d01 * bm;
+        g->ell[i] = T * phi0;                                          /* S_h reference part */
+        const double p0 = n00 * phi0 + dt * phi1, p1 = n01 * phi0 + phi1 - qg;
+        phi0 = p0;
+        phi1 = p1;
+        /* Eq. (25): D_k = Q + R K^T K + N^T D_{k+1} N */
+        const double e00 = n00 * d00 + dt * d01, e01 = n00 * d01 + dt * d11;
+        const double e10 = n01 * d00 + d01, e11 = n01 * d01 + d11;
+        const double nd00 = qv + r * k0 * k0 + e00 * n00 + e01 * dt;
+        const double nd01 = r * k0 * k1 + e00 * n01 + e01;
+        const double nd11 = qg + r * k1 * k1 + e10 * n01 + e11;
+        d00 = nd00;
+        d01 = nd01;
+        d11 = nd11;
+        if (!isfinite(H) || !isfinite(k0) || !isfinite(k1) || !isfinite(d00) || !isfinite(d01) ||
+            !isfinite(d11) || !isfinite(phi0) || !isfinite(phi1))
+            return -1;
+    }
+    return 0;
+}
+
+/* The human's commands of Eq. (18) (S_{h,k} = T_k F_{k+1} from the backward recursion (26)
+ * evaluated for the given U_m), rolled out along x_{k+1} = A x_k + B (alpha_h u_h + alpha_m u_m)
+ * + C a^p_k (Eq. (40); a_p NULL: no preview). Outputs U_h, Xd/Xg (K values, may be NULL) and
+ * the fused accelerations (may be NULL). As HumanReaction.rollout. */
+static void gains_rollout(const hmc_gains *g, double dv, double gap, const double *U, double g_h,
+                          const double *a_p, double *U_h, double *Xd, double *Xg, double *fused)
+{
+    const int n = g->n;
+    const double dt = g->dt;
+    double F0 = 0.0, F1 = -g->qg_terminal * g_h;       /* F_K = -Q_{h,K} x_h^ref */
+    for (int i = n - 1; i >= 0; --i) {
+        U_h[i] = g->T[i] * F0;                         /* S_{h,k} = T_k F_{k+1}, Eq. (22) */
+        const double f0 = g->n00[i] * F0 + dt * F1 + g->c0[i] * U[i];
+        const double f1 = g->n01[i] * F0 + F1 + g->c1[i] * U[i] - g->qg * g_h;
+        F0 = f0;
+        F1 = f1;
+    }
+    double xd = dv, xg = gap;
+    if (Xd) Xd[0] = xd;
+    if (Xg) Xg[0] = xg;
+    for (int i = 0; i < n; ++i) {
+        const double a = g->alpha[i];
+        const double uh = g->k0[i] * xd + g->k1[i] * xg + g->P[i] * U[i] + U_h[i];   /* Eq. (18) */
+        const double f = a * uh + (1.0 - a) * U[i];                                   /* Eq. (6) */
+        U_h[i] = uh;
+        if (fused) fused[i] = f;
+        const double nxd = xd - dt * f + (a_p ? dt * a_p[i] : 0.0);
+        const double nxg = xg + dt * xd;
+        xd = nxd;
+        xg = nxg;
+        if (Xd) Xd[i + 1] = xd;
+        if (Xg) Xg[i + 1] = xg;
+    }
+}
+
+static int all_finite(const double *a, int n)
+{
+    for (int i = 0; i < n; ++i)
+        if (!isfinite(a[i])) return 0;
+    return 1;
+}
+
+int hmc_human_rollout(double dt, int horizon, const hmc_weights *human, const double *alpha_h,
+                      double dv, double gap, const double *U_m, double gap_ref, const double *a_p,
+                      double *U_h, double *X, char *msg, size_t len)
+{
+    int rc;
+    if (!human || !U_h) return hmc__fail(HMC_ERR_STATE, msg, len, "human and U_h must not be NULL");
+    if ((rc = hmc__check_range("dt", dt, 0.0, INFINITY, 1, 1, msg, len))) return rc;
+    if ((rc = check_horizon(horizon, msg, len))) return rc;
+    if ((rc = check_weights("human", human, msg, len))) return rc;
+    const int n = horizon - 1;
+    if ((rc = check_array("alpha_h", alpha_h, n, 0.0, 1.0, msg, len))) return rc;
+    if ((rc = check_finite_input("dv", dv, msg, len))) return rc;
+    if ((rc = check_finite_input("gap", gap, msg, len))) return rc;
+    if ((rc = check_array("U_m", U_m, n, -INFINITY, INFINITY, msg, len))) return rc;
+    if ((rc = check_finite_input("gap_ref", gap_ref, msg, len))) return rc;
+    if (a_p && (rc = check_array("a_p", a_p, n, -INFINITY, INFINITY, msg, len))) return rc;
+    hmc_gains g;
+    if (gains_build(&g, dt, n, alpha_h, human))
+        return hmc__fail(HMC_ERR_NUMERIC, msg, len, "Theorem 1 gains are not finite (extreme weights or dt)");
+    double Xd[HMC_MAX_HORIZON], Xg[HMC_MAX_HORIZON], Uh[HMC_MAX_N];
+    gains_rollout(&g, dv, gap, U_m, gap_ref, a_p, Uh, Xd, Xg, NULL);
+    if (!all_finite(Uh, n) || !all_finite(Xd, n + 1) || !all_finite(Xg, n + 1))
+        return hmc__fail(HMC_ERR_NUMERIC, msg, len, "human reaction is not finite (extreme inputs)");
+    for (int i = 0; i < n; ++i) U_h[i] = Uh[i];
+    if (X)
+        for (int i = 0; i <= n; ++i) {
+            X[2 * i] = Xd[i];
+            X[2 * i + 1] = Xg[i];
+        }
+    return HMC_OK;
+}
+
+int hmc_human_first_command(double dt, int horizon, const hmc_weights *human,
+                            const double *alpha_h, double dv, double gap, const double *U_m,
+                            double gap_ref, double *u_h1, char *msg, size_t len)
+{
+    double Uh[HMC_MAX_N];
+    if (!u_h1) return hmc__fail(HMC_ERR_STATE, msg, len, "u_h1 must not be NULL");
+    int rc = hmc_human_rollout(dt, horizon, human, alpha_h, dv, gap, U_m, gap_ref, NULL, Uh, NULL,
+                               msg, len);
+    if (rc == HMC_OK) *u_h1 = Uh[0];
+    return rc;
+}
+
+/* ==== controller ========================================================================== */
+
+size_t hmc_controller_size(void) { return sizeof(hmc_controller); }
+int hmc_max_horizon(void) { return HMC_MAX_HORIZON; }
+
+int hmc_controller_init(hmc_controller *c, const hmc_config *cfg, char *msg, size_t len)
+{
+    if (!c) return hmc__fail(HMC_ERR_STATE, msg, len, "controller must not be NULL");
+    c->initialised = 0;
+    int rc = hmc_config_check(cfg, c->msg, sizeof c->msg);
+    if (rc) {
+        if (msg && len) snprintf(msg, len, "%s", c->msg);
+        return rc;
+    }
+    c->cfg = *cfg;
+    c->n = cfg->horizon - 1;
+    hmc_schedule_init(&c->sched, &cfg->schedule, NULL, 0);
+    c->have_cache = 0;
+    c->n_warm = 0;
+    c->n_last_active = 0;
+    c->msg[0] = '\0';
+    c->initialised = INIT_MAGIC;
+    return HMC_OK;
+}
+
+hmc_controller *hmc_controller_create(const hmc_config *cfg, char *msg, size_t len)
+{
+    int rc = hmc_config_check(cfg, msg, len);
+    if (rc) return NULL;
+    hmc_controller *c = malloc(sizeof *c);
+    if (!c) {
+        hmc__fail(HMC_ERR_STATE, msg, len, "out of memory allocating %zu bytes", sizeof *c);
+        return NULL;
+    }
+    memset(c, 0, sizeof *c);
+    if (hmc_controller_init(c, cfg, msg, len)) {
+        free(c);
+        return NULL;
+    }
+    return c;
+}
+
+void hmc_controller_destroy(hmc_controller *c) { free(c); }
+
+void hmc_controller_reset(hmc_controller *c)
+{
+    if (!c || c->initialised != INIT_MAGIC) return;
+    hmc_schedule_reset(&c->sched);
+    c->have_cache = 0;
+    c->n_warm = 0;
+    c->n_last_active = 0;
+    c->msg[0] = '\0';
+}
+
+void hmc_controller_copy(hmc_controller *dst, const hmc_controller *src)
+{
+    if (dst && src && dst != src) memcpy(dst, src, sizeof *dst);
+}
+
+int hmc_controller_set_takeover(hmc_controller *c, double t_takeover)
+{
+    if (!c || c->initialised != INIT_MAGIC) return HMC_ERR_STATE;
+    if (!isfinite(t_takeover)) {
+        char b[32];
+        return hmc__fail(HMC_ERR_INPUT, c->msg, sizeof c->msg, "t_takeover must be a finite real number, got %s",
+                         hmc__repr(t_takeover, b));
+    }
+    c->cfg.schedule.t_takeover = t_takeover;
+    c->sched.cfg.t_takeover = t_takeover;
+    return HMC_OK;
+}
+
+const char *hmc_last_error(const hmc_controller *c) { return c ? c->msg : "controller is NULL"; }
+
+/* Pointer to the coefficients (n values) of constraint row (kind, step). */
+static const double *row_ptr(const hmc_controller *c, int kind, int step)
+{
+    const int n = c->n;
+    if (kind == KIND_A) return c->Uf + (size_t)step * n;
+    if (kind == KIND_GAP) return c->XUg + (size_t)(step + 1) * n;
+    return c->XUv + (size_t)(step + 1) * n;
+}
+
+/* Condensation of the GMPC for one authority sequence (CondensedGMPC.from_reaction,
+ * Eqs. (34)-(51) with X eliminated), exploiting the structure: with w_i = alpha_h L_i +
+ * alpha_m e_i (W upper triangular, L from Eq. (44)), the shared dynamics (40) give
+ * X_U[s+1] = N_s X_U[s] + B w_s, hence the machine cost's Hessian
+ * H = R_m I + sum_s X_U[s]^T Q_s X_U[s] = R_m I + W^T V with V_i = B^T Z_{i+1} and the adjoint
+ * Z_s = Q_s X_U[s] + N_s^T Z_{s+1} (O(n^2)); W^T V costs n^3/6. Then the Cholesky factor of H,
+ * and the constraint rows of qp.py (fused acceleration Uf_U, gap X_U[.][1], speed V_U), dropping
+ * the rows the machine cannot influence. Returns 0 or -1 (non-finite / not positive definite). */
+static int cache_build(hmc_controller *c, const double *alpha)
+{
+    const hmc_config *cfg = &c->cfg;
+    const int n = c->n;
+    const double dt = cfg->dt;
+    hmc_gains *g = &c->g;
+    c->have_cache = 0;
+    if (gains_build(g, dt, n, alpha, &cfg->human)) return -1;
+    double *W = c->W;
+    double *Phi0 = c->sw.zy, *Phi1 = c->sw.fused;   /* running F-map Phi_{i+1} (2 x n) */
+    for (int j = 0; j < n; ++j) Phi0[j] = Phi1[j] = 0.0;
+    for (int i = n - 1; i >= 0; --i) {
+        /* L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i + alpha_m e_i */
+        double *wi = W + (size_t)i * n;
+        const double a = alpha[i], aT = a * g->T[i];
+        for (int j = 0; j < i; ++j) wi[j] = 0.0;
+        wi[i] = a * g->P[i] + (1.0 - a);
+        for (int j = i + 1; j < n; ++j) wi[j] = aT * Phi0[j];
+        /* Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)) */
+        const double n00 = g->n00[i], n01 = g->n01[i];
+        for (int j = i + 1; j < n; ++j) {
+            const double p0 = Phi0[j], p1 = Phi1[j];
+            Phi0[j] = n00 * p0 + dt * p1;
+            Phi1[j] = n01 * p0 + p1;
+        }
+        Phi0[i] = g->c0[i];
+        Phi1[i] = g->c1[i];
+    }
+    /* forward: Uf_U[s] = alpha_h K_h[s] X_U[s] + w_s; X_U[s+1] = A X_U[s] + B Uf_U[s]; V_U */
+    double *XUd = c->scratch, *V = c->scratch + (size_t)(n + 1) * n;
+    double *XUg = c->XUg, *XUv = c->XUv, *Uf = c->Uf;
+    for (int j = 0; j < n; ++j) XUd[j] = XUg[j] = XUv[j] = 0.0;
+    for (int s = 0; s < n; ++s) {
+        const double ak0 = alpha[s] * g->k0[s], ak1 = alpha[s] * g->k1[s];
+        const double *xd = XUd + (size_t)s * n, *xg = XUg + (size_t)s * n, *xv = XUv + (size_t)s * n;
+        const double *ws = W + (size_t)s * n;
+        double *uf = Uf + (size_t)s * n;
+        double *xd1 = XUd + (size_t)(s + 1) * n, *xg1 = XUg + (size_t)(s + 1) * n, *xv1 = XUv + (size_t)(s + 1) * n;
+        for (int j = 0; j < n; ++j) {
+            const double f = ak0 * xd[j] + ak1 * xg[j] + ws[j];
+            uf[j] = f;
+            xd1[j] = xd[j] - dt * f;
+            xg1[j] = xg[j] + dt * xd[j];
+            xv1[j] = xv[j] + dt * f;
+        }
+    }
+    /* adjoint: Z_s = Q_s X_U[s] + N_s^T Z_{s+1}, s = n..1; V_{s-1} = B^T Z_s = -dt Z_s[0] */
+    const hmc_weights *mw = &cfg->machine;
+    double *z0 = c->sw.zy, *z1 = c->sw.fused;
+    for (int s = n; s >= 1; --s) {
+        const double qv = s == n ? mw->q_v_terminal : mw->q_v;
+        const double qg = s == n ? mw->q_g_terminal : mw->q_g;
+        const double *xd = XUd + (size_t)s * n, *xg = XUg + (size_t)s * n;
+        double *vrow = V + (size_t)(s - 1) * n;
+        if (s == n) {
+            for (int j = 0; j < n; ++j) {
+                z0[j] = qv * xd[j];
+                z1[j] = qg * xg[j];
+                vrow[j] = -dt * z0[j];
+            }
+        } else {
+            const double n00 = g->n00[s], n01 = g->n01[s];
+            for (int j = 0; j < n; ++j) {
+                const double a0 = z0[j], a1 = z1[j];
+                z0[j] = qv * xd[j] + n00 * a0 + dt * a1;
+                z1[j] = qg * xg[j] + n01 * a0 + a1;
+                vrow[j] = -dt * z0[j];
+            }
+        }
+    }
+    /* H = R_m I + W^T V (upper triangle; W upper triangular), mirrored, then Cholesky */
+    double *H = c->Lh;
+    for (size_t k = 0; k < (size_t)n * n; ++k) H[k] = 0.0;
+    for (int i = 0; i < n; ++i) {
+        const double *wi = W + (size_t)i * n, *vi = V + (size_t)i * n;
+        for (int mcol = i; mcol < n; ++mcol) {
+            const double wv = wi[mcol];
+            if (wv == 0.0) continue;
+            double *hm = H + (size_t)mcol * n;
+            for (int col = mcol; col < n; ++col) hm[col] += wv * vi[col];
+        }
+    }
+    for (int mcol = 0; mcol < n; ++mcol) {
+        H[(size_t)mcol * n + mcol] += mw->r;
+        for (int col = mcol + 1; col < n; ++col) H[(size_t)col * n + mcol] = H[(size_t)mcol * n + col];
+    }
+    if (hmc_cholesky(H, n, n)) return -1;
+    /* constraint rows (ConstraintMatrices.build): fused acceleration, gap, speed */
+    const hmc_constraints *cn = &cfg->cons;
+    c->kind_on[KIND_A] = isfinite(cn->a_min) || isfinite(cn->a_max);
+    c->kind_on[KIND_GAP] = isfinite(cn->gap_min);
+    c->kind_on[KIND_V] = isfinite(cn->v_min) || isfinite(cn->v_max);
+    c->m = 0;
+    c->n_kinds = 0;
+    for (int k = 0; k < 3; ++k) {
+        int live_rows = 0;
+        for (int i = 0; i < n; ++i) {
+            c->row_of[k][i] = -1;
+            if (!c->kind_on[k]) continue;
+            const double *a = row_ptr(c, k, i);
+            double amax = 0.0, ss = 0.0;
+            for (int j = 0; j < n; ++j) {
+                amax = fmax(amax, fabs(a[j]));
+                ss += a[j] * a[j];
+            }
+            if (!isfinite(ss)) return -1;
+            if (amax < DROP_TOL) continue;
+            c->row_of[k][i] = c->m;
+            c->row_kind[c->m] = k;
+            c->row_step[c->m] = i;
+            c->row_norm[c->m] = sqrt(ss);
+            c->m++;
+            live_rows++;
+        }
+        c->kind_slack[k] = live_rows ? c->n_kinds++ : -1;
+    }
+    memcpy(c->g.alpha, alpha, sizeof(double) * (size_t)n);
+    c->have_cache = 1;
+    return 0;
+}
+
+/* Linear part of all QP rows at U (hmc_qp_rowval_fn): the fused accelerations Uf_U U, then the
+ * pair dynamics (12) from zero for the gap and speed rows (O(n^2) instead of O(m n)). */
+static void rowval(const void *ctx, const double *U, double *val)
+{
+    const hmc_controller *c = ctx;
+    const int n = c->n;
+    const double dt = c->cfg.dt;
+    double dv = 0.0, gp = 0.0, v = 0.0;
+    for (int s = 0; s < n; ++s) {
+        const double *uf = c->Uf + (size_t)s * n;
+        double f = 0.0;
+        for (int j = 0; j < n; ++j) f += uf[j] * U[j];
+        gp += dt * dv;
+        dv -= dt * f;
+        v += dt * f;
+        int j;
+        if ((j = c->row_of[KIND_A][s]) >= 0) val[j] = f;
+        if ((j = c->row_of[KIND_GAP][s]) >= 0) val[j] = gp;
+        if ((j = c->row_of[KIND_V][s]) >= 0) val[j] = v;
+    }
+}
+
+/* Active-set code helpers: ((kind + 1) HMC_MAX_N + step) 2 + side. */
+static int sem_code(int kind, int step, int side) { return ((kind + 1) * HMC_MAX_N + step) * 2 + side; }
+static void sem_decode(int code, int *kind, int *step, int *side)
+{
+    *side = code & 1;
+    *kind = (code >> 1) / HMC_MAX_N - 1;
+    *step = (code >> 1) % HMC_MAX_N;
+}
+
+static int cmp_int(const void *a, const void *b)
+{
+    const int x = *(const int *)a, y = *(const int *)b;
+    return (x > y) - (x < y);
+}
+
+int hmc_step(hmc_controller *c, double t, double speed, double pred_speed, double gap,
+             double u_driver, int have_driver, const double *preview, hmc_result *res)
+{
+    if (!c || c->initialised != INIT_MAGIC) return HMC_ERR_STATE;
+    char *msg = c->msg;
+    const size_t len = sizeof c->msg;
+    if (!res) return hmc__fail(HMC_ERR_STATE, msg, len, "result must not be NULL");
+    const hmc_config *cfg = &c->cfg;
+    const int n = c->n;
+    const double dt = cfg->dt;
+    int rc;
+    /* --- validate everything before touching the state --- */
+    if ((rc = check_finite_input("t", t, msg, len))) return rc;
+    if ((rc = check_finite_input("speed", speed, msg, len))) return rc;
+    if ((rc = check_finite_input("pred_speed", pred_speed, msg, len))) return rc;
+    if ((rc = check_finite_input("gap", gap, msg, len))) return rc;
+    if (have_driver && (rc = check_finite_input("u_driver", u_driver, msg, len))) return rc;
+    if (preview && (rc = check_array("preview", preview, n, -INFINITY, INFINITY, msg, len))) return rc;
+    /* --- 1. authority over the horizon (schedule updated on a copy, committed on success) --- */
+    hmc_schedule sched = c->sched;
+    hmc_schedule_update(&sched, t, gap);
+    double alpha[HMC_MAX_N];
+    if (hmc_schedule_horizon(&sched, t, dt, n, alpha))
+        return hmc__fail(HMC_ERR_NUMERIC, msg, len, "schedule gave alpha_h outside [0, 1] at t = %g", t);
+    /* --- 2. condensation for this alpha (cached), warm start shifted when alpha changed --- */
+    hmc_step_work *sw = &c->sw;
+    int n_warm = c->n_warm;
+    int *warm_sem = sw->warm_new;
+    memcpy(warm_sem, c->warm, sizeof(int) * (size_t)n_warm);
+    if (!c->have_cache || memcmp(alpha, c->g.alpha, sizeof(double) * (size_t)n) != 0) {
+        if (cache_build(c, alpha))
+            return hmc__fail(HMC_ERR_NUMERIC, msg, len,
+                             "condensed GMPC is not finite or not positive definite (extreme parameters)");
+        int k = 0;   /* ConstrainedGMPC.shifted_sense: step i takes the flag of step i + 1 */
+        for (int i = 0; i < n_warm; ++i) {
+            int kind, step, side;
+            sem_decode(warm_sem[i], &kind, &step, &side);
+            if (step >= 1) warm_sem[k++] = sem_code(kind, step - 1, side);
+        }
+        n_warm = k;
+    }
+    const hmc_gains *g = &c->g;
+    const double g_h = cfg->human.gap_ref, g_m = cfg->machine.gap_ref;
+    /* --- 3. the parameter part (U = 0) of the prediction: x = X_U U + X_p p --- */
+    double *x0d = sw->x0d, *x0g = sw->x0g, *v0 = sw->v0, *fused0 = sw->fused0;
+    x0d[0] = pred_speed - speed;
+    x0g[0] = gap;
+    v0[0] = speed;
+    for (int i = 0; i < n; ++i) {
+        const double uh0 = g->k0[i] * x0d[i] + g->k1[i] * x0g[i] + g_h * g->ell[i];
+        const double f0 = alpha[i] * uh0;
+        fused0[i] = f0;
+        x0d[i + 1] = x0d[i] - dt * f0 + (preview ? dt * preview[i] : 0.0);
+        x0g[i + 1] = x0g[i] + dt * x0d[i];
+        v0[i + 1] = v0[i] + dt * f0;
+    }
+    /* gradient f = Fp p = W^T y with y_i = B^T z_{i+1}, z_s = Q_s (x0_s - x_m^ref) + N_s^T z_{s+1} */
+    const hmc_weights *mw = &cfg->machine;
+    double *y = sw->zy, *f = sw->c;
+    {
+        double z0 = 0.0, z1 = 0.0;
+        for (int s = n; s >= 1; --s) {
+            const double qv = s == n ? mw->q_v_terminal : mw->q_v;
+            const double qg = s == n ? mw->q_g_terminal : mw->q_g;
+            const double ed = x0d[s], eg = x0g[s] - g_m;
+            if (s == n) {
+                z0 = qv * ed;
+                z1 = qg * eg;
+            } else {
+                const double a0 = z0, a1 = z1;
+                z0 = qv * ed + g->n00[s] * a0 + dt * a1;
+                z1 = qg * eg + g->n01[s] * a0 + a1;
+            }
+            y[s - 1] = -dt * z0;
+        }
+        for (int j = 0; j < n; ++j) f[j] = 0.0;
+        for (int i = 0; i < n; ++i) {
+            const double *wi = c->W + (size_t)i * n;
+            const double yi = y[i];
+            for (int j = i; j < n; ++j) f[j] += wi[j] * yi;
+        }
+    }
+    /* --- 4. the constrained QP (ConstrainedGMPC.solve) --- */
+    const hmc_constraints *cn = &cfg->cons;
+    const double klo[3] = {cn->a_min, cn->gap_min, cn->v_min};
+    const double khi[3] = {cn->a_max, INFINITY, cn->v_max};
+    const double *rows[HMC_QP_MAX_M];
+    for (int j = 0; j < c->m; ++j) {
+        const int k = c->row_kind[j], i = c->row_step[j];
+        const double shift = k == KIND_A ? fused0[i] : k == KIND_GAP ? x0g[i + 1] : v0[i + 1];
+        sw->lo[j] = klo[k] - shift;
+        sw->hi[j] = khi[k] - shift;
+        sw->row_slack[j] = c->kind_slack[k];
+        rows[j] = row_ptr(c, k, i);
+    }
+    for (int i = 0; i < n + 3; ++i) {
+        sw->lb[i] = cn->u_min;
+        sw->ub[i] = cn->u_max;
+    }
+    hmc_qp_problem P = {0};
+    P.nb = n;
+    P.ns = 0;
+    P.L = c->Lh;
+    P.ldl = n;
+    P.slack_w = SLACK_QUAD;
+    P.c = f;
+    P.lb = sw->lb;
+    P.ub = sw->ub;
+    P.m = c->m;
+    P.rows = rows;
+    P.row_norm = c->row_norm;
+    P.lo = sw->lo;
+    P.hi = sw->hi;
+    P.row_slack = NULL;
+    P.rowval = rowval;
+    P.ctx = c;
+    int nq = 0;
+    for (int i = 0; i < n_warm; ++i) {
+        int kind, step, side;
+        sem_decode(warm_sem[i], &kind, &step, &side);
+        if (kind == KIND_BOUND) {
+            sw->warm_qp[nq++] = HMC_QP_CODE(step, side);
+        } else if (c->row_of[kind][step] >= 0) {
+            sw->warm_qp[nq++] = HMC_QP_CODE(n + c->row_of[kind][step], side);
+        }
+    }
+    hmc_qp_work *qp = &c->qp;
+    int status = HMC_STATUS_OPTIMAL;
+    hmc_qp_solve(&P, qp, sw->warm_qp, nq);
+    double slack[3] = {0.0, 0.0, 0.0};
+    int n_act = 0;
+    int *act = sw->warm_qp;    /* reused: semantic codes of the active set */
+    if (qp->status == HMC_QP_OPTIMAL) {
+        for (int j = 0; j < qp->q; ++j) {
+            if (!(qp->u[j] > ACTIVE_TOL)) continue;
+            const int k = qp->active[j] >> 1, side = qp->active[j] & 1;
+            act[n_act++] = k < n ? sem_code(KIND_BOUND, k, side)
+                                 : sem_code(c->row_kind[k - n], c->row_step[k - n], side);
+        }
+    } else {
+        /* _solve_soft: one slack per kind, exact L1 penalty rho plus SLACK_QUAD quadratic */
+        status = HMC_STATUS_SOFTENED;
+        const int ns = c->n_kinds;
+        for (int k = 0; k < ns; ++k) {
+            f[n + k] = cn->soft_penalty;
+            sw->lb[n + k] = 0.0;
+            sw->ub[n + k] = INFINITY;
+        }
+        P.ns = ns;
+        P.row_slack = sw->row_slack;
+        hmc_qp_solve(&P, qp, NULL, 0);
+        if (qp->status == HMC_QP_OPTIMAL && all_finite(qp->x, n + ns)) {
+            for (int j = 0; j < qp->q; ++j) {
+                const int k = qp->active[j] >> 1;
+                if (k < n && qp->u[j] > ACTIVE_TOL) act[n_act++] = sem_code(KIND_BOUND, k, qp->active[j] & 1);
+            }
+            for (int k = 0; k < 3; ++k)
+                if (c->kind_slack[k] >= 0) slack[k] = qp->x[n + c->kind_slack[k]];
+        } else {
+            status = HMC_STATUS_FALLBACK;
+        }
+    }
+    hmc_result out;
+    memset(&out, 0, sizeof out);
+    double *U = out.machine_plan;
+    if (status == HMC_STATUS_FALLBACK) {
+        const double brake = isfinite(cn->u_min) ? cn->u_min : FALLBACK_BRAKE;
+        for (int i = 0; i < n; ++i) U[i] = brake;
+    } else {
+        memcpy(U, qp->x, sizeof(double) * (size_t)n);
+    }
+    /* --- 5. predictions along the solution, fusion (Eq. (6)) --- */
+    gains_rollout(g, x0d[0], gap, U, g_h, preview, out.human_plan, out.states_dv, out.states_gap, out.plan);
+    int n_viol = 0;
+    {
+        double v = speed;
+        for (int i = 0; i < n; ++i) {
+            const double fu = out.plan[i];
+            v += dt * fu;
+            if (c->kind_on[KIND_A] && (fu < cn->a_min - VIOLATION_TOL || fu > cn->a_max + VIOLATION_TOL)) n_viol++;
+            if (c->kind_on[KIND_GAP] && out.states_gap[i + 1] < cn->gap_min - VIOLATION_TOL) n_viol++;
+            if (c->kind_on[KIND_V] && (v < cn->v_min - VIOLATION_TOL || v > cn->v_max + VIOLATION_TOL)) n_viol++;
+        }
+    }
+    out.n = n;
+    memcpy(out.alphas, alpha, sizeof(double) * (size_t)n);
+    out.u_m = U[0];
+    out.u_h_pred = out.human_plan[0];
+    out.u_driver = have_driver ? u_driver : out.u_h_pred;
+    out.alpha_h = alpha[0];
+    out.u = alpha[0] * out.u_driver + (1.0 - alpha[0]) * out.u_m;
+    out.status = status;
+    out.n_active = n_act;
+    out.n_violated = n_viol;
+    out.iterations = qp->iterations;
+    out.slack_a = slack[KIND_A];
+    out.slack_gap = slack[KIND_GAP];
+    out.slack_v = slack[KIND_V];
+    if (!isfinite(out.u) || !all_finite(U, n) || !all_finite(out.plan, n) || !all_finite(out.human_plan, n) ||
+        !all_finite(out.states_dv, n + 1) || !all_finite(out.states_gap, n + 1))
+        return hmc__fail(HMC_ERR_NUMERIC, msg, len, "controller output is not finite (extreme inputs)");
+    /* --- commit --- */
+    qsort(act, (size_t)n_act, sizeof(int), cmp_int);
+    c->sched = sched;
+    if (status == HMC_STATUS_OPTIMAL) {
+        memcpy(c->warm, act, sizeof(int) * (size_t)n_act);
+        c->n_warm = n_act;
+    } else {
+        c->n_warm = 0;   /* qp.py resets the working set after a failed hard solve */
+    }
+    memcpy(c->last_active, act, sizeof(int) * (size_t)n_act);
+    c->n_last_active = n_act;
+    c->msg[0] = '\0';
+    *res = out;
+    return HMC_OK;
+}
+
+int hmc_active_count(const hmc_controller *c)
+{
+    return (c && c->initialised == INIT_MAGIC) ? c->n_last_active : 0;
+}
+
+int hmc_active_name(const hmc_controller *c, int i, char *buf, size_t len)
+{
+    if (!c || c->initialised != INIT_MAGIC || !buf || len == 0) return HMC_ERR_STATE;
+    if (i < 0 || i >= c->n_last_active) {
+        buf[0] = '\0';
+        return HMC_ERR_INPUT;
+    }
+    int kind, step, side;
+    sem_decode(c->last_active[i], &kind, &step, &side);
+    static const char *const label[4] = {"u", "a", "gap", "v"};
+    if (kind == KIND_GAP) snprintf(buf, len, "gap_min[%d]", step);
+    else snprintf(buf, len, "%s_%s[%d]", label[kind + 1], side ? "max" : "min", step);
+    return HMC_OK;
+}

@@ -1,0 +1,361 @@
+/*
+ * hmc_qp.c -- Goldfarb-Idnani dual active-set QP (see hmc_qp.h). C99, no allocation.
+ */
+#include "hmc_qp.h"
+
+#include <math.h>
+#include <string.h>
+
+/* A multiplier ratio step counts as blocking only for r_j above this (scaled by |r|). */
+#define DUAL_RATIO_TOL 1e-14
+
+int hmc_cholesky(double *A, int n, int lda)
+{
+    for (int j = 0; j < n; ++j) {
+        double *rj = A + (size_t)j * lda;
+        double s = rj[j];
+        for (int k = 0; k < j; ++k) s -= rj[k] * rj[k];
+        if (!(s > 0.0) || !isfinite(s)) return -1;
+        double ljj = sqrt(s);
+        rj[j] = ljj;
+        for (int i = j + 1; i < n; ++i) {
+            double *ri = A + (size_t)i * lda;
+            double t = ri[j];
+            for (int k = 0; k < j; ++k) t -= ri[k] * rj[k];
+            ri[j] = t / ljj;
+        }
+        for (int k = j + 1; k < n; ++k) rj[k] = 0.0;
+    }
+    return 0;
+}
+
+/* ---- triangular solves with G = blockdiag(L L^T, w I) ------------------------------------ */
+
+/* v := L^{-1} v in place on the base part, starting at the first nonzero index `first`. */
+static void fwd_solve(const hmc_qp_problem *P, double *v, int first)
+{
+    const int nb = P->nb;
+    for (int i = first; i < nb; ++i) {
+        const double *li = P->L + (size_t)i * P->ldl;
+        double s = v[i];
+        for (int k = first; k < i; ++k) s -= li[k] * v[k];
+        v[i] = s / li[i];
+    }
+    const double sw = sqrt(P->slack_w);
+    for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
+}
+
+/* v := L^{-T} v in place. */
+static void bwd_solve(const hmc_qp_problem *P, double *v)
+{
+    const int nb = P->nb;
+    for (int i = nb - 1; i >= 0; --i) {
+        const double *li = P->L + (size_t)i * P->ldl;
+        double xi = v[i] / li[i];
+        v[i] = xi;
+        for (int k = 0; k < i; ++k) v[k] -= li[k] * xi;
+    }
+    const double sw = sqrt(P->slack_w);
+    for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
+}
+
+/* ---- constraints ------------------------------------------------------------------------ */
+
+static int nvars(const hmc_qp_problem *P) { return P->nb + P->ns; }
+
+/* Right-hand side b of constraint `code` in the form n^T z >= b. */
+static double con_rhs(const hmc_qp_problem *P, int code)
+{
+    const int k = code >> 1, side = code & 1, nv = nvars(P);
+    if (k < nv) return side ? -P->ub[k] : P->lb[k];
+    return side ? -P->hi[k - nv] : P->lo[k - nv];
+}
+
+/* Is constraint `code` present (finite bound)? */
+static int con_exists(const hmc_qp_problem *P, int code)
+{
+    const int k = code >> 1, nv = nvars(P);
+    if (code < 0 || k >= nv + P->m) return 0;
+    return isfinite(con_rhs(P, code));
+}
+
+/* n^T z for constraint `code`; rowv is a_j^T z_b when known (else NAN to compute it). */
+static double con_dot(const hmc_qp_problem *P, int code, const double *z, double rowv)
+{
+    const int k = code >> 1, side = code & 1, nv = nvars(P);
+    if (k < nv) return side ? -z[k] : z[k];
+    const int j = k - nv;
+    if (isnan(rowv)) {
+        const double *a = P->rows[j];
+        rowv = 0.0;
+        for (int i = 0; i < P->nb; ++i) rowv += a[i] * z[i];
+    }
+    double s = side ? -rowv : rowv;
+    if (P->row_slack) s += z[P->nb + P->row_slack[j]];
+    return s;
+}
+
+/* v := L^{-1} n for constraint `code` (full nv vector). */
+static void con_solve(const hmc_qp_problem *P, int code, double *v)
+{
+    const int k = code >> 1, side = code & 1, nv = nvars(P);
+    const double sg = side ? -1.0 : 1.0;
+    memset(v, 0, sizeof(double) * (size_t)nv);
+    if (k < nv) {
+        v[k] = sg;
+        fwd_solve(P, v, k < P->nb ? k : P->nb);
+        return;
+    }
+    const int j = k - nv;
+    const double *a = P->rows[j];
+    int first = P->nb;
+    for (int i = 0; i < P->nb; ++i) {
+        v[i] = sg * a[i];
+        if (first == P->nb && a[i] != 0.0) first = i;
+    }
+    if (P->row_slack) v[P->nb + P->row_slack[j]] = 1.0;
+    fwd_solve(P, v, first);
+}
+
+static double dot(const double *a, const double *b, int n)
+{
+    double s = 0.0;
+    for (int i = 0; i < n; ++i) s += a[i] * b[i];
+    return s;
+}
+
+/* d = Q1^T v, y = v - Q1 d, twice (classical Gram-Schmidt with re-orthogonalisation). */
+static void project(hmc_qp_work *w, int nv, const double *v)
+{
+    const int q = w->q;
+    memcpy(w->y, v, sizeof(double) * (size_t)nv);
+    for (int j = 0; j < q; ++j) w->d[j] = 0.0;
+    for (int pass = 0; pass < 2; ++pass) {
+        for (int j = 0; j < q; ++j) {
+            const double *qj = w->Q + (size_t)j * nv;
+            double c = dot(qj, w->y, nv);
+            w->d[j] += c;
+            w->t[j] = c;
+        }
+        for (int j = 0; j < q; ++j) {
+            const double *qj = w->Q + (size_t)j * nv;
+            const double c = w->t[j];
+            for (int i = 0; i < nv; ++i) w->y[i] -= c * qj[i];
+        }
+    }
+}
+
+/* r = R^{-1} d (upper triangular back substitution, q x q). */
+static void r_solve(const hmc_qp_work *w, int nv, const double *d, double *r)
+{
+    for (int i = w->q - 1; i >= 0; --i) {
+        double s = d[i];
+        for (int j = i + 1; j < w->q; ++j) s -= w->R[(size_t)j * nv + i] * r[j];
+        r[i] = s / w->R[(size_t)i * nv + i];
+    }
+}
+
+/* t = R^{-T} b (forward substitution). */
+static void rt_solve(const hmc_qp_work *w, int nv, const double *b, double *t)
+{
+    for (int i = 0; i < w->q; ++i) {
+        const double *ri = w->R + (size_t)i * nv;   /* column i */
+        double s = b[i];
+        for (int j = 0; j < i; ++j) s -= ri[j] * t[j];
+        t[i] = s / ri[i];
+    }
+}
+
+/* Append constraint `code` with projection (w->d, w->y, |y| = ny) and multiplier u. */
+static void add_active(hmc_qp_work *w, int nv, int code, double ny, double u)
+{
+    const int q = w->q;
+    double *qc = w->Q + (size_t)q * nv;
+    for (int i = 0; i < nv; ++i) qc[i] = w->y[i] / ny;
+    double *rc = w->R + (size_t)q * nv;
+    for (int i = 0; i < q; ++i) rc[i] = w->d[i];
+    rc[q] = ny;
+    w->active[q] = code;
+    w->u[q] = u;
+    w->state[code >> 1] = (signed char)(1 + (code & 1));
+    w->q = q + 1;
+}
+
+/* Remove the active constraint at position l, restoring V = Q1 R by Givens rotations. */
+static void drop_active(hmc_qp_work *w, int nv, int l)
+{
+    const int q = w->q;
+    w->state[w->active[l] >> 1] = 0;
+    for (int j = l; j < q - 1; ++j) {
+        memcpy(w->R + (size_t)j * nv, w->R + (size_t)(j + 1) * nv, sizeof(double) * (size_t)(j + 2));
+        w->active[j] = w->active[j + 1];
+        w->u[j] = w->u[j + 1];
+    }
+    for (int j = l; j < q - 1; ++j) {
+        double a = w->R[(size_t)j * nv + j], b = w->R[(size_t)j * nv + j + 1];
+        double h = hypot(a, b);
+        double c = h > 0.0 ? a / h : 1.0, s = h > 0.0 ? b / h : 0.0;
+        w->R[(size_t)j * nv + j] = h;
+        w->R[(size_t)j * nv + j + 1] = 0.0;
+        for (int col = j + 1; col < q - 1; ++col) {
+            double *rc = w->R + (size_t)col * nv;
+            double r1 = rc[j], r2 = rc[j + 1];
+            rc[j] = c * r1 + s * r2;
+            rc[j + 1] = -s * r1 + c * r2;
+        }
+        double *qa = w->Q + (size_t)j * nv, *qb = w->Q + (size_t)(j + 1) * nv;
+        for (int i = 0; i < nv; ++i) {
+            double p1 = qa[i], p2 = qb[i];
+            qa[i] = c * p1 + s * p2;
+            qb[i] = -s * p1 + c * p2;
+        }
+    }
+    w->q = q - 1;
+}
+
+/* Equality-constrained minimiser on the current active set: multipliers into w->u and
+ * x = x0 + L^{-T} Q1 R^{-T} (b - N^T x0). */
+static void solve_on_active(const hmc_qp_problem *P, hmc_qp_work *w)
+{
+    const int nv = nvars(P), q = w->q;
+    for (int j = 0; j < q; ++j)
+        w->v[j] = con_rhs(P, w->active[j]) - con_dot(P, w->active[j], w->x0, NAN);
+    rt_solve(w, nv, w->v, w->t);
+    r_solve(w, nv, w->t, w->u);
+    memset(w->y, 0, sizeof(double) * (size_t)nv);
+    for (int j = 0; j < q; ++j) {
+        const double *qj = w->Q + (size_t)j * nv;
+        for (int i = 0; i < nv; ++i) w->y[i] += w->t[j] * qj[i];
+    }
+    bwd_solve(P, w->y);
+    for (int i = 0; i < nv; ++i) w->x[i] = w->x0[i] + w->y[i];
+}
+
+/* Evaluate all constraints not active at w->x; return the code of the most violated one
+ * (largest normalised violation) or -1 if none is violated beyond tolerance. */
+static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
+{
+    const int nv = nvars(P);
+    int best = -1;
+    double worst = 0.0;
+    for (int k = 0; k < nv; ++k) {
+        if (w->state[k]) continue;
+        for (int side = 0; side < 2; ++side) {
+            double b = side ? -P->ub[k] : P->lb[k];
+            if (!isfinite(b)) continue;
+            double s = (side ? -w->x[k] : w->x[k]) - b;
+            if (s < -HMC_QP_FEAS_TOL * (1.0 + fabs(b)) && s < worst) {
+                worst = s;
+                best = HMC_QP_CODE(k, side);
+                *slack = s;
+            }
+        }
+    }
+    if (P->m == 0) return best;
+    if (P->rowval) {
+        P->rowval(P->ctx, w->x, w->val);
+    } else {
+        for (int j = 0; j < P->m; ++j) w->val[j] = dot(P->rows[j], w->x, P->nb);
+    }
+    for (int j = 0; j < P->m; ++j) {
+        if (w->state[nv + j]) continue;
+        const double sl = P->row_slack ? w->x[P->nb + P->row_slack[j]] : 0.0;
+        const double nrm = P->row_slack ? sqrt(P->row_norm[j] * P->row_norm[j] + 1.0) : P->row_norm[j];
+        for (int side = 0; side < 2; ++side) {
+            double b = side ? -P->hi[j] : P->lo[j];
+            if (!isfinite(b)) continue;
+            double s = (side ? -w->val[j] : w->val[j]) + sl - b;
+            if (s < -HMC_QP_FEAS_TOL * (1.0 + fabs(b)) && s / nrm < worst) {
+                worst = s / nrm;
+                best = HMC_QP_CODE(nv + j, side);
+                *slack = s;
+            }
+        }
+    }
+    return best;
+}
+
+int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n_warm)
+{
+    const int nv = nvars(P);
+    const int max_iter = P->max_iter > 0 ? P->max_iter : 10 * (nv + P->m) + 100;
+    w->q = 0;
+    w->iterations = 0;
+    memset(w->state, 0, (size_t)(nv + P->m));
+
+    /* unconstrained minimiser x0 = -G^{-1} c */
+    for (int i = 0; i < nv; ++i) w->x0[i] = P->c[i];
+    fwd_solve(P, w->x0, 0);
+    for (int i = 0; i < nv; ++i) w->x0[i] = -w->x0[i];
+    bwd_solve(P, w->x0);
+    memcpy(w->x, w->x0, sizeof(double) * (size_t)nv);
+
+    /* warm start: factorise the previous active set, keep it dual feasible */
+    for (int i = 0; i < n_warm && warm; ++i) {
+        const int code = warm[i];
+        if (!con_exists(P, code) || w->state[code >> 1] || w->q >= nv) continue;
+        con_solve(P, code, w->v);
+        project(w, nv, w->v);
+        double ny = sqrt(dot(w->y, w->y, nv)), nvv = sqrt(dot(w->v, w->v, nv));
+        if (!(ny > HMC_QP_DEP_TOL * nvv)) continue;
+        add_active(w, nv, code, ny, 0.0);
+    }
+    while (w->q > 0) {
+        solve_on_active(P, w);
+        int l = -1;
+        double umin = 0.0;
+        for (int j = 0; j < w->q; ++j)
+            if (w->u[j] < umin) { umin = w->u[j]; l = j; }
+        if (l < 0) break;
+        drop_active(w, nv, l);
+        if (w->q == 0) memcpy(w->x, w->x0, sizeof(double) * (size_t)nv);
+    }
+
+    for (;;) {
+        double sp = 0.0;
+        const int p = most_violated(P, w, &sp);
+        if (p < 0) { w->status = HMC_QP_OPTIMAL; return w->status; }
+        con_solve(P, p, w->v);
+        const double nvv = sqrt(dot(w->v, w->v, nv));
+        double up = 0.0;
+        for (;;) {
+            if (++w->iterations > max_iter) { w->status = HMC_QP_MAXITER; return w->status; }
+            project(w, nv, w->v);
+            const double ny2 = dot(w->y, w->y, nv);
+            r_solve(w, nv, w->d, w->r);
+            double rmax = 0.0;
+            for (int j = 0; j < w->q; ++j) rmax = fmax(rmax, fabs(w->r[j]));
+            double t1 = INFINITY;
+            int l = -1;
+            for (int j = 0; j < w->q; ++j) {
+                if (w->r[j] > DUAL_RATIO_TOL * rmax && w->r[j] > 0.0) {
+                    double ratio = w->u[j] / w->r[j];
+                    if (ratio < t1) { t1 = ratio; l = j; }
+                }
+            }
+            const int dependent = !(sqrt(ny2) > HMC_QP_DEP_TOL * nvv);
+            double t2 = INFINITY;
+            if (!dependent) {
+                memcpy(w->z, w->y, sizeof(double) * (size_t)nv);
+                bwd_solve(P, w->z);
+                sp = con_dot(P, p, w->x, NAN) - con_rhs(P, p);
+                t2 = -sp / ny2;
+                if (t2 < 0.0) t2 = 0.0;
+            }
+            const double t = fmin(t1, t2);
+            if (!isfinite(t)) { w->status = HMC_QP_INFEASIBLE; return w->status; }
+            for (int j = 0; j < w->q; ++j) w->u[j] -= t * w->r[j];
+            up += t;
+            if (dependent) {        /* dual step only */
+                drop_active(w, nv, l);
+                continue;
+            }
+            for (int i = 0; i < nv; ++i) w->x[i] += t * w->z[i];
+            if (t2 <= t1) {         /* full step: p becomes active */
+                add_active(w, nv, p, sqrt(ny2), up);
+                break;
+            }
+            drop_active(w, nv, l);  /* partial step: the blocking constraint leaves */
+        }
+    }
+}
