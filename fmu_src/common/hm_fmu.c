@@ -75,43 +75,41 @@ static HmStatus fail(ModelInstance *comp) {
 
 ModelInstance *hm_instantiate(const char *instanceName, const char *token, int fmiVersion,
                               HmEmitFn emit, void *env, void *callbacks, bool loggingOn) {
-    ModelInstance tmp, *comp;
-    memset(&tmp, 0, sizeof tmp);
-    tmp.instanceName = (char *)(instanceName ? instanceName : "?");
-    tmp.fmiVersion = fmiVersion;
-    tmp.emit = emit;
-    tmp.env = env;
-    tmp.callbacks = callbacks;
-    tmp.loggingOn = loggingOn;
-    if (instanceName == NULL || instanceName[0] == '\0') {
-        hm_log(&tmp, HM_ERROR, "logStatusError", "instanceName must be a non-empty string");
-        return NULL;
-    }
-    if (token == NULL || strcmp(token, INSTANTIATION_TOKEN) != 0) {
-        hm_log(&tmp, HM_ERROR, "logStatusError",
-               "instantiation token / GUID must be %s, got %s (wrong model description?)",
-               INSTANTIATION_TOKEN, token ? token : "NULL");
-        return NULL;
-    }
-    comp = (ModelInstance *)calloc(1, sizeof *comp);
+    /* ModelData may be large (the controller): never on the stack, so allocate first */
+    ModelInstance *comp = (ModelInstance *)calloc(1, sizeof *comp);
+    const char *name = (instanceName != NULL && instanceName[0] != '\0') ? instanceName : "?";
     if (comp == NULL) return NULL;
-    comp->instanceName = (char *)malloc(strlen(instanceName) + 1);
+    comp->instanceName = (char *)malloc(strlen(name) + 1);
     if (comp->instanceName == NULL) {
         free(comp);
         return NULL;
     }
-    strcpy(comp->instanceName, instanceName);
+    strcpy(comp->instanceName, name);
     comp->fmiVersion = fmiVersion;
     comp->emit = emit;
     comp->env = env;
     comp->callbacks = callbacks;
     comp->loggingOn = loggingOn;
     comp->state = ST_INSTANTIATED;
+    if (instanceName == NULL || instanceName[0] == '\0') {
+        hm_log(comp, HM_ERROR, "logStatusError", "instanceName must be a non-empty string");
+        goto refuse;
+    }
+    if (token == NULL || strcmp(token, INSTANTIATION_TOKEN) != 0) {
+        hm_log(comp, HM_ERROR, "logStatusError",
+               "instantiation token / GUID must be %s, got %s (wrong model description?)",
+               INSTANTIATION_TOKEN, token ? token : "NULL");
+        goto refuse;
+    }
     comp->t0 = 0.0;
     comp->nSteps = 0;
     comp->dirty = true;
     model_start_values(&comp->d);
     return comp;
+refuse:
+    free(comp->instanceName);
+    free(comp); /* the caller frees the callbacks */
+    return NULL;
 }
 
 void hm_free_instance(ModelInstance *comp) {
@@ -401,15 +399,18 @@ HmStatus hm_set(ModelInstance *comp, const char *fname, HmVarType type, const un
 
 /* ---- FMU states -------------------------------------------------------------------------- */
 
-static uint64_t checksum(const HmSnapshot *s) {
-    HmSnapshot tmp;
-    const unsigned char *p = (const unsigned char *)&tmp;
-    uint64_t h = 1469598103934665603ULL;
+static uint64_t fnv1a(uint64_t h, const unsigned char *p, size_t n) {
     size_t i;
-    memcpy(&tmp, s, sizeof tmp);
-    tmp.checksum = 0;
-    for (i = 0; i < sizeof tmp; i++) h = (h ^ p[i]) * 1099511628211ULL;
+    for (i = 0; i < n; i++) h = (h ^ p[i]) * 1099511628211ULL;
     return h;
+}
+
+/* FNV-1a of the snapshot's bytes except the checksum field (in place: a snapshot may be large). */
+static uint64_t checksum(const HmSnapshot *s) {
+    const unsigned char *p = (const unsigned char *)s;
+    size_t off = offsetof(HmSnapshot, checksum), end = off + sizeof s->checksum;
+    uint64_t h = fnv1a(1469598103934665603ULL, p, off);
+    return fnv1a(h, p + end, sizeof *s - end);
 }
 
 HmStatus hm_get_state(ModelInstance *comp, HmSnapshot **state) {
@@ -486,18 +487,24 @@ HmStatus hm_serialize(ModelInstance *comp, const HmSnapshot *s, unsigned char *b
 }
 
 HmStatus hm_deserialize(ModelInstance *comp, const unsigned char *buf, size_t size, HmSnapshot **state) {
-    HmSnapshot tmp;
-    if (buf == NULL || size != sizeof tmp || state == NULL) {
+    HmSnapshot *tmp;
+    if (buf == NULL || size != sizeof *tmp || state == NULL) {
         hm_log(comp, HM_ERROR, "logStatusError",
-               "deserializeFMUState: size must be %zu bytes, got %zu", sizeof tmp, size);
+               "deserializeFMUState: size must be %zu bytes, got %zu", sizeof *tmp, size);
         return HM_ERROR;
     }
-    memcpy(&tmp, buf, sizeof tmp);
-    if (!snapshot_ok(comp, &tmp, "deserializeFMUState")) return HM_ERROR;
-    if (*state == NULL) {
-        *state = (HmSnapshot *)calloc(1, sizeof tmp);
-        if (*state == NULL) return HM_ERROR;
+    tmp = (HmSnapshot *)malloc(sizeof *tmp);
+    if (tmp == NULL) return HM_ERROR;
+    memcpy(tmp, buf, sizeof *tmp);
+    if (!snapshot_ok(comp, tmp, "deserializeFMUState")) {
+        free(tmp);
+        return HM_ERROR;
     }
-    memcpy(*state, &tmp, sizeof tmp);
+    if (*state != NULL) {
+        memcpy(*state, tmp, sizeof *tmp);
+        free(tmp);
+    } else {
+        *state = tmp;
+    }
     return HM_OK;
 }
