@@ -1,0 +1,123 @@
+"""Subcommands ``hmcacc simulate`` (one scenario) and ``hmcacc reproduce`` (the paper's evaluation).
+
+Registered by :func:`add_parser` (see :data:`hm_controller.cli.SUBCOMMAND_MODULES`). Bad input
+raises :class:`~hm_controller.validation.ParameterError`, which the main CLI maps to exit code 2;
+all inputs are checked and the run completed before any file is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+from pathlib import Path
+
+from ..presets import PRESET_NAMES, get_preset
+from ..schedules import SCHEDULE_NAMES
+from ..validation import ParameterError
+from .drivers import DRIVER_KINDS
+from .scenarios import CASE1_STRATEGIES, CASES, VEHICLE_KINDS
+
+__all__ = ["add_parser", "cmd_simulate", "cmd_reproduce"]
+
+log = logging.getLogger(__name__)
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def add_parser(subparsers) -> None:
+    """Add ``simulate`` and ``reproduce`` to the ``hmcacc`` parser."""
+    p = subparsers.add_parser("simulate", help="simulate one scenario: trajectories CSV + measures JSON",
+                              description="Simulate one scenario of the platoon and write a CSV of all "
+                                          "trajectories and a JSON of the measures of effectiveness.")
+    p.add_argument("--case", default="case2", help=f"scenario: {', '.join(CASES)} (default case2)")
+    p.add_argument("--strategy", default="linear",
+                   help=f"case1 takeover strategy: {', '.join(CASE1_STRATEGIES)} (default linear)")
+    p.add_argument("--schedule", default=None,
+                   help=f"authority schedule: {', '.join(SCHEDULE_NAMES)} (default: the case's own; "
+                        "case1 uses --strategy)")
+    p.add_argument("--alpha-h", type=_float, default=0.3, help="human share of 'constant' (cap of 'gap-aware') [-]")
+    p.add_argument("--t-takeover", type=_float, default=None, help="takeover request time [s]")
+    p.add_argument("--ramp-time", type=_float, default=None, help="linear-gradient ramp time [s]")
+    p.add_argument("--profile", default=None, help="leader speed CSV (columns time,speed) for --case csv")
+    p.add_argument("--duration", type=_float, default=None, help="simulated time [s] (default: the case's)")
+    p.add_argument("--n-cav", type=int, default=None, help="number of CAVs (default: preset)")
+    p.add_argument("--n-upstream", type=int, default=None, help="number of upstream IDM vehicles (default: preset)")
+    p.add_argument("--driver", default="mpc", help=f"driver model of the CAVs: {', '.join(DRIVER_KINDS)}")
+    p.add_argument("--driver-csv", default=None, help="recorded commands CSV (columns time,u or u1..un)")
+    p.add_argument("--reaction-delay", type=_float, default=None, help="driver reaction delay [s]")
+    p.add_argument("--v2v-delay", type=int, default=None, help="V2V delay [steps]")
+    p.add_argument("--packet-loss", type=_float, default=None, help="packet-loss probability [-]")
+    p.add_argument("--vehicle", default="limited", help=f"vehicle model: {', '.join(VEHICLE_KINDS)}")
+    p.add_argument("--actuator-lag", type=_float, default=None, help="actuator time constant [s]")
+    p.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
+    p.add_argument("--seed", type=int, default=0, help="seed of the packet-loss generator")
+    p.add_argument("--csv", default="trajectories.csv", help="trajectory CSV to write")
+    p.add_argument("--json", default="measures.json", help="measures JSON to write")
+    p.set_defaults(func=cmd_simulate)
+
+    q = subparsers.add_parser("reproduce", help="run the paper's five evaluations (figures, CSVs, REPORT.md)",
+                              description="Reproduce Section III.D of the paper: Cases 1-3, the ODD "
+                                          "bisection, figures, CSVs, summary.json and REPORT.md.")
+    q.add_argument("--out", default="results", help="output directory (default results/)")
+    q.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
+    q.add_argument("--no-plots", action="store_true", help="skip the figures")
+    q.set_defaults(func=cmd_reproduce)
+
+
+def cmd_simulate(args) -> int:
+    """``hmcacc simulate``: run, then write the CSV and the JSON atomically."""
+    from .measures import eval_window, summarize
+    from .output import atomic_write_many, json_text, trajectory_csv_text
+    from .scenarios import make_scenario, run_scenario
+
+    preset = get_preset(args.preset)
+    if args.case not in CASES:
+        raise ParameterError(f"case must be one of {', '.join(CASES)}, got {args.case!r}")
+    if args.case == "csv" and args.profile is None:
+        raise ParameterError("case csv needs a leader profile CSV (--profile)")
+    if args.driver == "recorded" and args.driver_csv is None:
+        raise ParameterError("driver 'recorded' needs a CSV of commands (--driver-csv)")
+    if Path(args.csv).resolve() == Path(args.json).resolve():
+        raise ParameterError(f"--csv and --json must be different files, got {args.csv!r} twice")
+    scen = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h,
+                         strategy=args.strategy, profile=args.profile, duration=args.duration,
+                         t_takeover=args.t_takeover, ramp_time=args.ramp_time)
+    res = run_scenario(preset, scen, n_cav=args.n_cav, n_upstream=args.n_upstream, driver=args.driver,
+                       driver_csv=args.driver_csv, reaction_delay=args.reaction_delay,
+                       v2v_delay=args.v2v_delay, packet_loss=args.packet_loss, vehicle=args.vehicle,
+                       actuator_lag=args.actuator_lag, seed=args.seed)
+    window = None
+    c2 = preset.case2
+    if args.case == "case2" and math.isinf(c2.n_periods) and res.collision is None:
+        window = eval_window(res.t, res.t[-1], min(c2.eval_periods * c2.period, res.t[-1]))
+    meas = summarize(res, window=window, gap_safe=preset.gap_safe, hard_brake=preset.hard_brake,
+                     ttc_threshold=preset.ttc_threshold, v_ref=float(res.v[0, 0]),
+                     speed_threshold=c2.speed_threshold)
+    meta = dict(res.meta)
+    meta.update({k: v for k, v in vars(args).items() if k not in ("func",) and not callable(v)})
+    out = {"scenario": meta, "measures": meas}
+    atomic_write_many({args.csv: trajectory_csv_text(res), args.json: json_text(out)})
+    msg = f"{scen.name}: {res.t.size - 1} steps, Θ_max={meas['theta_max']}, min gap {meas['min_gap_cav']:.2f} m"
+    if res.collision is not None:
+        c = res.collision
+        msg += f"; COLLISION at t={c.time:.2f} s (vehicle {c.follower} hit {c.follower - 1})"
+    sys.stderr.write(msg + f"\nwrote {args.csv} and {args.json}\n")
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    """``hmcacc reproduce``: all five evaluations into ``--out``."""
+    from .reproduce import reproduce
+    preset = get_preset(args.preset)
+    summary = reproduce(preset, Path(args.out), plots=not args.no_plots)
+    held = sum(1 for c in summary["claims"].values() if c["holds"])
+    sys.stderr.write(f"{held}/{len(summary['claims'])} claims hold; wrote {args.out}/REPORT.md "
+                     f"and summary.json in {summary['runtime_s']:.1f} s\n")
+    return 0

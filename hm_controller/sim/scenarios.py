@@ -1,0 +1,234 @@
+"""The paper's test scenarios (Section III.B) built from a :class:`~hm_controller.presets.Preset`.
+
+* Case 1: leader at the cruise speed (paper: 10 m/s); takeover at ``t_takeover`` by a linear
+  gradient, a constant 30 % human share, or a direct takeover. The platoon starts at the CACC gap
+  (the equilibrium of ``alpha_h = 0``).
+* Case 2: sinusoidal leader speed; constant ``alpha_h``, platoon at its equilibrium.
+* Case 3: hard brake of the leader; constant ``alpha_h``, platoon at its equilibrium.
+* ``csv``: any leader speed profile from a CSV (``time``, ``speed``), with any schedule.
+
+Every CAV starts at the equilibrium gap of the authority in use at ``t = 0``
+(:func:`~hm_controller.sim.platoon.initial_conditions`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..presets import Preset
+from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, LinearGradient,
+                         make_schedule)
+from ..validation import ParameterError, check_range
+from .drivers import DriverModel, load_recorded_commands
+from .leader import ConstantSpeed, HardBrake, SinusoidSpeed, SpeedProfile, load_speed_profile
+from .platoon import PlatoonSpec, SimResult, initial_conditions, simulate_platoon
+from .vehicles import VehicleModel
+
+__all__ = ["CASES", "CASE1_STRATEGIES", "VEHICLE_KINDS", "StepTakeover", "Scenario", "case1",
+           "case2", "case3", "csv_case", "build_spec", "run_scenario", "make_scenario"]
+
+CASES = ("case1", "case2", "case3", "csv")
+CASE1_STRATEGIES = ("linear", "constant", "direct")
+VEHICLE_KINDS = ("limited", "double-integrator")
+
+
+class StepTakeover(AuthoritySchedule):
+    """``alpha_h = 0`` before the takeover request ``t_takeover`` [s], ``value`` [-] after.
+
+    Case 1's constant allocation (``value = 0.3``); ``value = 1`` is the direct takeover.
+    """
+
+    def __init__(self, t_takeover: float, value: float):
+        self._direct = DirectTakeover(t_takeover)
+        self.value = check_range("alpha_h", value, 0.0, 1.0)
+
+    def alpha_h(self, t: float) -> float:
+        return self.value * self._direct.alpha_h(t)
+
+    def __repr__(self):
+        return f"StepTakeover(t_takeover={self._direct.t_takeover}, value={self.value})"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A leader profile, a duration and an authority schedule.
+
+    Attributes
+    ----------
+    name : str
+        Label (e.g. ``"case2 alpha_h=0.3"``).
+    case : str
+        One of :data:`CASES`.
+    leader : SpeedProfile
+        Leader speed profile.
+    duration : float
+        Simulated time [s].
+    schedule : callable () -> AuthoritySchedule
+        Factory of each CAV's schedule.
+    """
+
+    name: str
+    case: str
+    leader: SpeedProfile
+    duration: float
+    schedule: Callable[[], AuthoritySchedule]
+
+    @property
+    def alpha_init(self) -> float:
+        """``alpha_h`` at ``t = 0`` [-] (fixes the initial equilibrium)."""
+        return float(self.schedule().alpha_h(0.0))
+
+
+def case1(preset: Preset, strategy: str) -> Scenario:
+    """Case 1 with one takeover ``strategy`` (``linear``, ``constant``, ``direct``)."""
+    c = preset.case1
+    if strategy == "linear":
+        factory = lambda: LinearGradient(c.t_takeover, c.ramp_time)  # noqa: E731
+    elif strategy == "constant":
+        factory = lambda: StepTakeover(c.t_takeover, c.alpha_constant)  # noqa: E731
+    elif strategy == "direct":
+        factory = lambda: DirectTakeover(c.t_takeover)  # noqa: E731
+    else:
+        raise ParameterError(f"case1 strategy must be one of {', '.join(CASE1_STRATEGIES)}, got {strategy!r}")
+    return Scenario(f"case1 {strategy}", "case1", ConstantSpeed(preset.cruise_speed), c.duration, factory)
+
+
+def _const(alpha_h: float):
+    a = check_range("alpha_h", alpha_h, 0.0, 1.0)
+    return lambda: ConstantAuthority(a)
+
+
+def case2(preset: Preset, alpha_h: float, traffic: bool = False) -> Scenario:
+    """Case 2 at a constant ``alpha_h``: the continuous sinusoid, or (``traffic``) the finite burst."""
+    c = preset.case2
+    n_per = c.traffic_periods if traffic else c.n_periods
+    dur = c.traffic_duration if traffic else c.duration
+    prof = SinusoidSpeed(preset.cruise_speed, c.amplitude, c.period, c.t_start, n_per)
+    return Scenario(f"case2{' traffic' if traffic else ''} alpha_h={alpha_h:g}", "case2", prof, dur,
+                    _const(alpha_h))
+
+
+def case3(preset: Preset, alpha_h: float) -> Scenario:
+    """Case 3 (hard brake) at a constant ``alpha_h``."""
+    c = preset.case3
+    prof = HardBrake(preset.cruise_speed, c.t_brake, c.decel, min(c.v_end, preset.cruise_speed))
+    return Scenario(f"case3 alpha_h={alpha_h:g}", "case3", prof, c.duration, _const(alpha_h))
+
+
+def csv_case(path, schedule: Callable[[], AuthoritySchedule], duration: float | None = None) -> Scenario:
+    """A leader profile from a CSV; ``duration`` defaults to the table's last time [s]."""
+    prof = load_speed_profile(path)
+    dur = prof.duration if duration is None else duration
+    if not dur > 0:
+        raise ParameterError(f"duration must be > 0 s, got {dur}")
+    return Scenario(f"csv {path}", "csv", prof, dur, schedule)
+
+
+def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | None = None,
+               driver: str = "mpc", driver_csv=None, reaction_delay: float | None = None,
+               v2v_delay: int | None = None, packet_loss: float | None = None,
+               vehicle: str = "limited", actuator_lag: float | None = None, seed: int | None = 0,
+               schedule: Callable[[], AuthoritySchedule] | None = None) -> PlatoonSpec:
+    """A :class:`PlatoonSpec` from a preset, with optional overrides (``None``: the preset's value)."""
+    dt = preset.dt
+    rd = preset.reaction_delay if reaction_delay is None else reaction_delay
+    rec = load_recorded_commands(driver_csv) if driver == "recorded" and driver_csv is not None else None
+    drv = DriverModel(kind=driver, reaction_delay=rd, idm=preset.idm, recorded=rec)
+    if vehicle == "limited":
+        lag = preset.actuator_lag if actuator_lag is None else actuator_lag
+        veh = VehicleModel(dt, lag, preset.a_min_veh, preset.a_max_veh)
+    elif vehicle == "double-integrator":
+        veh = VehicleModel.double_integrator(dt)
+    else:
+        raise ParameterError(f"vehicle must be one of {', '.join(VEHICLE_KINDS)}, got {vehicle!r}")
+    return PlatoonSpec(config=preset.controller,
+                       n_cav=preset.n_cav if n_cav is None else n_cav,
+                       schedule=schedule if schedule is not None else (lambda: ConstantAuthority(0.0)),
+                       driver=drv, vehicle=veh, vehicle_length=preset.vehicle_length,
+                       v2v_delay=preset.v2v_delay if v2v_delay is None else v2v_delay,
+                       packet_loss=preset.packet_loss if packet_loss is None else packet_loss,
+                       n_upstream=preset.n_upstream if n_upstream is None else n_upstream,
+                       idm=preset.idm, upstream_reaction_delay=preset.upstream_reaction_delay, seed=seed)
+
+
+def run_scenario(preset: Preset, scenario: Scenario, **overrides) -> SimResult:
+    """Run ``scenario`` with the platoon of ``preset`` (keyword overrides as in :func:`build_spec`).
+
+    The platoon starts at the equilibrium of ``scenario.alpha_init`` at the leader's initial speed.
+    """
+    spec = build_spec(preset, schedule=scenario.schedule, **overrides)
+    n_steps = int(round(scenario.duration / preset.dt))
+    if n_steps < 2:
+        raise ParameterError(f"duration must be at least 2 steps ({2 * preset.dt} s), got {scenario.duration}")
+    v0 = scenario.leader.sample(preset.dt, n_steps)
+    if v0[0] <= 0:
+        raise ParameterError(f"the leader's initial speed must be > 0 m/s, got {v0[0]}")
+    if spec.n_upstream and v0[0] >= spec.idm.v0:
+        raise ParameterError(f"the leader's initial speed must be below idm.v0 = {spec.idm.v0} m/s, got {v0[0]}")
+    gaps, plans = initial_conditions(spec, scenario.alpha_init, float(v0[0]))
+    res = simulate_platoon(spec, v0, gaps, plans)
+    res.meta.update(scenario=scenario.name, case=scenario.case, preset=preset.name,
+                    cruise_speed=float(v0[0]), alpha_init=scenario.alpha_init)
+    return res
+
+
+def make_scenario(preset: Preset, case: str, *, schedule: str | None = None, alpha_h: float = 0.3,
+                  strategy: str = "linear", profile=None, duration: float | None = None,
+                  traffic: bool = False, t_takeover: float | None = None,
+                  ramp_time: float | None = None) -> Scenario:
+    """Scenario by name, as the ``simulate`` command builds it.
+
+    Parameters
+    ----------
+    case : str
+        ``case1``, ``case2``, ``case3`` or ``csv``.
+    schedule : str or None
+        For ``case2``/``case3``/``csv``: a schedule name of
+        :func:`~hm_controller.schedules.make_schedule` (default ``constant``). For ``case1``
+        the ``strategy`` is used instead.
+    alpha_h : float
+        Human share [-] of the ``constant`` schedule (and the cap of ``gap-aware``).
+    strategy : str
+        Case 1 takeover strategy.
+    profile : path
+        The leader CSV for ``csv``.
+    duration : float or None
+        Override of the case's duration [s].
+    """
+    if case not in CASES:
+        raise ParameterError(f"case must be one of {', '.join(CASES)}, got {case!r}")
+    if case == "case1" and schedule is None:
+        sc = case1(preset, strategy)
+    elif case == "case2" and schedule in (None, "constant"):
+        sc = case2(preset, alpha_h, traffic)
+    elif case == "case3" and schedule in (None, "constant"):
+        sc = case3(preset, alpha_h)
+    else:
+        c1 = preset.case1
+        tt = c1.t_takeover if t_takeover is None else t_takeover
+        rt = c1.ramp_time if ramp_time is None else ramp_time
+        name = schedule or "constant"
+        make_schedule(name, alpha_h=alpha_h, t_takeover=tt, ramp_time=rt, cap=min(alpha_h, 1.0))  # validate
+        factory = lambda: make_schedule(name, alpha_h=alpha_h, t_takeover=tt, ramp_time=rt,  # noqa: E731
+                                        cap=alpha_h, gap_threshold=preset.human_gap)
+        if case == "csv":
+            if profile is None:
+                raise ParameterError("case csv needs a leader profile CSV (--profile)")
+            return csv_case(profile, factory, duration)
+        base = {"case1": lambda: case1(preset, "linear"), "case2": lambda: case2(preset, alpha_h, traffic),
+                "case3": lambda: case3(preset, alpha_h)}[case]()
+        sc = Scenario(f"{case} {name}", case, base.leader, base.duration, factory)
+    if duration is not None:
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+            raise ParameterError(f"duration must be a finite number > 0 s, got {duration!r}")
+        sc = Scenario(sc.name, sc.case, sc.leader, float(duration), sc.schedule)
+    return sc
+
+
+def leader_speeds(preset: Preset, scenario: Scenario) -> np.ndarray:
+    """The leader's sampled speeds ``v_0(k)`` [m/s] over the scenario's duration."""
+    return scenario.leader.sample(preset.dt, int(round(scenario.duration / preset.dt)))
