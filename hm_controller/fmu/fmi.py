@@ -1,0 +1,279 @@
+"""One Pythonic layer over fmpy's FMI 2 and FMI 3 co-simulation classes, for both versions.
+
+:class:`Slave` loads an FMU (FMI 2.0 or 3.0), addresses variables by name (arrays as one name:
+FMI 3 arrays, FMI 2 scalars ``name[1] .. name[n]``), captures the FMU's log messages in
+:attr:`Slave.messages`, and raises :class:`FMUError` (naming the FMI function and the last logged
+message) whenever a call returns ``Error`` or worse. The masters (:mod:`.master`) and the tests use
+it, so the FMI specifics live here only.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+
+__all__ = ["FMUError", "VarRef", "Slave", "unpack"]
+
+log = logging.getLogger(__name__)
+
+_UNZIPPED: dict = {}
+
+
+class FMUError(RuntimeError):
+    """An FMI call returned Error (or Discard/Fatal); the message holds the FMU's own message."""
+
+    def __init__(self, function: str, status: int, message: str):
+        super().__init__(f"{function} returned status {status}: {message}")
+        self.function = function
+        self.status = status
+        self.fmu_message = message
+
+
+@dataclass(frozen=True)
+class VarRef:
+    """A variable of the model description, by name: type, value references, element count."""
+
+    name: str
+    type: str          # "Float64", "Int32" or "Boolean"
+    vrs: tuple         # FMI 2: one per element; FMI 3: the array's single reference
+    count: int
+    causality: str
+    start: object
+
+
+def unpack(fmu: Path):
+    """Extract ``fmu`` once per process (cached by path and modification time); returns the dir."""
+    fmu = Path(fmu).resolve()
+    key = (str(fmu), fmu.stat().st_mtime_ns)
+    hit = _UNZIPPED.get(key)
+    if hit is None or not Path(hit).is_dir():
+        hit = extract(str(fmu), unzipdir=tempfile.mkdtemp(prefix=f"hmc_{fmu.stem}_"))
+        _UNZIPPED[key] = hit
+    return hit
+
+
+def _variables(md) -> dict:
+    out = {}
+    v2 = md.fmiVersion.startswith("2")
+    groups: dict = {}
+    for sv in md.modelVariables:
+        t = {"Real": "Float64", "Integer": "Int32"}.get(sv.type, sv.type)
+        if v2 and sv.name.endswith("]") and "[" in sv.name:
+            base = sv.name[:sv.name.index("[")]
+            groups.setdefault(base, []).append(sv)
+            continue
+        count = 1
+        if getattr(sv, "dimensions", None):
+            count = int(np.prod([int(d.start) for d in sv.dimensions]))
+        out[sv.name] = VarRef(sv.name, t, (sv.valueReference,), count, sv.causality, sv.start)
+    for base, items in groups.items():
+        items.sort(key=lambda s: int(s.name[s.name.index("[") + 1:-1]))
+        t = {"Real": "Float64", "Integer": "Int32"}.get(items[0].type, items[0].type)
+        out[base] = VarRef(base, t, tuple(s.valueReference for s in items), len(items), items[0].causality,
+                           [s.start for s in items])
+    return out
+
+
+class Slave:
+    """One instance of a co-simulation FMU (FMI 2.0 or 3.0) driven through fmpy.
+
+    Parameters
+    ----------
+    fmu : str or Path
+        The ``.fmu`` file.
+    instance_name : str
+        Name of the instance (in log messages).
+    logging_on : bool
+        Ask the FMU for debug messages too.
+    """
+
+    def __init__(self, fmu, instance_name: str = "instance", logging_on: bool = False):
+        from fmpy.fmi2 import FMU2Slave, addLoggerProxy, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+        from fmpy.fmi3 import FMU3Slave
+        self.path = Path(fmu)
+        self.md = read_model_description(str(self.path))
+        self.version = 3 if self.md.fmiVersion.startswith("3") else 2
+        self.name = instance_name
+        self.vars = _variables(self.md)
+        self.messages: list = []
+        unzipdir = unpack(self.path)
+        ident = self.md.coSimulation.modelIdentifier
+        kw = dict(guid=self.md.guid, unzipDirectory=unzipdir, modelIdentifier=ident, instanceName=instance_name)
+        if self.version == 2:
+            from ctypes import byref, cdll, util
+            libc = cdll.LoadLibrary(util.find_library("c"))
+            cb = fmi2CallbackFunctions()
+            cb.logger = fmi2CallbackLoggerTYPE(self._log2)
+            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
+            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
+            addLoggerProxy(byref(cb))
+            self._callbacks = cb
+            self.fmu = FMU2Slave(**kw)
+            self._call(self.fmu.instantiate, "fmi2Instantiate", callbacks=cb, loggingOn=logging_on)
+        else:
+            self.fmu = FMU3Slave(**kw)
+            self._call(self.fmu.instantiate, "fmi3InstantiateCoSimulation", loggingOn=logging_on,
+                       logMessage=self._log3)
+        self.time = 0.0
+        self._getters, self._setters = self._bind()
+
+    # -- logging ------------------------------------------------------------------------------
+    def _log2(self, env, instance_name, status, category, message):
+        self._record(status, category, message)
+
+    def _log3(self, env, status, category, message):
+        self._record(status, category, message)
+
+    def _record(self, status, category, message):
+        msg = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        self.messages.append((int(status), msg))
+        log.debug("%s [%s] %s", self.name, int(status), msg)
+
+    def last_message(self) -> str:
+        """The last message the FMU logged ("" if none)."""
+        return self.messages[-1][1] if self.messages else ""
+
+    def _call(self, fn, fname, *args, **kwargs):
+        try:
+            out = fn(*args, **kwargs)
+        except FMICallException as exc:
+            raise FMUError(exc.function, exc.status, self.last_message()) from None
+        except Exception as exc:  # fmpy raises plain exceptions when instantiate returns NULL
+            raise FMUError(fname, 3, self.last_message() or str(exc)) from None
+        return out
+
+    # -- variable access ----------------------------------------------------------------------
+    def _bind(self):
+        f = self.fmu
+        if self.version == 2:
+            get = {"Float64": f.getReal, "Int32": f.getInteger, "Boolean": f.getBoolean}
+            put = {"Float64": f.setReal, "Int32": f.setInteger, "Boolean": f.setBoolean}
+        else:
+            get = {"Float64": f.getFloat64, "Int32": f.getInt32, "Boolean": f.getBoolean}
+            put = {"Float64": f.setFloat64, "Int32": f.setInt32, "Boolean": f.setBoolean}
+        return get, put
+
+    def ref(self, name: str) -> VarRef:
+        """The variable ``name`` (KeyError naming the model if absent)."""
+        try:
+            return self.vars[name]
+        except KeyError:
+            raise KeyError(f"{self.md.modelName} has no variable {name!r}") from None
+
+    def get(self, name: str):
+        """Value of ``name``: a float/int/bool, or an ndarray for an array variable."""
+        r = self.ref(name)
+        if self.version == 3 and r.count > 1:
+            vals = self._call(self._getters[r.type], "get", list(r.vrs), r.count)
+        else:
+            vals = self._call(self._getters[r.type], "get", list(r.vrs))
+        if r.count > 1:
+            return np.asarray(vals, dtype=float if r.type == "Float64" else int)
+        return vals[0]
+
+    def set(self, name: str, value) -> None:
+        """Set ``name`` (a scalar, or a sequence of ``count`` values for an array)."""
+        r = self.ref(name)
+        if r.count > 1:
+            vals = list(np.asarray(value, dtype=float if r.type == "Float64" else int).ravel())
+            if len(vals) != r.count:
+                raise ValueError(f"{name} needs {r.count} values, got {len(vals)}")
+        else:
+            vals = [value]
+        if r.type == "Boolean":
+            vals = [bool(v) for v in vals]
+        elif r.type == "Int32":
+            vals = [int(v) for v in vals]
+        else:
+            vals = [float(v) for v in vals]
+        self._call(self._setters[r.type], "set", list(r.vrs), vals)
+
+    def set_many(self, values: dict) -> None:
+        """Set several variables (a dict name -> value)."""
+        for k, v in values.items():
+            self.set(k, v)
+
+    # -- life cycle -----------------------------------------------------------------------------
+    def enter_init(self, start_time: float = 0.0) -> None:
+        """setupExperiment (FMI 2) and enterInitializationMode at ``start_time`` [s]."""
+        self.time = float(start_time)
+        if self.version == 2:
+            self._call(self.fmu.setupExperiment, "fmi2SetupExperiment", startTime=start_time)
+            self._call(self.fmu.enterInitializationMode, "fmi2EnterInitializationMode")
+        else:
+            self._call(self.fmu.enterInitializationMode, "fmi3EnterInitializationMode", startTime=start_time)
+
+    def exit_init(self) -> None:
+        """exitInitializationMode."""
+        self._call(self.fmu.exitInitializationMode, "exitInitializationMode")
+
+    def initialize(self, params: dict | None = None, start_time: float = 0.0) -> None:
+        """Set parameters, then enter and exit initialisation."""
+        self.enter_init(start_time)
+        if params:
+            self.set_many(params)
+        self.exit_init()
+
+    def do_step(self, h: float, t: float | None = None) -> None:
+        """doStep from ``t`` (default: the current time) over ``h`` [s]."""
+        t = self.time if t is None else t
+        self._call(self.fmu.doStep, "doStep", t, h)
+        self.time = t + h
+
+    def get_state(self):
+        """A copy of the FMU state (getFMUstate)."""
+        return self._call(self.fmu.getFMUState if self.version == 3 else self.fmu.getFMUstate, "getFMUState")
+
+    def set_state(self, state) -> None:
+        """Restore an FMU state (setFMUstate) and the master-side time."""
+        self._call(self.fmu.setFMUState if self.version == 3 else self.fmu.setFMUstate, "setFMUState", state)
+        try:
+            self.time = float(self.get("time"))
+        except FMUError:  # a state saved before initialisation: time not readable yet
+            self.time = 0.0
+
+    def free_state(self, state) -> None:
+        """Free an FMU state."""
+        self._call(self.fmu.freeFMUState if self.version == 3 else self.fmu.freeFMUstate, "freeFMUState", state)
+
+    def serialize(self, state) -> bytes:
+        """Serialise an FMU state to bytes."""
+        f = self.fmu.serializeFMUState if self.version == 3 else self.fmu.serializeFMUstate
+        return bytes(self._call(f, "serializeFMUState", state))
+
+    def deserialize(self, data: bytes):
+        """An FMU state from serialised bytes."""
+        f = self.fmu.deserializeFMUState if self.version == 3 else self.fmu.deSerializeFMUstate
+        return self._call(f, "deserializeFMUState", bytes(data))
+
+    def reset(self) -> None:
+        """reset: back to the instantiated state with start values."""
+        self._call(self.fmu.reset, "reset")
+        self.time = 0.0
+
+    def terminate(self) -> None:
+        """terminate."""
+        self._call(self.fmu.terminate, "terminate")
+
+    def free(self) -> None:
+        """freeInstance (safe to call twice)."""
+        if getattr(self, "fmu", None) is not None:
+            try:
+                self.fmu.freeInstance()
+            finally:
+                self.fmu = None
+
+
+def cleanup_unpacked() -> None:
+    """Remove the extracted FMUs of this process."""
+    for d in list(_UNZIPPED.values()):
+        shutil.rmtree(d, ignore_errors=True)
+    _UNZIPPED.clear()
