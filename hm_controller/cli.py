@@ -78,8 +78,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                         format="%(levelname)s %(name)s: %(message)s")
+    from .perf import blas_single_thread
     try:
-        return int(args.func(args) or 0)
+        with blas_single_thread():
+            return int(args.func(args) or 0)
     except ParameterError as exc:
         sys.stderr.write(f"hmcacc {args.command}: error: {exc}\n")
         return EXIT_BAD_INPUT

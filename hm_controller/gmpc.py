@@ -96,6 +96,7 @@ class CondensedGMPC:
     Fp: np.ndarray
     _chol: tuple | None = field(default=None, repr=False)
     _gain: np.ndarray | None = field(default=None, repr=False)
+    _solves: int = field(default=0, repr=False)
 
     @property
     def n(self) -> int:
@@ -170,14 +171,14 @@ class CondensedGMPC:
     def cholesky(self):
         """Cholesky factor of ``H`` (computed once per authority sequence)."""
         if self._chol is None:
-            self._chol = sla.cho_factor(self.H, lower=True)
+            self._chol = sla.cho_factor(self.H, lower=True, check_finite=False)
         return self._chol
 
     @property
     def gain(self) -> np.ndarray:
         """Explicit unconstrained law ``U_m = gain @ p``, ``gain = -H^{-1} Fp`` (shape (n, 5+n))."""
         if self._gain is None:
-            self._gain = -sla.cho_solve(self.cholesky, self.Fp)
+            self._gain = -sla.cho_solve(self.cholesky, self.Fp, check_finite=False)
         return self._gain
 
     def gradient(self, p: np.ndarray) -> np.ndarray:
@@ -185,8 +186,17 @@ class CondensedGMPC:
         return self.Fp @ p
 
     def solve_unconstrained(self, p: np.ndarray) -> np.ndarray:
-        """Minimiser of the condensed QP without inequality constraints [m/s^2]."""
-        return self.gain @ p
+        """Minimiser of the condensed QP without inequality constraints [m/s^2].
+
+        The first solve for an authority sequence back-substitutes the Cholesky factor for this
+        ``p`` only; from the second on the explicit gain (one matrix product) is used.
+        """
+        if self._gain is not None:
+            return self._gain @ p
+        self._solves += 1
+        if self._solves >= 2:
+            return self.gain @ p
+        return -sla.cho_solve(self.cholesky, self.Fp @ p, check_finite=False)
 
     # --- predictions --------------------------------------------------------------------------
     def states(self, U, p) -> np.ndarray:

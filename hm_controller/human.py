@@ -18,6 +18,7 @@ controls ``i = 0 .. K-2``, states ``i = 0 .. K-1``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
@@ -63,8 +64,6 @@ class HumanReaction:
         ``D_k`` (Eq. (25)); ``D_K = Q_{h,K}``.
     N : ndarray (n, 2, 2)
         ``N_k = A + B_{h,k} K_{h,k}`` (Eq. (23)).
-    M : ndarray (n, 2, 2)
-        ``M_{h,k}`` (Eq. (24)), identically zero (MATH.md section 3).
     Phi : ndarray (K, 2, n)
         ``F_k = Phi_k U_m + g_h^ref phi_k`` (Eq. (26)); ``Phi_K = 0``.
     phi : ndarray (K, 2)
@@ -84,11 +83,22 @@ class HumanReaction:
     T_h: np.ndarray
     D: np.ndarray
     N: np.ndarray
-    M: np.ndarray
     Phi: np.ndarray
     phi: np.ndarray
     L: np.ndarray
     ell: np.ndarray
+
+    @cached_property
+    def M(self) -> np.ndarray:
+        """``M_{h,k}`` of Eq. (24), shape (K-1, 2, 2); identically zero (MATH.md section 3).
+
+        ``M_{h,k} = -(K_{h,k}^T R_{h,k} + N_k^T D_{k+1} B_{h,k}) H_{h,k} B_{h,k}^T``, evaluated from
+        the stored gains (not used by the recursion, which takes ``M = 0``).
+        """
+        Bh = np.zeros((self.alpha_h.size, 2))
+        Bh[:, 0] = self.alpha_h * self.model.B[0]
+        left = self.K_h * self.weights.r + np.einsum("iba,ibc,ic->ia", self.N, self.D[1:], Bh)
+        return -np.einsum("ia,ib->iab", left, self.H_h[:, None] * Bh)
 
     @property
     def horizon(self) -> int:
@@ -185,7 +195,6 @@ def human_reaction_reference(model: PairModel, alpha_h, weights: Weights, horizo
     T_h = np.zeros((n, 2))
     D = np.zeros((n + 1, 2, 2))
     N = np.zeros((n, 2, 2))
-    M = np.zeros((n, 2, 2))
     Phi = np.zeros((n + 1, 2, n))
     phi = np.zeros((n + 1, 2))
     D[n] = QK                                   # D_K = Q_{h,K}
@@ -198,20 +207,19 @@ def human_reaction_reference(model: PairModel, alpha_h, weights: Weights, horizo
         Kh = -H * (Bh @ Dn @ A)                         # Eq. (20)
         P = -H * (Bh @ Dn @ Bm)                         # Eq. (21)
         Nk = A + np.outer(Bh, Kh)                       # Eq. (23)
-        Mk = -np.outer(Kh * R + Nk.T @ Dn @ Bh, H * Bh)  # Eq. (24), == 0
         D[i] = Q + R * np.outer(Kh, Kh) + Nk.T @ Dn @ Nk  # Eq. (25)
         # Eq. (26) with M = 0: F_k = -Q x_ref + N^T (D_{k+1} B_m u_{m,k} + F_{k+1})
         G = Phi[i + 1].copy()
         G[:, i] += Dn @ Bm
         Phi[i] = Nk.T @ G
         phi[i] = -Q @ e_g + Nk.T @ phi[i + 1]
-        K_h[i], P_h[i], H_h[i], T_h[i], N[i], M[i] = Kh, P, H, -H * Bh, Nk, Mk
+        K_h[i], P_h[i], H_h[i], T_h[i], N[i] = Kh, P, H, -H * Bh, Nk
     # S_{h,k} = T_k F_{k+1}  (Eq. (22)); u_{h,k} = K x + P u_{m,k} + S  (Eq. (18))
     L = np.einsum("ij,ijn->in", T_h, Phi[1:])
     L[np.arange(n), np.arange(n)] += P_h
     ell = np.einsum("ij,ij->i", T_h, phi[1:])
     return HumanReaction(model=model, alpha_h=alpha, weights=weights, K_h=K_h, P_h=P_h, H_h=H_h,
-                         T_h=T_h, D=D, N=N, M=M, Phi=Phi, phi=phi, L=L, ell=ell)
+                         T_h=T_h, D=D, N=N, Phi=Phi, phi=phi, L=L, ell=ell)
 
 
 def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) -> HumanReaction:
@@ -287,8 +295,6 @@ def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) ->
     Bh = np.zeros((n, 2))
     Bh[:, 0] = -alpha * dt
     T_h = -H_h[:, None] * Bh
-    # Eq. (24), identically zero; kept for the check of MATH.md section 3
-    M = -np.einsum("ia,ib->iab", K_h * r + np.einsum("iba,ibc,ic->ia", N, D[1:], Bh), H_h[:, None] * Bh)
     # Phi, phi: (I - U_N) [Phi_1; ...; Phi_K] = rhs, U_N with blocks N_k^T at (k, k+1)
     sys_ = np.eye(2 * (n + 1))
     idx = np.arange(n)
@@ -308,4 +314,4 @@ def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) ->
     L[idx, idx] += P_h
     ell = -(H_h * Bh[:, 0]) * phi[1:, 0]
     return HumanReaction(model=model, alpha_h=alpha, weights=weights, K_h=K_h, P_h=P_h, H_h=H_h,
-                         T_h=T_h, D=D, N=N, M=M, Phi=Phi, phi=phi, L=L, ell=ell)
+                         T_h=T_h, D=D, N=N, Phi=Phi, phi=phi, L=L, ell=ell)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -58,12 +59,12 @@ class Weights:
             if val is not None:
                 object.__setattr__(self, key, check_nonnegative(f"{n}.{key}", val))
 
-    @property
+    @cached_property
     def Q(self) -> np.ndarray:
         """Running state weight ``diag(q_v, q_g)``."""
         return np.diag([self.q_v, self.q_g])
 
-    @property
+    @cached_property
     def Q_terminal(self) -> np.ndarray:
         """Terminal state weight ``diag(q_v^K, q_g^K)``."""
         qv = self.q_v if self.q_v_terminal is None else self.q_v_terminal

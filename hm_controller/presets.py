@@ -314,17 +314,23 @@ class Preset:
 def _paper() -> Preset:
     """The ``paper`` preset (see the README's simulation section for its calibration)."""
     v_c, s0 = 10.0, 2.0
-    h_cacc, h_human = 0.5, 1.5
-    human = Weights(q_v=0.5, q_g=0.05, r=1.0, gap_ref=s0 + h_human * v_c, name="human")
-    machine = Weights(q_v=1.0, q_g=0.01, r=0.5, gap_ref=s0 + h_cacc * v_c, name="machine")
-    cons = Constraints(u_min=-8.0, u_max=4.0, a_min=-8.0, a_max=4.0, gap_min=2.0)
+    h_cacc, h_human = 0.5, 1.2
+    human = Weights(q_v=1.0, q_g=0.1, r=1.0, gap_ref=s0 + h_human * v_c, name="human")
+    machine = Weights(q_v=0.5, q_g=0.01, r=8.0, gap_ref=s0 + h_cacc * v_c, name="machine")
+    cons = Constraints(u_min=-8.0, u_max=4.0, a_min=-8.0, a_max=4.0, gap_min=4.0)
     ctrl = ControllerConfig(dt=0.1, horizon=30, human=human, machine=machine, constraints=cons)
+    period = 18.0
+    case2 = Case2(duration=8 * period, amplitude=1.0, period=period, t_start=5.0, n_periods=math.inf,
+                  eval_periods=4, traffic_duration=200.0, traffic_periods=2.0, speed_threshold=0.25)
     return Preset(name="paper", controller=ctrl, reaction_delay=0.8, v2v_delay=1, packet_loss=0.0,
                   actuator_lag=0.0, a_min_veh=-8.0, a_max_veh=4.0, vehicle_length=5.0,
-                  idm=IDMParams(v0=120.0 / 3.6, T=h_human, a=1.0, b=2.0, s0=s0, delta=4.0),
+                  idm=IDMParams(v0=120.0 / 3.6, T=1.5, a=1.0, b=2.0, s0=s0, delta=4.0),
                   upstream_reaction_delay=0.0, n_cav=5, n_upstream=10, cruise_speed=v_c,
                   standstill_gap=s0, cacc_headway=h_cacc, human_headway=h_human, gap_safe=2.0,
-                  hard_brake=-3.0, ttc_threshold=3.0, case1=Case1(), case2=Case2(), case3=Case3())
+                  hard_brake=-3.0, ttc_threshold=3.0,
+                  case1=Case1(duration=40.0, t_takeover=2.0, ramp_time=10.0, alpha_constant=0.3),
+                  case2=case2,
+                  case3=Case3(duration=40.0, t_brake=5.0, decel=-6.0, v_end=0.0))
 
 
 _PRESETS = {"paper": _paper}

@@ -22,6 +22,7 @@ result never contains NaN.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from dataclasses import dataclass
@@ -117,16 +118,22 @@ class ConstraintMatrices:
         npar = cond.Fp.shape[1]
         rows_A, rows_p, lo, hi, kinds, names, const = [], [], [], [], [], [], []
         for kind, AU, Ap, lb, ub, label in blocks:
-            live = np.max(np.abs(AU), axis=1) >= 1e-13
-            for i in np.flatnonzero(~live):
-                const.append((Ap[i], lb, ub, f"{label}[{i}]"))
-            keep = np.flatnonzero(live)
-            rows_A.append(AU[keep])
-            rows_p.append(Ap[keep])
-            lo.append(np.full(keep.size, lb))
-            hi.append(np.full(keep.size, ub))
-            kinds.extend([kind] * keep.size)
-            names.extend(f"{label}[{i}]" for i in keep)
+            live = (np.abs(AU) >= 1e-13).any(axis=1)
+            if not live.all():
+                for i in np.flatnonzero(~live):
+                    const.append((Ap[i], lb, ub, f"{label}[{i}]"))
+                rows_A.append(AU[live])
+                rows_p.append(Ap[live])
+                keep = np.flatnonzero(live).tolist()
+            else:
+                rows_A.append(AU)
+                rows_p.append(Ap)
+                keep = range(n)
+            lo.append(np.full(len(keep), lb))
+            hi.append(np.full(len(keep), ub))
+            kinds.extend([kind] * len(keep))
+            all_names = _row_names(label, n)
+            names.extend(all_names[i] for i in keep)
         cat = (lambda xs, w: np.concatenate(xs) if xs else np.zeros((0, w)))
         return cls(A=cat(rows_A, n).reshape(-1, n), Ap=cat(rows_p, npar).reshape(-1, npar),
                    lo=np.concatenate(lo) if lo else np.zeros(0), hi=np.concatenate(hi) if hi else np.zeros(0),
@@ -139,13 +146,34 @@ class ConstraintMatrices:
         return self.A.shape[0]
 
     def bounds(self, p: np.ndarray):
-        """DAQP bounds ``(bupper, blower)`` for parameter vector ``p`` (simple bounds first)."""
+        """DAQP bounds ``(bupper, blower)`` for parameter vector ``p`` (simple bounds first).
+
+        Absent bounds become ``+-DAQP_INF``.
+        """
         shift = self.Ap @ p
         bu = np.concatenate([self.u_hi, self.hi - shift])
         bl = np.concatenate([self.u_lo, self.lo - shift])
         np.clip(bu, -DAQP_INF, DAQP_INF, out=bu)
         np.clip(bl, -DAQP_INF, DAQP_INF, out=bl)
         return bu, bl
+
+    def feasible(self, U: np.ndarray, p: np.ndarray, tol: float = 0.0) -> bool:
+        """True if ``U`` satisfies the simple bounds and every general row (within ``tol``)."""
+        if not (np.all(U >= self.u_lo - tol) and np.all(U <= self.u_hi + tol)):
+            return False
+        if self.m:
+            val = self.A @ U + self.Ap @ p
+            return bool(np.all(val >= self.lo - tol) and np.all(val <= self.hi + tol))
+        return True
+
+    def const_violations(self, p: np.ndarray, tol: float = 1e-7) -> tuple:
+        """Names of the rows the machine cannot influence that ``p`` violates."""
+        out = []
+        for ap, lb, ub, name in self.const_rows:
+            v = ap @ p
+            if v < lb - tol or v > ub + tol:
+                out.append(name)
+        return tuple(out)
 
     def violations(self, U: np.ndarray, p: np.ndarray, tol: float = 1e-7) -> tuple:
         """Names of rows (including the uninfluenceable ones) violated by ``U``."""
@@ -159,6 +187,12 @@ class ConstraintMatrices:
             if v < lb - tol or v > ub + tol:
                 out.append(name)
         return tuple(out)
+
+
+@functools.lru_cache(maxsize=64)
+def _row_names(label: str, n: int) -> tuple:
+    """``("label[0]", ..., "label[n-1]")``, cached."""
+    return tuple(f"{label}[{i}]" for i in range(n))
 
 
 def _active_names(lam_b, lam_r, cm: ConstraintMatrices) -> tuple:
@@ -208,11 +242,11 @@ class ConstrainedGMPC:
         s = self._sense
         out = np.zeros_like(s)
         out[:n - 1] = s[1:n]
-        # general rows are blocks of consecutive steps per kind: shift within a block
-        kinds = self.cm.kinds
-        for j in range(m - 1):
-            if kinds[j] == kinds[j + 1]:
-                out[n + j] = s[n + j + 1]
+        if m > 1:
+            # general rows are blocks of consecutive steps per kind: shift within a block
+            kinds = np.asarray(self.cm.kinds)
+            same = kinds[:-1] == kinds[1:]
+            out[n:n + m - 1] = np.where(same, s[n + 1:n + m], 0)
         return out
 
     def solve(self, p: np.ndarray) -> QPResult:
@@ -222,6 +256,12 @@ class ConstrainedGMPC:
         if self._unconstrained:
             U = cond.solve_unconstrained(p)
             return QPResult(U, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(0))
+        # Empty active set first: if the unconstrained minimiser is feasible it is the optimum
+        # (KKT with zero multipliers), and no active-set iteration is needed.
+        U0 = cond.solve_unconstrained(p)
+        if cm.feasible(U0, p):
+            self._sense[:] = 0
+            return QPResult(U0, STATUS_OPTIMAL, (), cm.const_violations(p), 0, np.zeros(n), np.zeros(cm.m))
         f = cond.Fp @ p
         bu, bl = cm.bounds(p)
         if self._model is None:
@@ -236,7 +276,7 @@ class ConstrainedGMPC:
             self._sense = np.where(lam > ACTIVE_TOL, 1, np.where(lam < -ACTIVE_TOL, 3, 0)).astype(np.int32)
             U = np.asarray(x, dtype=float)
             lam_b, lam_r = lam[:n], lam[n:]
-            viol = cm.violations(U, p)
+            viol = cm.const_violations(p)
             return QPResult(U, STATUS_OPTIMAL, _active_names(lam_b, lam_r, cm), viol,
                             int(info["iterations"]), lam_b, lam_r)
         log.debug("hard GMPC QP not solved (DAQP exitflag %d); softening", flag)
@@ -252,21 +292,17 @@ class ConstrainedGMPC:
         ns = len(kinds)
         rho = self.constraints.soft_penalty
         shift = cm.Ap @ p
-        rows, ub = [], []
-        for j in range(cm.m):
-            s_col = np.zeros(ns)
-            s_col[kinds.index(cm.kinds[j])] = 1.0
-            if math.isfinite(cm.hi[j]):
-                rows.append(np.concatenate([cm.A[j], -s_col]))
-                ub.append(cm.hi[j] - shift[j])
-            if math.isfinite(cm.lo[j]):
-                rows.append(np.concatenate([-cm.A[j], -s_col]))
-                ub.append(-(cm.lo[j] - shift[j]))
+        kind_idx = np.searchsorted(kinds, np.asarray(cm.kinds)) if cm.m else np.zeros(0, int)
+        S = np.zeros((cm.m, ns))
+        S[np.arange(cm.m), kind_idx] = 1.0
+        up, dn = np.isfinite(cm.hi), np.isfinite(cm.lo)
+        # upper rows: A U - s <= hi - shift;  lower rows: -A U - s <= -(lo - shift)
+        A = np.vstack([np.hstack([cm.A[up], -S[up]]), np.hstack([-cm.A[dn], -S[dn]])])
+        ub = np.concatenate([(cm.hi - shift)[up], -(cm.lo - shift)[dn]])
         H = np.zeros((n + ns, n + ns))
         H[:n, :n] = cond.H
         H[n:, n:] = SLACK_QUAD * np.eye(ns)
         fz = np.concatenate([f, np.full(ns, rho)])
-        A = np.array(rows).reshape(-1, n + ns)
         bu = np.concatenate([np.clip(cm.u_hi, -DAQP_INF, DAQP_INF), np.full(ns, DAQP_INF), ub])
         bl = np.concatenate([np.clip(cm.u_lo, -DAQP_INF, DAQP_INF), np.zeros(ns),
                              np.full(len(ub), -DAQP_INF)])

@@ -86,6 +86,9 @@ class DirectTakeover(AuthoritySchedule):
     def alpha_h(self, t: float) -> float:
         return 1.0 if t >= self.t_takeover - 1e-12 else 0.0
 
+    def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
+        return np.where(t + dt * np.arange(n) >= self.t_takeover - 1e-12, 1.0, 0.0)
+
     def __repr__(self):
         return f"DirectTakeover(t_takeover={self.t_takeover})"
 
@@ -103,6 +106,10 @@ class LinearGradient(AuthoritySchedule):
     def alpha_h(self, t: float) -> float:
         s = (t - self.t_takeover) / self.ramp_time
         s = min(max(s, 0.0), 1.0)
+        return self.start + (self.end - self.start) * s
+
+    def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
+        s = np.clip((t + dt * np.arange(n) - self.t_takeover) / self.ramp_time, 0.0, 1.0)
         return self.start + (self.end - self.start) * s
 
     def __repr__(self):

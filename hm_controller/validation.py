@@ -104,11 +104,13 @@ def check_array(name: str, value: Iterable[float], length: int | None = None, *,
     if length is not None and arr.size != length:
         raise ParameterError(f"{name} must have length {length}, got length {arr.size}")
     bounded = math.isfinite(lo) or math.isfinite(hi)
-    if not np.all(np.isfinite(arr)):
-        i = int(np.flatnonzero(~np.isfinite(arr))[0])
+    if bounded:
+        ok = bool(((arr >= lo) & (arr <= hi)).all())      # False for NaN as well
+    else:
+        ok = bool(np.isfinite(arr).all())
+    if not ok:
+        bad = ~np.isfinite(arr) | (arr < lo) | (arr > hi)
+        i = int(np.flatnonzero(bad)[0])
         what = f"lie in [{_fmt(lo)}, {_fmt(hi)}]" if bounded else "be finite"
         raise ParameterError(f"{name} must {what}, got {float(arr[i])!r} at index {i}")
-    if np.any(arr < lo) or np.any(arr > hi):
-        i = int(np.flatnonzero((arr < lo) | (arr > hi))[0])
-        raise ParameterError(f"{name} must lie in [{_fmt(lo)}, {_fmt(hi)}], got {float(arr[i])!r} at index {i}")
     return arr

@@ -1,0 +1,169 @@
+"""Benchmark of one SharedController step (issue 2 item 8), with cvxpy and DAQP on the same QPs.
+
+Cases, each at horizon ``K = 30`` and ``K = 100``:
+
+(a) ``alpha`` unchanged from the previous step (constant schedule), constraints configured but
+    inactive: the cached factorisation / DAQP workspace is reused;
+(b) a new ``alpha`` every step (linear gradient during the ramp): Theorem 1 recursion,
+    condensation and QP set-up every step;
+(c) constraints active (a braking predecessor close ahead), ``alpha`` unchanged.
+
+For every QP solved in (a)-(c) the same condensed QP is also solved by cvxpy with Parameters
+(DPP; Clarabel) and by a cold ``daqp.solve`` call, so the ratios compare like with like. Medians
+over repeated steps; run it on a quiet machine, the ratios matter more than the absolute times.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, LinearGradient,
+                           SharedController, Weights)
+from hm_controller.controller import condensed_cached
+from hm_controller.gmpc import param_vector
+
+__all__ = ["run", "format_table", "TARGETS_US"]
+
+log = logging.getLogger(__name__)
+
+#: Targets of issue 2 at K = 30 [us] and the minimum speed-up over cvxpy.
+TARGETS_US = {"a": 30.0, "b": 300.0, "c": 100.0}
+CVXPY_MIN_RATIO = 20.0
+
+HUMAN = Weights(q_v=0.5, q_g=0.1, r=1.0, gap_ref=25.0, name="human")
+MACHINE = Weights(q_v=2.0, q_g=0.02, r=0.5, gap_ref=10.0, name="machine")
+CONS = Constraints(u_min=-6.0, u_max=2.0, a_min=-6.0, a_max=2.0, gap_min=2.0, v_min=0.0, v_max=40.0)
+
+
+def _scenario(case: str, k: int, n: int, rng):
+    """Measured data of step ``k``: (t, v, v_p, gap, u_driver, preview)."""
+    if case == "c":      # predecessor brakes close ahead: gap and fused-acceleration bounds active
+        prev = np.where(np.arange(n) < 15, -4.0, 0.0)          # brakes for 1.5 s, then holds
+        return 0.1 * k, 15.0, 14.0 + 0.01 * rng.normal(), 8.0, -1.0, prev
+    return (0.1 * k, 15.0 + 0.1 * rng.normal(), 15.0 + 0.1 * rng.normal(), 10.0 + rng.normal(),
+            0.1 * rng.normal(), 0.2 * rng.normal(size=n))
+
+
+def _median_us(times) -> float:
+    return float(np.median(times) * 1e6)
+
+
+def _cvxpy_problem(cond, cm):
+    import cvxpy as cp
+    n = cond.n
+    u = cp.Variable(n)
+    f = cp.Parameter(n)
+    L = np.linalg.cholesky(cond.H)
+    cons = [u >= cm.u_lo, u <= cm.u_hi]
+    lo = cp.Parameter(cm.m) if cm.m else None
+    hi = cp.Parameter(cm.m) if cm.m else None
+    if cm.m:
+        finite_hi = np.isfinite(cm.hi)
+        finite_lo = np.isfinite(cm.lo)
+        if finite_hi.any():
+            cons.append(cm.A[finite_hi] @ u <= hi[np.flatnonzero(finite_hi)])
+        if finite_lo.any():
+            cons.append(cm.A[finite_lo] @ u >= lo[np.flatnonzero(finite_lo)])
+    prob = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(L.T @ u) + f @ u), cons)
+    return prob, u, f, lo, hi
+
+
+def _time_cvxpy(cond, cm, ps, solver="CLARABEL"):
+    prob, u, f, lo, hi = _cvxpy_problem(cond, cm)
+    times = []
+    sols = []
+    for p in ps:
+        f.value = cond.Fp @ p
+        if cm.m:
+            shift = cm.Ap @ p
+            lo.value = np.where(np.isfinite(cm.lo), cm.lo - shift, 0.0)
+            hi.value = np.where(np.isfinite(cm.hi), cm.hi - shift, 0.0)
+        t0 = time.perf_counter()
+        prob.solve(solver=solver)
+        times.append(time.perf_counter() - t0)
+        sols.append(None if u.value is None else np.array(u.value))
+    return times[1:] or times, sols
+
+
+def _time_daqp(cond, cm, ps):
+    import daqp
+    times, sols = [], []
+    A = cm.A if cm.m else np.zeros((0, cond.n))
+    for p in ps:
+        t0 = time.perf_counter()
+        f = cond.Fp @ p
+        bu, bl = cm.bounds(p)
+        x, _, flag, _ = daqp.solve(cond.H, f, A, bu, bl, np.zeros(cond.n + cm.m, dtype=np.int32))
+        times.append(time.perf_counter() - t0)
+        sols.append(np.asarray(x) if flag == 1 else None)     # infeasible hard QP: no solution
+    return times, sols
+
+
+def run(horizons=(30, 100), steps: int = 300, cvxpy_steps: int = 40, seed: int = 0) -> dict:
+    """Measure the three cases for each horizon; return a nested dict of medians [us] and ratios."""
+    out = {}
+    for K in horizons:
+        cfg = ControllerConfig(dt=0.1, horizon=K, human=HUMAN, machine=MACHINE, constraints=CONS)
+        n = K - 1
+        row = {}
+        for case in ("a", "b", "c"):
+            rng = np.random.default_rng(seed)
+            if case == "b":
+                sched = LinearGradient(t_takeover=0.0, ramp_time=2.0 * steps * cfg.dt)   # new alpha every step
+            else:
+                sched = ConstantAuthority(0.3)
+            ctl = SharedController(cfg, sched)
+            data = [_scenario(case, k, n, rng) for k in range(steps + 1)]
+            ctl.step(*data[0][:5], preview=data[0][5])        # warm-up (builds the first factorisation)
+            times, statuses, actives, ps, alphas = [], [], 0, [], []
+            for k in range(1, steps + 1):
+                t, v, vp, g, ud, prev = data[k]
+                t0 = time.perf_counter()
+                res = ctl.step(t, v, vp, g, ud, prev)
+                times.append(time.perf_counter() - t0)
+                statuses.append(res.status)
+                actives += bool(res.active)
+                if k <= cvxpy_steps:
+                    ps.append(param_vector(K, (vp - v, g), HUMAN.gap_ref, MACHINE.gap_ref, prev, v))
+                    alphas.append(res.alphas)
+            step_us = _median_us(times)
+            # the same QPs for cvxpy and DAQP (one alpha: cvxpy's DPP problem is built per alpha)
+            cond = condensed_cached(cfg, alphas[0])
+            solver = ctl.solver_for(alphas[0])
+            cm = solver.cm
+            cv_t, cv_sol = _time_cvxpy(cond, cm, ps)
+            dq_t, dq_sol = _time_daqp(cond, cm, ps)
+            ours = [solver.solve(p).U_m for p in ps]
+            err_cvx = max((float(np.max(np.abs(a - b))) for a, b in zip(ours, cv_sol) if b is not None),
+                          default=float("nan"))
+            err_dq = max((float(np.max(np.abs(a - b))) for a, b in zip(ours, dq_sol) if b is not None),
+                         default=float("nan"))
+            softened = sum(s != "optimal" for s in statuses)
+            row[case] = {"step_us": step_us, "cvxpy_us": _median_us(cv_t), "daqp_cold_us": _median_us(dq_t),
+                         "ratio_cvxpy": _median_us(cv_t) / step_us, "ratio_daqp": _median_us(dq_t) / step_us,
+                         "steps_with_active": actives, "steps": steps, "steps_softened": softened,
+                         "status": max(set(statuses), key=statuses.count),
+                         "max_diff_cvxpy": err_cvx, "max_diff_daqp": err_dq}
+        out[K] = row
+    return out
+
+
+def format_table(res: dict) -> str:
+    """Human-readable table of :func:`run`'s result, with the targets."""
+    lines = ["case  K    step[us]  target  cvxpy[us]  x-cvxpy  daqp-cold[us]  x-daqp  active/steps  soft  |dU| cvxpy  |dU| daqp",
+             "-" * 118]
+    for K, row in res.items():
+        for case, r in row.items():
+            tgt = f"{TARGETS_US[case]:6.0f}" if K == 30 else "     -"
+            lines.append(f"({case})  {K:<4d} {r['step_us']:8.1f}  {tgt}  {r['cvxpy_us']:9.1f}  {r['ratio_cvxpy']:7.1f}"
+                         f"  {r['daqp_cold_us']:13.1f}  {r['ratio_daqp']:6.2f}  {r['steps_with_active']:5d}/{r['steps']:<6d}"
+                         f"  {r['steps_softened']:4d}"
+                         f"  {r['max_diff_cvxpy']:10.1e}  {r['max_diff_daqp']:9.1e}")
+    lines.append("(a) alpha unchanged, constraints inactive; (b) new alpha every step; (c) constraints active.")
+    lines.append("soft: steps whose hard QP was infeasible (softened); cvxpy/DAQP errors exclude those steps.")
+    lines.append(f"Targets at K=30: (a) <= {TARGETS_US['a']:.0f} us, (b) <= {TARGETS_US['b']:.0f} us, "
+                 f"(c) <= {TARGETS_US['c']:.0f} us; >= {CVXPY_MIN_RATIO:.0f}x faster than cvxpy (Clarabel, DPP).")
+    return "\n".join(lines)
