@@ -154,15 +154,18 @@ class CondensedGMPC:
         np.cumsum(model.dt * Uf_U, axis=0, out=V_U[1:])
         V_p[1:] += np.cumsum(model.dt * Uf_p, axis=0)
         # Machine cost (34), (38)-(39) on x_2..x_K (the x_1 term is a constant).
-        Q = np.broadcast_to(machine.Q, (n, 2, 2)).copy()
-        Q[-1] = machine.Q_terminal
-        XU = X_U[1:]
-        Xp = X_p[1:].copy()
-        Xp[:, 1, P_GM] -= 1.0                  # x - x_m^ref, x_m^ref = [0, g_m^ref]
-        QXU = np.einsum("kab,kbn->kan", Q, XU)
-        H = np.einsum("kam,kan->mn", XU, QXU) + machine.r * np.eye(n)
+        # Q_m is diagonal: 0.5 sum_k (x_k - x_ref)^T Q (x_k - x_ref) = 0.5 |W (X - X_ref)|^2
+        q = np.empty((n, 2))
+        q[:] = (machine.q_v, machine.q_g)
+        q[-1] = np.diag(machine.Q_terminal)
+        XU = X_U[1:].reshape(2 * n, n)
+        Xp = X_p[1:].reshape(2 * n, -1).copy()
+        Xp[1::2, P_GM] -= 1.0                  # x - x_m^ref, x_m^ref = [0, g_m^ref]
+        QXU = q.reshape(-1, 1) * XU
+        H = XU.T @ QXU
+        H[np.diag_indices(n)] += machine.r
         H = 0.5 * (H + H.T)
-        Fp = np.einsum("kan,kap->np", QXU, Xp)
+        Fp = QXU.T @ Xp
         return cls(model=model, reaction=react, machine=machine, X_U=X_U, X_p=X_p, Uh_U=Uh_U,
                    Uh_p=Uh_p, Uf_U=Uf_U, Uf_p=Uf_p, V_U=V_U, V_p=V_p, H=H, Fp=Fp)
 
@@ -266,9 +269,7 @@ def _predict(model: PairModel, react: HumanReaction):
     idx = np.arange(n)
     m = 2 * (n + 1)
     sys_ = np.eye(m)
-    for a_ in range(2):
-        for b_ in range(2):
-            sys_[2 * idx + 2 + a_, 2 * idx + b_] = -react.N[:, a_, b_]
+    sys_.reshape(n + 1, 2, n + 1, 2)[idx + 1, :, idx, :] = -react.N
     rhs = np.zeros((m, n + npar))
     rhs[0, n + P_DV] = 1.0
     rhs[1, n + P_GAP] = 1.0
@@ -281,8 +282,8 @@ def _predict(model: PairModel, react: HumanReaction):
     sol = sol.reshape(n + 1, 2, n + npar)
     X_U = np.ascontiguousarray(sol[:, :, :n])
     X_p = np.ascontiguousarray(sol[:, :, n:])
-    Uh_U = np.einsum("ia,ian->in", react.K_h, X_U[:n]) + react.L
-    Uh_p = np.einsum("ia,ian->in", react.K_h, X_p[:n])
+    Uh_U = react.K_h[:, 0:1] * X_U[:n, 0] + react.K_h[:, 1:2] * X_U[:n, 1] + react.L
+    Uh_p = react.K_h[:, 0:1] * X_p[:n, 0] + react.K_h[:, 1:2] * X_p[:n, 1]
     Uh_p[:, P_GH] += react.ell
     return X_U, X_p, Uh_U, Uh_p
 

@@ -298,9 +298,7 @@ def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) ->
     # Phi, phi: (I - U_N) [Phi_1; ...; Phi_K] = rhs, U_N with blocks N_k^T at (k, k+1)
     sys_ = np.eye(2 * (n + 1))
     idx = np.arange(n)
-    for a_ in range(2):
-        for b_ in range(2):
-            sys_[2 * idx + a_, 2 * idx + 2 + b_] = -N[:, b_, a_]
+    sys_.reshape(n + 1, 2, n + 1, 2)[idx, :, idx + 1, :] = -N.transpose(0, 2, 1)
     rhs = np.zeros((2 * (n + 1), n + 1))
     rhs[2 * idx, idx] = R[:, 6]
     rhs[2 * idx + 1, idx] = R[:, 7]
