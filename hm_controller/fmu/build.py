@@ -43,6 +43,9 @@ FMU_SRC = Path(hm_controller.__file__).resolve().parents[1] / "fmu_src"
 #: The models, and whether each needs the C core (``fmu_src/core``).
 MODELS = {"Vehicle": False, "Leader": False, "HumanDriver": True, "HMController": True}
 
+#: Largest horizon ``K`` of the FMUs (the core's ``HMC_MAX_HORIZON``; arrays hold ``K - 1``).
+MAX_HORIZON = 64
+
 #: Compiler flags of every build (the project's C standard).
 CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC",
           "-fvisibility=hidden")
@@ -63,6 +66,7 @@ class ModelSources:
     sources: tuple
     includes: tuple
     description: Path
+    defines: tuple = ()
 
 
 def fmi_headers_dir() -> Path:
@@ -93,9 +97,10 @@ def model_sources(name: str, fmi_version: int) -> ModelSources:
         core = FMU_SRC / "core"
         if not (core / "hmc_core.h").is_file():
             raise BuildError(f"{name} needs the C core in {core} (hmc_core.h not found)")
-        srcs += sorted(core.glob("*.c"))
+        srcs += sorted(core.glob("hmc_*.c"))  # the library only (not its benchmarks)
         incs.append(core)
-    return ModelSources(name, tuple(srcs), tuple(incs), folder / "modelDescription.xml")
+    defines = (f"-DHMC_MAX_HORIZON={MAX_HORIZON}",) if MODELS[name] else ()
+    return ModelSources(name, tuple(srcs), tuple(incs), folder / "modelDescription.xml", defines)
 
 
 def compile_library(sources, includes, output: Path, fmi_version: int, extra_flags=(),
@@ -260,10 +265,13 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
 def _build_description3(ms: ModelSources, rel_sources) -> str:
     """``sources/buildDescription.xml`` of an FMI 3 FMU."""
     files = "\n".join(f'      <SourceFile name="{s}"/>' for s in rel_sources)
+    defs = "".join(f'      <PreprocessorDefinition name="{d[2:].split("=")[0]}" value="{d.split("=", 1)[1]}"/>\n'
+                   for d in ms.defines)
     return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
             f'  <BuildConfiguration modelIdentifier="{ms.name}">\n'
             '    <SourceFileSet language="C99">\n'
             f"{files}\n"
+            f"{defs}"
             '      <PreprocessorDefinition name="FMI3_FUNCTION_PREFIX" value=""/>\n'
             '      <PreprocessorDefinition name="FMI3_Export" value="__attribute__((visibility(&quot;default&quot;)))"/>\n'
             '      <IncludeDirectory name="."/>\n'
@@ -290,7 +298,8 @@ def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extr
     dest.mkdir(parents=True, exist_ok=True)
     headers = fmi_headers_dir()
     with tempfile.TemporaryDirectory(prefix=f"hmc_{name}_") as tmp:
-        so = compile_library(ms.sources, ms.includes, Path(tmp) / f"{name}.so", fmi_version, extra_flags)
+        so = compile_library(ms.sources, ms.includes, Path(tmp) / f"{name}.so", fmi_version,
+                             (*ms.defines, *extra_flags))
         src_files = list(ms.sources)
         hdrs = sorted({h for inc in ms.includes for h in Path(inc).glob("*.h")})
         fmi_hdrs = sorted(headers.glob(f"fmi{fmi_version}*.h"))
