@@ -491,7 +491,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
             const double wv = wi[mcol];
             if (wv == 0.0) continue;
             double *hm = H + (size_t)mcol * n;
-            for (int col = mcol; col < n; ++col) hm[col] += wv * vi[col];
+            hmc__axpy(hm + mcol, wv, vi + mcol, n - mcol);
         }
     }
     for (int mcol = 0; mcol < n; ++mcol) {
@@ -514,9 +514,10 @@ static int cache_build(hmc_controller *c, const double *alpha)
             const double *a = row_ptr(c, k, i);
             double amax = 0.0, ss = 0.0;
             for (int j = 0; j < n; ++j) {
-                amax = fmax(amax, fabs(a[j]));
-                ss += a[j] * a[j];
+                const double aj = fabs(a[j]);
+                if (aj > amax) amax = aj;
             }
+            ss = hmc__dot(a, a, n);
             if (!isfinite(ss)) return -1;
             if (amax < DROP_TOL) continue;
             c->row_of[k][i] = c->m;
@@ -542,9 +543,7 @@ static void rowval(const void *ctx, const double *U, double *val)
     const double dt = c->cfg.dt;
     double dv = 0.0, gp = 0.0, v = 0.0;
     for (int s = 0; s < n; ++s) {
-        const double *uf = c->Uf + (size_t)s * n;
-        double f = 0.0;
-        for (int j = 0; j < n; ++j) f += uf[j] * U[j];
+        const double f = hmc__dot(c->Uf + (size_t)s * n, U, n);
         gp += dt * dv;
         dv -= dt * f;
         v += dt * f;
@@ -573,6 +572,13 @@ static int cmp_int(const void *a, const void *b)
 int hmc_step(hmc_controller *c, double t, double speed, double pred_speed, double gap,
              double u_driver, int have_driver, const double *preview, hmc_result *res)
 {
+    return hmc_step_alpha(c, t, speed, pred_speed, gap, u_driver, have_driver, preview, NULL, res);
+}
+
+int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed, double gap,
+                   double u_driver, int have_driver, const double *preview, const double *alpha_in,
+                   hmc_result *res)
+{
     if (!c || c->initialised != INIT_MAGIC) return HMC_ERR_STATE;
     char *msg = c->msg;
     const size_t len = sizeof c->msg;
@@ -588,12 +594,17 @@ int hmc_step(hmc_controller *c, double t, double speed, double pred_speed, doubl
     if ((rc = check_finite_input("gap", gap, msg, len))) return rc;
     if (have_driver && (rc = check_finite_input("u_driver", u_driver, msg, len))) return rc;
     if (preview && (rc = check_array("preview", preview, n, -INFINITY, INFINITY, msg, len))) return rc;
+    if (alpha_in && (rc = check_array("alpha_h", alpha_in, n, 0.0, 1.0, msg, len))) return rc;
     /* --- 1. authority over the horizon (schedule updated on a copy, committed on success) --- */
     hmc_schedule sched = c->sched;
-    hmc_schedule_update(&sched, t, gap);
     double alpha[HMC_MAX_N];
-    if (hmc_schedule_horizon(&sched, t, dt, n, alpha))
-        return hmc__fail(HMC_ERR_NUMERIC, msg, len, "schedule gave alpha_h outside [0, 1] at t = %g", t);
+    if (alpha_in) {
+        memcpy(alpha, alpha_in, sizeof(double) * (size_t)n);
+    } else {
+        hmc_schedule_update(&sched, t, gap);
+        if (hmc_schedule_horizon(&sched, t, dt, n, alpha))
+            return hmc__fail(HMC_ERR_NUMERIC, msg, len, "schedule gave alpha_h outside [0, 1] at t = %g", t);
+    }
     /* --- 2. condensation for this alpha (cached), warm start shifted when alpha changed --- */
     hmc_step_work *sw = &c->sw;
     int n_warm = c->n_warm;
@@ -649,7 +660,7 @@ int hmc_step(hmc_controller *c, double t, double speed, double pred_speed, doubl
         for (int i = 0; i < n; ++i) {
             const double *wi = c->W + (size_t)i * n;
             const double yi = y[i];
-            for (int j = i; j < n; ++j) f[j] += wi[j] * yi;
+            hmc__axpy(f + i, yi, wi + i, n - i);
         }
     }
     /* --- 4. the constrained QP (ConstrainedGMPC.solve) --- */

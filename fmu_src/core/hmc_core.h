@@ -297,6 +297,13 @@ int hmc_controller_set_takeover(hmc_controller *c, double t_takeover);
 int hmc_step(hmc_controller *c, double t, double speed, double pred_speed, double gap,
              double u_driver, int have_driver, const double *preview, hmc_result *res);
 
+/* As hmc_step, but with the authority sequence alpha_{h,1..K-1} given explicitly in
+ * alpha[0..K-2] (each in [0, 1]) instead of asking the schedule (whose latch is then not
+ * updated); alpha == NULL is hmc_step. For tests and for masters that own the schedule. */
+int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed, double gap,
+                   double u_driver, int have_driver, const double *preview, const double *alpha,
+                   hmc_result *res);
+
 /* Last error message of this controller ("" if none). */
 const char *hmc_last_error(const hmc_controller *c);
 

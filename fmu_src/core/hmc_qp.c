@@ -2,6 +2,7 @@
  * hmc_qp.c -- Goldfarb-Idnani dual active-set QP (see hmc_qp.h). C99, no allocation.
  */
 #include "hmc_qp.h"
+#include "hmc_internal.h"
 
 #include <math.h>
 #include <string.h>
@@ -13,16 +14,13 @@ int hmc_cholesky(double *A, int n, int lda)
 {
     for (int j = 0; j < n; ++j) {
         double *rj = A + (size_t)j * lda;
-        double s = rj[j];
-        for (int k = 0; k < j; ++k) s -= rj[k] * rj[k];
+        double s = rj[j] - hmc__dot(rj, rj, j);
         if (!(s > 0.0) || !isfinite(s)) return -1;
         double ljj = sqrt(s);
         rj[j] = ljj;
         for (int i = j + 1; i < n; ++i) {
             double *ri = A + (size_t)i * lda;
-            double t = ri[j];
-            for (int k = 0; k < j; ++k) t -= ri[k] * rj[k];
-            ri[j] = t / ljj;
+            ri[j] = (ri[j] - hmc__dot(ri, rj, j)) / ljj;
         }
         for (int k = j + 1; k < n; ++k) rj[k] = 0.0;
     }
@@ -37,9 +35,7 @@ static void fwd_solve(const hmc_qp_problem *P, double *v, int first)
     const int nb = P->nb;
     for (int i = first; i < nb; ++i) {
         const double *li = P->L + (size_t)i * P->ldl;
-        double s = v[i];
-        for (int k = first; k < i; ++k) s -= li[k] * v[k];
-        v[i] = s / li[i];
+        v[i] = (v[i] - hmc__dot(li + first, v + first, i - first)) / li[i];
     }
     const double sw = sqrt(P->slack_w);
     for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
@@ -53,7 +49,7 @@ static void bwd_solve(const hmc_qp_problem *P, double *v)
         const double *li = P->L + (size_t)i * P->ldl;
         double xi = v[i] / li[i];
         v[i] = xi;
-        for (int k = 0; k < i; ++k) v[k] -= li[k] * xi;
+        hmc__axpy(v, -xi, li, i);
     }
     const double sw = sqrt(P->slack_w);
     for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
@@ -80,7 +76,7 @@ static int con_exists(const hmc_qp_problem *P, int code)
 }
 
 /* n^T z for constraint `code`; rowv is a_j^T z_b when known (else NAN to compute it). */
-static double con_dot(const hmc_qp_problem *P, int code, const double *z, double rowv)
+static double con_hmc__dot(const hmc_qp_problem *P, int code, const double *z, double rowv)
 {
     const int k = code >> 1, side = code & 1, nv = nvars(P);
     if (k < nv) return side ? -z[k] : z[k];
@@ -117,31 +113,27 @@ static void con_solve(const hmc_qp_problem *P, int code, double *v)
     fwd_solve(P, v, first);
 }
 
-static double dot(const double *a, const double *b, int n)
-{
-    double s = 0.0;
-    for (int i = 0; i < n; ++i) s += a[i] * b[i];
-    return s;
-}
-
-/* d = Q1^T v, y = v - Q1 d, twice (classical Gram-Schmidt with re-orthogonalisation). */
+/* d = Q1^T v, y = v - Q1 d (classical Gram-Schmidt), repeated once when |y| < |v| / sqrt(2)
+ * (the Daniel-Gragg-Kaufman-Stewart criterion: "twice is enough"). */
 static void project(hmc_qp_work *w, int nv, const double *v)
 {
     const int q = w->q;
     memcpy(w->y, v, sizeof(double) * (size_t)nv);
+    if (q == 0) return;
+    const double vv = hmc__dot(v, v, nv);
     for (int j = 0; j < q; ++j) w->d[j] = 0.0;
     for (int pass = 0; pass < 2; ++pass) {
         for (int j = 0; j < q; ++j) {
             const double *qj = w->Q + (size_t)j * nv;
-            double c = dot(qj, w->y, nv);
+            const double c = hmc__dot(qj, w->y, nv);
             w->d[j] += c;
             w->t[j] = c;
         }
         for (int j = 0; j < q; ++j) {
             const double *qj = w->Q + (size_t)j * nv;
-            const double c = w->t[j];
-            for (int i = 0; i < nv; ++i) w->y[i] -= c * qj[i];
+            hmc__axpy(w->y, -w->t[j], qj, nv);
         }
+        if (2.0 * hmc__dot(w->y, w->y, nv) > vv) break;
     }
 }
 
@@ -219,13 +211,13 @@ static void solve_on_active(const hmc_qp_problem *P, hmc_qp_work *w)
 {
     const int nv = nvars(P), q = w->q;
     for (int j = 0; j < q; ++j)
-        w->v[j] = con_rhs(P, w->active[j]) - con_dot(P, w->active[j], w->x0, NAN);
+        w->v[j] = con_rhs(P, w->active[j]) - con_hmc__dot(P, w->active[j], w->x0, NAN);
     rt_solve(w, nv, w->v, w->t);
     r_solve(w, nv, w->t, w->u);
     memset(w->y, 0, sizeof(double) * (size_t)nv);
     for (int j = 0; j < q; ++j) {
         const double *qj = w->Q + (size_t)j * nv;
-        for (int i = 0; i < nv; ++i) w->y[i] += w->t[j] * qj[i];
+        hmc__axpy(w->y, w->t[j], qj, nv);
     }
     bwd_solve(P, w->y);
     for (int i = 0; i < nv; ++i) w->x[i] = w->x0[i] + w->y[i];
@@ -255,7 +247,7 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
     if (P->rowval) {
         P->rowval(P->ctx, w->x, w->val);
     } else {
-        for (int j = 0; j < P->m; ++j) w->val[j] = dot(P->rows[j], w->x, P->nb);
+        for (int j = 0; j < P->m; ++j) w->val[j] = hmc__dot(P->rows[j], w->x, P->nb);
     }
     for (int j = 0; j < P->m; ++j) {
         if (w->state[nv + j]) continue;
@@ -296,7 +288,7 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
         if (!con_exists(P, code) || w->state[code >> 1] || w->q >= nv) continue;
         con_solve(P, code, w->v);
         project(w, nv, w->v);
-        double ny = sqrt(dot(w->y, w->y, nv)), nvv = sqrt(dot(w->v, w->v, nv));
+        double ny = sqrt(hmc__dot(w->y, w->y, nv)), nvv = sqrt(hmc__dot(w->v, w->v, nv));
         if (!(ny > HMC_QP_DEP_TOL * nvv)) continue;
         add_active(w, nv, code, ny, 0.0);
     }
@@ -316,12 +308,12 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
         const int p = most_violated(P, w, &sp);
         if (p < 0) { w->status = HMC_QP_OPTIMAL; return w->status; }
         con_solve(P, p, w->v);
-        const double nvv = sqrt(dot(w->v, w->v, nv));
+        const double nvv = sqrt(hmc__dot(w->v, w->v, nv));
         double up = 0.0;
         for (;;) {
             if (++w->iterations > max_iter) { w->status = HMC_QP_MAXITER; return w->status; }
             project(w, nv, w->v);
-            const double ny2 = dot(w->y, w->y, nv);
+            const double ny2 = hmc__dot(w->y, w->y, nv);
             r_solve(w, nv, w->d, w->r);
             double rmax = 0.0;
             for (int j = 0; j < w->q; ++j) rmax = fmax(rmax, fabs(w->r[j]));
@@ -338,7 +330,7 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
             if (!dependent) {
                 memcpy(w->z, w->y, sizeof(double) * (size_t)nv);
                 bwd_solve(P, w->z);
-                sp = con_dot(P, p, w->x, NAN) - con_rhs(P, p);
+                sp = con_hmc__dot(P, p, w->x, NAN) - con_rhs(P, p);
                 t2 = -sp / ny2;
                 if (t2 < 0.0) t2 = 0.0;
             }
