@@ -8,8 +8,10 @@ Cases, each at horizon ``K = 30`` and ``K = 100``:
     condensation and QP set-up every step;
 (c) constraints active (a braking predecessor close ahead), ``alpha`` unchanged.
 
-For every QP solved in (a)-(c) the same condensed QP is also solved by cvxpy with Parameters
-(DPP; Clarabel) and by a cold ``daqp.solve`` call, so the ratios compare like with like. Medians
+For the first steps of (a)-(c) the same condensed QPs (each with its own authority sequence)
+are also solved by cvxpy with Parameters (DPP, one compiled problem, Clarabel): the gradient and
+bounds are Parameters, and in (b) the Hessian factor and constraint matrix as well,
+and by a cold ``daqp.solve`` call, so the ratios compare like with like. Medians
 over repeated steps; run it on a quiet machine, the ratios matter more than the absolute times.
 """
 
@@ -20,8 +22,8 @@ import time
 
 import numpy as np
 
-from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, LinearGradient,
-                           SharedController, Weights)
+from hm_controller import (ConstantAuthority, ConstrainedGMPC, Constraints, ControllerConfig,
+                           LinearGradient, SharedController, Weights)
 from hm_controller.controller import condensed_cached
 from hm_controller.gmpc import param_vector
 
@@ -51,48 +53,60 @@ def _median_us(times) -> float:
     return float(np.median(times) * 1e6)
 
 
-def _cvxpy_problem(cond, cm):
+def _cvxpy_problem(cond, cm, vary: bool):
+    """The condensed QP as one DPP cvxpy problem.
+
+    With ``vary`` the Hessian factor and the constraint matrix are Parameters too (the authority
+    changes every step); otherwise they are constants of the compiled problem (a constant
+    authority, as a cvxpy user would write it).
+    """
     import cvxpy as cp
-    n = cond.n
+    n, m = cond.n, cm.m
     u = cp.Variable(n)
+    Lt = cp.Parameter((n, n)) if vary else np.linalg.cholesky(cond.H).T
     f = cp.Parameter(n)
-    L = np.linalg.cholesky(cond.H)
-    cons = [u >= cm.u_lo, u <= cm.u_hi]
-    lo = cp.Parameter(cm.m) if cm.m else None
-    hi = cp.Parameter(cm.m) if cm.m else None
-    if cm.m:
-        finite_hi = np.isfinite(cm.hi)
-        finite_lo = np.isfinite(cm.lo)
-        if finite_hi.any():
-            cons.append(cm.A[finite_hi] @ u <= hi[np.flatnonzero(finite_hi)])
-        if finite_lo.any():
-            cons.append(cm.A[finite_lo] @ u >= lo[np.flatnonzero(finite_lo)])
-    prob = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(L.T @ u) + f @ u), cons)
-    return prob, u, f, lo, hi
+    ulo, uhi = cp.Parameter(n), cp.Parameter(n)
+    cons = [u >= ulo, u <= uhi]
+    A = lo = hi = None
+    if m:
+        A = cp.Parameter((m, n)) if vary else cm.A
+        lo, hi = cp.Parameter(m), cp.Parameter(m)
+        cons += [A @ u >= lo, A @ u <= hi]
+    prob = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(Lt @ u) + f @ u), cons)
+    return prob, u, (Lt, f, ulo, uhi, A, lo, hi)
 
 
-def _time_cvxpy(cond, cm, ps, solver="CLARABEL"):
-    prob, u, f, lo, hi = _cvxpy_problem(cond, cm)
-    times = []
-    sols = []
-    for p in ps:
+#: Finite stand-in for absent bounds in cvxpy (a Parameter cannot be infinite).
+_BIG = 1e6
+
+
+def _time_cvxpy(qps, vary: bool, solver="CLARABEL"):
+    m = qps[0][1].m
+    prob, u, (Lt, f, ulo, uhi, A, lo, hi) = _cvxpy_problem(qps[0][0], qps[0][1], vary)
+    times, sols = [], []
+    for cond, cm, p in qps:
+        if vary:
+            Lt.value = np.linalg.cholesky(cond.H).T
         f.value = cond.Fp @ p
-        if cm.m:
+        ulo.value, uhi.value = np.clip(cm.u_lo, -_BIG, _BIG), np.clip(cm.u_hi, -_BIG, _BIG)
+        if m:
             shift = cm.Ap @ p
-            lo.value = np.where(np.isfinite(cm.lo), cm.lo - shift, 0.0)
-            hi.value = np.where(np.isfinite(cm.hi), cm.hi - shift, 0.0)
+            if vary:
+                A.value = cm.A
+            lo.value = np.clip(cm.lo - shift, -_BIG, _BIG)
+            hi.value = np.clip(cm.hi - shift, -_BIG, _BIG)
         t0 = time.perf_counter()
         prob.solve(solver=solver)
         times.append(time.perf_counter() - t0)
-        sols.append(None if u.value is None else np.array(u.value))
+        sols.append(None if u.value is None or prob.status != "optimal" else np.array(u.value))
     return times[1:] or times, sols
 
 
-def _time_daqp(cond, cm, ps):
+def _time_daqp(qps):
     import daqp
     times, sols = [], []
-    A = cm.A if cm.m else np.zeros((0, cond.n))
-    for p in ps:
+    for cond, cm, p in qps:
+        A = cm.A if cm.m else np.zeros((0, cond.n))
         t0 = time.perf_counter()
         f = cond.Fp @ p
         bu, bl = cm.bounds(p)
@@ -130,13 +144,14 @@ def run(horizons=(30, 100), steps: int = 300, cvxpy_steps: int = 40, seed: int =
                     ps.append(param_vector(K, (vp - v, g), HUMAN.gap_ref, MACHINE.gap_ref, prev, v))
                     alphas.append(res.alphas)
             step_us = _median_us(times)
-            # the same QPs for cvxpy and DAQP (one alpha: cvxpy's DPP problem is built per alpha)
-            cond = condensed_cached(cfg, alphas[0])
-            solver = ctl.solver_for(alphas[0])
-            cm = solver.cm
-            cv_t, cv_sol = _time_cvxpy(cond, cm, ps)
-            dq_t, dq_sol = _time_daqp(cond, cm, ps)
-            ours = [solver.solve(p).U_m for p in ps]
+            # the same per-step QPs (each with its own alpha) for cvxpy and DAQP
+            qps, ours = [], []
+            for alpha, p in zip(alphas, ps):
+                solver = ConstrainedGMPC(condensed_cached(cfg, alpha), cfg.constraints)
+                qps.append((solver.cond, solver.cm, p))
+                ours.append(solver.solve(p).U_m)
+            cv_t, cv_sol = _time_cvxpy(qps, vary=(case == "b"))
+            dq_t, dq_sol = _time_daqp(qps)
             err_cvx = max((float(np.max(np.abs(a - b))) for a, b in zip(ours, cv_sol) if b is not None),
                           default=float("nan"))
             err_dq = max((float(np.max(np.abs(a - b))) for a, b in zip(ours, dq_sol) if b is not None),

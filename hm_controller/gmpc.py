@@ -204,7 +204,8 @@ class CondensedGMPC:
     # --- predictions --------------------------------------------------------------------------
     def states(self, U, p) -> np.ndarray:
         """Predicted ``x_1 .. x_K`` [m/s, m], shape (K, 2)."""
-        return self.X_U @ U + self.X_p @ p
+        K = self.n + 1
+        return (self.X_U.reshape(2 * K, -1) @ U + self.X_p.reshape(2 * K, -1) @ p).reshape(K, 2)
 
     def human_commands(self, U, p) -> np.ndarray:
         """Predicted human reaction ``u_{h,1..K-1}`` (Eq. (44)) [m/s^2]."""

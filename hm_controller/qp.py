@@ -159,11 +159,11 @@ class ConstraintMatrices:
 
     def feasible(self, U: np.ndarray, p: np.ndarray, tol: float = 0.0) -> bool:
         """True if ``U`` satisfies the simple bounds and every general row (within ``tol``)."""
-        if not (np.all(U >= self.u_lo - tol) and np.all(U <= self.u_hi + tol)):
+        if (self.u_lo - U).max() > tol or (U - self.u_hi).max() > tol:
             return False
         if self.m:
             val = self.A @ U + self.Ap @ p
-            return bool(np.all(val >= self.lo - tol) and np.all(val <= self.hi + tol))
+            return bool((self.lo - val).max() <= tol and (val - self.hi).max() <= tol)
         return True
 
     def const_violations(self, p: np.ndarray, tol: float = 1e-7) -> tuple:
