@@ -120,6 +120,10 @@ class Case2:
     speed_threshold : float
         Speed deviation [m/s] from the cruise speed above which an upstream vehicle counts as
         oscillating (traffic influence).
+    lead_in : bool
+        Precede the continuous sinusoid by a half period of half amplitude with the opposite
+        sign, so that its mean displacement is zero (see ``hm_controller.sim.leader.SinusoidSpeed``);
+        not used for the traffic burst.
     """
 
     duration: float = 120.0
@@ -131,6 +135,7 @@ class Case2:
     traffic_duration: float = 200.0
     traffic_periods: float = 2.0
     speed_threshold: float = 0.1
+    lead_in: bool = True
 
     def __post_init__(self):
         object.__setattr__(self, "duration", check_positive("case2.duration", self.duration))
@@ -321,7 +326,8 @@ def _paper() -> Preset:
     ctrl = ControllerConfig(dt=0.1, horizon=30, human=human, machine=machine, constraints=cons)
     period = 18.0
     case2 = Case2(duration=8 * period, amplitude=1.0, period=period, t_start=5.0, n_periods=math.inf,
-                  eval_periods=4, traffic_duration=200.0, traffic_periods=2.0, speed_threshold=0.25)
+                  eval_periods=4, traffic_duration=200.0, traffic_periods=2.0, speed_threshold=0.25,
+                  lead_in=True)
     return Preset(name="paper", controller=ctrl, reaction_delay=0.8, v2v_delay=1, packet_loss=0.0,
                   actuator_lag=0.0, a_min_veh=-8.0, a_max_veh=4.0, vehicle_length=5.0,
                   idm=IDMParams(v0=120.0 / 3.6, T=1.5, a=1.0, b=2.0, s0=s0, delta=4.0),

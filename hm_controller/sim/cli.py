@@ -112,11 +112,50 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+class ProgressBar:
+    """A one-line progress bar on stderr (redrawn on a TTY, one line per 10 % otherwise)."""
+
+    WIDTH = 30
+
+    def __init__(self, total: int, stream=None):
+        self.total = max(int(total), 1)
+        self.stream = sys.stderr if stream is None else stream
+        self.done = 0
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last_decile = -1
+
+    def __call__(self, label: str) -> None:
+        self.done = min(self.done + 1, self.total)
+        frac = self.done / self.total
+        bar = "#" * int(round(frac * self.WIDTH))
+        line = f"[{bar:<{self.WIDTH}}] {self.done:3d}/{self.total} {label}"
+        if self.tty:
+            self.stream.write("\r" + line[:100].ljust(100))
+            if self.done == self.total:
+                self.stream.write("\n")
+        else:
+            decile = int(frac * 10)
+            if decile != self._last_decile:
+                self._last_decile = decile
+                self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the line on a TTY."""
+        if self.tty and self.done < self.total:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
 def cmd_reproduce(args) -> int:
     """``hmcacc reproduce``: all five evaluations into ``--out``."""
-    from .reproduce import reproduce
+    from .reproduce import expected_runs, reproduce
     preset = get_preset(args.preset)
-    summary = reproduce(preset, Path(args.out), plots=not args.no_plots)
+    bar = ProgressBar(expected_runs(plots=not args.no_plots))
+    try:
+        summary = reproduce(preset, Path(args.out), plots=not args.no_plots, progress=bar)
+    finally:
+        bar.close()
     held = sum(1 for c in summary["claims"].values() if c["holds"])
     sys.stderr.write(f"{held}/{len(summary['claims'])} claims hold; wrote {args.out}/REPORT.md "
                      f"and summary.json in {summary['runtime_s']:.1f} s\n")

@@ -48,6 +48,12 @@ class ConstantSpeed(SpeedProfile):
 class SinusoidSpeed(SpeedProfile):
     """Case 2: ``v_c + A sin(2 pi (t - t_start) / T)`` for ``t_start <= t < t_start + n T``, else ``v_c``.
 
+    With ``lead_in`` the sinusoid is preceded by a half period ``v_c - (A/2) sin(2 pi s / T)``,
+    ``0 <= s < T/2`` from ``t_start`` (the main sinusoid then starts at ``t_start + T/2``). A sine
+    starting at phase 0 moves the leader's mean position ahead by ``A T / (2 pi)``, a step the
+    platoon absorbs only slowly; the lead-in (whose distance deficit is exactly ``A T / (2 pi)``)
+    makes the steady oscillation's mean displacement zero with a continuous speed.
+
     Parameters
     ----------
     v_c : float
@@ -67,6 +73,7 @@ class SinusoidSpeed(SpeedProfile):
     period: float
     t_start: float = 0.0
     n_periods: float = math.inf
+    lead_in: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "v_c", check_positive("cruise_speed", self.v_c))
@@ -84,8 +91,14 @@ class SinusoidSpeed(SpeedProfile):
     def speed(self, t):
         t = np.asarray(t, dtype=float)
         s = t - self.t_start
+        out = np.full(t.shape, self.v_c)
+        if self.lead_in:
+            half = 0.5 * self.period
+            pre = (s >= 0.0) & (s < half)
+            out = np.where(pre, self.v_c - 0.5 * self.amplitude * np.sin(self.omega * s), out)
+            s = s - half
         on = (s >= 0.0) & (s < self.n_periods * self.period)
-        return np.where(on, self.v_c + self.amplitude * np.sin(self.omega * s), self.v_c)
+        return np.where(on, self.v_c + self.amplitude * np.sin(self.omega * s), out)
 
 
 @dataclass(frozen=True)

@@ -107,7 +107,8 @@ def case2(preset: Preset, alpha_h: float, traffic: bool = False) -> Scenario:
     c = preset.case2
     n_per = c.traffic_periods if traffic else c.n_periods
     dur = c.traffic_duration if traffic else c.duration
-    prof = SinusoidSpeed(preset.cruise_speed, c.amplitude, c.period, c.t_start, n_per)
+    prof = SinusoidSpeed(preset.cruise_speed, c.amplitude, c.period, c.t_start, n_per,
+                         lead_in=bool(c.lead_in and not traffic))
     return Scenario(f"case2{' traffic' if traffic else ''} alpha_h={alpha_h:g}", "case2", prof, dur,
                     _const(alpha_h))
 
