@@ -60,7 +60,7 @@ const HmVar MODEL_VARS[] = {
     {vr_schedule_inner, "schedule_inner", VT_INT32, VK_PARAM, HM_FIELD(schedule_inner), 1, 0, 2, 0},
     P(alpha_h_const, 0.0, 1.0, 0),
     P(t_takeover, -1e9, 1e9, 0),
-    P(ramp_time, 1e-9, 1e9, 0),
+    P(ramp_time, 1e-15, 1e9, 0),
     P(ramp_start, 0.0, 1.0, 0),
     P(ramp_end, 0.0, 1.0, 0),
     P(cap, 0.0, 1.0, 0),

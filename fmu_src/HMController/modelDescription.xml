@@ -79,7 +79,7 @@
     <Int32 name="schedule_inner" valueReference="64" causality="parameter" variability="fixed" start="1" min="0" max="2" description="inner schedule of the gap-aware one: 0 constant, 1 direct, 2 linear"/>
     <Float64 name="alpha_h_const" valueReference="65" causality="parameter" variability="fixed" start="0.0" min="0.0" max="1.0" description="constant schedule: alpha_h [-]"/>
     <Float64 name="t_takeover" valueReference="66" causality="parameter" variability="fixed" start="0.0" min="-1000000000.0" max="1000000000.0" unit="s" description="takeover time [s] (direct, linear)"/>
-    <Float64 name="ramp_time" valueReference="67" causality="parameter" variability="fixed" start="10.0" min="1e-09" max="1000000000.0" unit="s" description="linear gradient: ramp duration [s]"/>
+    <Float64 name="ramp_time" valueReference="67" causality="parameter" variability="fixed" start="10.0" min="1e-15" max="1000000000.0" unit="s" description="linear gradient: ramp duration [s]"/>
     <Float64 name="ramp_start" valueReference="68" causality="parameter" variability="fixed" start="0.0" min="0.0" max="1.0" description="linear gradient: alpha_h before the ramp [-]"/>
     <Float64 name="ramp_end" valueReference="69" causality="parameter" variability="fixed" start="1.0" min="0.0" max="1.0" description="linear gradient: alpha_h after the ramp [-]"/>
     <Float64 name="cap" valueReference="70" causality="parameter" variability="fixed" start="0.3" min="0.0" max="1.0" description="gap-aware: cap on alpha_h before release [-]"/>

@@ -1,6 +1,7 @@
 /* Leader: the human-driven lead vehicle following a speed profile (docs/simulation_loop.md,
  * step 7): v_0(k) = profile(t_k), a_0(k) = (v_0(k+1) - v_0(k)) / dt, x_0(k+1) = x_0(k) + dt v_0(k).
- * Profiles (hm_controller.sim.leader): 0 constant (Case 1), 1 sinusoid (Case 2), 2 hard brake
+ * Profiles (hm_controller.sim.leader): 0 constant (Case 1), 1 sinusoid (Case 2; optionally with
+ * the lead-in half period v_c - (A/2) sin(2 pi s / T) of SinusoidSpeed), 2 hard brake
  * (Case 3), 3 table (linear interpolation, held beyond the ends).
  *
  * SPDX-License-Identifier: BSD-3-Clause
@@ -39,6 +40,7 @@ typedef enum {
     vr_decel = 19,
     vr_v_end = 20,
     vr_n_table = 21,
+    vr_lead_in = 22,
     vr_table_time = 100,  /* FMI 2: 100 .. 163 */
     vr_table_speed = 200  /* FMI 2: 200 .. 263 */
 } ValueReference;
@@ -52,6 +54,7 @@ typedef struct {
     double amplitude, period, t_start, n_periods; /* sinusoid [m/s], [s], [s], [-] */
     double t_brake, decel, v_end;                 /* hard brake [s], [m/s2], [m/s] */
     int32_t n_table;
+    bool lead_in;            /* sinusoid preceded by a half period of half amplitude */
     double table_time[LEADER_TABLE_MAX];  /* [s], strictly increasing */
     double table_speed[LEADER_TABLE_MAX]; /* [m/s], >= 0 */
 } ModelData;

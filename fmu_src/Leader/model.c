@@ -25,6 +25,7 @@ const HmVar MODEL_VARS[] = {
     {vr_decel, "decel", VT_FLOAT64, VK_PARAM, HM_FIELD(decel), 1, -100.0, -1e-9, 0},
     {vr_v_end, "v_end", VT_FLOAT64, VK_PARAM, HM_FIELD(v_end), 1, 0.0, 200.0, 0},
     {vr_n_table, "n_table", VT_INT32, VK_PARAM, HM_FIELD(n_table), 1, 2, LEADER_TABLE_MAX, 0},
+    {vr_lead_in, "lead_in", VT_BOOL, VK_PARAM, HM_FIELD(lead_in), 1, 0, 1, 0},
     {vr_table_time, "table_time", VT_FLOAT64, VK_PARAM, HM_FIELD(table_time), LEADER_TABLE_MAX, -1e9, 1e9, 0},
     {vr_table_speed, "table_speed", VT_FLOAT64, VK_PARAM, HM_FIELD(table_speed), LEADER_TABLE_MAX, 0.0, 200.0, 0},
 };
@@ -44,6 +45,7 @@ void model_start_values(ModelData *d) {
     d->decel = -6.0;
     d->v_end = 0.0;
     d->n_table = 2;
+    d->lead_in = false;
     for (i = 0; i < LEADER_TABLE_MAX; i++) {
         d->table_time[i] = (double)i;
         d->table_speed[i] = 10.0;
@@ -59,10 +61,15 @@ double model_dt(const ModelData *d) { return d->dt; }
 static double speed_at(const ModelData *d, double t) {
     switch (d->profile) {
     case PROFILE_SINUSOID: {
-        double s = t - d->t_start;
-        if (s >= 0.0 && s < d->n_periods * d->period)
-            return d->v_c + d->amplitude * sin((2.0 * PI / d->period) * s);
-        return d->v_c;
+        const double omega = 2.0 * PI / d->period;
+        double s = t - d->t_start, out = d->v_c;
+        if (d->lead_in) {
+            const double half = 0.5 * d->period;
+            if (s >= 0.0 && s < half) out = d->v_c - 0.5 * d->amplitude * sin(omega * s);
+            s = s - half;
+        }
+        if (s >= 0.0 && s < d->n_periods * d->period) return d->v_c + d->amplitude * sin(omega * s);
+        return out;
     }
     case PROFILE_HARD_BRAKE:
         return fmax(d->v_c + d->decel * fmax(t - d->t_brake, 0.0), d->v_end);

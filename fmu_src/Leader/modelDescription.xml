@@ -47,6 +47,7 @@
     <Float64 name="decel" valueReference="19" causality="parameter" variability="fixed" start="-6" min="-100" max="-1e-9" unit="m/s2" description="hard brake: deceleration [m/s2], negative"/>
     <Float64 name="v_end" valueReference="20" causality="parameter" variability="fixed" start="0" min="0" max="200" unit="m/s" description="hard brake: speed held after braking [m/s], at most v_c"/>
     <Int32 name="n_table" valueReference="21" causality="parameter" variability="fixed" start="2" min="2" max="64" description="table: number of points used [-]"/>
+    <Boolean name="lead_in" valueReference="22" causality="parameter" variability="fixed" start="false" description="sinusoid: preceded by the lead-in half period v_c - (A/2) sin(2 pi s / T), 0 &lt;= s &lt; T/2 (the main sinusoid then starts at t_start + T/2)"/>
     <Float64 name="table_time" valueReference="100" causality="parameter" variability="fixed" start="0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 57 58 59 60 61 62 63" min="-1e9" max="1e9" unit="s" description="table: times [s], strictly increasing over the first n_table points">
       <Dimension start="64"/>
     </Float64>

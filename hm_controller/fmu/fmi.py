@@ -19,7 +19,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
-__all__ = ["FMUError", "VarRef", "Slave", "unpack"]
+__all__ = ["FMUError", "VarRef", "Slave", "Channel", "unpack", "cleanup_unpacked"]
 
 log = logging.getLogger(__name__)
 
@@ -196,6 +196,20 @@ class Slave:
             vals = [float(v) for v in vals]
         self._call(self._setters[r.type], "set", list(r.vrs), vals)
 
+    def channel(self, names, kind: str = "Float64", write: bool = False) -> "Channel":
+        """A reusable batch accessor of several variables of one type (one FMI call per use).
+
+        Parameters
+        ----------
+        names : sequence of str
+            Variables (arrays count all their elements), in this order.
+        kind : str
+            ``"Float64"``, ``"Int32"`` or ``"Boolean"``.
+        write : bool
+            A setter (``Channel.write(values)``) instead of a getter (``Channel.read()``).
+        """
+        return Channel(self, [self.ref(n) for n in names], kind, write)
+
     def set_many(self, values: dict) -> None:
         """Set several variables (a dict name -> value)."""
         for k, v in values.items():
@@ -270,6 +284,51 @@ class Slave:
                 self.fmu.freeInstance()
             finally:
                 self.fmu = None
+
+
+class Channel:
+    """Pre-built ctypes buffers for one batched get or set (see :meth:`Slave.channel`)."""
+
+    def __init__(self, slave: Slave, refs, kind: str, write: bool):
+        from ctypes import c_bool, c_double, c_int, c_int32, c_uint
+        for r in refs:
+            if r.type != kind:
+                raise TypeError(f"{r.name} is {r.type}, not {kind}")
+        self.slave = slave
+        vrs = [vr for r in refs for vr in r.vrs]
+        self.n_values = sum(r.count for r in refs)
+        ctype = {"Float64": c_double, "Int32": c_int32 if slave.version == 3 else c_int,
+                 "Boolean": c_bool if slave.version == 3 else c_int}[kind]
+        self._vr = (c_uint * len(vrs))(*vrs)
+        self._nvr = len(vrs)
+        self._buf = (ctype * self.n_values)()
+        f = slave.fmu
+        if slave.version == 2:
+            self._fn = {("Float64", False): f.fmi2GetReal, ("Float64", True): f.fmi2SetReal,
+                        ("Int32", False): f.fmi2GetInteger, ("Int32", True): f.fmi2SetInteger,
+                        ("Boolean", False): f.fmi2GetBoolean, ("Boolean", True): f.fmi2SetBoolean}[(kind, write)]
+            self._args = (f.component, self._vr, self._nvr, self._buf)
+        else:
+            self._fn = {("Float64", False): f.fmi3GetFloat64, ("Float64", True): f.fmi3SetFloat64,
+                        ("Int32", False): f.fmi3GetInt32, ("Int32", True): f.fmi3SetInt32,
+                        ("Boolean", False): f.fmi3GetBoolean, ("Boolean", True): f.fmi3SetBoolean}[(kind, write)]
+            self._args = (f.component, self._vr, self._nvr, self._buf, self.n_values)
+
+    def _call(self):
+        try:
+            self._fn(*self._args)
+        except FMICallException as exc:
+            raise FMUError(exc.function, exc.status, self.slave.last_message()) from None
+
+    def write(self, values) -> None:
+        """Set the variables to ``values`` (a flat sequence of ``n_values`` numbers)."""
+        self._buf[:] = values
+        self._call()
+
+    def read(self) -> list:
+        """Current values (a flat list of ``n_values`` numbers)."""
+        self._call()
+        return self._buf[:]
 
 
 def cleanup_unpacked() -> None:

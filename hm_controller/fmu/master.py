@@ -1,0 +1,463 @@
+"""Co-simulation master for a whole platoon of FMUs, built on fmpy's FMU classes.
+
+The platoon of ``docs/simulation_loop.md``: a ``Leader`` FMU, per CAV a ``HumanDriver``, an
+``HMController`` and a ``Vehicle`` FMU, and per upstream human-driven vehicle a ``HumanDriver``
+(IDM) and a ``Vehicle``. Parameters, initial conditions and the scenario come from the same
+objects as ``hmcacc simulate`` (:mod:`hm_controller.sim.scenarios`), and the result is a
+:class:`hm_controller.sim.platoon.SimResult`, so that the CSV and the measures are written by the
+same code.
+
+Coupling schemes (each FMU's output after ``doStep(t_k)`` is computed from the inputs set at
+``t_k``; no FMU has direct feedthrough):
+
+``sequential`` (default; reproduces the simulator exactly)
+    Jacobi between vehicles, Gauss–Seidel inside a CAV. At each communication point ``t_k``:
+
+    1. read the outputs ``x, v, a`` of the leader and of every vehicle (the step-``k`` states);
+    2. V2V: deliver the plans broadcast at ``k - d`` (seeded i.i.d. losses, as the simulator);
+    3. for each CAV ``i = 1 .. n``: set the driver's inputs (step-``k`` states of ``i`` and
+       ``i - 1``; for the MPC human the machine plan and authority sequence its controller
+       announced at ``k - 1``), ``doStep`` the driver, read its command; set the controller's
+       inputs (states, driver command, aligned preview: ``plan_in``, ``plan_age``,
+       ``plan_valid``), ``doStep`` it, read its outputs; set the vehicle's command, ``doStep`` it;
+    4. for each upstream vehicle: driver ``doStep`` then vehicle ``doStep`` likewise;
+    5. ``doStep`` the leader; a gap ``<= 0`` ends the run with a collision record.
+
+``jacobi`` (what a generic fixed-step master such as libcosim does)
+    At each ``t_k`` every FMU's inputs are set from the outputs all FMUs had at ``t_k`` and then
+    every FMU steps. Each connection then delays by one step (the controller acts on the states
+    of ``k - 1``, the vehicle on the controller's command of ``k - 1``): a different discrete
+    system, used to compare with the independent master (:mod:`.ssp`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..controller import ControllerConfig, shift_plan
+from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
+                         LinearGradient)
+from ..sim.drivers import DriverModel
+from ..sim.leader import ConstantSpeed, HardBrake, SinusoidSpeed, SpeedProfile, TableSpeed
+from ..sim.platoon import STATUS_CODES, Collision, PlatoonSpec, SimResult, initial_conditions
+from ..sim.vehicles import VehicleModel
+from ..validation import ParameterError, check_int_range
+from .build import MAX_HORIZON, ensure_built
+from .fmi import Slave
+
+__all__ = ["COUPLINGS", "schedule_params", "controller_params", "vehicle_params", "driver_params",
+           "leader_params", "PlatoonCosim", "cosimulate_platoon", "run_cosim_scenario"]
+
+log = logging.getLogger(__name__)
+
+COUPLINGS = ("sequential", "jacobi")
+
+#: Width [s] of the ramp that emulates a step of ``alpha_h`` with the linear-gradient schedule.
+_STEP_RAMP = 1e-13
+#: Tolerance of DirectTakeover's comparison ``t >= t_takeover - 1e-12`` [s].
+_DIRECT_TOL = 1e-12
+
+
+def _inner_params(sched: AuthoritySchedule) -> dict:
+    """Core parameters of a constant, direct, linear (or Case 1 step) schedule."""
+    from ..sim.scenarios import StepTakeover
+    if isinstance(sched, ConstantAuthority):
+        return {"schedule": 0, "alpha_h_const": sched.value}
+    if isinstance(sched, DirectTakeover):
+        return {"schedule": 1, "t_takeover": sched.t_takeover}
+    if isinstance(sched, LinearGradient):
+        return {"schedule": 2, "t_takeover": sched.t_takeover, "ramp_time": sched.ramp_time,
+                "ramp_start": sched.start, "ramp_end": sched.end}
+    if isinstance(sched, StepTakeover):
+        # alpha_h = value for t >= t_takeover - 1e-12, else 0: a ramp that ends exactly there
+        t_to = sched._direct.t_takeover
+        return {"schedule": 2, "t_takeover": t_to - _DIRECT_TOL - _STEP_RAMP, "ramp_time": _STEP_RAMP,
+                "ramp_start": 0.0, "ramp_end": sched.value}
+    raise ParameterError(f"schedule {sched!r} has no FMU equivalent (constant, direct, linear, "
+                         f"gap-aware and Case 1's step are supported)")
+
+
+def schedule_params(sched: AuthoritySchedule) -> dict:
+    """``HMController`` parameters of an authority schedule object (:mod:`hm_controller.schedules`)."""
+    if isinstance(sched, GapAwareAuthority):
+        inner = _inner_params(sched.inner)
+        out = {k: v for k, v in inner.items() if k != "schedule"}
+        out.update(schedule=3, schedule_inner=inner["schedule"], cap=sched.cap,
+                   gap_threshold=sched.gap_threshold, release_time=sched.release_time)
+        return out
+    return _inner_params(sched)
+
+
+def _weights(prefix: str, w) -> dict:
+    return {f"{prefix}_q_v": w.q_v, f"{prefix}_q_g": w.q_g, f"{prefix}_r": w.r, f"{prefix}_gap_ref": w.gap_ref,
+            f"{prefix}_q_v_terminal": -1.0 if w.q_v_terminal is None else w.q_v_terminal,
+            f"{prefix}_q_g_terminal": -1.0 if w.q_g_terminal is None else w.q_g_terminal}
+
+
+def controller_params(cfg: ControllerConfig, sched: AuthoritySchedule, vehicle_length: float,
+                      plan_init=None) -> dict:
+    """``HMController`` parameters: ``dt`` [s], horizon, weights, constraints, schedule, ``L`` [m]."""
+    if cfg.horizon > MAX_HORIZON:
+        raise ParameterError(f"horizon must be at most {MAX_HORIZON} for the FMUs, got {cfg.horizon}")
+    c = cfg.constraints
+    p = {"dt": cfg.dt, "horizon": cfg.horizon, "vehicle_length": vehicle_length,
+         "u_min": c.u_min, "u_max": c.u_max, "a_min": c.a_min, "a_max": c.a_max, "gap_min": c.gap_min,
+         "v_min": c.v_min, "v_max": c.v_max, "soft_penalty": c.soft_penalty}
+    p.update(_weights("human", cfg.human))
+    p.update(_weights("machine", cfg.machine))
+    p.update(schedule_params(sched))
+    if plan_init is not None:
+        buf = np.zeros(MAX_HORIZON - 1)
+        buf[:cfg.horizon - 1] = plan_init
+        p["plan_init"] = buf
+    return p
+
+
+def vehicle_params(veh: VehicleModel, x0: float, v0: float) -> dict:
+    """``Vehicle`` parameters from a :class:`~hm_controller.sim.vehicles.VehicleModel`."""
+    return {"dt": veh.dt, "tau_a": veh.tau_a, "a_min": veh.a_min, "a_max": veh.a_max, "x0": x0, "v0": v0,
+            "a0": 0.0, "n_substeps": 1}
+
+
+def driver_params(kind: str, reaction_delay: float, cfg: ControllerConfig, vehicle_length: float, idm) -> dict:
+    """``HumanDriver`` parameters (``kind`` ``"mpc"`` or ``"idm"``)."""
+    if kind not in ("mpc", "idm"):
+        raise ParameterError(f"driver kind must be mpc or idm for the HumanDriver FMU, got {kind!r}")
+    p = {"dt": cfg.dt, "kind": 0 if kind == "mpc" else 1, "reaction_delay": reaction_delay,
+         "vehicle_length": vehicle_length, "horizon": cfg.horizon,
+         "idm_v0": idm.v0, "idm_T": idm.T, "idm_a": idm.a, "idm_b": idm.b, "idm_s0": idm.s0,
+         "idm_delta": idm.delta}
+    p.update(_weights("human", cfg.human))
+    return p
+
+
+def leader_params(profile: SpeedProfile, dt: float) -> dict:
+    """``Leader`` parameters of a speed profile (:mod:`hm_controller.sim.leader`)."""
+    if isinstance(profile, ConstantSpeed):
+        return {"dt": dt, "profile": 0, "v_c": profile.v}
+    if isinstance(profile, SinusoidSpeed):
+        return {"dt": dt, "profile": 1, "v_c": profile.v_c, "amplitude": profile.amplitude,
+                "period": profile.period, "t_start": profile.t_start, "n_periods": float(profile.n_periods),
+                "lead_in": bool(getattr(profile, "lead_in", False))}
+    if isinstance(profile, HardBrake):
+        return {"dt": dt, "profile": 2, "v_c": profile.v_c, "t_brake": profile.t_brake, "decel": profile.decel,
+                "v_end": profile.v_end}
+    if isinstance(profile, TableSpeed):
+        n = len(profile.time)
+        if n > 64:
+            raise ParameterError(f"leader profile table must have at most 64 rows for the Leader FMU, got {n}")
+        tt = np.full(64, float(profile.time[-1]) + 1.0) + np.arange(64)
+        tv = np.full(64, float(profile.v[-1]))
+        tt[:n], tv[:n] = profile.time, profile.v
+        return {"dt": dt, "profile": 3, "n_table": n, "table_time": tt, "table_speed": tv,
+                "v_c": float(profile.v[0])}
+    raise ParameterError(f"leader profile {type(profile).__name__} has no FMU equivalent")
+
+
+@dataclass
+class _CAV:
+    driver: Slave | None
+    ctrl: Slave
+    veh: Slave
+    drv_in: object = None
+    drv_plan_in: object = None
+    drv_out_r: object = None
+    drv_out_b: object = None
+    c_in_r: object = None
+    c_in_b: object = None
+    c_in_i: object = None
+    c_out_r: object = None
+    c_out_i: object = None
+    v_in: object = None
+    v_out: object = None
+
+
+class PlatoonCosim:
+    """The FMUs of one platoon and the master loop (see the module docstring).
+
+    Parameters
+    ----------
+    spec : PlatoonSpec
+        The platoon (controller, drivers, vehicles, V2V, upstream traffic), as for the simulator.
+    profile : SpeedProfile
+        The leader's speed profile.
+    initial_gaps : array_like (n + m,)
+        Gaps at step 0 [m].
+    initial_plans : array_like (n, K-1), optional
+        Plans in the V2V queue before step 0 [m/s^2].
+    fmi_version : int
+        2 or 3.
+    coupling : str
+        ``"sequential"`` or ``"jacobi"``.
+    fmu_dir : Path, optional
+        Where the FMUs are (built there if missing or stale); default ``build/fmu``.
+    """
+
+    def __init__(self, spec: PlatoonSpec, profile: SpeedProfile, initial_gaps, initial_plans=None,
+                 fmi_version: int = 2, coupling: str = "sequential", fmu_dir: Path | None = None):
+        if coupling not in COUPLINGS:
+            raise ParameterError(f"coupling must be one of {', '.join(COUPLINGS)}, got {coupling!r}")
+        if fmi_version not in (2, 3):
+            raise ParameterError(f"fmi version must be 2 or 3, got {fmi_version!r}")
+        self.spec, self.profile, self.coupling, self.version = spec, profile, coupling, fmi_version
+        cfg = spec.config
+        self.dt, self.n_p = cfg.dt, cfg.horizon - 1
+        n, m = spec.n_cav, spec.n_upstream
+        self.gaps0 = np.asarray(initial_gaps, dtype=float)
+        if self.gaps0.shape != (n + m,) or not np.all(np.isfinite(self.gaps0)) or np.any(self.gaps0 <= 0):
+            raise ParameterError(f"initial_gaps must be {n + m} finite gaps > 0 m, got {self.gaps0!r}")
+        self.plans0 = (np.zeros((n, self.n_p)) if initial_plans is None
+                       else np.asarray(initial_plans, dtype=float))
+        if self.plans0.shape != (n, self.n_p):
+            raise ParameterError(f"initial_plans must have shape ({n}, {self.n_p}), got {self.plans0.shape}")
+        if spec.driver.kind == "recorded" and coupling == "jacobi":
+            raise ParameterError("the recorded driver needs the sequential coupling (the master plays it)")
+        if coupling == "jacobi" and (spec.v2v_delay != 1 or spec.packet_loss > 0):
+            raise ParameterError("the jacobi coupling connects plans directly: v2v_delay must be 1 and "
+                                 "packet_loss 0")
+        paths = {name: ensure_built(name, fmi_version, fmu_dir)
+                 for name in ("Leader", "Vehicle", "HumanDriver", "HMController")}
+        self.paths = paths
+        v_start = float(profile.speed(np.array([0.0]))[0])
+        L = spec.vehicle_length
+        self.x0 = np.concatenate([[0.0], -np.cumsum(self.gaps0 + L)])
+        self.leader = Slave(paths["Leader"], "leader")
+        self.leader.initialize(leader_params(profile, self.dt))
+        self.cavs: list = []
+        for i in range(1, n + 1):
+            drv = None
+            if spec.driver.kind in ("mpc", "idm"):
+                drv = Slave(paths["HumanDriver"], f"driver{i}")
+                drv.enter_init()
+                drv.set_many(driver_params(spec.driver.kind, spec.driver.reaction_delay, cfg, L,
+                                           spec.driver.idm or spec.idm))
+                drv.set_many({"speed": v_start, "pred_speed": v_start, "position": self.x0[i],
+                              "pred_position": self.x0[i - 1]})
+                drv.exit_init()
+            ctrl = Slave(paths["HMController"], f"controller{i}")
+            ctrl.enter_init()
+            ctrl.set_many(controller_params(cfg, spec.schedule(), L, self.plans0[i - 1]))
+            if coupling == "jacobi":
+                ctrl.set_many({"plan_valid": i >= 2, "plan_age": 1})
+            ctrl.exit_init()
+            veh = Slave(paths["Vehicle"], f"vehicle{i}")
+            veh.initialize(vehicle_params(spec.vehicle, self.x0[i], v_start))
+            self.cavs.append(self._channels(_CAV(drv, ctrl, veh)))
+        self.ups: list = []
+        for j in range(n + 1, n + m + 1):
+            drv = Slave(paths["HumanDriver"], f"idm{j}")
+            drv.enter_init()
+            drv.set_many(driver_params("idm", spec.upstream_reaction_delay, cfg, L, spec.idm))
+            drv.set_many({"speed": v_start, "pred_speed": v_start, "position": self.x0[j],
+                          "pred_position": self.x0[j - 1]})
+            drv.exit_init()
+            veh = Slave(paths["Vehicle"], f"vehicle{j}")
+            veh.initialize(vehicle_params(spec.vehicle, self.x0[j], v_start))
+            self.ups.append(self._channels(_CAV(drv, None, veh)))
+        self.l_out = self.leader.channel(["x", "v", "a"])
+
+    def _channels(self, c: _CAV) -> _CAV:
+        state = ["speed", "pred_speed", "position", "pred_position"]
+        if c.driver is not None:
+            c.drv_in = c.driver.channel(state, write=True)
+            c.drv_plan_in = c.driver.channel(["machine_plan", "alpha_plan"], write=True)
+            c.drv_out_r = c.driver.channel(["u"])
+            c.drv_out_b = c.driver.channel(["u_valid"], "Boolean")
+        if c.ctrl is not None:
+            c.c_in_r = c.ctrl.channel(state + ["u_driver", "plan_in"], write=True)
+            c.c_in_b = c.ctrl.channel(["driver_active", "plan_valid"], "Boolean", write=True)
+            c.c_in_i = c.ctrl.channel(["plan_age"], "Int32", write=True)
+            c.c_out_r = c.ctrl.channel(["u", "u_m", "u_h_pred", "u_driver_used", "alpha_h", "plan_out",
+                                        "machine_plan", "alpha_plan"])
+            c.c_out_i = c.ctrl.channel(["qp_status"], "Int32")
+        c.v_in = c.veh.channel(["u"], write=True)
+        c.v_out = c.veh.channel(["x", "v", "a"])
+        return c
+
+    def slaves(self) -> list:
+        """Every FMU instance of the platoon."""
+        out = [self.leader]
+        for c in self.cavs + self.ups:
+            out += [s for s in (c.driver, c.ctrl, c.veh) if s is not None]
+        return out
+
+    def free(self) -> None:
+        """Free every instance."""
+        for s in self.slaves():
+            s.free()
+
+    def run(self, n_steps: int) -> SimResult:
+        """Run ``n_steps`` steps (fewer after a collision) and return the trajectories."""
+        n_steps = check_int_range("n_steps", n_steps, 1)
+        spec, dt, n_p = self.spec, self.dt, self.n_p
+        n, m = spec.n_cav, spec.n_upstream
+        nv, N, L, d = 1 + n + m, n_steps, spec.vehicle_length, spec.v2v_delay
+        r = spec.driver.steps(dt)
+        r_up = int(round(spec.upstream_reaction_delay / dt))
+        if r >= N or (m and r_up >= N) or d >= N:
+            raise ParameterError(f"reaction and V2V delays ({max(r, r_up, d)} steps) must be shorter than the "
+                                 f"run ({N} steps)")
+        X, V, A = np.empty((N + 1, nv)), np.empty((N + 1, nv)), np.zeros((N + 1, nv))
+        G = np.full((N + 1, nv), np.nan)
+        U, Ud, Um, Uhp, Al = (np.full((N, nv), np.nan) for _ in range(5))
+        status = np.zeros((N, n), dtype=np.int8)
+        plans = np.zeros((N, n, n_p))
+        previews = np.zeros((N, n, n_p))
+        X[0], V[0], A[0] = self.x0, self.leader.get("v"), 0.0
+        G[0, 1:] = self.gaps0
+        rng = np.random.default_rng(spec.seed)
+        lost = (rng.random((N, n)) < spec.packet_loss) if spec.packet_loss > 0 else np.zeros((N, n), bool)
+        recv_plan = [None] + [self.plans0[s] for s in range(n - 1)]
+        recv_stamp = np.full(n, -d)
+        rec = spec.driver.recorded
+        Np = MAX_HORIZON - 1
+        pad = np.zeros(Np)
+        last_ctrl = [np.zeros(5 + 3 * Np) for _ in range(n)]  # controller outputs of the previous step
+        for i, c in enumerate(self.cavs):
+            last_ctrl[i][5:5 + Np] = c.ctrl.get("plan_out")
+        collision, k_end = None, N
+        slaves = self.slaves()
+        for k in range(N):
+            t = k * dt
+            if self.coupling == "sequential":
+                j = k - d
+                if j >= 0:
+                    for s in range(1, n):
+                        if not lost[j, s]:
+                            recv_plan[s] = plans[j, s - 1]
+                            recv_stamp[s] = j
+                for i, c in enumerate(self.cavs):
+                    veh = i + 1
+                    st = (V[k, veh], V[k, veh - 1], X[k, veh], X[k, veh - 1])
+                    if c.driver is not None:
+                        c.drv_in.write(st)
+                        if spec.driver.kind == "mpc":
+                            lc = last_ctrl[i]
+                            c.drv_plan_in.write(np.concatenate([lc[5 + Np:5 + 2 * Np], lc[5 + 2 * Np:5 + 3 * Np]]))
+                        c.driver.do_step(dt, t)
+                        ud, active = c.drv_out_r.read()[0], bool(c.drv_out_b.read()[0])
+                    else:
+                        ud, active = float(rec.at(t, n)[i]), True
+                    if recv_plan[i] is None:
+                        valid, age, raw = False, 0, pad
+                    else:
+                        valid, age = True, int(k - recv_stamp[i])
+                        raw = pad.copy()
+                        raw[:n_p] = recv_plan[i]
+                        previews[k, i] = shift_plan(recv_plan[i], age, n_p)
+                    c.c_in_r.write((*st, ud, *raw))
+                    c.c_in_b.write((active, valid))
+                    c.c_in_i.write((age,))
+                    c.ctrl.do_step(dt, t)
+                    out = np.asarray(c.c_out_r.read())
+                    last_ctrl[i] = out
+                    self._record(k, i, out, c, U, Ud, Um, Uhp, Al, status, plans)
+                    c.v_in.write((out[0],))
+                    c.veh.do_step(dt, t)
+                for jj, c in enumerate(self.ups):
+                    veh = n + 1 + jj
+                    c.drv_in.write((V[k, veh], V[k, veh - 1], X[k, veh], X[k, veh - 1]))
+                    c.driver.do_step(dt, t)
+                    u = c.drv_out_r.read()[0]
+                    U[k, veh] = Ud[k, veh] = u
+                    c.v_in.write((u,))
+                    c.veh.do_step(dt, t)
+                U[k, 0] = A[k, 0] = self.l_out.read()[2]
+                self.leader.do_step(dt, t)
+            else:
+                self._jacobi_step(k, t, X, V, U, Ud, Um, Uhp, Al, status, plans, previews, last_ctrl, A)
+                for s in slaves:
+                    s.do_step(dt, t)
+            X[k + 1, 0], V[k + 1, 0], _ = self.l_out.read()
+            for i, c in enumerate(self.cavs + self.ups):
+                X[k + 1, i + 1], V[k + 1, i + 1], A[k + 1, i + 1] = c.v_out.read()
+            G[k + 1, 1:] = X[k + 1, :-1] - X[k + 1, 1:] - L
+            if np.any(G[k + 1, 1:] <= 0.0):
+                hit = int(np.flatnonzero(G[k + 1, 1:] <= 0.0)[0]) + 1
+                collision = Collision(step=k + 1, time=(k + 1) * dt, follower=hit, gap=float(G[k + 1, hit]),
+                                      closing_speed=float(V[k + 1, hit] - V[k + 1, hit - 1]))
+                log.info("collision at t=%.2f s: vehicle %d hit vehicle %d", collision.time, hit, hit - 1)
+                k_end = k + 1
+                break
+        A[k_end, 0] = A[k_end - 1, 0]
+        s_, c_ = slice(0, k_end + 1), slice(0, k_end)
+        return SimResult(t=np.arange(k_end + 1) * dt, x=X[s_], v=V[s_], a=A[s_], gap=G[s_], u=U[c_],
+                         u_driver=Ud[c_], u_machine=Um[c_], u_h_pred=Uhp[c_], alpha_h=Al[c_],
+                         status=status[c_], plans=plans[c_], previews=previews[c_], n_cav=n, n_upstream=m,
+                         initial_gaps=self.gaps0.copy(), collision=collision, n_steps_planned=N,
+                         meta={"fmi_version": self.version, "coupling": self.coupling, "master": "fmpy"})
+
+    def _record(self, k, i, out, c, U, Ud, Um, Uhp, Al, status, plans):
+        veh, n_p = i + 1, self.n_p
+        U[k, veh], Um[k, veh], Uhp[k, veh], Ud[k, veh], Al[k, veh] = out[:5]
+        plans[k, i] = out[5:5 + n_p]
+        status[k, i] = int(c.c_out_i.read()[0])
+
+    def _jacobi_step(self, k, t, X, V, U, Ud, Um, Uhp, Al, status, plans, previews, last_ctrl, A):
+        """Set every input from the outputs at t_k (generic fixed-step master)."""
+        spec, n, Np = self.spec, self.spec.n_cav, MAX_HORIZON - 1
+        drv_out = []
+        for i, c in enumerate(self.cavs):
+            drv_out.append((c.drv_out_r.read()[0], bool(c.drv_out_b.read()[0])))
+        ctrl_out = [np.asarray(c.c_out_r.read()) for c in self.cavs]
+        for i, c in enumerate(self.cavs):
+            veh = i + 1
+            st = (V[k, veh], V[k, veh - 1], X[k, veh], X[k, veh - 1])
+            out = ctrl_out[i]
+            c.drv_in.write(st)
+            if spec.driver.kind == "mpc":
+                c.drv_plan_in.write(np.concatenate([out[5 + Np:5 + 2 * Np], out[5 + 2 * Np:5 + 3 * Np]]))
+            raw = ctrl_out[i - 1][5:5 + Np] if i >= 1 else np.zeros(Np)
+            if i >= 1:
+                previews[k, i] = shift_plan(raw[:self.n_p], 1, self.n_p)
+            c.c_in_r.write((*st, drv_out[i][0], *raw))
+            c.c_in_b.write((drv_out[i][1], i >= 1))
+            c.c_in_i.write((1,))
+            c.v_in.write((out[0],))
+            U[k, veh], Um[k, veh], Uhp[k, veh], Ud[k, veh], Al[k, veh] = out[:5]
+            plans[k, i] = out[5:5 + self.n_p]
+            status[k, i] = int(c.c_out_i.read()[0])
+        for jj, c in enumerate(self.ups):
+            veh = n + 1 + jj
+            u = c.drv_out_r.read()[0]
+            c.drv_in.write((V[k, veh], V[k, veh - 1], X[k, veh], X[k, veh - 1]))
+            c.v_in.write((u,))
+            U[k, veh] = Ud[k, veh] = u
+        U[k, 0] = A[k, 0] = self.l_out.read()[2]
+
+
+def cosimulate_platoon(spec: PlatoonSpec, profile: SpeedProfile, n_steps: int, initial_gaps,
+                       initial_plans=None, fmi_version: int = 2, coupling: str = "sequential",
+                       fmu_dir: Path | None = None) -> SimResult:
+    """Build the platoon's FMUs, run ``n_steps`` and free them (see :class:`PlatoonCosim`)."""
+    cos = PlatoonCosim(spec, profile, initial_gaps, initial_plans, fmi_version, coupling, fmu_dir)
+    try:
+        return cos.run(n_steps)
+    finally:
+        cos.free()
+
+
+def run_cosim_scenario(preset, scenario, fmi_version: int = 2, coupling: str = "sequential",
+                       fmu_dir: Path | None = None, **overrides) -> SimResult:
+    """The FMU co-simulation of a scenario, set up exactly as
+    :func:`hm_controller.sim.scenarios.run_scenario` (same spec, initial equilibrium, leader)."""
+    from ..sim.scenarios import build_spec
+    spec = build_spec(preset, schedule=scenario.schedule, **overrides)
+    n_steps = int(round(scenario.duration / preset.dt))
+    if n_steps < 2:
+        raise ParameterError(f"duration must be at least 2 steps ({2 * preset.dt} s), got {scenario.duration}")
+    v0 = scenario.leader.sample(preset.dt, 1)
+    if not v0[0] > 0:
+        raise ParameterError(f"the leader's initial speed must be > 0 m/s, got {v0[0]}")
+    if spec.n_upstream and v0[0] >= spec.idm.v0:
+        raise ParameterError(f"the leader's initial speed must be below idm.v0 = {spec.idm.v0} m/s, got {v0[0]}")
+    gaps, plans = initial_conditions(spec, scenario.alpha_init, float(v0[0]))
+    res = cosimulate_platoon(spec, scenario.leader, n_steps, gaps, plans, fmi_version, coupling, fmu_dir)
+    res.meta.update(scenario=scenario.name, case=scenario.case, preset=preset.name,
+                    cruise_speed=float(v0[0]), alpha_init=scenario.alpha_init)
+    return res
