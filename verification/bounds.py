@@ -15,21 +15,30 @@ satisfies the criterion; the first failing grid interval is bisected to ``tol``.
 
 Certificates
 ------------
-*Violation* (a witness): a frequency where the computed spectral radius exceeds 1 by more than
-its floating-point error bound ``kappa(V) * FP_SAFETY * eps * cond(zI - A) * ||G||`` (Bauer-Fike
-with the eigenvector condition number ``kappa(V)``).
+*At one frequency* (Stein inertia): for ``M = G(z)/level`` solve the Stein equation
+``M^H P M - P + I = 0`` and form ``Q = P - M^H P M`` in floating point. If ``Q > 0`` (its smallest
+eigenvalue exceeds the rounding bound ``FP_SAFETY eps (n+1) ||P|| (1 + ||M||^2)``) and no
+eigenvalue of the Hermitian ``P`` lies within that bound of 0, then by the inertia theorem of
+Stein (Taussky 1964; Wimmer 1973) ``M`` has no eigenvalue on the unit circle and the number of its
+eigenvalues outside equals the number of negative eigenvalues of ``P``: ``P > 0`` proves
+``rho(G(z)) < level``, a negative eigenvalue proves ``rho(G(z)) > level`` (a witness). Unlike an
+eigenvalue error bound, this does not suffer from the defective (Jordan) structure that the plan
+shift gives ``G``.
 
-*Satisfaction on a frequency interval* (:func:`band_certificate`): for ``theta`` within ``h/2`` of a
-grid point ``theta_i``, ``|z - z_i| <= delta = 2 sin(h/4)``. With ``R_i = (z_i I - A)^{-1}`` and the
-resolvent identity ``R(z) = R_i (I + (z - z_i) R_i)^{-1}``,
+*On a frequency interval* (:func:`band_certificate`): for ``theta`` within ``h/2`` of a grid point
+``theta_i``, ``|z - z_i| <= delta = 2 sin(h/4)``. With ``R_i = (z_i I - A)^{-1}`` and the resolvent
+identity ``R(z) = R_i (I + (z - z_i) R_i)^{-1}``,
 
     ``||G(z) - G(z_i)||_2 <= eps_i = delta ||C R_i||_2 ||R_i B||_2 / (1 - delta ||R_i||_2)``
 
-(when ``delta ||R_i|| < 1``). Hence ``sigma_max(G(z)) <= sigma_max(G(z_i)) + eps_i`` (Weyl) and
-``rho(G(z)) <= min(sigma_max(G(z_i)) + eps_i, rho(G(z_i)) + kappa(V_i) eps_i)`` (Bauer-Fike). An
-interval whose bound exceeds the level is split in two until it is certified, a grid point
-violates, or the budget is spent. The bounds are exact mathematics evaluated in floating point
-(no interval arithmetic): each bound gets the safety margin ``FP_MARGIN``.
+(when ``delta ||R_i|| < 1``). For ``sigma``: ``sigma_max(G(z)) <= sigma_max(G(z_i)) + eps_i``
+(Weyl). For ``rho``: with ``P_i > 0`` from the Stein certificate at ``z_i`` and ``E = (G(z) -
+G(z_i))/level``, ``P_i - (M_i+E)^H P_i (M_i+E) >= Q_i - (2 ||P_i M_i|| e + ||P_i|| e^2) I`` with
+``e = eps_i/level``: if that is positive, ``P_i`` is a Lyapunov certificate of ``rho(G(z)) < level``
+for every ``z`` of the interval. An interval that is not certified is split in two until it is
+certified, a grid point is a witness, or the budget is spent. Frequency responses and the norms
+are evaluated in floating point (no interval arithmetic): every margin includes the rounding bound
+above plus ``FP_MARGIN``.
 """
 
 from __future__ import annotations
@@ -40,6 +49,7 @@ from dataclasses import asdict, dataclass, field
 
 import control
 import numpy as np
+import scipy.linalg as sla
 
 from hm_controller.controller import ControllerConfig
 from hm_controller.validation import ParameterError, check_range
@@ -47,7 +57,7 @@ from hm_controller.validation import ParameterError, check_range
 from .frequency import default_grid, response_at
 from .lti import LoopParams, follower_lti
 
-__all__ = ["AlphaStar", "BandCertificate", "rho_at", "band_sup", "band_certificate", "alpha_star",
+__all__ = ["AlphaStar", "BandCertificate", "stein_certificate", "rho_at", "band_sup", "band_certificate", "alpha_star",
            "hinf_norm", "FP_MARGIN", "FP_SAFETY"]
 
 log = logging.getLogger(__name__)
@@ -59,14 +69,42 @@ FP_SAFETY = 100.0
 _EPS = np.finfo(float).eps
 
 
-def _eig_error(G: np.ndarray, V: np.ndarray, M: np.ndarray) -> float:
-    """Floating-point error estimate [-] of the eigenvalues of ``G`` computed via ``M = zI - A``."""
-    kappa = np.linalg.cond(V)
-    return float(FP_SAFETY * _EPS * kappa * np.linalg.cond(M) * max(np.linalg.norm(G, 2), 1.0))
+def stein_certificate(G: np.ndarray, level: float = 1.0) -> dict:
+    """Stein-inertia certificate of ``rho(G) < level`` or ``rho(G) > level`` (module docstring).
+
+    Parameters
+    ----------
+    G : ndarray (m, m), complex
+        Frequency response at one frequency [-].
+    level : float
+        Level [-], > 0.
+
+    Returns
+    -------
+    dict
+        ``valid`` (the inertia theorem applies within the rounding bound), ``n_outside`` (number of
+        eigenvalues of ``G`` with modulus > level), ``q_min`` (smallest eigenvalue of ``Q``),
+        ``p_norm`` (``||P||``), ``pm_norm`` (``||P M||``), ``fp_bound``, and ``P``/``Q`` eigen-data.
+    """
+    M = np.asarray(G, complex) / level
+    m = M.shape[0]
+    P = sla.solve_discrete_lyapunov(M.conj().T, np.eye(m))
+    P = 0.5 * (P + P.conj().T)
+    Q = P - M.conj().T @ P @ M
+    Q = 0.5 * (Q + Q.conj().T)
+    lp = np.linalg.eigvalsh(P)
+    q_min = float(np.linalg.eigvalsh(Q)[0])
+    p_norm = float(np.max(np.abs(lp)))
+    m_norm = float(np.linalg.norm(M, 2))
+    fp = FP_SAFETY * _EPS * (m + 1) * p_norm * (1.0 + m_norm ** 2) + FP_MARGIN
+    valid = bool(q_min > fp and np.min(np.abs(lp)) > fp)
+    return {"valid": valid, "n_outside": int(np.sum(lp < 0)), "q_min": q_min, "p_norm": p_norm,
+            "pm_norm": float(np.linalg.norm(P @ M, 2)), "fp_bound": float(fp),
+            "p_min": float(lp[0])}
 
 
-def rho_at(sys, theta: float):
-    """Spectral radius of ``G(exp(j theta))`` and its floating-point error estimate [-].
+def rho_at(sys, theta: float, level: float = 1.0):
+    """Spectral radius of ``G(exp(j theta))`` [-] and its Stein certificate against ``level``.
 
     Parameters
     ----------
@@ -74,15 +112,19 @@ def rho_at(sys, theta: float):
         The follower.
     theta : float
         Normalised frequency [rad/sample] in ``[0, pi]``.
+    level : float
+        Level [-] of the certificate.
 
     Returns
     -------
-    (rho, err) : (float, float)
+    (rho, certificate) : (float, dict)
+        ``certificate["proven"]`` says whether the side of ``level`` on which ``rho`` lies is proven.
     """
     G = response_at(sys, [theta])[0]
-    ev, V = np.linalg.eig(G)
-    M = np.exp(1j * theta) * np.eye(sys.nstates) - sys.A
-    return float(np.max(np.abs(ev))), _eig_error(G, V, M)
+    rho = float(np.max(np.abs(np.linalg.eigvals(G))))
+    cert = stein_certificate(G, level)
+    cert["proven"] = bool(cert["valid"] and (cert["n_outside"] > 0) == (rho > level))
+    return rho, cert
 
 
 def band_sup(sys, grid=None, refine: int = 3):
@@ -103,6 +145,7 @@ def band_sup(sys, grid=None, refine: int = 3):
         the supremum; see :func:`band_certificate` for the upper bound).
     """
     th = default_grid(400) if grid is None else np.asarray(grid, float)
+    th = th[th > 0]
     rho = np.max(np.abs(np.linalg.eigvals(response_at(sys, th))), axis=1)
     peaks = [i for i in range(th.size)
              if (i == 0 or rho[i] >= rho[i - 1]) and (i == th.size - 1 or rho[i] >= rho[i + 1])]
@@ -144,8 +187,6 @@ class BandCertificate:
         The level [-] certified against.
     theta_lo, theta_hi : float
         The interval [rad/sample].
-    upper_bound : float
-        Largest interval bound over the accepted intervals (certified: ``<= level``) [-].
     max_sampled : float
         Largest value at an evaluation point [-].
     witness_theta : float or None
@@ -159,7 +200,6 @@ class BandCertificate:
     level: float
     theta_lo: float
     theta_hi: float
-    upper_bound: float
     max_sampled: float
     witness_theta: float | None
     evaluations: int
@@ -169,8 +209,8 @@ class BandCertificate:
         return asdict(self)
 
 
-def _interval_bounds(sys, centres, halfwidths, quantity):
-    """Values at the centres and the upper bounds over the intervals (see the module doc)."""
+def _interval_bounds(sys, centres, halfwidths, quantity, level):
+    """Values at the centres, witness flags and certified flags of the intervals (module doc)."""
     z = np.exp(1j * centres)
     ns = sys.nstates
     M = z[:, None, None] * np.eye(ns)[None] - sys.A[None]
@@ -184,14 +224,24 @@ def _interval_bounds(sys, centres, halfwidths, quantity):
     eps = np.where(ok, delta * np.linalg.norm(CR, 2, axis=(1, 2)) * np.linalg.norm(RB, 2, axis=(1, 2))
                    / np.where(ok, 1.0 - delta * r, 1.0), np.inf)
     sig = np.linalg.norm(G, 2, axis=(1, 2))
+    fp = FP_SAFETY * _EPS * np.linalg.cond(M) * np.maximum(sig, 1.0) + FP_MARGIN
     if quantity == "sigma":
-        return sig, sig + eps + FP_MARGIN, np.zeros_like(sig)
-    ev, V = np.linalg.eig(G)
-    rho = np.max(np.abs(ev), axis=1)
-    kappa = np.linalg.cond(V)
-    err = FP_SAFETY * _EPS * kappa * np.linalg.cond(M) * np.maximum(sig, 1.0)
-    bound = np.minimum(sig + eps, rho + kappa * eps) + err + FP_MARGIN
-    return rho, bound, err
+        return sig, sig - fp > level, sig + eps + fp <= level
+    rho = np.max(np.abs(np.linalg.eigvals(G)), axis=1)
+    witness = np.zeros(z.size, bool)
+    done = sig + eps + fp <= level
+    for i in range(z.size):
+        if done[i] and rho[i] <= level:
+            continue
+        c = stein_certificate(G[i], level)
+        if not c["valid"]:
+            continue
+        if c["n_outside"] > 0:
+            witness[i] = True
+        else:
+            e = (eps[i] + fp[i]) / level
+            done[i] = bool(c["q_min"] - 2.0 * c["pm_norm"] * e - c["p_norm"] * e * e > c["fp_bound"])
+    return rho, witness, done
 
 
 def band_certificate(sys, level: float = 1.0, theta_lo: float = 1e-3, theta_hi: float = np.pi,
@@ -221,28 +271,23 @@ def band_certificate(sys, level: float = 1.0, theta_lo: float = 1e-3, theta_hi: 
     edges = np.unique(np.clip(np.concatenate([default_grid(n0, max(theta_lo, 1e-9)), [theta_lo, theta_hi]]),
                               theta_lo, theta_hi))
     lo, hi = edges[:-1], edges[1:]
-    n_eval, worst_bound, max_sampled = 0, -np.inf, -np.inf
+    n_eval, max_sampled = 0, -np.inf
     while lo.size:
         if n_eval + lo.size > max_evaluations:
-            return BandCertificate("undecided", quantity, level, theta_lo, theta_hi, float("inf"),
-                                   float(max_sampled), None, n_eval)
+            return BandCertificate("undecided", quantity, level, theta_lo, theta_hi, float(max_sampled),
+                                   None, n_eval)
         c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        val, bound, err = _interval_bounds(sys, c, h, quantity)
+        val, bad, done = _interval_bounds(sys, c, h, quantity, level)
         n_eval += lo.size
         max_sampled = max(max_sampled, float(val.max()))
-        bad = val - err > level
         if np.any(bad):
             i = int(np.argmax(np.where(bad, val, -np.inf)))
-            return BandCertificate("violated", quantity, level, theta_lo, theta_hi, float("inf"),
+            return BandCertificate("violated", quantity, level, theta_lo, theta_hi,
                                    float(max_sampled), float(c[i]), n_eval)
-        done = bound <= level
-        if np.any(done):
-            worst_bound = max(worst_bound, float(bound[done].max()))
         keep = ~done
         lo, hi, c = lo[keep], hi[keep], c[keep]
         lo, hi = np.concatenate([lo, c]), np.concatenate([c, hi])
-    return BandCertificate("certified", quantity, level, theta_lo, theta_hi, float(worst_bound),
-                           float(max_sampled), None, n_eval)
+    return BandCertificate("certified", quantity, level, theta_lo, theta_hi, float(max_sampled), None, n_eval)
 
 
 def hinf_norm(sys):
@@ -346,27 +391,19 @@ def alpha_star(config: ControllerConfig, loop: LoopParams, criterion: str = "the
         nonlocal n_eval
         n_eval += 1
         sys = follower_lti(config, a, loop)
-        if criterion == "theta0":
-            rho, err = rho_at(sys, theta0)
-            info[a] = {"theta": theta0, "fp_error": err, "stable_poles": sys.is_stable()}
-            return rho, err, theta0
-        rho, where = band_sup(sys)
-        _, err = rho_at(sys, where)
-        info[a] = {"theta": where, "fp_error": err, "stable_poles": sys.is_stable()}
-        return rho, err, where
-
-    def holds(a):
-        val, err, where = evaluate(a)
-        return val <= 1.0, val, err, where
+        where = theta0 if criterion == "theta0" else band_sup(sys)[1]
+        rho, c = rho_at(sys, where)
+        info[a] = {"theta": where, "stein": c, "stable_poles": sys.is_stable()}
+        return rho, where
 
     grid = np.unique(np.append(np.arange(0.0, 1.0, scan_step), 1.0))
     scan = []
     lo = hi = None
     lo_val = hi_val = hi_theta = None
     for a in grid:
-        ok, val, err, where = holds(float(a))
+        val, where = evaluate(float(a))
         scan.append((float(a), float(val)))
-        if ok:
+        if val <= 1.0:
             lo, lo_val = float(a), float(val)
         else:
             hi, hi_val, hi_theta = float(a), float(val), float(where)
@@ -374,29 +411,32 @@ def alpha_star(config: ControllerConfig, loop: LoopParams, criterion: str = "the
     if hi is not None and lo is not None:
         while hi - lo > tol:
             mid = 0.5 * (lo + hi)
-            ok, val, err, where = holds(mid)
-            if ok:
+            val, where = evaluate(mid)
+            if val <= 1.0:
                 lo, lo_val = mid, float(val)
             else:
                 hi, hi_val, hi_theta = mid, float(val), float(where)
     cert: dict = {}
+
+    def stein(a):
+        c = info[a]["stein"]
+        return {k: c[k] for k in ("valid", "n_outside", "q_min", "p_min", "p_norm", "fp_bound")}
+
     if hi is not None:
-        e = info[hi]["fp_error"]
-        cert["violation"] = {"alpha_h": hi, "theta": hi_theta, "rho": hi_val, "fp_error_bound": e,
-                             "proven": bool(hi_val - e > 1.0),
-                             "method": "witness: eigenvalues of G(exp(j theta)), Bauer-Fike error bound"}
+        cert["violation"] = {"alpha_h": hi, "theta": hi_theta, "rho": hi_val, "stein": stein(hi),
+                             "proven": info[hi]["stein"]["proven"],
+                             "method": "witness frequency; Stein inertia: P has a negative eigenvalue"}
     if lo is not None:
-        e = info[lo]["fp_error"]
         if criterion == "theta0":
-            cert["satisfaction"] = {"alpha_h": lo, "theta": theta0, "rho": lo_val, "fp_error_bound": e,
-                                    "proven": bool(lo_val + e <= 1.0),
-                                    "method": "eigenvalues of G(exp(j theta0)), Bauer-Fike error bound"}
+            cert["satisfaction"] = {"alpha_h": lo, "theta": theta0, "rho": lo_val, "stein": stein(lo),
+                                    "proven": info[lo]["stein"]["proven"],
+                                    "method": "Stein inertia at theta0: P > 0 and P - M^H P M > 0"}
         elif certify:
             bc = band_certificate(follower_lti(config, lo, loop), 1.0, theta_lo=theta_lo)
             cert["satisfaction"] = {"alpha_h": lo, "sampled_sup_rho": lo_val, "band": bc.to_dict(),
                                     "proven": bc.status == "certified",
                                     "below_theta_lo": "sampled only (rho(G(1)) = 1 structurally)",
-                                    "method": "branch and bound with the resolvent perturbation bound"}
+                                    "method": "branch and bound: Stein/Lyapunov certificate per interval"}
         cert["closed_loop_stable"] = bool(info[lo]["stable_poles"])
     value = lo
     res = AlphaStar(criterion=criterion, value=value, alpha_lo=lo, alpha_hi=hi, amplification_lo=lo_val,
