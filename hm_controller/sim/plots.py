@@ -31,6 +31,12 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
+def _available(wanted, runs: dict) -> list:
+    """The wanted ``alpha_h`` values that were run (else the first four that were)."""
+    have = [a for a in wanted if a in runs]
+    return have or sorted(runs)[:4]
+
+
 def _cav_lines(ax, t, y, n, label_prefix="CAV"):
     for i in range(n):
         ax.plot(t, y[:, i], lw=1.0, label=f"{label_prefix} {i + 1}")
@@ -89,8 +95,10 @@ def fig_composition(ev, cav: int = 3) -> bytes:
 def fig_gaps_alpha(ev) -> bytes:
     """Fig. 5: Case 2 gap deviations of the CAVs for several ``alpha_h``."""
     from .reproduce import FIG5_ALPHAS
-    fig, axes = plt.subplots(1, len(FIG5_ALPHAS), figsize=(14, 3.6), sharey=True)
-    for ax, a in zip(axes, FIG5_ALPHAS):
+    alphas = _available(FIG5_ALPHAS, ev.case2)
+    fig, axes = plt.subplots(1, len(alphas), figsize=(14, 3.6), sharey=True, squeeze=False)
+    axes = axes[0]
+    for ax, a in zip(axes, alphas):
         p = ev.case2[a]
         r = p.result
         _cav_lines(ax, r.t, r.gap[:, r.cav] - r.initial_gaps[:r.n_cav], r.n_cav)
@@ -134,8 +142,9 @@ def fig_odd(ev) -> bytes:
 
 def fig_accel_range(ev) -> bytes:
     """Fig. 7: acceleration range of the leader and every CAV for several ``alpha_h``."""
-    alphas = (0.0, 0.3, 0.7, 1.0)
-    fig, axes = plt.subplots(1, len(alphas), figsize=(14, 3.6), sharey=True)
+    alphas = _available((0.0, 0.3, 0.7, 1.0), ev.case2)
+    fig, axes = plt.subplots(1, len(alphas), figsize=(14, 3.6), sharey=True, squeeze=False)
+    axes = axes[0]
     for ax, a in zip(axes, alphas):
         rng = ev.case2[a].accel_range
         labels = ["HV"] + [f"{i}" for i in range(1, rng.size)]
@@ -150,7 +159,7 @@ def fig_accel_range(ev) -> bytes:
 
 def fig_gap_distribution(ev) -> bytes:
     """Fig. 8: Case 3 gap distributions per CAV and the minimum gap over ``alpha_h``."""
-    alphas = (0.0, 0.3, 0.6, 1.0)
+    alphas = _available((0.0, 0.3, 0.6, 1.0), ev.case3)
     fig, axes = plt.subplots(1, len(alphas) + 1, figsize=(16, 3.8))
     gs = ev.preset.gap_safe
     for ax, a in zip(axes, alphas):

@@ -1,0 +1,67 @@
+"""``hmcacc simulate`` and ``hmcacc reproduce`` from the command line: outputs and bad inputs."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hm_controller.cli import main
+
+DATA = Path(__file__).parent / "data"
+
+
+def _sim(tmp_path, *extra):
+    return main(["simulate", "--csv", str(tmp_path / "t.csv"), "--json", str(tmp_path / "m.json"), *extra])
+
+
+def test_simulate_writes_csv_and_json(tmp_path):
+    assert _sim(tmp_path, "--case", "case3", "--alpha-h", "0.3", "--duration", "8", "--n-upstream", "2") == 0
+    meas = json.loads((tmp_path / "m.json").read_text())
+    assert meas["measures"]["collision"] is None and meas["scenario"]["case"] == "case3"
+    lines = (tmp_path / "t.csv").read_text().splitlines()
+    assert lines[0].split(",")[:6] == ["time", "vehicle", "kind", "position", "speed", "acceleration"]
+    assert len(lines) == 1 + 80 * (1 + 5 + 2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json", "t.csv"]
+
+
+def test_simulate_csv_profile_and_recorded_driver(tmp_path):
+    rec = tmp_path / "rec.csv"
+    rec.write_text("time,u\n0,0\n10,-0.5\n")
+    assert _sim(tmp_path, "--case", "csv", "--profile", str(DATA / "sim_leader_profile.csv"),
+                "--schedule", "linear", "--driver", "recorded", "--driver-csv", str(rec), "--n-cav", "2",
+                "--n-upstream", "0", "--duration", "10") == 0
+    assert json.loads((tmp_path / "m.json").read_text())["measures"]["steps"] == 100
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--case", "case9"], "case must be one of"),
+    (["--preset", "nope"], "preset must be one of"),
+    (["--case", "csv", "--profile", str(DATA / "sim_profile_bad_text.csv")], "must be a number"),
+    (["--case", "csv", "--profile", str(DATA / "sim_profile_bad_time.csv")], "strictly increasing"),
+    (["--n-cav", "-1"], "n_cav must be an integer in [1, inf], got -1"),
+    (["--case", "case3", "--duration", "0.5"], "reaction delay (8 steps) must be shorter than the run (5 steps)"),
+    (["--case", "case3", "--duration", "2", "--v2v-delay", "40"], "v2v_delay (40 steps) must be shorter"),
+    (["--schedule", "sometimes"], "schedule must be one of"),
+    (["--driver", "robot"], "driver must be one of"),
+    (["--alpha-h", "1.5"], "alpha_h must lie in [0.0, 1.0], got 1.5"),
+])
+def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, message):
+    assert _sim(tmp_path, *args) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_console_script_exit_code(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "hm_controller.cli", "simulate", "--case", "nope",
+                          "--csv", str(tmp_path / "a.csv"), "--json", str(tmp_path / "b.json")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "case must be one of" in out.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_reproduce_unknown_preset_writes_nothing(tmp_path, capsys):
+    assert main(["reproduce", "--preset", "nope", "--out", str(tmp_path / "res")]) == 2
+    assert not (tmp_path / "res").exists()
