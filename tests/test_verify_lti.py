@@ -11,44 +11,10 @@ import pytest
 from hm_controller.controller import ControllerConfig, shift_plan
 from hm_controller.equilibrium import equilibrium_gap
 from hm_controller.params import Weights
-from hm_controller.schedules import ConstantAuthority
-from hm_controller.sim.drivers import DriverModel
-from hm_controller.sim.platoon import simulate_follower
-from hm_controller.sim.vehicles import VehicleModel
+from hm_controller.presets import get_preset
 from hm_controller.validation import ParameterError
-from verification.lti import MONITORS, LoopParams, follower_lti, shift_matrix
-
-
-def run_both(cfg, alpha, loop, pred_speed, pred_plans, n_cav):
-    """Simulator (hm_controller.sim.simulate_follower) and LTI model on the same input."""
-    dt = cfg.dt
-    res = simulate_follower(cfg, pred_speed, pred_plans, n_cav, schedule=lambda: ConstantAuthority(alpha),
-                            driver=DriverModel("mpc", reaction_delay=loop.driver_delay * dt),
-                            vehicle=VehicleModel(dt, loop.tau_a), v2v_delay=loop.v2v_delay)
-    m = follower_lti(cfg, alpha, loop)
-    n, N = m.n, len(pred_speed) - 1
-    W = np.zeros((N, n + 1))
-    W[:, n] = np.diff(pred_speed) / dt
-    plan0 = None
-    if pred_plans is not None:
-        W[:, :n] = pred_plans
-        plan0 = pred_plans[0]
-    errs = []
-    for i in range(n_cav):
-        Y, M, _ = m.simulate(m.initial_state(0.0, res.initial_gaps[i], 0.0, plan0), W)
-        errs.append((np.max(np.abs(Y[:, :n] - res.plans[:, i])),
-                     np.max(np.abs(Y[:, n] - res.a[1:, i + 1])),
-                     np.max(np.abs(M[:, MONITORS.index("gap")] - res.gap[:-1, i + 1]))))
-        W = Y
-        # the next CAV's queue starts with this CAV's equilibrium plan (simulate_follower's default)
-        plan0 = _eq_plan(cfg, alpha, res, i, loop)
-    return res, np.array(errs)
-
-
-def _eq_plan(cfg, alpha, res, i, loop):
-    from hm_controller.equilibrium import platoon_equilibrium
-    _, plans = platoon_equilibrium(cfg, alpha, float(res.v[0, 0]), i + 1, loop.v2v_delay)
-    return plans[i]
+from verification.agreement import lti_vs_simulator, lti_vs_simulator_preset
+from verification.lti import LoopParams, follower_lti, shift_matrix
 
 
 CFG = ControllerConfig(dt=0.1, horizon=12, human=Weights(1.0, 0.2, 1.0, 25.0, name="human"),
@@ -68,11 +34,33 @@ def test_lti_matches_simulator(alpha, loop, with_plans):
     if with_plans:
         rng = np.random.default_rng(7)
         plans = 0.5 * rng.normal(size=(N, CFG.horizon - 1))
-    res, errs = run_both(CFG, alpha, loop, v, plans, n_cav)
-    assert res.collision is None
-    assert np.max(errs) < 1e-9, errs
+    out = lti_vs_simulator(CFG, alpha, loop, v, plans, n_cav)
+    assert not out["collision"]
+    assert out["max"] < 1e-9, out
     # the run is not trivial: the last gap moves by metres
-    assert np.ptp(res.gap[:, -1]) > 0.5
+    assert out["gap_ptp"] > 0.5
+
+
+def test_lti_matches_simulator_on_preset():
+    out = lti_vs_simulator_preset(get_preset("paper"), 0.3, n_steps=150)
+    assert out["max"] < 1e-9, out
+
+
+def test_a_wrong_model_is_detected():
+    """The comparison can fail: the LTI model of another authority disagrees with the simulator."""
+    loop = LoopParams(4, 1, 0.0)
+    N = 80
+    v = 20.0 + np.sin(np.arange(N + 1) * 0.05)
+    good = lti_vs_simulator(CFG, 0.4, loop, v)
+    assert good["max"] < 1e-9
+    from verification import agreement
+    real = agreement.follower_lti
+    try:
+        agreement.follower_lti = lambda cfg, a, lp: real(cfg, a + 0.05, lp)
+        bad = lti_vs_simulator(CFG, 0.4, loop, v)
+    finally:
+        agreement.follower_lti = real
+    assert bad["max"] > 1e-4
 
 def test_shift_matrix_is_shift_plan():
     rng = np.random.default_rng(1)

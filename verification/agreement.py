@@ -35,9 +35,9 @@ from hm_controller.validation import ParameterError, check_int_range, check_posi
 
 from .bounds import band_sup, rho_at
 from .frequency import excitation_theta
-from .lti import LoopParams, follower_lti
+from .lti import MONITORS, LoopParams, follower_lti
 
-__all__ = ["loop_from_preset", "far_theta", "far_theta_grid", "alpha_star_simulated", "TOL_THETA",
+__all__ = ["lti_vs_simulator", "lti_vs_simulator_preset", "loop_from_preset", "far_theta", "far_theta_grid", "alpha_star_simulated", "TOL_THETA",
            "TOL_ALPHA", "LINEAR_AMPLITUDE", "settle_duration"]
 
 log = logging.getLogger(__name__)
@@ -62,6 +62,84 @@ def loop_from_preset(preset: Preset) -> LoopParams:
     """Driver delay [steps], V2V delay [steps] and actuator lag [s] of a preset."""
     return LoopParams(driver_delay=preset.reaction_steps, v2v_delay=preset.v2v_delay,
                       tau_a=preset.actuator_lag)
+
+
+def lti_vs_simulator(config, alpha_h: float, loop: LoopParams, pred_speed, pred_plans=None,
+                     n_cav: int = 3) -> dict:
+    """Drive the simulator and the LTI model with the same predecessor; the largest differences.
+
+    The simulator is :func:`hm_controller.sim.platoon.simulate_follower` (the code of
+    ``simulate_platoon``) with the MPC human, an unsaturated vehicle with lag ``loop.tau_a``, and a
+    chain of ``n_cav`` CAVs starting at their equilibrium; the LTI model is
+    :func:`verification.lti.follower_lti` chained ``n_cav`` times.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+    alpha_h : float
+        Constant human share [-].
+    loop : LoopParams
+    pred_speed : array_like (N+1,)
+        Predecessor speeds [m/s].
+    pred_plans : array_like (N, K-1), optional
+        Predecessor's broadcast plans [m/s^2].
+    n_cav : int
+        Chain length.
+
+    Returns
+    -------
+    dict
+        ``plan``, ``accel``, ``gap``: max absolute differences [m/s^2, m/s^2, m] over the chain;
+        ``max``: the largest of them; ``gap_ptp``: the last CAV's gap excursion [m].
+    """
+    from hm_controller.equilibrium import platoon_equilibrium
+    from hm_controller.schedules import ConstantAuthority
+    from hm_controller.sim.drivers import DriverModel
+    from hm_controller.sim.platoon import simulate_follower
+    from hm_controller.sim.vehicles import VehicleModel
+
+    dt = config.dt
+    v = np.asarray(pred_speed, float)
+    res = simulate_follower(config, v, pred_plans, n_cav, schedule=lambda: ConstantAuthority(alpha_h),
+                            driver=DriverModel("mpc", reaction_delay=loop.driver_delay * dt),
+                            vehicle=VehicleModel(dt, loop.tau_a), v2v_delay=loop.v2v_delay)
+    m = follower_lti(config, alpha_h, loop)
+    n, N = m.n, v.size - 1
+    W = np.zeros((N, n + 1))
+    W[:, n] = np.diff(v) / dt
+    plan0 = None
+    if pred_plans is not None:
+        W[:, :n] = pred_plans
+        plan0 = np.asarray(pred_plans, float)[0]
+    _, eq_plans = platoon_equilibrium(config, alpha_h, float(v[0]), n_cav, loop.v2v_delay)
+    e_p = e_a = e_g = 0.0
+    for i in range(n_cav):
+        Y, M, _ = m.simulate(m.initial_state(0.0, res.initial_gaps[i], 0.0, plan0), W)
+        e_p = max(e_p, float(np.max(np.abs(Y[:, :n] - res.plans[:, i]))))
+        e_a = max(e_a, float(np.max(np.abs(Y[:, n] - res.a[1:, i + 1]))))
+        e_g = max(e_g, float(np.max(np.abs(M[:, MONITORS.index("gap")] - res.gap[:-1, i + 1]))))
+        W, plan0 = Y, eq_plans[i]          # the next CAV's queue starts with this CAV's equilibrium plan
+    return {"plan": e_p, "accel": e_a, "gap": e_g, "max": max(e_p, e_a, e_g),
+            "gap_ptp": float(np.ptp(res.gap[:, -1])), "collision": res.collision is not None}
+
+
+def lti_vs_simulator_preset(preset: Preset, alpha_h: float, n_steps: int = 300, n_cav: int = 3,
+                            seed: int = 0) -> dict:
+    """:func:`lti_vs_simulator` on the preset's controller and loop, with a Case-2-like predecessor.
+
+    The predecessor's speed is the preset's cruise speed plus the Case 2 sinusoid and a step in
+    acceleration; it broadcasts random plans (standard deviation 0.3 m/s^2, seeded), so that every
+    input channel of the LTI model is exercised.
+    """
+    dt = preset.dt
+    t = np.arange(n_steps + 1) * dt
+    c2 = preset.case2
+    v = (preset.cruise_speed + c2.amplitude * np.sin(2 * np.pi * t / c2.period)
+         + 0.2 * np.maximum(t - 0.3 * t[-1], 0.0))
+    plans = 0.3 * np.random.default_rng(seed).normal(size=(n_steps, preset.controller.horizon - 1))
+    out = lti_vs_simulator(preset.controller, alpha_h, loop_from_preset(preset), v, plans, n_cav)
+    out.update(alpha_h=float(alpha_h), n_steps=n_steps, n_cav=n_cav)
+    return out
 
 
 def settle_duration(preset: Preset, alpha_h: float, n_cav: int, rel: float = SETTLE_REL,
