@@ -40,13 +40,22 @@ const char *hmc__repr(double x, char buf[32])
 {
     if (isnan(x)) { snprintf(buf, 32, "nan"); return buf; }
     if (isinf(x)) { snprintf(buf, 32, x > 0 ? "inf" : "-inf"); return buf; }
-    for (int prec = 1; prec <= 17; ++prec) {
-        snprintf(buf, 32, "%.*g", prec, x);
+    /* shortest round-tripping significand, then Python's layout: fixed notation for decimal
+     * exponents in [-4, 16), else exponent notation */
+    int p = 1;
+    for (; p < 17; ++p) {
+        snprintf(buf, 32, "%.*e", p - 1, x);
         if (strtod(buf, NULL) == x) break;
     }
-    if (!strpbrk(buf, ".e")) {
-        size_t l = strlen(buf);
-        if (l + 2 < 32) { buf[l] = '.'; buf[l + 1] = '0'; buf[l + 2] = '\0'; }
+    snprintf(buf, 32, "%.*e", p - 1, x);
+    const int e10 = atoi(strchr(buf, 'e') + 1);
+    if (e10 >= -4 && e10 < 16) {
+        const int decimals = p - 1 - e10 > 0 ? p - 1 - e10 : 0;
+        snprintf(buf, 32, "%.*f", decimals, x);
+        if (!strchr(buf, '.')) {
+            size_t l = strlen(buf);
+            if (l + 2 < 32) { buf[l] = '.'; buf[l + 1] = '0'; buf[l + 2] = '\0'; }
+        }
     }
     return buf;
 }
@@ -108,7 +117,7 @@ static int check_weights(const char *who, const hmc_weights *w, char *msg, size_
 /* Constraints.__post_init__. */
 static int check_constraints(const hmc_constraints *c, char *msg, size_t len)
 {
-    char b1[32], b2[32], b3[32];
+    char b1[32], b2[32];
     const struct { const char *key; double val; } f[] = {
         {"u_min", c->u_min}, {"u_max", c->u_max}, {"a_min", c->a_min}, {"a_max", c->a_max},
         {"gap_min", c->gap_min}, {"v_min", c->v_min}, {"v_max", c->v_max}};
@@ -129,10 +138,13 @@ static int check_constraints(const hmc_constraints *c, char *msg, size_t len)
     if (c->a_min > 0 || c->a_max < 0)
         return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.[a_min, a_max] must contain 0, got [%s, %s]",
                          hmc__repr(c->a_min, b1), hmc__repr(c->a_max, b2));
-    if (c->gap_min == INFINITY || c->v_min == INFINITY || c->v_max == -INFINITY)
-        return hmc__fail(HMC_ERR_PARAM, msg, len,
-                         "constraints.gap_min, v_min must be < inf and v_max > -inf, got %s, %s, %s",
-                         hmc__repr(c->gap_min, b1), hmc__repr(c->v_min, b2), hmc__repr(c->v_max, b3));
+    /* an infinite lower bound of +inf (or upper of -inf) can never hold: refuse it */
+    if (c->gap_min == INFINITY)
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.gap_min must be < inf, got inf");
+    if (c->v_min == INFINITY)
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.v_min must be < inf, got inf");
+    if (c->v_max == -INFINITY)
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.v_max must be > -inf, got -inf");
     return hmc__check_range("constraints.soft_penalty", c->soft_penalty, 0.0, INFINITY, 1, 1, msg, len);
 }
 

@@ -305,6 +305,18 @@ class CController:
         if rc:
             _raise(rc, self._lib.hmc_last_error(self._ptr).decode(), "hmc_controller_set_takeover")
 
+    def snapshot(self) -> bytes:
+        """The whole controller state as bytes (what the FMU's get-state copies)."""
+        return ct.string_at(self._ptr, self._lib.hmc_controller_size())
+
+    def restore(self, state: bytes) -> None:
+        """Restore a :meth:`snapshot` (bit-identical continuation)."""
+        size = self._lib.hmc_controller_size()
+        if not isinstance(state, (bytes, bytearray)) or len(state) != size:
+            raise ParameterError(f"state must be {size} bytes from snapshot(), got {type(state).__name__} "
+                                 f"of length {len(state) if hasattr(state, '__len__') else '?'}")
+        ct.memmove(self._ptr, bytes(state), size)
+
     def active_names(self) -> tuple:
         """Names of the constraints active at the last step (as ``hm_controller.qp``)."""
         buf = ct.create_string_buffer(32)
