@@ -50,7 +50,7 @@ from ..validation import ParameterError, check_int_range
 from .build import MAX_HORIZON, ensure_built
 from .fmi import Slave
 
-__all__ = ["COUPLINGS", "schedule_params", "controller_params", "vehicle_params", "driver_params",
+__all__ = ["COUPLINGS", "Instance", "platoon_instances", "platoon_connections", "schedule_params", "controller_params", "vehicle_params", "driver_params",
            "leader_params", "PlatoonCosim", "cosimulate_platoon", "run_cosim_scenario"]
 
 log = logging.getLogger(__name__)
@@ -159,6 +159,78 @@ def leader_params(profile: SpeedProfile, dt: float) -> dict:
     raise ParameterError(f"leader profile {type(profile).__name__} has no FMU equivalent")
 
 
+@dataclass(frozen=True)
+class Instance:
+    """One FMU instance of the platoon: name, model and its start values (parameters, inputs)."""
+
+    name: str
+    model: str
+    params: dict
+
+
+def platoon_instances(spec: PlatoonSpec, profile: SpeedProfile, gaps0, plans0) -> list:
+    """The FMU instances of a platoon with their parameters and initial inputs.
+
+    Names: ``leader``; per CAV ``i``: ``driver{i}`` (absent for the recorded driver, which the
+    master plays), ``controller{i}``, ``vehicle{i}``; per upstream vehicle ``j``: ``driver{j}``
+    (IDM) and ``vehicle{j}``. Vehicle ``i`` starts at ``x_i = -sum_{l<=i}(gap_l + L)`` [m] with
+    the leader's initial speed; each controller's ``plan_out`` starts at its initial plan.
+    """
+    cfg, L, n, m = spec.config, spec.vehicle_length, spec.n_cav, spec.n_upstream
+    dt = cfg.dt
+    v0 = float(profile.speed(np.array([0.0]))[0])
+    x0 = np.concatenate([[0.0], -np.cumsum(np.asarray(gaps0, dtype=float) + L)])
+    state = lambda i: {"speed": v0, "pred_speed": v0, "position": float(x0[i]),  # noqa: E731
+                       "pred_position": float(x0[i - 1])}
+    out = [Instance("leader", "Leader", leader_params(profile, dt))]
+    for i in range(1, n + 1):
+        if spec.driver.kind in ("mpc", "idm"):
+            p = driver_params(spec.driver.kind, spec.driver.reaction_delay, cfg, L, spec.driver.idm or spec.idm)
+            out.append(Instance(f"driver{i}", "HumanDriver", {**p, **state(i)}))
+        p = controller_params(cfg, spec.schedule(), L, plans0[i - 1])
+        p.update(state(i), plan_valid=i >= 2, plan_age=1)
+        out.append(Instance(f"controller{i}", "HMController", p))
+        out.append(Instance(f"vehicle{i}", "Vehicle", vehicle_params(spec.vehicle, float(x0[i]), v0)))
+    for j in range(n + 1, n + m + 1):
+        p = driver_params("idm", spec.upstream_reaction_delay, cfg, L, spec.idm)
+        out.append(Instance(f"driver{j}", "HumanDriver", {**p, **state(j)}))
+        out.append(Instance(f"vehicle{j}", "Vehicle", vehicle_params(spec.vehicle, float(x0[j]), v0)))
+    return out
+
+
+def platoon_connections(spec: PlatoonSpec) -> list:
+    """Direct connections ``(from instance, output, to instance, input)`` of the platoon.
+
+    What a generic master (the ``jacobi`` coupling, the SSP export) uses: each vehicle's
+    ``x, v`` feed its own and its follower's driver and controller; the driver's ``u`` and
+    ``u_valid`` feed the controller; the controller's ``u`` feeds the vehicle and its
+    ``machine_plan, alpha_plan`` the MPC driver; ``plan_out`` of CAV ``i - 1`` feeds ``plan_in``
+    of CAV ``i`` (V2V delay of one step); an upstream driver's ``u`` feeds its vehicle.
+    """
+    if spec.driver.kind == "recorded":
+        raise ParameterError("the recorded driver has no FMU: it needs the sequential coupling")
+    n, m = spec.n_cav, spec.n_upstream
+    veh = lambda i: "leader" if i == 0 else f"vehicle{i}"  # noqa: E731
+    out = []
+    for i in range(1, n + m + 1):
+        targets = [f"driver{i}"] + ([f"controller{i}"] if i <= n else [])
+        for tgt in targets:
+            out += [(veh(i), "v", tgt, "speed"), (veh(i), "x", tgt, "position"),
+                    (veh(i - 1), "v", tgt, "pred_speed"), (veh(i - 1), "x", tgt, "pred_position")]
+        if i <= n:
+            out += [(f"driver{i}", "u", f"controller{i}", "u_driver"),
+                    (f"driver{i}", "u_valid", f"controller{i}", "driver_active"),
+                    (f"controller{i}", "u", f"vehicle{i}", "u")]
+            if spec.driver.kind == "mpc":
+                out += [(f"controller{i}", "machine_plan", f"driver{i}", "machine_plan"),
+                        (f"controller{i}", "alpha_plan", f"driver{i}", "alpha_plan")]
+            if i >= 2:
+                out.append((f"controller{i - 1}", "plan_out", f"controller{i}", "plan_in"))
+        else:
+            out.append((f"driver{i}", "u", f"vehicle{i}", "u"))
+    return out
+
+
 @dataclass
 class _CAV:
     driver: Slave | None
@@ -223,42 +295,21 @@ class PlatoonCosim:
         paths = {name: ensure_built(name, fmi_version, fmu_dir)
                  for name in ("Leader", "Vehicle", "HumanDriver", "HMController")}
         self.paths = paths
-        v_start = float(profile.speed(np.array([0.0]))[0])
-        L = spec.vehicle_length
-        self.x0 = np.concatenate([[0.0], -np.cumsum(self.gaps0 + L)])
-        self.leader = Slave(paths["Leader"], "leader")
-        self.leader.initialize(leader_params(profile, self.dt))
-        self.cavs: list = []
-        for i in range(1, n + 1):
-            drv = None
-            if spec.driver.kind in ("mpc", "idm"):
-                drv = Slave(paths["HumanDriver"], f"driver{i}")
-                drv.enter_init()
-                drv.set_many(driver_params(spec.driver.kind, spec.driver.reaction_delay, cfg, L,
-                                           spec.driver.idm or spec.idm))
-                drv.set_many({"speed": v_start, "pred_speed": v_start, "position": self.x0[i],
-                              "pred_position": self.x0[i - 1]})
-                drv.exit_init()
-            ctrl = Slave(paths["HMController"], f"controller{i}")
-            ctrl.enter_init()
-            ctrl.set_many(controller_params(cfg, spec.schedule(), L, self.plans0[i - 1]))
-            if coupling == "jacobi":
-                ctrl.set_many({"plan_valid": i >= 2, "plan_age": 1})
-            ctrl.exit_init()
-            veh = Slave(paths["Vehicle"], f"vehicle{i}")
-            veh.initialize(vehicle_params(spec.vehicle, self.x0[i], v_start))
-            self.cavs.append(self._channels(_CAV(drv, ctrl, veh)))
-        self.ups: list = []
-        for j in range(n + 1, n + m + 1):
-            drv = Slave(paths["HumanDriver"], f"idm{j}")
-            drv.enter_init()
-            drv.set_many(driver_params("idm", spec.upstream_reaction_delay, cfg, L, spec.idm))
-            drv.set_many({"speed": v_start, "pred_speed": v_start, "position": self.x0[j],
-                          "pred_position": self.x0[j - 1]})
-            drv.exit_init()
-            veh = Slave(paths["Vehicle"], f"vehicle{j}")
-            veh.initialize(vehicle_params(spec.vehicle, self.x0[j], v_start))
-            self.ups.append(self._channels(_CAV(drv, None, veh)))
+        self.instances = platoon_instances(spec, profile, self.gaps0, self.plans0)
+        self.x0 = np.concatenate([[0.0], -np.cumsum(self.gaps0 + spec.vehicle_length)])
+        slaves = {}
+        for inst in self.instances:
+            s = Slave(paths[inst.model], inst.name)
+            s.initialize(inst.params)
+            slaves[inst.name] = s
+        self.by_name = slaves
+        self.leader = slaves["leader"]
+        self.cavs = [self._channels(_CAV(slaves.get(f"driver{i}"), slaves[f"controller{i}"], slaves[f"vehicle{i}"]))
+                     for i in range(1, n + 1)]
+        self.ups = [self._channels(_CAV(slaves[f"driver{j}"], None, slaves[f"vehicle{j}"]))
+                    for j in range(n + 1, n + m + 1)]
+        self.connections = ([(slaves[a], va, slaves[b], vb) for a, va, b, vb in platoon_connections(spec)]
+                            if coupling == "jacobi" else [])
         self.l_out = self.leader.channel(["x", "v", "a"])
 
     def _channels(self, c: _CAV) -> _CAV:
@@ -399,36 +450,21 @@ class PlatoonCosim:
         status[k, i] = int(c.c_out_i.read()[0])
 
     def _jacobi_step(self, k, t, X, V, U, Ud, Um, Uhp, Al, status, plans, previews, last_ctrl, A):
-        """Set every input from the outputs at t_k (generic fixed-step master)."""
-        spec, n, Np = self.spec, self.spec.n_cav, MAX_HORIZON - 1
-        drv_out = []
+        """Set every input from the outputs all FMUs had at t_k (what a generic fixed-step master
+        does), by the connection list that the SSP export writes too."""
+        n_p = self.n_p
         for i, c in enumerate(self.cavs):
-            drv_out.append((c.drv_out_r.read()[0], bool(c.drv_out_b.read()[0])))
-        ctrl_out = [np.asarray(c.c_out_r.read()) for c in self.cavs]
-        for i, c in enumerate(self.cavs):
-            veh = i + 1
-            st = (V[k, veh], V[k, veh - 1], X[k, veh], X[k, veh - 1])
-            out = ctrl_out[i]
-            c.drv_in.write(st)
-            if spec.driver.kind == "mpc":
-                c.drv_plan_in.write(np.concatenate([out[5 + Np:5 + 2 * Np], out[5 + 2 * Np:5 + 3 * Np]]))
-            raw = ctrl_out[i - 1][5:5 + Np] if i >= 1 else np.zeros(Np)
+            out = np.asarray(c.c_out_r.read())
+            self._record(k, i, out, c, U, Ud, Um, Uhp, Al, status, plans)
             if i >= 1:
-                previews[k, i] = shift_plan(raw[:self.n_p], 1, self.n_p)
-            c.c_in_r.write((*st, drv_out[i][0], *raw))
-            c.c_in_b.write((drv_out[i][1], i >= 1))
-            c.c_in_i.write((1,))
-            c.v_in.write((out[0],))
-            U[k, veh], Um[k, veh], Uhp[k, veh], Ud[k, veh], Al[k, veh] = out[:5]
-            plans[k, i] = out[5:5 + self.n_p]
-            status[k, i] = int(c.c_out_i.read()[0])
+                previews[k, i] = shift_plan(plans[k, i - 1], 1, n_p)
         for jj, c in enumerate(self.ups):
-            veh = n + 1 + jj
-            u = c.drv_out_r.read()[0]
-            c.drv_in.write((V[k, veh], V[k, veh - 1], X[k, veh], X[k, veh - 1]))
-            c.v_in.write((u,))
-            U[k, veh] = Ud[k, veh] = u
+            veh = self.spec.n_cav + 1 + jj
+            U[k, veh] = Ud[k, veh] = c.drv_out_r.read()[0]
         U[k, 0] = A[k, 0] = self.l_out.read()[2]
+        values = [(dst, vd, src.get(vs)) for src, vs, dst, vd in self.connections]
+        for dst, vd, val in values:
+            dst.set(vd, val)
 
 
 def cosimulate_platoon(spec: PlatoonSpec, profile: SpeedProfile, n_steps: int, initial_gaps,
