@@ -127,7 +127,7 @@ def rho_at(sys, theta: float, level: float = 1.0):
     return rho, cert
 
 
-def band_sup(sys, grid=None, refine: int = 3):
+def band_sup(sys, grid=None, refine: int = 3, rho=None):
     """``sup_theta rho(G)`` over the band, by a grid and golden-section refinement of its peaks.
 
     Parameters
@@ -137,6 +137,8 @@ def band_sup(sys, grid=None, refine: int = 3):
         Frequencies [rad/sample]; default :func:`~verification.frequency.default_grid` (400).
     refine : int
         Number of highest local maxima refined.
+    rho : array_like, optional
+        ``rho`` on ``grid`` if already computed.
 
     Returns
     -------
@@ -145,8 +147,10 @@ def band_sup(sys, grid=None, refine: int = 3):
         the supremum; see :func:`band_certificate` for the upper bound).
     """
     th = default_grid(400) if grid is None else np.asarray(grid, float)
-    th = th[th > 0]
-    rho = np.max(np.abs(np.linalg.eigvals(response_at(sys, th))), axis=1)
+    if rho is None:
+        th = th[th > 0]
+        rho = np.max(np.abs(np.linalg.eigvals(response_at(sys, th))), axis=1)
+    rho = np.asarray(rho, float)
     peaks = [i for i in range(th.size)
              if (i == 0 or rho[i] >= rho[i - 1]) and (i == th.size - 1 or rho[i] >= rho[i + 1])]
     peaks = sorted(peaks, key=lambda i: -rho[i])[:refine]

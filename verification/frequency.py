@@ -105,7 +105,7 @@ class FrequencyMeasures:
         return self.theta / self.dt
 
 
-def measures(sys: FollowerLTI, theta) -> FrequencyMeasures:
+def measures(sys: FollowerLTI, theta, G=None) -> FrequencyMeasures:
     """Spectral radius, largest singular value and ideal-preview scalar transfer at ``theta``.
 
     Parameters
@@ -114,9 +114,11 @@ def measures(sys: FollowerLTI, theta) -> FrequencyMeasures:
         The closed-loop follower.
     theta : array_like
         Normalised frequencies [rad/sample] in ``[0, pi]``.
+    G : ndarray (N, n+1, n+1), optional
+        The response at ``theta`` if already computed (:func:`response_at`).
     """
     theta = np.atleast_1d(np.asarray(theta, float))
-    G = response_at(sys, theta)
+    G = response_at(sys, theta) if G is None else G
     n = sys.n
     rho = np.max(np.abs(np.linalg.eigvals(G)), axis=1)
     sigma = np.linalg.norm(G, ord=2, axis=(1, 2))

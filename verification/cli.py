@@ -1,0 +1,46 @@
+"""``hmcacc verify``: the verification suite as a subcommand (registered by ``hm_controller.cli``).
+
+Exit code: the number of failed checks (0: all hold); 2 is also the code of bad input (a
+message names the parameter).
+"""
+
+from __future__ import annotations
+
+import sys
+
+__all__ = ["add_parser", "cmd_verify"]
+
+
+def cmd_verify(args) -> int:
+    """Run :func:`verification.report.run_verify` and write its outputs into ``--out``."""
+    from hm_controller.presets import get_preset
+
+    from .report import run_verify, write_outputs
+    preset = get_preset(args.preset)
+
+    def progress(label):
+        sys.stderr.write(f"verify: {label} ...\n")
+        sys.stderr.flush()
+
+    res = run_verify(preset, quick=args.quick, summary_path=args.summary, progress=progress)
+    paths = write_outputs(res, args.out, plots=not args.no_plots)
+    for name, c in res["checks"].items():
+        sys.stderr.write(f"  {'ok  ' if c['passed'] else 'FAIL'} {name}: {c['value']}\n")
+    sys.stderr.write(f"alpha* (Case 2 frequency) = {res['alpha_star_analytic']}, alpha* (band) = "
+                     f"{res['alpha_star_band']}; {res['n_failed']} failed check(s) in "
+                     f"{res['timings_s']['total']:.1f} s; wrote {', '.join(str(p) for p in paths)}\n")
+    return int(res["n_failed"])
+
+
+def add_parser(subparsers) -> None:
+    """Add the ``verify`` subcommand."""
+    p = subparsers.add_parser("verify", help="analytic string-stability bounds over alpha_h and solver "
+                                             "cross-checks; exit code = number of failed checks")
+    p.add_argument("--out", default="verify", help="output directory (default: verify/)")
+    p.add_argument("--quick", action="store_true", help="the CI subset (under 2 minutes)")
+    p.add_argument("--preset", default="paper", help="parameter preset (default: paper)")
+    p.add_argument("--summary", default=None,
+                   help="summary.json of 'hmcacc reproduce' to take alpha_star_simulated from "
+                        "(default: recompute it)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.set_defaults(func=cmd_verify)

@@ -1,0 +1,330 @@
+"""``hmcacc verify``: run every verification, write ``verify.json``, ``VERIFY.md`` and the plots.
+
+Each *check* is a statement that either holds or not (its value, its tolerance, ``passed``);
+the exit code of ``hmcacc verify`` is the number of failed checks. *Findings* (``alpha*`` values,
+amplifications, the ODD map) are reported with their certificates but are not pass/fail.
+
+Checks
+------
+``lti_vs_simulator``      LTI follower vs :func:`hm_controller.sim.platoon.simulate_follower`, <= 1e-9
+``freq_vs_python_control`` resolvent frequency response vs :func:`control.frequency_response`, <= 1e-9 (relative)
+``alpha_star_certified``  both ends of the ``alpha*`` bracket at the Case 2 frequency proven (Stein inertia)
+``alpha_star_band_certified`` the band result is proven (a witness, or a certificate on ``[theta_lo, pi]``)
+``hinf_consistent``       grid samples <= ab13dd H-inf norm, and the branch-and-bound certifies 1.001 x it
+``alpha_star_vs_simulated`` ``|alpha*_analytic - alpha_star_simulated| <= 0.01``
+``far_theta``             far-pair Θ of a 12-CAV platoon within 3 % of ``rho``, in the linear regime
+``crosscheck``            every cross-check error within its tolerance (``U_m`` 1e-6, human 1e-8)
+``odd_certified``         every ``alpha*`` of the ODD map proven; ``alpha*`` independent of ``g_h^ref``
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from hm_controller.presets import Preset
+
+from .agreement import TOL_ALPHA, alpha_star_simulated, far_theta_grid, loop_from_preset, lti_vs_simulator_preset
+from .bounds import alpha_star, band_certificate, band_sup, hinf_norm, rho_at
+from .crosscheck import run_crosscheck
+from .frequency import bode_data, default_grid, excitation_theta, measures, response_at
+from .lti import follower_lti
+from .odd import ODD_GRIDS, QUICK_GRIDS, odd_map
+
+__all__ = ["run_verify", "write_outputs", "verify_markdown", "TOL_LTI", "TOL_FREQ"]
+
+log = logging.getLogger(__name__)
+
+#: LTI model vs simulator [m/s^2, m].
+TOL_LTI = 1e-9
+#: Resolvent vs python-control frequency response (relative) [-].
+TOL_FREQ = 1e-9
+#: Alpha grid of the tables and plots.
+ALPHA_GRID = tuple(round(0.1 * i, 1) for i in range(11))
+#: Band lower edge certified [rad/sample] (below it only samples: rho(G(1)) = 1 structurally).
+THETA_LO = 1e-3
+
+
+def _check(passed: bool, value, tolerance=None, note: str = "") -> dict:
+    return {"passed": bool(passed), "value": value, "tolerance": tolerance, "note": note}
+
+
+def _finite(x):
+    """JSON-safe float (None for NaN/inf)."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def run_verify(preset: Preset, quick: bool = False, summary_path=None,
+               progress: Callable[[str], None] | None = None) -> dict:
+    """Run all verifications on ``preset``.
+
+    Parameters
+    ----------
+    preset : Preset
+    quick : bool
+        The CI subset (fewer instances, grids and runs).
+    summary_path : path, optional
+        ``summary.json`` of ``hmcacc reproduce`` (its ``alpha_star_simulated``); otherwise that
+        value is recomputed with the reproduce module's Case 2 measure.
+    progress : callable(str), optional
+        Called with a label before each stage.
+
+    Returns
+    -------
+    dict
+        The content of ``verify.json`` (``checks``, findings, timings).
+    """
+    say = progress or (lambda s: None)
+    t_all = time.perf_counter()
+    cfg = preset.controller
+    loop = loop_from_preset(preset)
+    theta0 = excitation_theta(preset.case2.period, preset.dt)
+    timings, checks, out = {}, {}, {}
+
+    def timed(name):
+        class _T:
+            def __enter__(self):
+                say(name)
+                self.t = time.perf_counter()
+
+            def __exit__(self, *a):
+                timings[name] = time.perf_counter() - self.t
+        return _T()
+
+    # 1. LTI vs simulator
+    with timed("lti_vs_simulator"):
+        rows = [lti_vs_simulator_preset(preset, a, n_steps=200 if quick else 400)
+                for a in ((0.3,) if quick else (0.0, 0.3, 0.7, 1.0))]
+        worst = max(r["max"] for r in rows)
+        out["lti_vs_simulator"] = rows
+        checks["lti_vs_simulator"] = _check(worst <= TOL_LTI, worst, TOL_LTI, "max |LTI - simulator| [m/s^2, m]")
+
+    # 2. analytic alpha* at theta0 and over the band
+    with timed("alpha_star_analytic"):
+        a0 = alpha_star(cfg, loop, "theta0", theta0)
+    with timed("alpha_star_band"):
+        ab = alpha_star(cfg, loop, "band", theta_lo=THETA_LO)
+    out["alpha_star_analytic"] = a0.value
+    out["alpha_star_band"] = ab.value
+    out["alpha_star_analytic_detail"] = a0.to_dict()
+    out["alpha_star_band_detail"] = ab.to_dict()
+    cert_ok = all(c.get("proven", True) for c in a0.certificate.values() if isinstance(c, dict))
+    checks["alpha_star_certified"] = _check(cert_ok and a0.value is not None, a0.value, a0.tol,
+                                            "bracket ends proven by Stein inertia at the Case 2 frequency")
+    band_ok = all(c.get("proven", True) for c in ab.certificate.values() if isinstance(c, dict))
+    checks["alpha_star_band_certified"] = _check(band_ok, ab.value, ab.tol,
+                                                 "witness of violation / certificate on [theta_lo, pi]")
+
+    # 3. measures over alpha, frequency responses, H-inf
+    with timed("frequency_responses"):
+        th = default_grid(300 if quick else 600)
+        table, curves, freq_err = [], {}, 0.0
+        plot_alphas = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0) + ((a0.value,) if a0.value is not None else ())
+        alphas = plot_alphas if quick else tuple(set(ALPHA_GRID) | set(plot_alphas))
+        for a in sorted(alphas):
+            sys = follower_lti(cfg, a, loop)
+            G = response_at(sys, th)
+            fm = measures(sys, th, G)
+            r0, _ = rho_at(sys, theta0)
+            T0 = measures(sys, [theta0]).T_ideal[0]
+            sup, where = band_sup(sys, th, rho=fm.rho)
+            table.append({"alpha_h": float(a), "rho_theta0": r0, "sup_rho": sup,
+                          "sup_rho_f_hz": where / (2 * np.pi * preset.dt), "sigma_max_grid": float(fm.sigma.max()),
+                          "abs_T_theta0": float(abs(T0)), "sup_abs_T": float(np.max(np.abs(fm.T_ideal))),
+                          "max_pole": float(np.max(np.abs(sys.poles())))})
+            if a in plot_alphas:      # Bode data by python-control, compared with the resolvent
+                _, mag = bode_data(sys, th)
+                freq_err = max(freq_err, float(np.max(np.abs(np.abs(G).transpose(1, 2, 0) - mag))
+                                                 / max(1.0, float(np.max(mag)))))
+                n = sys.n
+                curves[float(a)] = {"f": th / (2 * np.pi * preset.dt), "G_aa": mag[n, n], "rho": fm.rho,
+                                    "sigma": fm.sigma, "T": np.abs(fm.T_ideal)}
+        out["measures_over_alpha"] = table
+        checks["freq_vs_python_control"] = _check(freq_err <= TOL_FREQ, freq_err, TOL_FREQ,
+                                                  "max relative difference of |G| over the grid")
+    with timed("hinf"):
+        hin = []
+        for a in ((a0.value,) if quick else (0.0, a0.value, 1.0)):
+            if a is None:
+                continue
+            sys = follower_lti(cfg, a, loop)
+            h, th_pk = hinf_norm(sys)
+            sampled = float(np.max(measures(sys, default_grid(300)).sigma))
+            bc = band_certificate(sys, 1.001 * h, theta_lo=0.0, quantity="sigma")
+            hin.append({"alpha_h": float(a), "hinf": h, "f_peak_hz": th_pk / (2 * np.pi * preset.dt),
+                        "sampled_max": sampled, "certified_level": 1.001 * h, "certificate": bc.status,
+                        "evaluations": bc.evaluations})
+        out["hinf"] = hin
+        ok = all(r["sampled_max"] <= r["hinf"] * (1 + 1e-9) and r["certificate"] == "certified" for r in hin)
+        checks["hinf_consistent"] = _check(ok and bool(hin), [r["hinf"] for r in hin], None,
+                                           "grid samples <= ab13dd <= certified 1.001 x ab13dd")
+
+    # 4. agreement with simulation
+    with timed("far_theta"):
+        grid = ((0.2, a0.value) if quick else ALPHA_GRID + (a0.value,))
+        ft = far_theta_grid(preset, [a for a in grid if a is not None], n_cav=10 if quick else 12)
+        out["far_theta"] = ft
+        checks["far_theta"] = _check(ft["passed"], ft["max_rel_error"], ft["tolerance"],
+                                     "relative |Theta_far - rho(theta0)|, linear regime")
+    with timed("alpha_star_simulated"):
+        sim = alpha_star_simulated(preset, a0.value if a0.value is not None else 0.0, summary_path)
+        out["alpha_star_simulated"] = sim
+        diff = None if (sim["value"] is None or a0.value is None) else abs(sim["value"] - a0.value)
+        checks["alpha_star_vs_simulated"] = _check(diff is not None and diff <= TOL_ALPHA, diff, TOL_ALPHA,
+                                                   f"|alpha*_analytic - alpha_star_simulated| ({sim['source']})")
+
+    # 5. ODD map
+    with timed("odd"):
+        odd = odd_map(preset, QUICK_GRIDS if quick else ODD_GRIDS)
+        out["odd"] = odd
+        proven = all(all(v["proven"]) for v in odd.values() if isinstance(v, dict))
+        inv = odd["gap_ref_invariance"]
+        checks["odd_certified"] = _check(proven and inv is not None and inv <= 1e-3, inv, 1e-3,
+                                         "all alpha* proven; spread of alpha* over g_h^ref")
+
+    # 6. cross-checks
+    with timed("crosscheck"):
+        cc = run_crosscheck(n_instances=45 if quick else 210, n_tail=2 if quick else 5)
+        out["crosscheck"] = cc
+        checks["crosscheck"] = _check(all(cc["passed"].values()), max(cc["max_error"].values()), None,
+                                      "largest error over all comparisons [m/s^2]")
+
+    out["certificate"] = {
+        "theta0": "Stein inertia at the Case 2 frequency: at alpha_lo P > 0 and P - M^H P M > 0 "
+                  "(rho < 1); at alpha_hi P has a negative eigenvalue (rho > 1); rounding bounds included",
+        "band": "violation: a witness frequency with the Stein inertia certificate; satisfaction: branch "
+                "and bound on [theta_lo, pi] with the resolvent perturbation bound and a per-interval "
+                "Lyapunov certificate (below theta_lo sampled only, rho(G(1)) = 1 structurally)",
+        "strict_bound": "H-inf norm by slycot ab13dd (control.linfnorm, tol 1e-10), bracketed by grid "
+                        "samples and a certified branch-and-bound upper bound",
+        "alpha": "alpha* is the first crossing on a scan grid of step 0.05 refined by bisection to 1e-3; "
+                 "between scan points nothing is claimed",
+        "theta_lo": THETA_LO,
+    }
+    out["excitation"] = {"period_s": preset.case2.period, "theta0": theta0, "dt": preset.dt,
+                         "f0_hz": 1.0 / preset.case2.period}
+    out["preset"] = preset.name
+    out["quick"] = bool(quick)
+    out["checks"] = checks
+    out["n_failed"] = sum(1 for c in checks.values() if not c["passed"])
+    timings["total"] = time.perf_counter() - t_all
+    out["timings_s"] = timings
+    out["_curves"] = curves
+    return out
+
+
+def _sanitize(o):
+    """JSON-ready copy: numpy scalars and arrays to Python, non-finite floats to ``None``."""
+    if isinstance(o, dict):
+        return {str(k): _sanitize(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_sanitize(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _sanitize(o.tolist())
+    if isinstance(o, (np.bool_, bool)):
+        return bool(o)
+    if isinstance(o, (np.integer, int)):
+        return int(o)
+    if isinstance(o, (np.floating, float)):
+        return _finite(o)
+    return o
+
+
+def _fmt(x, nd=4):
+    if x is None:
+        return "none"
+    if isinstance(x, (list, tuple)):
+        return ", ".join(_fmt(v, nd) for v in x)
+    if isinstance(x, float):
+        return f"{x:.{nd}g}"
+    return str(x)
+
+
+def verify_markdown(res: dict) -> str:
+    """The short ``VERIFY.md`` report."""
+    a0 = res["alpha_star_analytic_detail"]
+    ab = res["alpha_star_band_detail"]
+    sim = res["alpha_star_simulated"]
+    dt = res["excitation"]["dt"]
+    L = ["# Verification report (`hmcacc verify`)", "",
+         f"Preset `{res['preset']}`{' (quick subset)' if res['quick'] else ''}; "
+         f"{res['n_failed']} failed check(s); total {res['timings_s']['total']:.1f} s.", "",
+         "## Critical human authority", "",
+         f"- **alpha\\* at the Case 2 frequency** ({res['excitation']['f0_hz']:.4g} Hz): "
+         f"**{_fmt(a0['value'])}** (bracket [{_fmt(a0['alpha_lo'])}, {_fmt(a0['alpha_hi'])}], "
+         f"rho = {_fmt(a0['amplification_lo'], 6)} / {_fmt(a0['amplification_hi'], 6)}), "
+         f"{a0['evaluations']} evaluations in {a0['seconds']:.2f} s.",
+         f"- **alpha\\* over the whole band**: **{_fmt(ab['value'])}**"
+         + (f" — already at alpha_h = {_fmt(ab['alpha_hi'])} the amplification is {_fmt(ab['amplification_hi'], 6)} "
+            f"at {_fmt(ab['witness_theta'])} rad/sample ({_fmt(ab['witness_theta'] / (2 * np.pi * dt))} Hz, "
+            "a proven witness): some slower oscillations grow along a long platoon for every authority."
+            if ab["value"] is None else f" (bracket [{_fmt(ab['alpha_lo'])}, {_fmt(ab['alpha_hi'])}])."),
+         f"- **alpha_star_simulated** ({sim['source']}): {_fmt(sim['value'])}; difference to the analytic "
+         f"value {_fmt(res['checks']['alpha_star_vs_simulated']['value'])} (tolerance 0.01).",
+         "", "Certificates:", ""]
+    for k, v in res["certificate"].items():
+        L.append(f"- *{k}*: {v}")
+    L += ["", "## Checks", "", "| check | value | tolerance | passed | note |", "| --- | --- | --- | --- | --- |"]
+    for k, c in res["checks"].items():
+        L.append(f"| `{k}` | {_fmt(c['value'])} | {_fmt(c['tolerance'])} | {'yes' if c['passed'] else '**NO**'} "
+                 f"| {c['note']} |")
+    L += ["", "## Amplification over alpha_h", "",
+          "| alpha_h | rho(theta0) | sup rho (at Hz) | max sigma | abs T(theta0) | sup abs T | slowest pole |",
+          "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in res["measures_over_alpha"]:
+        L.append(f"| {r['alpha_h']:.4g} | {r['rho_theta0']:.4f} | {r['sup_rho']:.4f} ({r['sup_rho_f_hz']:.3g}) "
+                 f"| {r['sigma_max_grid']:.3f} | {r['abs_T_theta0']:.4f} | {r['sup_abs_T']:.4f} | {r['max_pole']:.5f} |")
+    ft = res["far_theta"]
+    L += ["", "## Far-platoon Θ (simulator) vs rho (analytic)", "",
+          "| alpha_h | Θ farthest pairs | rho(theta0) | rel. error | run [s] |", "| --- | --- | --- | --- | --- |"]
+    for r in ft["rows"]:
+        L.append(f"| {r['alpha_h']:.4g} | {_fmt(r['theta_far'], 6)} | {r['rho']:.6f} | {r['rel_error']:.2e} "
+                 f"| {r['duration']:.0f} |")
+    cc = res["crosscheck"]
+    L += ["", f"## Cross-checks ({cc['n_instances']} instances, {cc['n_with_active_constraints']} with active "
+          "constraints)", "", "| comparison | largest error | tolerance |", "| --- | --- | --- |"]
+    for k, e in cc["max_error"].items():
+        L.append(f"| {k} | {e:.2e} | {cc['tolerance'][k]:.0e} |")
+    odd = res["odd"]
+    L += ["", "## ODD map (alpha\\* at the Case 2 frequency)", ""]
+    for k, v in odd.items():
+        if isinstance(v, dict):
+            pairs = ", ".join(f"{x:g} → {_fmt(a)}" for x, a in zip(v["values"], v["alpha_star"]))
+            L.append(f"- {k} [{v['unit']}] (preset {v['base']:g}): {pairs}")
+    L += ["", "## Timings [s]", "", ", ".join(f"{k} {v:.1f}" for k, v in res["timings_s"].items()), ""]
+    return "\n".join(L)
+
+
+def write_outputs(res: dict, out_dir, plots: bool = True) -> list:
+    """Write ``verify.json``, ``VERIFY.md`` and (optionally) the PNGs into ``out_dir``; returns the paths."""
+    from .plots import plot_amplification, plot_bode, plot_odd
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    curves = res.pop("_curves", {})
+    paths = []
+    if plots and curves:
+        paths.append(plot_bode(out / "bode.png", curves, res["excitation"]["f0_hz"]))
+        tab = res["measures_over_alpha"]
+        paths.append(plot_amplification(out / "amplification.png", [r["alpha_h"] for r in tab],
+                                        [r["rho_theta0"] for r in tab], res["far_theta"]["rows"],
+                                        res["alpha_star_analytic"], res["alpha_star_simulated"]["value"]))
+        paths.append(plot_odd(out / "odd.png", res["odd"]))
+    for name, text in (("verify.json", json.dumps(_sanitize(res), indent=1, allow_nan=False)),
+                       ("VERIFY.md", verify_markdown(res))):
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.")
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, out / name)
+        paths.append(out / name)
+    return paths
