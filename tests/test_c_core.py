@@ -55,6 +55,9 @@ def _diff(a, b):
 def _constraints(rng, regime, gap0):
     if regime == "free":
         return Constraints()
+    if regime == "rows":     # general rows (fused acceleration, gap, speed) active, u free
+        return Constraints(u_min=-8.0, u_max=4.0, a_min=-rng.uniform(1.0, 2.0), a_max=rng.uniform(0.3, 0.8),
+                           gap_min=gap0 - rng.uniform(0.5, 1.5), v_min=0.0, v_max=rng.uniform(20.5, 22.0))
     if regime == "active":   # binding but (mostly) feasible
         return Constraints(u_min=-rng.uniform(0.3, 1.0), u_max=rng.uniform(0.1, 0.5),
                            gap_min=gap0 - rng.uniform(2.0, 5.0), v_min=0.0, v_max=rng.uniform(22.0, 26.0),
@@ -69,8 +72,12 @@ def _closed_loop(rng, K, regime, steps):
     """Yield (cfg, Python result, C result, alpha, p-inputs) over a random closed loop."""
     hw, mw = random_weights(rng, "human"), random_weights(rng, "machine")
     gap = rng.uniform(10.0, 30.0)
+    if regime == "rows":     # the machine wants a gap below gap_min
+        mw, gap_c = mw.with_gap_ref(max(gap - 6.0, 0.0)), gap
+    else:
+        gap_c = min(gap, hw.gap_ref, mw.gap_ref)
     cfg = ControllerConfig(dt=rng.uniform(0.05, 0.2), horizon=K, human=hw, machine=mw,
-                           constraints=_constraints(rng, regime, min(gap, hw.gap_ref, mw.gap_ref)))
+                           constraints=_constraints(rng, regime, gap_c))
     sched = SequenceSchedule()
     py, c = SharedController(cfg, sched), cb.CController(cfg)
     v = rng.uniform(15.0, 22.0)
@@ -81,7 +88,7 @@ def _closed_loop(rng, K, regime, steps):
         else:
             alpha = rng.uniform(0.0, 1.0, K - 1)                # time-varying sequence
         sched.next = alpha
-        scale = {"free": 2.0, "active": 0.3, "infeasible": 6.0}[regime]
+        scale = {"free": 2.0, "active": 0.3, "rows": 0.5, "infeasible": 6.0}[regime]
         preview = -np.abs(rng.normal(size=K - 1)) * scale if regime == "infeasible" else \
             rng.normal(size=K - 1) * scale
         u_drv = rng.normal() if k % 2 else None
@@ -97,24 +104,25 @@ def _closed_loop(rng, K, regime, steps):
 @pytest.mark.parametrize("K", [2, 3, 30, 100])
 def test_step_matches_python(rng, K):
     """U_m, u_h, plan, states, status, active set and violations equal Python's to 1e-9."""
-    seen = {"optimal_active": 0, "softened": 0, "free": 0}
-    worst = 0.0
+    seen = {"optimal_active": 0, "softened": 0, "free": 0, "rows": set()}
     trials, steps = (3, 10) if K < 100 else (2, 6)
-    for regime in ("free", "active", "infeasible"):
+    for regime in ("free", "active", "rows", "infeasible"):
         for _ in range(trials):
             for cfg, a, b, alpha, _inp in _closed_loop(rng, K, regime, steps):
                 assert b.status == a.status, (regime, a.status, b.status)
                 assert set(b.active) == set(a.active)
-                assert b.n_active == len(a.active)
-                assert b.n_violated == len(a.violated)
+                assert set(b.violated) == set(a.violated)
                 assert b.alpha_h == a.alpha_h and np.array_equal(b.alphas, alpha)
-                worst = max(worst, _diff(a, b))
                 assert _diff(a, b) < TOL
                 seen["softened"] += a.status == "softened"
                 seen["optimal_active"] += a.status == "optimal" and len(a.active) > 0
                 seen["free"] += regime == "free"
+                if a.status == "optimal":
+                    seen["rows"] |= {nm.split("[")[0] for nm in a.active if not nm.startswith("u_")}
     if K > 2:   # every regime really occurred
         assert seen["optimal_active"] > 0 and seen["softened"] > 0 and seen["free"] > 0, seen
+    if K >= 30:  # general rows, not only bounds, were active in hard-optimal solutions
+        assert len(seen["rows"]) >= 2, seen
 
 
 def test_c_solution_satisfies_kkt_of_python_qp(rng):
@@ -123,10 +131,10 @@ def test_c_solution_satisfies_kkt_of_python_qp(rng):
     Given the active set reported by C, solve the equality-constrained QP with numpy and check
     equality with C's U_m, the multipliers' signs, and primal feasibility of every constraint.
     """
-    checked = 0
-    for K in (3, 30):
+    checked, kinds = 0, set()
+    for K, regime in ((3, "active"), (30, "active"), (30, "rows"), (60, "rows")):
         for _ in range(3):
-            for cfg, _a, b, alpha, (v, vp, gap, preview) in _closed_loop(rng, K, "active", 8):
+            for cfg, _a, b, alpha, (v, vp, gap, preview) in _closed_loop(rng, K, regime, 8):
                 if b.status != "optimal":
                     continue
                 cond = condensed_cached(cfg, alpha)
@@ -149,6 +157,7 @@ def test_c_solution_satisfies_kkt_of_python_qp(rng):
                         bound = cm.hi[j] if label.endswith("max") else cm.lo[j]
                         rhs.append(bound - cm.Ap[j] @ p)
                     sign.append(1.0 if label.endswith("max") else -1.0)
+                    kinds.add(label)
                 n, q = K - 1, len(rows)
                 A = np.array(rows).reshape(q, n)
                 kkt = np.block([[cond.H, A.T], [A, np.zeros((q, q))]])
@@ -162,7 +171,7 @@ def test_c_solution_satisfies_kkt_of_python_qp(rng):
                     val = cm.A @ U + cm.Ap @ p
                     assert np.all(val >= cm.lo - 1e-8) and np.all(val <= cm.hi + 1e-8)
                 checked += 1
-    assert checked > 5
+    assert checked > 10 and {"u_min", "a_max", "gap_min"} <= kinds, (checked, kinds)
 
 
 @pytest.mark.parametrize("make", [
@@ -218,7 +227,7 @@ def test_machine_without_authority(rng):
     py, c = SharedController(cfg, ConstantAuthority(1.0)), cb.CController(cfg, ConstantAuthority(1.0))
     a, b = py.step(0.0, 20, 19, 4.0, 0.3), c.step(0.0, 20, 19, 4.0, 0.3)
     assert a.status == b.status and _diff(a, b) < TOL and b.u == 0.3
-    assert b.n_violated == len(a.violated) > 0
+    assert set(b.violated) == set(a.violated) and len(b.violated) > 0
 
 
 def _struct(cfg=None):

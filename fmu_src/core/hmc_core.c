@@ -353,6 +353,7 @@ int hmc_controller_init(hmc_controller *c, const hmc_config *cfg, char *msg, siz
     c->have_cache = 0;
     c->n_warm = 0;
     c->n_last_active = 0;
+    c->n_last_violated = 0;
     c->msg[0] = '\0';
     c->initialised = INIT_MAGIC;
     return HMC_OK;
@@ -384,6 +385,7 @@ void hmc_controller_reset(hmc_controller *c)
     c->have_cache = 0;
     c->n_warm = 0;
     c->n_last_active = 0;
+    c->n_last_violated = 0;
     c->msg[0] = '\0';
 }
 
@@ -767,14 +769,18 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     /* --- 5. predictions along the solution, fusion (Eq. (6)) --- */
     gains_rollout(g, x0d[0], gap, U, g_h, preview, out.human_plan, out.states_dv, out.states_gap, out.plan);
     int n_viol = 0;
+    int *viol = sw->viol;    /* ConstraintMatrices.violations, in row-block order */
     {
         double v = speed;
-        for (int i = 0; i < n; ++i) {
-            const double fu = out.plan[i];
-            v += dt * fu;
-            if (c->kind_on[KIND_A] && (fu < cn->a_min - VIOLATION_TOL || fu > cn->a_max + VIOLATION_TOL)) n_viol++;
-            if (c->kind_on[KIND_GAP] && out.states_gap[i + 1] < cn->gap_min - VIOLATION_TOL) n_viol++;
-            if (c->kind_on[KIND_V] && (v < cn->v_min - VIOLATION_TOL || v > cn->v_max + VIOLATION_TOL)) n_viol++;
+        for (int k = 0; k < 3; ++k) {
+            if (!c->kind_on[k]) continue;
+            v = speed;
+            for (int i = 0; i < n; ++i) {
+                const double fu = out.plan[i];
+                v += dt * fu;
+                const double val = k == KIND_A ? fu : k == KIND_GAP ? out.states_gap[i + 1] : v;
+                if (val < klo[k] - VIOLATION_TOL || val > khi[k] + VIOLATION_TOL) viol[n_viol++] = sem_code(k, i, 0);
+            }
         }
     }
     out.n = n;
@@ -805,6 +811,8 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     }
     memcpy(c->last_active, act, sizeof(int) * (size_t)n_act);
     c->n_last_active = n_act;
+    memcpy(c->last_violated, viol, sizeof(int) * (size_t)n_viol);
+    c->n_last_violated = n_viol;
     c->msg[0] = '\0';
     *res = out;
     return HMC_OK;
@@ -827,5 +835,24 @@ int hmc_active_name(const hmc_controller *c, int i, char *buf, size_t len)
     static const char *const label[4] = {"u", "a", "gap", "v"};
     if (kind == KIND_GAP) snprintf(buf, len, "gap_min[%d]", step);
     else snprintf(buf, len, "%s_%s[%d]", label[kind + 1], side ? "max" : "min", step);
+    return HMC_OK;
+}
+
+int hmc_violated_count(const hmc_controller *c)
+{
+    return (c && c->initialised == INIT_MAGIC) ? c->n_last_violated : 0;
+}
+
+int hmc_violated_name(const hmc_controller *c, int i, char *buf, size_t len)
+{
+    if (!c || c->initialised != INIT_MAGIC || !buf || len == 0) return HMC_ERR_STATE;
+    if (i < 0 || i >= c->n_last_violated) {
+        buf[0] = '\0';
+        return HMC_ERR_INPUT;
+    }
+    int kind, step, side;
+    sem_decode(c->last_violated[i], &kind, &step, &side);
+    static const char *const label[3] = {"a", "gap_min", "v"};
+    snprintf(buf, len, "%s[%d]", label[kind], step);
     return HMC_OK;
 }

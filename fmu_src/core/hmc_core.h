@@ -226,6 +226,7 @@ typedef struct {
     int row_slack[HMC_QP_MAX_M];
     int warm_qp[HMC_QP_MAX_NV];
     int warm_new[HMC_QP_MAX_NV];
+    int viol[HMC_QP_MAX_M];
 } hmc_step_work;
 
 /* The controller: configuration, schedule state, the condensation cached for the last alpha
@@ -259,6 +260,8 @@ typedef struct {
     int warm[HMC_QP_MAX_NV];
     int n_last_active;           /* active constraints of the last step (same codes) */
     int last_active[HMC_QP_MAX_NV];
+    int n_last_violated;         /* violated constraints of the last step (same codes) */
+    int last_violated[HMC_QP_MAX_M];
     hmc_step_work sw;
     hmc_qp_work qp;
     char msg[HMC_MSG_LEN];       /* last error message */
@@ -312,6 +315,10 @@ const char *hmc_last_error(const hmc_controller *c);
  * step i + 1 for u and a, the state i + 2 for gap and v). Returns HMC_OK or HMC_ERR_INPUT. */
 int hmc_active_count(const hmc_controller *c);
 int hmc_active_name(const hmc_controller *c, int i, char *buf, size_t len);
+/* The same for the predicted violations beyond 1e-7 of the last step, named as
+ * ConstraintMatrices.violations ("a[0]", "gap_min[4]", "v[2]"). */
+int hmc_violated_count(const hmc_controller *c);
+int hmc_violated_name(const hmc_controller *c, int i, char *buf, size_t len);
 
 #ifdef __cplusplus
 }

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controller import ControllerConfig
+from ..controller import ControllerConfig, StepResult
 from ..params import Constraints, Weights
 from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
                          LinearGradient)
@@ -174,6 +174,8 @@ def load_library(path: str | None = None) -> ct.CDLL:
     lib.hmc_last_error.restype = cp
     lib.hmc_active_count.argtypes = [ct.c_void_p]
     lib.hmc_active_name.argtypes = [ct.c_void_p, I, cp, sz]
+    lib.hmc_violated_count.argtypes = [ct.c_void_p]
+    lib.hmc_violated_name.argtypes = [ct.c_void_p, I, cp, sz]
     lib.hmc_human_rollout.argtypes = [D, I, P(HmcWeights), dp, D, D, dp, D, dp, dp, dp, cp, sz]
     lib.hmc_human_first_command.argtypes = [D, I, P(HmcWeights), dp, D, D, dp, D, dp, cp, sz]
     if lib.hmc_max_horizon() != MAX_HORIZON:
@@ -239,25 +241,13 @@ def check_config(cfg: HmcConfig) -> None:
 
 
 @dataclass(frozen=True)
-class CStepResult:
-    """One step of the C controller (fields as :class:`hm_controller.controller.StepResult`)."""
+class CStepResult(StepResult):
+    """One step of the C controller: :class:`~hm_controller.controller.StepResult` plus the
+    QP's iteration count and, when softened, the slack of each constraint kind
+    (``{"a": m/s^2, "gap": m, "v": m/s}``)."""
 
-    u_m: float
-    u_h_pred: float
-    u_driver: float
-    u: float
-    alpha_h: float
-    plan: np.ndarray
-    machine_plan: np.ndarray
-    human_plan: np.ndarray
-    states: np.ndarray
-    status: str
-    active: tuple
-    n_active: int
-    n_violated: int
-    iterations: int
+    iterations: int = 0
     slacks: dict = field(default_factory=dict)
-    alphas: np.ndarray = field(repr=False, default=None)
 
 
 def _dptr(a: np.ndarray):
@@ -317,14 +307,21 @@ class CController:
                                  f"of length {len(state) if hasattr(state, '__len__') else '?'}")
         ct.memmove(self._ptr, bytes(state), size)
 
-    def active_names(self) -> tuple:
-        """Names of the constraints active at the last step (as ``hm_controller.qp``)."""
+    def _names(self, count, name) -> tuple:
         buf = ct.create_string_buffer(32)
         out = []
-        for i in range(self._lib.hmc_active_count(self._ptr)):
-            self._lib.hmc_active_name(self._ptr, i, buf, 32)
+        for i in range(count(self._ptr)):
+            name(self._ptr, i, buf, 32)
             out.append(buf.value.decode())
         return tuple(out)
+
+    def active_names(self) -> tuple:
+        """Names of the constraints active at the last step (as ``hm_controller.qp``)."""
+        return self._names(self._lib.hmc_active_count, self._lib.hmc_active_name)
+
+    def violated_names(self) -> tuple:
+        """Names of the constraints the last step's prediction violates (beyond 1e-7)."""
+        return self._names(self._lib.hmc_violated_count, self._lib.hmc_violated_name)
 
     def step_raw(self, t, speed, pred_speed, gap, u_driver=None, preview=None, alpha=None) -> HmcResult:
         """One step returning the raw ``hmc_result`` (no copies; for benchmarks).
@@ -360,8 +357,8 @@ class CController:
         return CStepResult(u_m=r.u_m, u_h_pred=r.u_h_pred, u_driver=r.u_driver, u=r.u, alpha_h=r.alpha_h,
                            plan=arr(r.plan), machine_plan=arr(r.machine_plan), human_plan=arr(r.human_plan),
                            states=states, status=STATUS_NAMES[r.status], active=self.active_names(),
-                           n_active=r.n_active, n_violated=r.n_violated, iterations=r.iterations,
-                           slacks=slacks, alphas=arr(r.alphas))
+                           violated=self.violated_names(), alphas=arr(r.alphas), iterations=r.iterations,
+                           slacks=slacks)
 
 
 def _human_args(dt, horizon, weights: Weights, alpha_h, U_m):
