@@ -1,0 +1,80 @@
+"""SSP export and an independent master: libcosim (libcosimpy) equals the fmpy master to 1e-9.
+
+libcosim's fixed-step algorithm is Jacobi (every FMU steps, then outputs go to inputs), so it is
+compared with the fmpy master's ``jacobi`` coupling on the same exported platoon.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+import zipfile
+
+import numpy as np
+import pytest
+
+from hm_controller.fmu.master import cosimulate_platoon, platoon_connections
+from hm_controller.fmu.ssp import export_ssp, libcosim_available, run_libcosim
+from hm_controller.presets import get_preset
+from hm_controller.sim.platoon import initial_conditions
+from hm_controller.sim.scenarios import build_spec, make_scenario
+from hm_controller.validation import ParameterError
+
+TOL = 1e-9
+
+
+def _setup(case="case2", driver="mpc", n_cav=2, n_upstream=1, duration=12.0, **skw):
+    p = get_preset("paper")
+    sc = make_scenario(p, case, duration=duration, **skw)
+    spec = build_spec(p, schedule=sc.schedule, n_cav=n_cav, n_upstream=n_upstream, driver=driver)
+    gaps, plans = initial_conditions(spec, sc.alpha_init, float(sc.leader.sample(p.dt, 1)[0]))
+    return p, sc, spec, gaps, plans
+
+
+def test_ssp_archive_is_well_formed(tmp_path):
+    p, sc, spec, gaps, plans = _setup()
+    ssp = export_ssp(spec, sc.leader, gaps, plans, tmp_path / "platoon.ssp", duration=sc.duration)
+    with zipfile.ZipFile(ssp) as zf:
+        names = set(zf.namelist())
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+    assert {"SystemStructure.ssd", "resources/HMController.fmu", "resources/Vehicle.fmu",
+            "resources/Leader.fmu", "resources/HumanDriver.fmu"} <= names
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    comps = {c.get("name") for c in root.iterfind(".//ssd:Component", ns)}
+    assert comps == {"leader", "driver1", "controller1", "vehicle1", "driver2", "controller2", "vehicle2",
+                     "driver3", "vehicle3"}
+    conns = root.findall(".//ssd:Connection", ns)
+    # every connection ends at a declared connector of its components
+    declared = {(c.get("name"), k.get("name")) for c in root.iterfind(".//ssd:Component", ns)
+                for k in c.iterfind(".//ssd:Connector", ns)}
+    for c in conns:
+        assert (c.get("startElement"), c.get("startConnector")) in declared
+        assert (c.get("endElement"), c.get("endConnector")) in declared
+    assert len(conns) >= len(platoon_connections(spec))
+
+
+def test_ssp_refuses_what_a_direct_connection_cannot_express(tmp_path):
+    p, sc, spec, gaps, plans = _setup()
+    from dataclasses import replace
+    with pytest.raises(ParameterError, match="v2v_delay must be 1"):
+        export_ssp(replace(spec, v2v_delay=2), sc.leader, gaps, plans, tmp_path / "x", duration=1.0)
+
+
+@pytest.mark.skipif(not libcosim_available(), reason="libcosimpy not installed")
+@pytest.mark.parametrize("case,driver,skw", [("case2", "mpc", {"alpha_h": 0.3}),
+                                             ("case1", "idm", {"strategy": "linear"}),
+                                             ("case3", "mpc", {"alpha_h": 0.2})])
+def test_libcosim_equals_fmpy_master(tmp_path, case, driver, skw):
+    p, sc, spec, gaps, plans = _setup(case, driver, **skw)
+    n_steps = int(round(sc.duration / p.dt))
+    d = export_ssp(spec, sc.leader, gaps, plans, tmp_path / "ssp", duration=sc.duration)
+    lib = run_libcosim(d, p.dt, n_steps, 1 + spec.n_cav + spec.n_upstream)
+    ref = cosimulate_platoon(spec, sc.leader, n_steps, gaps, plans, fmi_version=2, coupling="jacobi")
+    assert ref.collision is None
+    for key in ("x", "v"):
+        err = np.max(np.abs(lib[key][1:] - getattr(ref, key)[1:]))
+        assert err <= TOL, (key, err)
+    # accelerations: the fmpy record repeats the leader's last value in its final row
+    err_a = max(np.max(np.abs(lib["a"][1:, 1:] - ref.a[1:, 1:])), np.max(np.abs(lib["a"][1:-1, 0] - ref.a[1:-1, 0])))
+    assert err_a <= TOL
+    # and the run is not trivial: the vehicles moved differently from the leader
+    assert np.ptp(ref.v[:, -1]) > 1e-3
