@@ -1,0 +1,49 @@
+"""``hmcacc verify``: the CI subset on the paper preset, as a subprocess (issue 4, item 8)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hm_controller.cli import main
+from verification.report import verify_markdown
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("verify")
+    proc = subprocess.run([sys.executable, "-m", "hm_controller.cli", "verify", "--quick", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    return proc, out
+
+
+def test_verify_quick_passes_on_paper_preset(quick_run):
+    proc, out = quick_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads((out / "verify.json").read_text())
+    assert res["n_failed"] == 0
+    for key in ("alpha_star_analytic", "alpha_star_band", "certificate", "checks", "crosscheck", "far_theta",
+                "alpha_star_simulated", "odd"):
+        assert key in res
+    assert 0.0 < res["alpha_star_analytic"] < 1.0
+    for png in ("bode.png", "amplification.png", "odd.png"):
+        assert (out / png).stat().st_size > 10_000
+    assert "alpha\\* at the Case 2 frequency" in (out / "VERIFY.md").read_text()
+
+
+def test_exit_code_counts_failed_checks(quick_run, tmp_path, monkeypatch):
+    """Failed checks show in the exit code (the result of the real run, with three checks failed)."""
+    _, out = quick_run
+    res = json.loads((out / "verify.json").read_text())
+    for k in ("far_theta", "crosscheck", "hinf_consistent"):
+        res["checks"][k]["passed"] = False
+    res["n_failed"] = 3
+    import verification.report as rep
+    monkeypatch.setattr(rep, "run_verify", lambda *a, **k: res)
+    assert main(["verify", "--quick", "--no-plots", "--out", str(tmp_path)]) == 3
+    assert "**NO**" in verify_markdown(res)
+
+
+def test_bad_preset_exits_2(tmp_path):
+    assert main(["verify", "--quick", "--preset", "nope", "--out", str(tmp_path)]) == 2
