@@ -21,6 +21,17 @@ import numpy as np  # noqa: E402
 
 __all__ = ["plot_bode", "plot_amplification", "plot_odd"]
 
+#: Resolution of the PNGs [dots per inch].
+DPI = 110
+
+
+def _save(fig, path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
 
 def plot_bode(path, curves: dict, f0: float) -> Path:
     """Bode-magnitude panels.
@@ -53,11 +64,7 @@ def plot_bode(path, curves: dict, f0: float) -> Path:
         ax.set_xlabel("frequency [Hz]")
     axes[0, 0].legend(fontsize=7, ncol=2)
     fig.suptitle("Closed-loop follower: frequency responses (red: Case 2 excitation)")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_amplification(path, alphas, rho0, far_rows, alpha_star, alpha_star_sim=None) -> Path:
@@ -87,11 +94,7 @@ def plot_amplification(path, alphas, rho0, far_rows, alpha_star, alpha_star_sim=
     ax.set_ylabel("amplification per vehicle [-]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_odd(path, odd: dict) -> Path:
@@ -108,8 +111,4 @@ def plot_odd(path, odd: dict) -> Path:
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("alpha* at the Case 2 frequency [-]")
     fig.suptitle("ODD of string stability: critical human authority (red: preset)")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)

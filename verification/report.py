@@ -19,11 +19,7 @@ Checks
 
 from __future__ import annotations
 
-import json
 import logging
-import math
-import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Callable
@@ -31,6 +27,7 @@ from typing import Callable
 import numpy as np
 
 from hm_controller.presets import Preset
+from hm_controller.sim.output import atomic_write_many, json_text
 
 from .agreement import TOL_ALPHA, alpha_star_simulated, far_theta_grid, loop_from_preset, lti_vs_simulator_preset
 from .bounds import alpha_star, band_certificate, band_sup, hinf_norm, rho_at
@@ -55,14 +52,6 @@ THETA_LO = 1e-3
 
 def _check(passed: bool, value, tolerance=None, note: str = "") -> dict:
     return {"passed": bool(passed), "value": value, "tolerance": tolerance, "note": note}
-
-
-def _finite(x):
-    """JSON-safe float (None for NaN/inf)."""
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def run_verify(preset: Preset, quick: bool = False, summary_path=None,
@@ -224,23 +213,6 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
     return out
 
 
-def _sanitize(o):
-    """JSON-ready copy: numpy scalars and arrays to Python, non-finite floats to ``None``."""
-    if isinstance(o, dict):
-        return {str(k): _sanitize(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_sanitize(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _sanitize(o.tolist())
-    if isinstance(o, (np.bool_, bool)):
-        return bool(o)
-    if isinstance(o, (np.integer, int)):
-        return int(o)
-    if isinstance(o, (np.floating, float)):
-        return _finite(o)
-    return o
-
-
 def _fmt(x, nd=4):
     if x is None:
         return "none"
@@ -320,11 +292,7 @@ def write_outputs(res: dict, out_dir, plots: bool = True) -> list:
                                         [r["rho_theta0"] for r in tab], res["far_theta"]["rows"],
                                         res["alpha_star_analytic"], res["alpha_star_simulated"]["value"]))
         paths.append(plot_odd(out / "odd.png", res["odd"]))
-    for name, text in (("verify.json", json.dumps(_sanitize(res), indent=1, allow_nan=False)),
-                       ("VERIFY.md", verify_markdown(res))):
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, out / name)
-        paths.append(out / name)
+    files = {out / "verify.json": json_text(res), out / "VERIFY.md": verify_markdown(res)}
+    atomic_write_many(files)
+    paths.extend(files)
     return paths
