@@ -47,3 +47,10 @@ def test_exit_code_counts_failed_checks(quick_run, tmp_path, monkeypatch):
 
 def test_bad_preset_exits_2(tmp_path):
     assert main(["verify", "--quick", "--preset", "nope", "--out", str(tmp_path)]) == 2
+
+
+def test_unreadable_summary_exits_2_before_running(tmp_path):
+    bad = tmp_path / "summary.json"
+    bad.write_text("{\"claims\": {}}")
+    assert main(["verify", "--quick", "--summary", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()

@@ -80,6 +80,8 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
     loop = loop_from_preset(preset)
     theta0 = excitation_theta(preset.case2.period, preset.dt)
     timings, checks, out = {}, {}, {}
+    # bad input first: a summary that cannot be read fails before any computation
+    sim_from_summary = None if summary_path is None else alpha_star_simulated(preset, 0.0, summary_path)
 
     def timed(name):
         class _T:
@@ -167,7 +169,7 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
         checks["far_theta"] = _check(ft["passed"], ft["max_rel_error"], ft["tolerance"],
                                      "relative |Theta_far - rho(theta0)|, linear regime")
     with timed("alpha_star_simulated"):
-        sim = alpha_star_simulated(preset, a0.value if a0.value is not None else 0.0, summary_path)
+        sim = sim_from_summary or alpha_star_simulated(preset, a0.value if a0.value is not None else 0.0)
         out["alpha_star_simulated"] = sim
         diff = None if (sim["value"] is None or a0.value is None) else abs(sim["value"] - a0.value)
         checks["alpha_star_vs_simulated"] = _check(diff is not None and diff <= TOL_ALPHA, diff, TOL_ALPHA,
