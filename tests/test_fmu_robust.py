@@ -175,7 +175,7 @@ def test_wrong_guid_and_type_are_refused(version):
               modelIdentifier="Vehicle", instanceName="g")
     with pytest.raises(Exception):
         fmu.instantiate()
-    fmu.freeLibrary()
+    # (no freeLibrary: the library is shared with the other instances of this process)
 
 
 def _run(s: Slave, steps, inputs_fn, outputs):

@@ -9,6 +9,8 @@ it, so the FMI specifics live here only.
 
 from __future__ import annotations
 
+import copy
+import ctypes
 import logging
 import shutil
 import tempfile
@@ -24,6 +26,23 @@ __all__ = ["FMUError", "VarRef", "Slave", "Channel", "unpack", "cleanup_unpacked
 log = logging.getLogger(__name__)
 
 _UNZIPPED: dict = {}
+_DESCRIPTIONS: dict = {}
+#: One loaded fmpy FMU object per (file, version): it keeps the shared library loaded for the
+#: process; instances are shallow copies that share its bound functions (no re-binding per instance).
+_TEMPLATES: dict = {}
+
+
+def _key(path: Path):
+    path = Path(path).resolve()
+    return (str(path), path.stat().st_mtime_ns)
+
+
+def _description(path: Path):
+    key = _key(path)
+    md = _DESCRIPTIONS.get(key)
+    if md is None:
+        md = _DESCRIPTIONS[key] = read_model_description(str(path))
+    return md
 
 
 class FMUError(RuntimeError):
@@ -95,39 +114,51 @@ class Slave:
     """
 
     def __init__(self, fmu, instance_name: str = "instance", logging_on: bool = False):
-        from fmpy.fmi2 import FMU2Slave, addLoggerProxy, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
         from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
         from fmpy.fmi3 import FMU3Slave
         self.path = Path(fmu)
-        self.md = read_model_description(str(self.path))
+        self.md = _description(self.path)
         self.version = 3 if self.md.fmiVersion.startswith("3") else 2
         self.name = instance_name
         self.vars = _variables(self.md)
         self.messages: list = []
         unzipdir = unpack(self.path)
         ident = self.md.coSimulation.modelIdentifier
-        kw = dict(guid=self.md.guid, unzipDirectory=unzipdir, modelIdentifier=ident, instanceName=instance_name)
+        kw = dict(guid=self.md.guid, unzipDirectory=unzipdir, modelIdentifier=ident, instanceName="template")
+        tkey = _key(self.path)
+        if tkey not in _TEMPLATES:
+            _TEMPLATES[tkey] = (FMU2Slave if self.version == 2 else FMU3Slave)(**kw)
         if self.version == 2:
-            from ctypes import byref, cdll, util
+            from ctypes import cdll, util
             libc = cdll.LoadLibrary(util.find_library("c"))
             cb = fmi2CallbackFunctions()
             cb.logger = fmi2CallbackLoggerTYPE(self._log2)
             cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
             cb.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
-            addLoggerProxy(byref(cb))
+            # no fmpy logger proxy (it keeps one process-wide pointer to the last Python logger):
+            # the messages of these FMUs are plain text with '%' escaped as '%%'
             self._callbacks = cb
-            self.fmu = FMU2Slave(**kw)
+            self.fmu = copy.copy(_TEMPLATES[tkey])
+            self.fmu.instanceName = instance_name
             self._call(self.fmu.instantiate, "fmi2Instantiate", callbacks=cb, loggingOn=logging_on)
         else:
-            self.fmu = FMU3Slave(**kw)
+            self.fmu = copy.copy(_TEMPLATES[tkey])
+            self.fmu.instanceName = instance_name
             self._call(self.fmu.instantiate, "fmi3InstantiateCoSimulation", loggingOn=logging_on,
                        logMessage=self._log3)
+        if not self.fmu.component:
+            self.fmu = None
+            raise FMUError("instantiate", 3, self.last_message() or "instantiation returned NULL")
+        self._raw_step = getattr(self.fmu.dll, f"fmi{self.version}DoStep")
+        self._raw_step_extra = (1,) if self.version == 2 else (True, None, None, None, None)
         self.time = 0.0
         self._getters, self._setters = self._bind()
 
     # -- logging ------------------------------------------------------------------------------
     def _log2(self, env, instance_name, status, category, message):
-        self._record(status, category, message)
+        msg = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        self._record(status, category, msg.replace("%%", "%"))
 
     def _log3(self, env, status, category, message):
         self._record(status, category, message)
@@ -237,9 +268,11 @@ class Slave:
         self.exit_init()
 
     def do_step(self, h: float, t: float | None = None) -> None:
-        """doStep from ``t`` (default: the current time) over ``h`` [s]."""
+        """doStep from ``t`` (default: the current time) over ``h`` [s] (the raw symbol: fast)."""
         t = self.time if t is None else t
-        self._call(self.fmu.doStep, "doStep", t, h)
+        status = self._raw_step(self.fmu.component, t, h, *self._raw_step_extra)
+        if status > 1:
+            raise FMUError(f"fmi{self.version}DoStep", status, self.last_message())
         self.time = t + h
 
     def get_state(self):
@@ -278,10 +311,10 @@ class Slave:
         self._call(self.fmu.terminate, "terminate")
 
     def free(self) -> None:
-        """freeInstance (safe to call twice)."""
+        """freeInstance (safe to call twice); the shared library stays loaded for other instances."""
         if getattr(self, "fmu", None) is not None:
             try:
-                self.fmu.freeInstance()
+                getattr(self.fmu, f"fmi{self.version}FreeInstance")(self.fmu.component)
             finally:
                 self.fmu = None
 
@@ -303,6 +336,9 @@ class Channel:
         self._nvr = len(vrs)
         self._buf = (ctype * self.n_values)()
         f = slave.fmu
+        self._double = kind == "Float64"
+        self._view = np.ctypeslib.as_array(self._buf) if self._double else None
+        self._name = None
         if slave.version == 2:
             self._fn = {("Float64", False): f.fmi2GetReal, ("Float64", True): f.fmi2SetReal,
                         ("Int32", False): f.fmi2GetInteger, ("Int32", True): f.fmi2SetInteger,
@@ -313,22 +349,27 @@ class Channel:
                         ("Int32", False): f.fmi3GetInt32, ("Int32", True): f.fmi3SetInt32,
                         ("Boolean", False): f.fmi3GetBoolean, ("Boolean", True): f.fmi3SetBoolean}[(kind, write)]
             self._args = (f.component, self._vr, self._nvr, self._buf, self.n_values)
+        # the raw ctypes symbol that fmpy bound (argtypes set): no per-call Python wrapper
+        self._name = self._fn.__name__
+        self._raw = getattr(f.dll, self._name)
 
     def _call(self):
-        try:
-            self._fn(*self._args)
-        except FMICallException as exc:
-            raise FMUError(exc.function, exc.status, self.slave.last_message()) from None
+        status = self._raw(*self._args)
+        if status > 1:
+            raise FMUError(self._name, status, self.slave.last_message())
 
     def write(self, values) -> None:
         """Set the variables to ``values`` (a flat sequence of ``n_values`` numbers)."""
-        self._buf[:] = values
+        if self._double:
+            self._view[:] = values
+        else:
+            self._buf[:] = values
         self._call()
 
-    def read(self) -> list:
-        """Current values (a flat list of ``n_values`` numbers)."""
+    def read(self):
+        """Current values: an ndarray copy for Float64, else a list."""
         self._call()
-        return self._buf[:]
+        return self._view.copy() if self._double else self._buf[:]
 
 
 def cleanup_unpacked() -> None:
