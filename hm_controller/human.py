@@ -160,30 +160,21 @@ class HumanReaction:
         return X, U_h
 
 
+def _checked_inputs(alpha_h, weights, horizon: int) -> np.ndarray:
+    """Validated ``alpha_{h,1..K-1}``; raises if ``weights`` is not a :class:`Weights`."""
+    alpha = alpha_sequence(alpha_h, horizon)
+    if not isinstance(weights, Weights):
+        raise ParameterError(f"human weights must be a Weights instance, got {type(weights).__name__}")
+    return alpha
+
+
 def human_reaction_reference(model: PairModel, alpha_h, weights: Weights, horizon: int) -> HumanReaction:
     """Backward recursion of Theorem 1, Eqs. (19)-(26), written with 2x2 matrices as printed.
 
     Reference implementation (kept for the tests): :func:`human_reaction` computes the same
-    quantities with scalar arithmetic and one triangular solve.
-
-    Parameters
-    ----------
-    model : PairModel
-        Discretised pair model (Eq. (12)), giving ``dt`` [s].
-    alpha_h : float or array_like
-        ``alpha_{h,1..K-1}`` [-] in [0, 1]; ``alpha_m = 1 - alpha_h``.
-    weights : Weights
-        Human weights ``q_h^v, q_h^g, R_h`` and reference ``g_h^ref`` [m].
-    horizon : int
-        ``K`` >= 2.
-
-    Returns
-    -------
-    HumanReaction
+    quantities with scalar arithmetic and one triangular solve; parameters and result as there.
     """
-    alpha = alpha_sequence(alpha_h, horizon)
-    if not isinstance(weights, Weights):
-        raise ParameterError(f"human weights must be a Weights instance, got {type(weights).__name__}")
+    alpha = _checked_inputs(alpha_h, weights, horizon)
     n = alpha.size
     A, B = model.A, model.B
     Q, QK, R = weights.Q, weights.Q_terminal, weights.r
@@ -246,9 +237,7 @@ def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) ->
     -------
     HumanReaction
     """
-    alpha = alpha_sequence(alpha_h, horizon)
-    if not isinstance(weights, Weights):
-        raise ParameterError(f"human weights must be a Weights instance, got {type(weights).__name__}")
+    alpha = _checked_inputs(alpha_h, weights, horizon)
     n = alpha.size
     dt = float(model.dt)
     r = float(weights.r)
