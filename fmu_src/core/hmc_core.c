@@ -351,7 +351,9 @@ int hmc_controller_init(hmc_controller *c, const hmc_config *cfg, char *msg, siz
     c->n = cfg->horizon - 1;
     hmc_schedule_init(&c->sched, &cfg->schedule, NULL, 0);
     c->have_cache = 0;
+    c->qp_factor_valid = 0;
     c->n_warm = 0;
+    c->n_soft_warm = 0;
     c->n_last_active = 0;
     c->n_last_violated = 0;
     c->msg[0] = '\0';
@@ -383,7 +385,9 @@ void hmc_controller_reset(hmc_controller *c)
     if (!c || c->initialised != INIT_MAGIC) return;
     hmc_schedule_reset(&c->sched);
     c->have_cache = 0;
+    c->qp_factor_valid = 0;
     c->n_warm = 0;
+    c->n_soft_warm = 0;
     c->n_last_active = 0;
     c->n_last_violated = 0;
     c->msg[0] = '\0';
@@ -433,6 +437,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
     const double dt = cfg->dt;
     hmc_gains *g = &c->g;
     c->have_cache = 0;
+    c->qp_factor_valid = 0;
     if (gains_build(g, dt, n, alpha, &cfg->human)) return -1;
     double *W = c->W;
     double *Phi0 = c->sw.zy, *Phi1 = c->sw.fused;   /* running F-map Phi_{i+1} (2 x n) */
@@ -583,6 +588,40 @@ static int cmp_int(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
+/* ConstrainedGMPC.shifted_sense: step i takes the flag of step i + 1 (in place; returns count). */
+static int shift_codes(int *codes, int count)
+{
+    int k = 0;
+    for (int i = 0; i < count; ++i) {
+        int kind, step, side;
+        sem_decode(codes[i], &kind, &step, &side);
+        if (step >= 1) codes[k++] = sem_code(kind, step - 1, side);
+    }
+    return k;
+}
+
+/* Semantic codes -> QP constraint codes for a problem with ns slacks (rows absent now skipped). */
+static int codes_to_qp(const hmc_controller *c, const int *codes, int count, int ns, int *out)
+{
+    int k = 0;
+    for (int i = 0; i < count; ++i) {
+        int kind, step, side;
+        sem_decode(codes[i], &kind, &step, &side);
+        if (kind == KIND_BOUND) out[k++] = HMC_QP_CODE(step, side);
+        else if (c->row_of[kind][step] >= 0) out[k++] = HMC_QP_CODE(c->n + ns + c->row_of[kind][step], side);
+    }
+    return k;
+}
+
+/* QP constraint code (problem with ns slacks) -> semantic code, or -1 for a slack bound. */
+static int qp_to_code(const hmc_controller *c, int qcode, int ns)
+{
+    const int k = qcode >> 1, side = qcode & 1, n = c->n;
+    if (k < n) return sem_code(KIND_BOUND, k, side);
+    if (k < n + ns) return -1;
+    return sem_code(c->row_kind[k - n - ns], c->row_step[k - n - ns], side);
+}
+
 int hmc_step(hmc_controller *c, double t, double speed, double pred_speed, double gap,
              double u_driver, int have_driver, const double *preview, hmc_result *res)
 {
@@ -621,20 +660,16 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     }
     /* --- 2. condensation for this alpha (cached), warm start shifted when alpha changed --- */
     hmc_step_work *sw = &c->sw;
-    int n_warm = c->n_warm;
-    int *warm_sem = sw->warm_new;
+    int n_warm = c->n_warm, n_soft = c->n_soft_warm;
+    int *warm_sem = sw->warm_new, *soft_sem = sw->soft_new;
     memcpy(warm_sem, c->warm, sizeof(int) * (size_t)n_warm);
+    memcpy(soft_sem, c->soft_warm, sizeof(int) * (size_t)n_soft);
     if (!c->have_cache || memcmp(alpha, c->g.alpha, sizeof(double) * (size_t)n) != 0) {
         if (cache_build(c, alpha))
             return hmc__fail(HMC_ERR_NUMERIC, msg, len,
                              "condensed GMPC is not finite or not positive definite (extreme parameters)");
-        int k = 0;   /* ConstrainedGMPC.shifted_sense: step i takes the flag of step i + 1 */
-        for (int i = 0; i < n_warm; ++i) {
-            int kind, step, side;
-            sem_decode(warm_sem[i], &kind, &step, &side);
-            if (step >= 1) warm_sem[k++] = sem_code(kind, step - 1, side);
-        }
-        n_warm = k;
+        n_warm = shift_codes(warm_sem, n_warm);
+        n_soft = shift_codes(soft_sem, n_soft);
     }
     const hmc_gains *g = &c->g;
     const double g_h = cfg->human.gap_ref, g_m = cfg->machine.gap_ref;
@@ -711,29 +746,21 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     P.row_slack = NULL;
     P.rowval = rowval;
     P.ctx = c;
-    int nq = 0;
-    for (int i = 0; i < n_warm; ++i) {
-        int kind, step, side;
-        sem_decode(warm_sem[i], &kind, &step, &side);
-        if (kind == KIND_BOUND) {
-            sw->warm_qp[nq++] = HMC_QP_CODE(step, side);
-        } else if (c->row_of[kind][step] >= 0) {
-            sw->warm_qp[nq++] = HMC_QP_CODE(n + c->row_of[kind][step], side);
-        }
-    }
+    const int nq = codes_to_qp(c, warm_sem, n_warm, 0, sw->warm_qp);
     hmc_qp_work *qp = &c->qp;
     int status = HMC_STATUS_OPTIMAL;
+    /* alpha unchanged and the last hard solve optimal: its factorised active set is the warm
+     * start (DAQP's workspace update in qp.py), else the (shifted) active-set list */
+    P.keep_factor = c->qp_factor_valid;
     hmc_qp_solve(&P, qp, sw->warm_qp, nq);
+    c->qp_factor_valid = qp->status == HMC_QP_OPTIMAL;
     double slack[3] = {0.0, 0.0, 0.0};
     int n_act = 0;
-    int *act = sw->warm_qp;    /* reused: semantic codes of the active set */
+    int *act = sw->act;        /* semantic codes of the active set */
     if (qp->status == HMC_QP_OPTIMAL) {
-        for (int j = 0; j < qp->q; ++j) {
-            if (!(qp->u[j] > ACTIVE_TOL)) continue;
-            const int k = qp->active[j] >> 1, side = qp->active[j] & 1;
-            act[n_act++] = k < n ? sem_code(KIND_BOUND, k, side)
-                                 : sem_code(c->row_kind[k - n], c->row_step[k - n], side);
-        }
+        for (int j = 0; j < qp->q; ++j)
+            if (qp->u[j] > ACTIVE_TOL) act[n_act++] = qp_to_code(c, qp->active[j], 0);
+        n_soft = 0;
     } else {
         /* _solve_soft: one slack per kind, exact L1 penalty rho plus SLACK_QUAD quadratic */
         status = HMC_STATUS_SOFTENED;
@@ -745,11 +772,28 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
         }
         P.ns = ns;
         P.row_slack = sw->row_slack;
-        hmc_qp_solve(&P, qp, NULL, 0);
+        P.keep_factor = 0;
+        /* warm start: the last softened solve's active set if there is one, else the hard
+         * solver's last active set (same bounds and rows, slacks added) */
+        int nsw;
+        if (n_soft > 0) {
+            nsw = codes_to_qp(c, soft_sem, n_soft, ns, sw->warm_qp);
+        } else {
+            nsw = 0;
+            for (int j = 0; j < qp->q; ++j) {
+                const int code = qp_to_code(c, qp->active[j], 0);
+                if (code >= 0) soft_sem[nsw++] = code;
+            }
+            nsw = codes_to_qp(c, soft_sem, nsw, ns, sw->warm_qp);
+        }
+        hmc_qp_solve(&P, qp, sw->warm_qp, nsw);
+        n_soft = 0;
         if (qp->status == HMC_QP_OPTIMAL && all_finite(qp->x, n + ns)) {
             for (int j = 0; j < qp->q; ++j) {
-                const int k = qp->active[j] >> 1;
-                if (k < n && qp->u[j] > ACTIVE_TOL) act[n_act++] = sem_code(KIND_BOUND, k, qp->active[j] & 1);
+                const int code = qp_to_code(c, qp->active[j], ns);
+                if (code < 0) continue;
+                if (qp->u[j] > ACTIVE_TOL) soft_sem[n_soft++] = code;
+                if ((qp->active[j] >> 1) < n && qp->u[j] > ACTIVE_TOL) act[n_act++] = code;
             }
             for (int k = 0; k < 3; ++k)
                 if (c->kind_slack[k] >= 0) slack[k] = qp->x[n + c->kind_slack[k]];
@@ -809,6 +853,8 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     } else {
         c->n_warm = 0;   /* qp.py resets the working set after a failed hard solve */
     }
+    memcpy(c->soft_warm, soft_sem, sizeof(int) * (size_t)n_soft);
+    c->n_soft_warm = n_soft;
     memcpy(c->last_active, act, sizeof(int) * (size_t)n_act);
     c->n_last_active = n_act;
     memcpy(c->last_violated, viol, sizeof(int) * (size_t)n_viol);

@@ -226,7 +226,9 @@ typedef struct {
     int row_slack[HMC_QP_MAX_M];
     int warm_qp[HMC_QP_MAX_NV];
     int warm_new[HMC_QP_MAX_NV];
+    int soft_new[HMC_QP_MAX_NV];
     int viol[HMC_QP_MAX_M];
+    int act[HMC_QP_MAX_NV];
 } hmc_step_work;
 
 /* The controller: configuration, schedule state, the condensation cached for the last alpha
@@ -258,10 +260,13 @@ typedef struct {
     /* --- warm start: previous active set as codes ((kind + 1) HMC_MAX_N + step) 2 + side --- */
     int n_warm;
     int warm[HMC_QP_MAX_NV];
+    int n_soft_warm;             /* active set of the last softened solve (same codes) */
+    int soft_warm[HMC_QP_MAX_NV];
     int n_last_active;           /* active constraints of the last step (same codes) */
     int last_active[HMC_QP_MAX_NV];
     int n_last_violated;         /* violated constraints of the last step (same codes) */
     int last_violated[HMC_QP_MAX_M];
+    int qp_factor_valid;         /* qp's active set and factors belong to the cached condensation */
     hmc_step_work sw;
     hmc_qp_work qp;
     char msg[HMC_MSG_LEN];       /* last error message */

@@ -76,7 +76,7 @@ static int con_exists(const hmc_qp_problem *P, int code)
 }
 
 /* n^T z for constraint `code`; rowv is a_j^T z_b when known (else NAN to compute it). */
-static double con_hmc__dot(const hmc_qp_problem *P, int code, const double *z, double rowv)
+static double con_dot(const hmc_qp_problem *P, int code, const double *z, double rowv)
 {
     const int k = code >> 1, side = code & 1, nv = nvars(P);
     if (k < nv) return side ? -z[k] : z[k];
@@ -211,7 +211,7 @@ static void solve_on_active(const hmc_qp_problem *P, hmc_qp_work *w)
 {
     const int nv = nvars(P), q = w->q;
     for (int j = 0; j < q; ++j)
-        w->v[j] = con_rhs(P, w->active[j]) - con_hmc__dot(P, w->active[j], w->x0, NAN);
+        w->v[j] = con_rhs(P, w->active[j]) - con_dot(P, w->active[j], w->x0, NAN);
     rt_solve(w, nv, w->v, w->t);
     r_solve(w, nv, w->t, w->u);
     memset(w->y, 0, sizeof(double) * (size_t)nv);
@@ -221,6 +221,43 @@ static void solve_on_active(const hmc_qp_problem *P, hmc_qp_work *w)
     }
     bwd_solve(P, w->y);
     for (int i = 0; i < nv; ++i) w->x[i] = w->x0[i] + w->y[i];
+}
+
+/* One step of iterative refinement of the KKT system on the final active set,
+ *   G x + c = N u,  N^T x = b,
+ * from the residuals g = G x + c - N u and e = b - N^T x, reusing the factors
+ * (L^{-1} N = Q1 R): du = R^{-1} (R^{-T} e + Q1^T L^{-1} g), dx = L^{-T} (Q1 (R du) - L^{-1} g).
+ * Large multipliers (the penalty rho of the softened problem) otherwise cost digits in x. */
+static void refine(const hmc_qp_problem *P, hmc_qp_work *w)
+{
+    const int nv = nvars(P), nb = P->nb, q = w->q;
+    double *g = w->y, *h = w->z, *tq = w->t, *e = w->d;
+    /* g = G x: L (L^T x) on the base part, slack_w x on the slacks */
+    for (int i = 0; i < nb; ++i) h[i] = 0.0;
+    for (int k = 0; k < nb; ++k) hmc__axpy(h, w->x[k], P->L + (size_t)k * P->ldl, k + 1);
+    for (int i = 0; i < nb; ++i) g[i] = hmc__dot(P->L + (size_t)i * P->ldl, h, i + 1);
+    for (int i = nb; i < nv; ++i) g[i] = P->slack_w * w->x[i];
+    for (int i = 0; i < nv; ++i) g[i] += P->c[i];
+    for (int j = 0; j < q; ++j) {
+        const int code = w->active[j], k = code >> 1, sg = (code & 1) ? -1 : 1;
+        if (k < nv) {
+            g[k] -= sg * w->u[j];
+        } else {
+            hmc__axpy(g, -sg * w->u[j], P->rows[k - nv], nb);
+            if (P->row_slack) g[nb + P->row_slack[k - nv]] -= w->u[j];
+        }
+        e[j] = con_rhs(P, code) - con_dot(P, code, w->x, NAN);
+    }
+    memcpy(h, g, sizeof(double) * (size_t)nv);
+    fwd_solve(P, h, 0);                          /* h = L^{-1} g */
+    rt_solve(w, nv, e, tq);                      /* tq = R^{-T} e */
+    for (int j = 0; j < q; ++j) tq[j] += hmc__dot(w->Q + (size_t)j * nv, h, nv);
+    r_solve(w, nv, tq, w->r);                    /* du */
+    for (int j = 0; j < q; ++j) w->u[j] += w->r[j];
+    for (int i = 0; i < nv; ++i) g[i] = -h[i];
+    for (int j = 0; j < q; ++j) hmc__axpy(g, tq[j], w->Q + (size_t)j * nv, nv);
+    bwd_solve(P, g);                             /* dx */
+    for (int i = 0; i < nv; ++i) w->x[i] += g[i];
 }
 
 /* Evaluate all constraints not active at w->x; return the code of the most violated one
@@ -271,9 +308,14 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
 {
     const int nv = nvars(P);
     const int max_iter = P->max_iter > 0 ? P->max_iter : 10 * (nv + P->m) + 100;
-    w->q = 0;
     w->iterations = 0;
     memset(w->state, 0, (size_t)(nv + P->m));
+    if (P->keep_factor) {
+        for (int j = 0; j < w->q; ++j) w->state[w->active[j] >> 1] = (signed char)(1 + (w->active[j] & 1));
+        n_warm = 0;
+    } else {
+        w->q = 0;
+    }
 
     /* unconstrained minimiser x0 = -G^{-1} c */
     for (int i = 0; i < nv; ++i) w->x0[i] = P->c[i];
@@ -306,7 +348,17 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
     for (;;) {
         double sp = 0.0;
         const int p = most_violated(P, w, &sp);
-        if (p < 0) { w->status = HMC_QP_OPTIMAL; return w->status; }
+        if (p < 0) {
+            /* polish: the minimiser on the final active set in one solve, free of the rounding
+             * accumulated by the steps x += t z (matters when the multipliers are large, e.g.
+             * the exact penalty rho of the softened problem) */
+            if (w->q > 0) {
+                solve_on_active(P, w);
+                refine(P, w);
+            }
+            w->status = HMC_QP_OPTIMAL;
+            return w->status;
+        }
         con_solve(P, p, w->v);
         const double nvv = sqrt(hmc__dot(w->v, w->v, nv));
         double up = 0.0;
@@ -330,7 +382,7 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
             if (!dependent) {
                 memcpy(w->z, w->y, sizeof(double) * (size_t)nv);
                 bwd_solve(P, w->z);
-                sp = con_hmc__dot(P, p, w->x, NAN) - con_rhs(P, p);
+                sp = con_dot(P, p, w->x, NAN) - con_rhs(P, p);
                 t2 = -sp / ny2;
                 if (t2 < 0.0) t2 = 0.0;
             }

@@ -62,6 +62,9 @@ typedef struct {
     hmc_qp_rowval_fn rowval;    /* fast evaluation of all rows, or NULL (dense product) */
     const void *ctx;            /* context of rowval */
     int max_iter;               /* iteration limit (<= 0: default 10 (nv + m) + 100) */
+    int keep_factor;            /* nonzero: the workspace's active set and factors (w->q, w->active,
+                                   w->Q, w->R) come from the last solve of a problem with the same
+                                   nb, ns, L and rows: start from them (the warm list is ignored) */
 } hmc_qp_problem;
 
 /* Workspace and solution (fixed size, no pointers: copyable). */
