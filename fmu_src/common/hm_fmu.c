@@ -217,20 +217,26 @@ static const char *type_name(HmVarType t) {
     return t == VT_FLOAT64 ? "Float64/Real" : t == VT_INT32 ? "Int32/Integer" : "Boolean";
 }
 
-/* Finds the variable addressed by vr; *first is the first element addressed, *n the count. */
-static const HmVar *lookup(const ModelInstance *comp, unsigned vr, size_t *first, size_t *n) {
-    size_t k;
-    for (k = 0; k < MODEL_NVARS; k++) {
-        const HmVar *v = &MODEL_VARS[k];
+/* Finds the variable addressed by vr; *first is the first element addressed, *n the count.
+ * *hint (in/out) is the table index to try first: consecutive references of one array then cost
+ * one comparison each. */
+static const HmVar *lookup(const ModelInstance *comp, unsigned vr, size_t *first, size_t *n, size_t *hint) {
+    size_t k, j;
+    for (j = 0; j < MODEL_NVARS; j++) {
+        const HmVar *v;
+        k = (*hint + j) % MODEL_NVARS;
+        v = &MODEL_VARS[k];
         if (comp->fmiVersion == 3) {
             if (v->vr == vr) {
                 *first = 0;
                 *n = v->count;
+                *hint = k;
                 return v;
             }
         } else if (vr >= v->vr && vr < v->vr + v->count) {
             *first = vr - v->vr;
             *n = 1;
+            *hint = k;
             return v;
         }
     }
@@ -244,13 +250,13 @@ static void *slot(ModelInstance *comp, const HmVar *v, size_t i) {
 /* Resolves and type-checks all references; returns the total number of values addressed. */
 static HmStatus resolve(ModelInstance *comp, const char *fname, HmVarType type, const unsigned vr[],
                         size_t nvr, size_t nValues) {
-    size_t k, first, n, total = 0;
+    size_t k, first, n, total = 0, hint = 0;
     if (nvr > 0 && vr == NULL) {
         hm_log(comp, HM_ERROR, "logStatusError", "%s: valueReferences is NULL", fname);
         return HM_ERROR;
     }
     for (k = 0; k < nvr; k++) {
-        const HmVar *v = lookup(comp, vr[k], &first, &n);
+        const HmVar *v = lookup(comp, vr[k], &first, &n, &hint);
         if (v == NULL) {
             hm_log(comp, HM_ERROR, "logStatusError", "%s: unknown value reference %u", fname, vr[k]);
             return HM_ERROR;
@@ -273,7 +279,7 @@ static HmStatus resolve(ModelInstance *comp, const char *fname, HmVarType type, 
 
 HmStatus hm_get(ModelInstance *comp, const char *fname, HmVarType type, const unsigned vr[],
                 size_t nvr, void *values, size_t nValues) {
-    size_t k, i, first, n, pos = 0, es = elem_size(comp, type, true);
+    size_t k, i, first, n, pos = 0, es = elem_size(comp, type, true), hint = 0;
     HmStatus st;
     if (resolve(comp, fname, type, vr, nvr, nValues) != HM_OK) return HM_ERROR;
     if (nValues > 0 && values == NULL) {
@@ -283,7 +289,7 @@ HmStatus hm_get(ModelInstance *comp, const char *fname, HmVarType type, const un
     st = refresh(comp);
     if (st >= HM_ERROR) return st;
     for (k = 0; k < nvr; k++) {
-        const HmVar *v = lookup(comp, vr[k], &first, &n);
+        const HmVar *v = lookup(comp, vr[k], &first, &n, &hint);
         for (i = first; i < first + n; i++, pos++) {
             char *dst = (char *)values + pos * es;
             if (v->kind == VK_TIME) {
@@ -327,20 +333,25 @@ static bool settable(ModelInstance *comp, const char *fname, const HmVar *v) {
     return false;
 }
 
+static void label_of(const HmVar *v, size_t i, char *label, size_t len) {
+    if (v->count > 1) snprintf(label, len, "%s[%zu]", v->name, i + 1);
+    else snprintf(label, len, "%s", v->name);
+}
+
 static bool value_ok(ModelInstance *comp, const char *fname, const HmVar *v, size_t i,
                      const char *src) {
     char label[160];
-    if (v->count > 1) snprintf(label, sizeof label, "%s[%zu]", v->name, i + 1);
-    else snprintf(label, sizeof label, "%s", v->name);
     if (v->type == VT_FLOAT64) {
         double x;
         memcpy(&x, src, sizeof x);
         if (isnan(x) || (isinf(x) && !(v->flags & VF_ALLOW_INF))) {
+            label_of(v, i, label, sizeof label);
             hm_log(comp, HM_ERROR, "logStatusError", "%s: %s must be a finite number in [%g, %g], got %g",
                    fname, label, v->min, v->max, x);
             return false;
         }
         if (x < v->min || x > v->max) {
+            label_of(v, i, label, sizeof label);
             hm_log(comp, HM_ERROR, "logStatusError", "%s: %s must lie in [%g, %g], got %.17g", fname,
                    label, v->min, v->max, x);
             return false;
@@ -349,6 +360,7 @@ static bool value_ok(ModelInstance *comp, const char *fname, const HmVar *v, siz
         int32_t x;
         memcpy(&x, src, sizeof x);
         if ((double)x < v->min || (double)x > v->max) {
+            label_of(v, i, label, sizeof label);
             hm_log(comp, HM_ERROR, "logStatusError", "%s: %s must be an integer in [%g, %g], got %d",
                    fname, label, v->min, v->max, (int)x);
             return false;
@@ -359,7 +371,7 @@ static bool value_ok(ModelInstance *comp, const char *fname, const HmVar *v, siz
 
 HmStatus hm_set(ModelInstance *comp, const char *fname, HmVarType type, const unsigned vr[],
                 size_t nvr, const void *values, size_t nValues) {
-    size_t k, i, first, n, pos, es = elem_size(comp, type, true);
+    size_t k, i, first, n, pos, es = elem_size(comp, type, true), hint = 0;
     if (resolve(comp, fname, type, vr, nvr, nValues) != HM_OK) return fail(comp);
     if (nValues > 0 && values == NULL) {
         hm_log(comp, HM_ERROR, "logStatusError", "%s: values is NULL", fname);
@@ -367,13 +379,13 @@ HmStatus hm_set(ModelInstance *comp, const char *fname, HmVarType type, const un
     }
     /* validate everything first, so that a refused call changes nothing */
     for (k = 0, pos = 0; k < nvr; k++) {
-        const HmVar *v = lookup(comp, vr[k], &first, &n);
+        const HmVar *v = lookup(comp, vr[k], &first, &n, &hint);
         if (!settable(comp, fname, v)) return fail(comp);
         for (i = first; i < first + n; i++, pos++)
             if (!value_ok(comp, fname, v, i, (const char *)values + pos * es)) return fail(comp);
     }
     for (k = 0, pos = 0; k < nvr; k++) {
-        const HmVar *v = lookup(comp, vr[k], &first, &n);
+        const HmVar *v = lookup(comp, vr[k], &first, &n, &hint);
         for (i = first; i < first + n; i++, pos++) {
             const char *src = (const char *)values + pos * es;
             if (type == VT_BOOL) {

@@ -32,6 +32,17 @@ _DESCRIPTIONS: dict = {}
 _TEMPLATES: dict = {}
 
 
+_LIBC = []
+
+
+def _libc():
+    """The C library (its calloc/free are the FMI 2 memory callbacks); loaded once."""
+    if not _LIBC:
+        from ctypes import cdll, util
+        _LIBC.append(cdll.LoadLibrary(util.find_library("c")))
+    return _LIBC[0]
+
+
 def _key(path: Path):
     path = Path(path).resolve()
     return (str(path), path.stat().st_mtime_ns)
@@ -130,8 +141,7 @@ class Slave:
         if tkey not in _TEMPLATES:
             _TEMPLATES[tkey] = (FMU2Slave if self.version == 2 else FMU3Slave)(**kw)
         if self.version == 2:
-            from ctypes import cdll, util
-            libc = cdll.LoadLibrary(util.find_library("c"))
+            libc = _libc()
             cb = fmi2CallbackFunctions()
             cb.logger = fmi2CallbackLoggerTYPE(self._log2)
             cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
