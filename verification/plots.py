@@ -84,7 +84,8 @@ def plot_amplification(path, alphas, rho0, far_rows, alpha_star, alpha_star_sim=
     ax.plot(alphas, rho0, "b-", label="analytic rho(G) at the Case 2 frequency")
     for r in far_rows:
         ax.plot([r["alpha_h"]] * len(r["theta_far"]), r["theta_far"], "ko", ms=5, mfc="none")
-    ax.plot([], [], "ko", mfc="none", label="simulated Theta, farthest pairs (12 CAVs)")
+    n_cav = sorted({r["n_cav"] for r in far_rows})
+    ax.plot([], [], "ko", mfc="none", label=f"simulated Theta, farthest pairs ({'/'.join(map(str, n_cav))} CAVs)")
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
     if alpha_star is not None:
         ax.axvline(alpha_star, color="b", ls=":", label=f"alpha* analytic = {alpha_star:.4f}")

@@ -29,7 +29,8 @@ import numpy as np
 from hm_controller.presets import Preset
 from hm_controller.sim.output import atomic_write_many, json_text
 
-from .agreement import TOL_ALPHA, alpha_star_simulated, far_theta_grid, loop_from_preset, lti_vs_simulator_preset
+from .agreement import (TOL_ALPHA, alpha_star_simulated, far_theta, far_theta_grid, loop_from_preset,
+                        lti_vs_simulator_preset)
 from .bounds import alpha_star, band_certificate, band_sup, hinf_norm, rho_at
 from .crosscheck import run_crosscheck
 from .frequency import bode_data, default_grid, excitation_theta, measures, response_at
@@ -166,6 +167,9 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
         grid = ((0.2, a0.value) if quick else ALPHA_GRID + (a0.value,))
         ft = far_theta_grid(preset, [a for a in grid if a is not None], n_cav=10 if quick else 12)
         out["far_theta"] = ft
+        # finding, not a check: the preset's own Case 2 run (amplitude, duration) in the same platoon
+        out["far_theta_preset_run"] = [far_theta(preset, a, n_cav=12, amplitude=None, duration=preset.case2.duration)
+                                       for a in (0.2, a0.value) if a is not None]
         checks["far_theta"] = _check(ft["passed"], ft["max_rel_error"], ft["tolerance"],
                                      "relative |Theta_far - rho(theta0)|, linear regime")
     with timed("alpha_star_simulated"):
@@ -261,10 +265,19 @@ def verify_markdown(res: dict) -> str:
                  f"| {r['sigma_max_grid']:.3f} | {r['abs_T_theta0']:.4f} | {r['sup_abs_T']:.4f} | {r['max_pole']:.5f} |")
     ft = res["far_theta"]
     L += ["", "## Far-platoon Θ (simulator) vs rho (analytic)", "",
-          "| alpha_h | Θ farthest pairs | rho(theta0) | rel. error | run [s] |", "| --- | --- | --- | --- | --- |"]
+          "| alpha_h | CAVs | Θ farthest pairs | rho(theta0) | rel. error | run [s] |",
+          "| --- | --- | --- | --- | --- | --- |"]
     for r in ft["rows"]:
-        L.append(f"| {r['alpha_h']:.4g} | {_fmt(r['theta_far'], 6)} | {r['rho']:.6f} | {r['rel_error']:.2e} "
-                 f"| {r['duration']:.0f} |")
+        L.append(f"| {r['alpha_h']:.4g} | {r['n_cav']} | {_fmt(r['theta_far'], 6)} | {r['rho']:.6f} "
+                 f"| {r['rel_error']:.2e} | {r['duration']:.0f} |")
+    pr = res.get("far_theta_preset_run", [])
+    if pr:
+        L += ["", "With the preset's own Case 2 run (amplitude and duration) in the same 12-CAV platoon, the "
+              "far pairs still carry start-up transient content at frequencies where rho > 1, which grows "
+              "along the platoon (finding, not a check):", "",
+              "| alpha_h | Θ of pairs 2..12 | rho(theta0) |", "| --- | --- | --- |"]
+        for r in pr:
+            L.append(f"| {r['alpha_h']:.4g} | {_fmt(r['theta_all'], 3)} | {r['rho']:.4f} |")
     cc = res["crosscheck"]
     L += ["", f"## Cross-checks ({cc['n_instances']} instances, {cc['n_with_active_constraints']} with active "
           "constraints)", "", "| comparison | largest error | tolerance |", "| --- | --- | --- |"]
