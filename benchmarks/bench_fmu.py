@@ -45,18 +45,20 @@ def bench_controller(n_steps: int, version: int = 2) -> dict:
     preset = get_preset("paper")
     cfg = preset.controller
     dt = cfg.dt
-    sched = lambda: LinearGradient(0.0, n_steps * dt * 2.0)  # noqa: E731 - alpha changes every step
+    # alpha_h rises by 3e-6 per step: a new authority sequence (a new condensation) at every step,
+    # while the state stays where the bounds bind
+    sched = lambda: LinearGradient(0.0, 1e5 * dt * 0.3, 0.0, 0.3)  # noqa: E731
     ctrl = Slave(ensure_built("HMController", version), "bench")
     ctrl.initialize(controller_params(cfg, sched(), preset.vehicle_length))
     veh = Slave(ensure_built("Vehicle", version), "bare")
     veh.initialize()
-    py = SharedController(cfg, sched())
+    # the Python controller gets its own ramp (other alpha values: no hit in its condensation cache)
+    py = SharedController(cfg, LinearGradient(5000.0, 1e5 * dt * 0.3, 0.0, 0.3))
     # the predecessor brakes hard in its plan: the gap and command bounds bind
     plan = np.r_[np.full(15, -7.0), np.zeros(NP - 15)]
     inputs = {"speed": 12.0, "pred_speed": 10.0, "position": -12.0, "pred_position": 0.0, "plan_valid": True,
               "plan_age": 1, "plan_in": plan, "driver_active": True, "u_driver": -1.0}
     ctrl.set_many(inputs)
-    n_active = []
     t = [0.0]
 
     def step_fmpy():
@@ -91,15 +93,14 @@ def bench_controller(n_steps: int, version: int = 2) -> dict:
     for _ in range(20):  # warm-up
         step_fmpy()
         bare_fmpy()
-    for i in range(3):
-        n_active.append(ctrl.get("n_active"))
     res["fmpy_step_us"] = _median_us(step_fmpy, n_steps)
     res["fmpy_bare_us"] = _median_us(bare_fmpy, n_steps)
     res["raw_step_us"] = _median_us(step_raw, n_steps)
     res["raw_bare_us"] = _median_us(bare_raw, n_steps)
     res["n_active"] = int(ctrl.get("n_active"))
+    res["qp_status"] = int(ctrl.get("qp_status"))
     res["alpha_h_last"] = float(ctrl.get("alpha_h"))
-    tp = [0.0]
+    tp = [5000.0]
 
     def step_py():
         py.step(tp[0], 12.0, 10.0, 7.0, -1.0, plan[:cfg.horizon - 1])
