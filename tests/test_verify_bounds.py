@@ -136,3 +136,13 @@ def test_bad_inputs():
         alpha_star(CFG, LOOP, "theta0", 4.0)
     with pytest.raises(ParameterError, match="period"):
         excitation_theta(0.1, 0.1)
+
+
+def test_alpha_star_scalar_criterion():
+    th0 = excitation_theta(18.0, CFG.dt)
+    r = alpha_star(CFG, LOOP, "scalar", th0)
+    assert r.alpha_hi - r.alpha_lo <= 1e-3
+    for a, side in ((r.alpha_lo, -1), (r.alpha_hi, 1)):
+        T = measures(follower_lti(CFG, a, LOOP), [th0]).T_ideal[0]
+        assert np.sign(abs(T) - 1.0) == side
+    assert r.certificate["violation"]["proven"] and r.certificate["satisfaction"]["proven"]

@@ -6,6 +6,8 @@ Criteria (for the follower ``G`` of :mod:`verification.lti`, measures of
 * ``"theta0"``: far-platoon amplification at one frequency, ``rho(G(exp(j theta0))) <= 1``
   (theta0: the Case 2 excitation);
 * ``"band"``: ``rho(G(exp(j theta))) <= 1`` for every ``theta`` in the band ``(0, pi]``;
+* ``"scalar"``: the classical criterion ``|T(exp(j theta0))| <= 1`` of the ideal-preview scalar
+  acceleration transfer (:mod:`verification.frequency`), for comparison with the literature;
 * the strict bound ``||G||_inf <= 1`` is reported by :func:`hinf_norm` (slycot ``ab13dd``).
 
 ``alpha*`` is the largest ``alpha_h`` such that every ``alpha`` of the scan grid up to it
@@ -54,7 +56,7 @@ import scipy.linalg as sla
 from hm_controller.controller import ControllerConfig
 from hm_controller.validation import ParameterError, check_range
 
-from .frequency import default_grid, response_at
+from .frequency import default_grid, measures, response_at
 from .lti import LoopParams, follower_lti
 
 __all__ = ["AlphaStar", "BandCertificate", "stein_certificate", "rho_at", "band_sup", "band_certificate", "alpha_star",
@@ -67,6 +69,8 @@ FP_MARGIN = 1e-9
 #: Safety factor on the floating-point error estimate of a computed eigenvalue.
 FP_SAFETY = 100.0
 _EPS = np.finfo(float).eps
+#: Criteria of :func:`alpha_star`.
+CRITERIA = ("theta0", "band", "scalar")
 
 
 def stein_certificate(G: np.ndarray, level: float = 1.0) -> dict:
@@ -368,9 +372,11 @@ def alpha_star(config: ControllerConfig, loop: LoopParams, criterion: str = "the
     loop : LoopParams
         Driver delay, V2V delay and actuator lag.
     criterion : str
-        ``"theta0"`` (one frequency) or ``"band"`` (``(0, pi]``).
+        ``"theta0"`` (``rho`` at one frequency), ``"band"`` (``rho`` over ``(0, pi]``) or
+        ``"scalar"`` (``|T|`` of the ideal-preview scalar transfer at ``theta0``, the classical
+        criterion, for comparison).
     theta0 : float
-        Excitation frequency [rad/sample] (``"theta0"``).
+        Excitation frequency [rad/sample] (``"theta0"``, ``"scalar"``).
     tol : float
         Bisection tolerance on ``alpha`` [-].
     scan_step : float
@@ -381,9 +387,9 @@ def alpha_star(config: ControllerConfig, loop: LoopParams, criterion: str = "the
     certify : bool
         Run :func:`band_certificate` at ``alpha_lo`` (``"band"``).
     """
-    if criterion not in ("theta0", "band"):
-        raise ParameterError(f"criterion must be 'theta0' or 'band', got {criterion!r}")
-    if criterion == "theta0":
+    if criterion not in CRITERIA:
+        raise ParameterError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
+    if criterion in ("theta0", "scalar"):
         theta0 = check_range("theta0", theta0, 0.0, np.pi, lo_open=True)
     tol = check_range("tol", tol, 0.0, 1.0, lo_open=True)
     scan_step = check_range("scan_step", scan_step, tol, 1.0)
@@ -395,6 +401,12 @@ def alpha_star(config: ControllerConfig, loop: LoopParams, criterion: str = "the
         nonlocal n_eval
         n_eval += 1
         sys = follower_lti(config, a, loop)
+        if criterion == "scalar":
+            T = measures(sys, [theta0]).T_ideal[0]
+            rho, c = float(abs(T)), stein_certificate(np.array([[T]]))
+            c["proven"] = bool(c["valid"] and (c["n_outside"] > 0) == (rho > 1.0))
+            info[a] = {"theta": theta0, "stein": c, "stable_poles": sys.is_stable()}
+            return rho, theta0
         where = theta0 if criterion == "theta0" else band_sup(sys)[1]
         rho, c = rho_at(sys, where)
         info[a] = {"theta": where, "stein": c, "stable_poles": sys.is_stable()}
@@ -431,7 +443,7 @@ def alpha_star(config: ControllerConfig, loop: LoopParams, criterion: str = "the
                              "proven": info[hi]["stein"]["proven"],
                              "method": "witness frequency; Stein inertia: P has a negative eigenvalue"}
     if lo is not None:
-        if criterion == "theta0":
+        if criterion in ("theta0", "scalar"):
             cert["satisfaction"] = {"alpha_h": lo, "theta": theta0, "rho": lo_val, "stein": stein(lo),
                                     "proven": info[lo]["stein"]["proven"],
                                     "method": "Stein inertia at theta0: P > 0 and P - M^H P M > 0"}

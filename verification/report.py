@@ -105,6 +105,10 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
     # 2. analytic alpha* at theta0 and over the band
     with timed("alpha_star_analytic"):
         a0 = alpha_star(cfg, loop, "theta0", theta0)
+    with timed("alpha_star_scalar"):
+        asc = alpha_star(cfg, loop, "scalar", theta0)
+    out["alpha_star_scalar_ideal_preview"] = asc.value
+    out["alpha_star_scalar_detail"] = asc.to_dict()
     with timed("alpha_star_band"):
         ab = alpha_star(cfg, loop, "band", theta_lo=THETA_LO)
     out["alpha_star_analytic"] = a0.value
@@ -248,6 +252,8 @@ def verify_markdown(res: dict) -> str:
             f"at {_fmt(ab['witness_theta'])} rad/sample ({_fmt(ab['witness_theta'] / (2 * np.pi * dt))} Hz, "
             "a proven witness): some slower oscillations grow along a long platoon for every authority."
             if ab["value"] is None else f" (bracket [{_fmt(ab['alpha_lo'])}, {_fmt(ab['alpha_hi'])}])."),
+         f"- classical scalar criterion |T| <= 1 at the Case 2 frequency (ideal preview): alpha* = "
+         f"{_fmt(res['alpha_star_scalar_ideal_preview'])}.",
          f"- **alpha_star_simulated** ({sim['source']}): {_fmt(sim['value'])}; difference to the analytic "
          f"value {_fmt(res['checks']['alpha_star_vs_simulated']['value'])} (tolerance 0.01).",
          "", "Certificates:", ""]
