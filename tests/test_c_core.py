@@ -230,6 +230,15 @@ def test_machine_without_authority(rng):
     assert set(b.violated) == set(a.violated) and len(b.violated) > 0
 
 
+def test_fallback_full_braking():
+    """When even the softened QP fails (iteration limit forced to 1), the machine brakes at u_min."""
+    cfg = ControllerConfig(dt=0.1, horizon=20, constraints=Constraints(u_min=-1.0, u_max=1.0, gap_min=19.5))
+    c = cb.CController(cfg, qp_max_iter=1)
+    r = c.step(0.0, 20.0, 20.0, 20.0, None, np.full(19, -6.0))
+    assert r.status == "fallback" and np.all(r.machine_plan == -1.0) and len(r.violated) > 0
+    assert np.all(np.isfinite(r.plan)) and np.all(np.isfinite(r.states))
+
+
 def _struct(cfg=None):
     return cb.config_struct(cfg or ControllerConfig(dt=0.1, horizon=10))
 
@@ -251,6 +260,7 @@ def _struct(cfg=None):
     ("cons.soft_penalty", 0.0, "constraints.soft_penalty must lie in (0.0, inf), got 0.0"),
     ("schedule.alpha_h", 1.3, "schedule.alpha_h must lie in [0.0, 1.0], got 1.3"),
     ("schedule.kind", 9, "schedule.kind must be one of"),
+    ("qp_max_iter", -1, "qp_max_iter must be an integer in [0, inf), got -1"),
 ])
 def test_bad_parameters_named(field, value, expected):
     """Each bad parameter is refused with its name, the expected range and the value."""

@@ -165,6 +165,9 @@ int hmc_config_check(const hmc_config *cfg, char *msg, size_t len)
     if ((rc = check_weights("human", &cfg->human, msg, len))) return rc;
     if ((rc = check_weights("machine", &cfg->machine, msg, len))) return rc;
     if ((rc = check_constraints(&cfg->cons, msg, len))) return rc;
+    if (cfg->qp_max_iter < 0)
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "qp_max_iter must be an integer in [0, inf), got %d",
+                         cfg->qp_max_iter);
     return hmc_schedule_check(&cfg->schedule, msg, len);
 }
 
@@ -746,6 +749,7 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     P.row_slack = NULL;
     P.rowval = rowval;
     P.ctx = c;
+    P.max_iter = cfg->qp_max_iter;
     const int nq = codes_to_qp(c, warm_sem, n_warm, 0, sw->warm_qp);
     hmc_qp_work *qp = &c->qp;
     int status = HMC_STATUS_OPTIMAL;

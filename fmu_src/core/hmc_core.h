@@ -19,7 +19,7 @@
  *   - no global state: everything lives in the structs below, which contain NO pointers, so a
  *     controller can be copied with memcpy (FMU get/set/serialise state) -- see hmc_controller_copy;
  *   - no malloc in the step path. hmc_controller holds fixed-size arrays dimensioned by
- *     HMC_MAX_HORIZON: with the default 128, sizeof(hmc_controller) is about 1.3 MB (a handful
+ *     HMC_MAX_HORIZON: with the default 128, sizeof(hmc_controller) is about 1.25 MB (a handful
  *     of (K-1)x(K-1) matrices). Allocate it on the heap once per FMU instance
  *     (hmc_controller_create, or your own allocator + hmc_controller_init), never on the stack.
  *     hmc_result is about 6 kB;
@@ -128,6 +128,8 @@ typedef struct {
     hmc_weights machine; /* machine objective, Eq. (34) */
     hmc_constraints cons;
     hmc_schedule_config schedule;
+    int qp_max_iter;     /* active-set iteration limit per QP, >= 0 (0: 10 (variables + rows) + 100);
+                            a small limit forces the softened / fallback paths (tests) */
 } hmc_config;
 
 /* Fill `cfg` with the Python defaults: dt = 0.1 s, K = 30, human (q_v 1, q_g 0.1, r 1,

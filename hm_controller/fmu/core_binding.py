@@ -84,7 +84,8 @@ class HmcScheduleConfig(ct.Structure):
 class HmcConfig(ct.Structure):
     """``hmc_config``."""
     _fields_ = [("dt", ct.c_double), ("horizon", ct.c_int), ("human", HmcWeights),
-                ("machine", HmcWeights), ("cons", HmcConstraints), ("schedule", HmcScheduleConfig)]
+                ("machine", HmcWeights), ("cons", HmcConstraints), ("schedule", HmcScheduleConfig),
+                ("qp_max_iter", ct.c_int)]
 
 
 class HmcResult(ct.Structure):
@@ -270,13 +271,18 @@ class CController:
         Weights, horizon ``K`` (<= 128), interval [s] and constraints.
     schedule : AuthoritySchedule, optional
         A constant, direct, linear or gap-aware (around one of those) schedule.
+    qp_max_iter : int
+        Active-set iteration limit per QP (0: the default; small values force the softened and
+        fallback paths).
     """
 
-    def __init__(self, config: ControllerConfig, schedule: AuthoritySchedule | None = None):
+    def __init__(self, config: ControllerConfig, schedule: AuthoritySchedule | None = None, *,
+                 qp_max_iter: int = 0):
         self._lib = lib = load_library()
         self.config = config
         self.n = config.horizon - 1
         self._cfg = config_struct(config, schedule)
+        self._cfg.qp_max_iter = int(qp_max_iter)
         buf = ct.create_string_buffer(MSG_LEN)
         ptr = lib.hmc_controller_create(ct.byref(self._cfg), buf, MSG_LEN)
         if not ptr:
