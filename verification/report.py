@@ -124,9 +124,10 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
 
     # 3. measures over alpha, frequency responses, H-inf
     with timed("frequency_responses"):
-        th = default_grid(300 if quick else 600)
+        th = default_grid(200 if quick else 600)
         table, curves, freq_err = [], {}, 0.0
-        plot_alphas = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0) + ((a0.value,) if a0.value is not None else ())
+        plot_alphas = ((0.0, 0.3, 0.6, 1.0) if quick else (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)) + \
+            ((a0.value,) if a0.value is not None else ())
         alphas = plot_alphas if quick else tuple(set(ALPHA_GRID) | set(plot_alphas))
         for a in sorted(alphas):
             sys = follower_lti(cfg, a, loop)
@@ -172,8 +173,9 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
         ft = far_theta_grid(preset, [a for a in grid if a is not None], n_cav=10 if quick else 12)
         out["far_theta"] = ft
         # finding, not a check: the preset's own Case 2 run (amplitude, duration) in the same platoon
-        out["far_theta_preset_run"] = [far_theta(preset, a, n_cav=12, amplitude=None, duration=preset.case2.duration)
-                                       for a in (0.2, a0.value) if a is not None]
+        out["far_theta_preset_run"] = [] if quick else [
+            far_theta(preset, a, n_cav=12, amplitude=None, duration=preset.case2.duration)
+            for a in (0.2, a0.value) if a is not None]
         checks["far_theta"] = _check(ft["passed"], ft["max_rel_error"], ft["tolerance"],
                                      "relative |Theta_far - rho(theta0)|, linear regime")
     with timed("alpha_star_simulated"):
