@@ -120,6 +120,8 @@ def bench_platoon(version: int, duration: float) -> dict:
     """Real-time factor of the fmpy co-simulation of the paper's platoon (Case 2)."""
     preset = get_preset("paper")
     sc = make_scenario(preset, "case2", alpha_h=0.3, duration=duration)
+    for name in ("Leader", "Vehicle", "HumanDriver", "HMController"):
+        ensure_built(name, version)  # a stale FMU is rebuilt before the clock starts
     t0 = time.perf_counter()
     res = run_cosim_scenario(preset, sc, fmi_version=version)
     wall = time.perf_counter() - t0
