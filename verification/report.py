@@ -47,6 +47,8 @@ TOL_LTI = 1e-9
 TOL_FREQ = 1e-9
 #: Alpha grid of the tables and plots.
 ALPHA_GRID = tuple(round(0.1 * i, 1) for i in range(11))
+#: Scan step [-] in alpha of the reported alpha* (the ODD map uses 0.05).
+SCAN_STEP = 0.01
 #: Band lower edge certified [rad/sample] (below it only samples: rho(G(1)) = 1 structurally).
 THETA_LO = 1e-3
 
@@ -104,9 +106,9 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
 
     # 2. analytic alpha* at theta0 and over the band
     with timed("alpha_star_analytic"):
-        a0 = alpha_star(cfg, loop, "theta0", theta0)
+        a0 = alpha_star(cfg, loop, "theta0", theta0, scan_step=SCAN_STEP)
     with timed("alpha_star_scalar"):
-        asc = alpha_star(cfg, loop, "scalar", theta0)
+        asc = alpha_star(cfg, loop, "scalar", theta0, scan_step=SCAN_STEP)
     out["alpha_star_scalar_ideal_preview"] = asc.value
     out["alpha_star_scalar_detail"] = asc.to_dict()
     with timed("alpha_star_band"):
@@ -209,8 +211,8 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
                 "Lyapunov certificate (below theta_lo sampled only, rho(G(1)) = 1 structurally)",
         "strict_bound": "H-inf norm by slycot ab13dd (control.linfnorm, tol 1e-10), bracketed by grid "
                         "samples and a certified branch-and-bound upper bound",
-        "alpha": "alpha* is the first crossing on a scan grid of step 0.05 refined by bisection to 1e-3; "
-                 "between scan points nothing is claimed",
+        "alpha": f"alpha* is the first crossing on a scan grid of step {SCAN_STEP} (0.05 in the ODD map) "
+                 "refined by bisection to 1e-3; between scan points nothing is claimed",
         "theta_lo": THETA_LO,
     }
     out["excitation"] = {"period_s": preset.case2.period, "theta0": theta0, "dt": preset.dt,
