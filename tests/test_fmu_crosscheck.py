@@ -231,3 +231,34 @@ def test_cli_cosim_bad_input_exits_2(tmp_path):
     assert proc.returncode == 2
     assert "case9" in proc.stderr
     assert not (tmp_path / "a.csv").exists()
+
+
+@pytest.mark.parametrize("version", (2, 3))
+def test_takeover_request_input_equals_a_scheduled_takeover(version):
+    """A rising takeover_request at t = 0.5 s: before it the controller plans without a takeover
+    (it is not known in advance), from it on as DirectTakeover(0.5)."""
+    cfg = ControllerConfig(dt=0.1, horizon=20)
+    before, after = SharedController(cfg, DirectTakeover(1e6)), SharedController(cfg, DirectTakeover(0.5))
+    fmu = _ctrl(version, cfg, DirectTakeover(1e6))
+    try:
+        for k in range(12):
+            res = (after if k >= 5 else before).step(k * 0.1, 10.0, 10.5, 15.0, -0.5)
+            fmu.set_many({"speed": 10.0, "pred_speed": 10.5, "position": -20.0, "pred_position": 0.0,
+                          "u_driver": -0.5, "driver_active": True, "takeover_request": k >= 5})
+            fmu.do_step(0.1)
+            assert fmu.get("alpha_h") == res.alpha_h == (1.0 if k >= 5 else 0.0)
+            assert abs(fmu.get("u") - res.u) <= TOL_C
+    finally:
+        fmu.free()
+
+
+def test_cosim_with_recorded_driver_equals_simulate(tmp_path):
+    csv_path = tmp_path / "drv.csv"
+    csv_path.write_text("time,u\n0,0\n3,-1.5\n6,0.5\n20,0\n")
+    preset = get_preset("paper")
+    sc = make_scenario(preset, "case1", strategy="linear", duration=10.0)
+    kw = dict(n_cav=2, n_upstream=1, driver="recorded", driver_csv=str(csv_path))
+    a = run_scenario(preset, sc, **kw)
+    b = run_cosim_scenario(preset, sc, fmi_version=2, **kw)
+    for f in ("x", "v", "u", "u_driver"):
+        assert np.nanmax(np.abs(getattr(a, f) - getattr(b, f))) <= TOL_SIM, f
