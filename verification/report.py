@@ -237,6 +237,12 @@ def _fmt(x, nd=4):
     return str(x)
 
 
+def _table(header, rows) -> list:
+    """Markdown table lines from a header and rows of cells."""
+    out = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
+    return out + ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+
+
 def verify_markdown(res: dict) -> str:
     """The short ``VERIFY.md`` report."""
     a0 = res["alpha_star_analytic_detail"]
@@ -263,36 +269,31 @@ def verify_markdown(res: dict) -> str:
          "", "Certificates:", ""]
     for k, v in res["certificate"].items():
         L.append(f"- *{k}*: {v}")
-    L += ["", "## Checks", "", "| check | value | tolerance | passed | note |", "| --- | --- | --- | --- | --- |"]
-    for k, c in res["checks"].items():
-        L.append(f"| `{k}` | {_fmt(c['value'])} | {_fmt(c['tolerance'])} | {'yes' if c['passed'] else '**NO**'} "
-                 f"| {c['note']} |")
-    L += ["", "## Amplification over alpha_h", "",
-          "| alpha_h | rho(theta0) | sup rho (at Hz) | max sigma | abs T(theta0) | sup abs T | slowest pole |",
-          "| --- | --- | --- | --- | --- | --- | --- |"]
-    for r in res["measures_over_alpha"]:
-        L.append(f"| {r['alpha_h']:.4g} | {r['rho_theta0']:.4f} | {r['sup_rho']:.4f} ({r['sup_rho_f_hz']:.3g}) "
-                 f"| {r['sigma_max_grid']:.3f} | {r['abs_T_theta0']:.4f} | {r['sup_abs_T']:.4f} | {r['max_pole']:.5f} |")
+    L += ["", "## Checks", ""] + _table(
+        ("check", "value", "tolerance", "passed", "note"),
+        [(f"`{k}`", _fmt(c["value"]), _fmt(c["tolerance"]), "yes" if c["passed"] else "**NO**", c["note"])
+         for k, c in res["checks"].items()])
+    L += ["", "## Amplification over alpha_h", ""] + _table(
+        ("alpha_h", "rho(theta0)", "sup rho (at Hz)", "max sigma", "abs T(theta0)", "sup abs T", "slowest pole"),
+        [(f"{r['alpha_h']:.4g}", f"{r['rho_theta0']:.4f}", f"{r['sup_rho']:.4f} ({r['sup_rho_f_hz']:.3g})",
+          f"{r['sigma_max_grid']:.3f}", f"{r['abs_T_theta0']:.4f}", f"{r['sup_abs_T']:.4f}", f"{r['max_pole']:.5f}")
+         for r in res["measures_over_alpha"]])
     ft = res["far_theta"]
-    L += ["", "## Far-platoon Θ (simulator) vs rho (analytic)", "",
-          "| alpha_h | CAVs | Θ farthest pairs | rho(theta0) | rel. error | run [s] |",
-          "| --- | --- | --- | --- | --- | --- |"]
-    for r in ft["rows"]:
-        L.append(f"| {r['alpha_h']:.4g} | {r['n_cav']} | {_fmt(r['theta_far'], 6)} | {r['rho']:.6f} "
-                 f"| {r['rel_error']:.2e} | {r['duration']:.0f} |")
+    L += ["", "## Far-platoon Θ (simulator) vs rho (analytic)", ""] + _table(
+        ("alpha_h", "CAVs", "Θ farthest pairs", "rho(theta0)", "rel. error", "run [s]"),
+        [(f"{r['alpha_h']:.4g}", r["n_cav"], _fmt(r["theta_far"], 6), f"{r['rho']:.6f}", f"{r['rel_error']:.2e}",
+          f"{r['duration']:.0f}") for r in ft["rows"]])
     pr = res.get("far_theta_preset_run", [])
     if pr:
         L += ["", "With the preset's own Case 2 run (amplitude and duration) in the same 12-CAV platoon, the "
               "far pairs still carry start-up transient content at frequencies where rho > 1, which grows "
-              "along the platoon (finding, not a check):", "",
-              "| alpha_h | Θ of pairs 2..12 | rho(theta0) |", "| --- | --- | --- |"]
-        for r in pr:
-            L.append(f"| {r['alpha_h']:.4g} | {_fmt(r['theta_all'], 3)} | {r['rho']:.4f} |")
+              "along the platoon (finding, not a check):", ""]
+        L += _table(("alpha_h", "Θ of pairs 2..12", "rho(theta0)"),
+                    [(f"{r['alpha_h']:.4g}", _fmt(r["theta_all"], 3), f"{r['rho']:.4f}") for r in pr])
     cc = res["crosscheck"]
     L += ["", f"## Cross-checks ({cc['n_instances']} instances, {cc['n_with_active_constraints']} with active "
-          "constraints)", "", "| comparison | largest error | tolerance |", "| --- | --- | --- |"]
-    for k, e in cc["max_error"].items():
-        L.append(f"| {k} | {e:.2e} | {cc['tolerance'][k]:.0e} |")
+          "constraints)", ""] + _table(("comparison", "largest error", "tolerance"),
+                                       [(k, f"{e:.2e}", f"{cc['tolerance'][k]:.0e}") for k, e in cc["max_error"].items()])
     odd = res["odd"]
     L += ["", "## ODD map (alpha\\* at the Case 2 frequency)", ""]
     for k, v in odd.items():
