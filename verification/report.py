@@ -102,7 +102,7 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
                 for a in ((0.3,) if quick else (0.0, 0.3, 0.7, 1.0))]
         worst = max(r["max"] for r in rows)
         out["lti_vs_simulator"] = rows
-        checks["lti_vs_simulator"] = _check(worst <= TOL_LTI, worst, TOL_LTI, "max |LTI - simulator| [m/s^2, m]")
+        checks["lti_vs_simulator"] = _check(worst <= TOL_LTI, worst, TOL_LTI, "max abs(LTI - simulator) [m/s^2, m]")
 
     # 2. analytic alpha* at theta0 and over the band
     with timed("alpha_star_analytic"):
@@ -151,7 +151,7 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
                                     "sigma": fm.sigma, "T": np.abs(fm.T_ideal)}
         out["measures_over_alpha"] = table
         checks["freq_vs_python_control"] = _check(freq_err <= TOL_FREQ, freq_err, TOL_FREQ,
-                                                  "max relative difference of |G| over the grid")
+                                                  "max relative difference of abs(G) over the grid")
     with timed("hinf"):
         hin = []
         for a in ((a0.value,) if quick else (0.0, a0.value, 1.0)):
@@ -179,13 +179,13 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
             far_theta(preset, a, n_cav=12, amplitude=None, duration=preset.case2.duration)
             for a in (0.2, a0.value) if a is not None]
         checks["far_theta"] = _check(ft["passed"], ft["max_rel_error"], ft["tolerance"],
-                                     "relative |Theta_far - rho(theta0)|, linear regime")
+                                     "relative abs(Theta_far - rho(theta0)), linear regime")
     with timed("alpha_star_simulated"):
         sim = sim_from_summary or alpha_star_simulated(preset, a0.value if a0.value is not None else 0.0)
         out["alpha_star_simulated"] = sim
         diff = None if (sim["value"] is None or a0.value is None) else abs(sim["value"] - a0.value)
         checks["alpha_star_vs_simulated"] = _check(diff is not None and diff <= TOL_ALPHA, diff, TOL_ALPHA,
-                                                   f"|alpha*_analytic - alpha_star_simulated| ({sim['source']})")
+                                                   f"abs(alpha*_analytic - alpha_star_simulated) ({sim['source']})")
 
     # 5. ODD map
     with timed("odd"):
