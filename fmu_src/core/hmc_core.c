@@ -504,7 +504,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
             }
         }
     }
-    /* H = R_m I + W^T V (upper triangle; W upper triangular), mirrored, then Cholesky */
+    /* H = R_m I + W^T V (upper triangle; W upper triangular), then H = R^T R */
     double *H = c->Lh;
     for (size_t k = 0; k < (size_t)n * n; ++k) H[k] = 0.0;
     for (int i = 0; i < n; ++i) {
@@ -516,11 +516,8 @@ static int cache_build(hmc_controller *c, const double *alpha)
             hmc__axpy(hm + mcol, wv, vi + mcol, n - mcol);
         }
     }
-    for (int mcol = 0; mcol < n; ++mcol) {
-        H[(size_t)mcol * n + mcol] += mw->r;
-        for (int col = mcol + 1; col < n; ++col) H[(size_t)col * n + mcol] = H[(size_t)mcol * n + col];
-    }
-    if (hmc_cholesky(H, n, n)) return -1;
+    for (int mcol = 0; mcol < n; ++mcol) H[(size_t)mcol * n + mcol] += mw->r;
+    if (hmc_cholesky_upper(H, n, n)) return -1;
     /* constraint rows (ConstraintMatrices.build): fused acceleration, gap, speed */
     const hmc_constraints *cn = &cfg->cons;
     c->kind_on[KIND_A] = isfinite(cn->a_min) || isfinite(cn->a_max);
@@ -735,8 +732,8 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     hmc_qp_problem P = {0};
     P.nb = n;
     P.ns = 0;
-    P.L = c->Lh;
-    P.ldl = n;
+    P.R = c->Lh;
+    P.ldr = n;
     P.slack_w = SLACK_QUAD;
     P.c = f;
     P.lb = sw->lb;

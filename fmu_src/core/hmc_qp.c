@@ -10,46 +10,45 @@
 /* A multiplier ratio step counts as blocking only for r_j above this (scaled by |r|). */
 #define DUAL_RATIO_TOL 1e-14
 
-int hmc_cholesky(double *A, int n, int lda)
+int hmc_cholesky_upper(double *A, int n, int lda)
 {
+    /* right-looking: row j of R, then the trailing rows i > j lose R[j][i] R[j][i..] */
     for (int j = 0; j < n; ++j) {
         double *rj = A + (size_t)j * lda;
-        double s = rj[j] - hmc__dot(rj, rj, j);
-        if (!(s > 0.0) || !isfinite(s)) return -1;
-        double ljj = sqrt(s);
-        rj[j] = ljj;
-        for (int i = j + 1; i < n; ++i) {
-            double *ri = A + (size_t)i * lda;
-            ri[j] = (ri[j] - hmc__dot(ri, rj, j)) / ljj;
-        }
-        for (int k = j + 1; k < n; ++k) rj[k] = 0.0;
+        const double d = rj[j];
+        if (!(d > 0.0) || !isfinite(d)) return -1;
+        const double rjj = sqrt(d), inv = 1.0 / rjj;
+        rj[j] = rjj;
+        for (int k = j + 1; k < n; ++k) rj[k] *= inv;
+        for (int i = j + 1; i < n; ++i) hmc__axpy(A + (size_t)i * lda + i, -rj[i], rj + i, n - i);
+        for (int k = 0; k < j; ++k) rj[k] = 0.0;
     }
     return 0;
 }
 
-/* ---- triangular solves with G = blockdiag(L L^T, w I) ------------------------------------ */
+/* ---- triangular solves with G = blockdiag(R^T R, w I), L = R^T --------------------------- */
 
-/* v := L^{-1} v in place on the base part, starting at the first nonzero index `first`. */
+/* v := L^{-1} v = R^{-T} v in place on the base part, starting at the first nonzero index. */
 static void fwd_solve(const hmc_qp_problem *P, double *v, int first)
 {
     const int nb = P->nb;
-    for (int i = first; i < nb; ++i) {
-        const double *li = P->L + (size_t)i * P->ldl;
-        v[i] = (v[i] - hmc__dot(li + first, v + first, i - first)) / li[i];
+    for (int k = first; k < nb; ++k) {
+        const double *rk = P->R + (size_t)k * P->ldr;
+        const double xk = v[k] / rk[k];
+        v[k] = xk;
+        if (xk != 0.0) hmc__axpy(v + k + 1, -xk, rk + k + 1, nb - k - 1);
     }
     const double sw = sqrt(P->slack_w);
     for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
 }
 
-/* v := L^{-T} v in place. */
+/* v := L^{-T} v = R^{-1} v in place. */
 static void bwd_solve(const hmc_qp_problem *P, double *v)
 {
     const int nb = P->nb;
     for (int i = nb - 1; i >= 0; --i) {
-        const double *li = P->L + (size_t)i * P->ldl;
-        double xi = v[i] / li[i];
-        v[i] = xi;
-        hmc__axpy(v, -xi, li, i);
+        const double *ri = P->R + (size_t)i * P->ldr;
+        v[i] = (v[i] - hmc__dot(ri + i + 1, v + i + 1, nb - i - 1)) / ri[i];
     }
     const double sw = sqrt(P->slack_w);
     for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
@@ -232,10 +231,13 @@ static void refine(const hmc_qp_problem *P, hmc_qp_work *w)
 {
     const int nv = nvars(P), nb = P->nb, q = w->q;
     double *g = w->y, *h = w->z, *tq = w->t, *e = w->d;
-    /* g = G x: L (L^T x) on the base part, slack_w x on the slacks */
-    for (int i = 0; i < nb; ++i) h[i] = 0.0;
-    for (int k = 0; k < nb; ++k) hmc__axpy(h, w->x[k], P->L + (size_t)k * P->ldl, k + 1);
-    for (int i = 0; i < nb; ++i) g[i] = hmc__dot(P->L + (size_t)i * P->ldl, h, i + 1);
+    /* g = G x: R^T (R x) on the base part, slack_w x on the slacks */
+    for (int i = 0; i < nb; ++i) {
+        const double *ri = P->R + (size_t)i * P->ldr;
+        h[i] = hmc__dot(ri + i, w->x + i, nb - i);
+        g[i] = 0.0;
+    }
+    for (int k = 0; k < nb; ++k) hmc__axpy(g + k, h[k], P->R + (size_t)k * P->ldr + k, nb - k);
     for (int i = nb; i < nv; ++i) g[i] = P->slack_w * w->x[i];
     for (int i = 0; i < nv; ++i) g[i] += P->c[i];
     for (int j = 0; j < q; ++j) {

@@ -3,19 +3,21 @@
  *
  *   min_z 0.5 z^T G z + c^T z   s.t.  lb <= z <= ub,   lo_j <= a_j^T z_b (+ s_{k(j)}) ... see below
  *
- * with z = [z_b; z_s] (nb base variables, ns >= 0 slack variables), G = blockdiag(L L^T, w I)
- * (L the lower Cholesky factor of the base Hessian, w > 0), and general rows over the base
- * variables. In the hard form (ns = 0, row_slack = NULL) row j is lo_j <= a_j^T z_b <= hi_j.
- * In the softened form (hm_controller.qp.ConstrainedGMPC._solve_soft) each row j owns the slack
- * s = z_s[row_slack[j]]: a_j^T z_b + s >= lo_j and a_j^T z_b - s <= hi_j.
+ * with z = [z_b; z_s] (nb base variables, ns >= 0 slack variables), G = blockdiag(R^T R, w I)
+ * (R the upper Cholesky factor of the base Hessian; L = R^T below; w > 0), and general rows over
+ * the base variables. In the hard form (ns = 0, row_slack = NULL) row j is
+ * lo_j <= a_j^T z_b <= hi_j. In the softened form (hm_controller.qp.ConstrainedGMPC._solve_soft)
+ * each row j owns the slack s = z_s[row_slack[j]]: a_j^T z_b + s >= lo_j and a_j^T z_b - s <= hi_j.
  *
  * Method (Goldfarb & Idnani, Math. Prog. 27 (1983) 1-33), in range-space form: with
- * V = L^{-1} N_act = Q1 R (Q1 orthonormal columns, kept explicitly with re-orthogonalisation;
- * R upper triangular), the primal step is z = L^{-T} (v - Q1 Q1^T v) and the dual step
- * r = R^{-1} Q1^T v for the violated constraint's v = L^{-1} n+. Cost per iteration
+ * V = L^{-1} N_act = Q1 T (Q1 orthonormal columns, kept explicitly with re-orthogonalisation;
+ * T upper triangular, w->R in the workspace), the primal step is z = L^{-T} (v - Q1 Q1^T v) and
+ * the dual step r = T^{-1} Q1^T v for the violated constraint's v = L^{-1} n+. Cost per iteration
  * O(nv^2 + nv q) plus one evaluation of all rows (a callback can make it cheaper than m nb).
- * Warm start: the constraints of a previous active set are factorised first, their multipliers
- * computed, negative ones dropped until dual feasible, then the dual iterations start there.
+ * Warm start: the constraints of a previous active set are factorised first (or the previous
+ * factors are kept, keep_factor), their multipliers computed, negative ones dropped until dual
+ * feasible, then the dual iterations start there. At the end the minimiser on the final active
+ * set is recomputed in one solve and refined by one step of iterative refinement.
  *
  * Bounds may be +-INFINITY. No allocation: the workspace is a fixed-size struct.
  */
@@ -49,8 +51,8 @@ typedef void (*hmc_qp_rowval_fn)(const void *ctx, const double *zb, double *val)
 
 typedef struct {
     int nb, ns;                 /* base and slack variables; nv = nb + ns <= HMC_QP_MAX_NV */
-    const double *L;            /* lower Cholesky factor of the base Hessian, row-major, nb x nb */
-    int ldl;                    /* leading dimension of L */
+    const double *R;            /* upper Cholesky factor of the base Hessian (H = R^T R), row-major */
+    int ldr;                    /* leading dimension of R */
     double slack_w;             /* Hessian diagonal of the slacks, > 0 */
     const double *c;            /* linear term, nv */
     const double *lb, *ub;      /* simple bounds, nv (may be infinite) */
@@ -87,9 +89,9 @@ typedef struct {
  * dependent codes are skipped). Returns the status (also in w->status). */
 int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n_warm);
 
-/* Cholesky factorisation in place of the symmetric positive definite n x n matrix A
- * (row-major, leading dimension lda; the lower triangle is read and overwritten with L,
- * the strict upper triangle is zeroed). Returns 0, or -1 if not positive definite / not finite. */
-int hmc_cholesky(double *A, int n, int lda);
+/* Cholesky factorisation A = R^T R in place of the symmetric positive definite n x n matrix A
+ * (row-major, leading dimension lda; the upper triangle is read and overwritten with R, the
+ * strict lower triangle is zeroed). Returns 0, or -1 if not positive definite / not finite. */
+int hmc_cholesky_upper(double *A, int n, int lda);
 
 #endif /* HMC_QP_H */
