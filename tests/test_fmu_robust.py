@@ -159,7 +159,7 @@ def test_illegal_call_sequences_are_refused(version):
         s.reset()
         s.initialize()
         s.do_step(0.3)                          # a multiple of dt: three internal steps
-        assert s.get("time") == pytest.approx(0.3)
+        assert s.get("x") == pytest.approx(3.0)  # three internal steps of 0.1 s at 10 m/s
     finally:
         s.free()
 

@@ -154,6 +154,10 @@ def _expand(fmi3_root: ET.Element):
     """FMI 3 variables as FMI 2 scalars: list of (elem, element index or None, name, vr)."""
     out = []
     for var in fmi3_root.find("ModelVariables"):
+        if var.get("causality") == "independent":
+            # FMI 2 does not need the independent variable, and the FMI Library (libcosim's
+            # importer) reports an error for one without a start value, which FMI 2 forbids
+            continue
         dims = var.findall("Dimension")
         vr = int(var.get("valueReference"))
         if not dims:

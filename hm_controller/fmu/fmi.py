@@ -293,7 +293,11 @@ class Slave:
         """Restore an FMU state (setFMUstate) and the master-side time."""
         self._call(self.fmu.setFMUState if self.version == 3 else self.fmu.setFMUstate, "setFMUState", state)
         try:
-            self.time = float(self.get("time"))
+            if self.version == 3:
+                self.time = float(self.get("time"))
+            else:  # FMI 2 descriptions have no independent variable
+                from fmpy.fmi2 import fmi2LastSuccessfulTime
+                self.time = float(self._call(self.fmu.getRealStatus, "fmi2GetRealStatus", fmi2LastSuccessfulTime))
         except FMUError:  # a state saved before initialisation: time not readable yet
             self.time = 0.0
 
