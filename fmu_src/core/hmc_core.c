@@ -468,10 +468,11 @@ static int cache_build(hmc_controller *c, const double *alpha)
     for (int j = 0; j < n; ++j) XUd[j] = XUg[j] = XUv[j] = 0.0;
     for (int s = 0; s < n; ++s) {
         const double ak0 = alpha[s] * g->k0[s], ak1 = alpha[s] * g->k1[s];
-        const double *xd = XUd + (size_t)s * n, *xg = XUg + (size_t)s * n, *xv = XUv + (size_t)s * n;
-        const double *ws = W + (size_t)s * n;
-        double *uf = Uf + (size_t)s * n;
-        double *xd1 = XUd + (size_t)(s + 1) * n, *xg1 = XUg + (size_t)(s + 1) * n, *xv1 = XUv + (size_t)(s + 1) * n;
+        const double *restrict xd = XUd + (size_t)s * n, *restrict xg = XUg + (size_t)s * n;
+        const double *restrict xv = XUv + (size_t)s * n, *restrict ws = W + (size_t)s * n;
+        double *restrict uf = Uf + (size_t)s * n;
+        double *restrict xd1 = XUd + (size_t)(s + 1) * n, *restrict xg1 = XUg + (size_t)(s + 1) * n;
+        double *restrict xv1 = XUv + (size_t)(s + 1) * n;
         for (int j = 0; j < n; ++j) {
             const double f = ak0 * xd[j] + ak1 * xg[j] + ws[j];
             uf[j] = f;
@@ -482,12 +483,12 @@ static int cache_build(hmc_controller *c, const double *alpha)
     }
     /* adjoint: Z_s = Q_s X_U[s] + N_s^T Z_{s+1}, s = n..1; V_{s-1} = B^T Z_s = -dt Z_s[0] */
     const hmc_weights *mw = &cfg->machine;
-    double *z0 = c->sw.zy, *z1 = c->sw.fused;
+    double *restrict z0 = c->sw.zy, *restrict z1 = c->sw.fused;
     for (int s = n; s >= 1; --s) {
         const double qv = s == n ? mw->q_v_terminal : mw->q_v;
         const double qg = s == n ? mw->q_g_terminal : mw->q_g;
-        const double *xd = XUd + (size_t)s * n, *xg = XUg + (size_t)s * n;
-        double *vrow = V + (size_t)(s - 1) * n;
+        const double *restrict xd = XUd + (size_t)s * n, *restrict xg = XUg + (size_t)s * n;
+        double *restrict vrow = V + (size_t)(s - 1) * n;
         if (s == n) {
             for (int j = 0; j < n; ++j) {
                 z0[j] = qv * xd[j];
