@@ -150,6 +150,13 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
                 curves[float(a)] = {"f": th / (2 * np.pi * preset.dt), "G_aa": mag[n, n], "rho": fm.rho,
                                     "sigma": fm.sigma, "T": np.abs(fm.T_ideal)}
         out["measures_over_alpha"] = table
+        # strict bound: a sampled sigma_max > 1 is a witness (singular values are perfectly conditioned)
+        strict_ok = [r["alpha_h"] for r in table if r["sigma_max_grid"] <= 1.0]
+        out["alpha_star_strict"] = {
+            "value": max(strict_ok) if strict_ok else None,
+            "min_sigma_max_over_alpha": min(r["sigma_max_grid"] for r in table),
+            "note": "largest alpha_h of the table with sampled sigma_max <= 1; None: every alpha of the table "
+                    "has a frequency with sigma_max > 1 (a witness that ||G||_inf > 1)"}
         checks["freq_vs_python_control"] = _check(freq_err <= TOL_FREQ, freq_err, TOL_FREQ,
                                                   "max relative difference of abs(G) over the grid")
     with timed("hinf"):
@@ -262,6 +269,8 @@ def verify_markdown(res: dict) -> str:
             f"at {_fmt(ab['witness_theta'])} rad/sample ({_fmt(ab['witness_theta'] / (2 * np.pi * dt))} Hz, "
             "a proven witness): some slower oscillations grow along a long platoon for every authority."
             if ab["value"] is None else f" (bracket [{_fmt(ab['alpha_lo'])}, {_fmt(ab['alpha_hi'])}])."),
+         f"- strict bound ||G||_inf <= 1: alpha* = {_fmt(res['alpha_star_strict']['value'])} (smallest "
+         f"sampled max sigma over alpha_h: {_fmt(res['alpha_star_strict']['min_sigma_max_over_alpha'])}).",
          f"- classical scalar criterion |T| <= 1 at the Case 2 frequency (ideal preview): alpha* = "
          f"{_fmt(res['alpha_star_scalar_ideal_preview'])}.",
          f"- **alpha_star_simulated** ({sim['source']}): {_fmt(sim['value'])}; difference to the analytic "
