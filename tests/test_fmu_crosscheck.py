@@ -65,8 +65,9 @@ def test_c_controller_equals_python_controller_step_by_step(name, cfg, sched, ve
     try:
         for k in range(60):
             t = k * cfg.dt
-            v, vp = rng.uniform(5, 15), rng.uniform(5, 15)
-            gap = rng.uniform(2, 30)
+            vp = rng.uniform(5, 15)
+            v = vp + rng.uniform(0, 6) if k % 2 else rng.uniform(5, 15)  # closing in: bounds bind
+            gap = rng.uniform(2, 12) if k % 2 else rng.uniform(2, 30)
             x = rng.uniform(-100, 0)
             prev = rng.normal(0, 1.5, n) if k % 3 else None
             age = int(rng.integers(0, 4))
@@ -92,7 +93,7 @@ def test_c_controller_equals_python_controller_step_by_step(name, cfg, sched, ve
         fmu.free()
     assert worst <= TOL_C, worst
     if name != "unconstrained-const":
-        assert active_steps > 0, "this configuration is meant to activate constraints"
+        assert active_steps >= 5, f"this configuration is meant to activate constraints ({active_steps} steps)"
 
 
 @pytest.mark.parametrize("version", (2, 3))
