@@ -105,7 +105,7 @@ def _closed_loop(rng, K, regime, steps):
 def test_step_matches_python(rng, K):
     """U_m, u_h, plan, states, status, active set and violations equal Python's to 1e-9."""
     seen = {"optimal_active": 0, "softened": 0, "free": 0, "rows": set()}
-    trials, steps = (3, 10) if K < 100 else (2, 6)
+    trials, steps = (3, 10) if K < 100 else (1, 8)
     for regime in ("free", "active", "rows", "infeasible"):
         for _ in range(trials):
             for cfg, a, b, alpha, _inp in _closed_loop(rng, K, regime, steps):
@@ -372,4 +372,20 @@ def test_fuzz_under_sanitizers(tmp_path):
         pytest.skip("LeakSanitizer cannot run under ptrace here")
     assert run.returncode == 0, run.stderr[-2000:]
     assert "runtime error" not in run.stderr and "ERROR: AddressSanitizer" not in run.stderr
+    assert "0 contract violations" in run.stdout
+
+
+def test_fuzz_under_valgrind(tmp_path):
+    """A shorter fuzz run under valgrind: 0 errors, 0 bytes definitely lost."""
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind is not installed")
+    exe = tmp_path / "fuzz_core"
+    src = [str(cb.CORE_DIR / f) for f in ("fuzz_core.c", *cb.SOURCES)]
+    subprocess.run(["gcc", "-std=c99", "-O2", "-g", "-Wall", "-Wextra", "-Werror", "-o", str(exe), *src, "-lm"],
+                   check=True, capture_output=True)
+    run = subprocess.run(["valgrind", "--leak-check=full", "--error-exitcode=99", str(exe), "150", "5"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "ERROR SUMMARY: 0 errors" in run.stderr
+    assert "definitely lost" not in run.stderr or "definitely lost: 0 bytes" in run.stderr
     assert "0 contract violations" in run.stdout

@@ -15,6 +15,10 @@
  * Semantics are those of hm_controller.controller.SharedController.step (documented in
  * docs/simulation_loop.md); the test tests/test_c_core.py checks agreement to 1e-9.
  *
+ * Sources: hmc_core.c, hmc_qp.c, hmc_schedule.c (headers hmc_core.h, hmc_qp.h, hmc_internal.h);
+ * compile with -std=c99 -Wall -Wextra -Werror and link -lm. bench_core.c (timing) and
+ * fuzz_core.c (sanitizer / valgrind driver) are stand-alone programs with their own main().
+ *
  * Design rules:
  *   - no global state: everything lives in the structs below, which contain NO pointers, so a
  *     controller can be copied with memcpy (FMU get/set/serialise state) -- see hmc_controller_copy;
