@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import zlib
 import subprocess
 import sys
 
@@ -57,13 +58,13 @@ CONFIGS = [
 @pytest.mark.parametrize("version", (2, 3))
 @pytest.mark.parametrize("name,cfg,sched", CONFIGS, ids=[c[0] for c in CONFIGS])
 def test_c_controller_equals_python_controller_step_by_step(name, cfg, sched, version):
-    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))  # stable across processes
     py = SharedController(cfg, sched())
     fmu = _ctrl(version, cfg, sched())
     n = cfg.horizon - 1
     worst, active_steps = 0.0, 0
     try:
-        for k in range(60):
+        for k in range(80):
             t = k * cfg.dt
             vp = rng.uniform(5, 15)
             v = vp + rng.uniform(0, 6) if k % 2 else rng.uniform(5, 15)  # closing in: bounds bind
