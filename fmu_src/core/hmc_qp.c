@@ -351,13 +351,10 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
         double sp = 0.0;
         const int p = most_violated(P, w, &sp);
         if (p < 0) {
-            /* polish: the minimiser on the final active set in one solve, free of the rounding
-             * accumulated by the steps x += t z (matters when the multipliers are large, e.g.
-             * the exact penalty rho of the softened problem) */
-            if (w->q > 0) {
-                solve_on_active(P, w);
-                refine(P, w);
-            }
+            /* one step of iterative refinement on the final active set removes the rounding
+             * accumulated by the steps x += t z (it matters when the multipliers are large,
+             * e.g. the exact penalty rho of the softened problem) */
+            if (w->q > 0) refine(P, w);
             w->status = HMC_QP_OPTIMAL;
             return w->status;
         }

@@ -16,8 +16,8 @@
  * O(nv^2 + nv q) plus one evaluation of all rows (a callback can make it cheaper than m nb).
  * Warm start: the constraints of a previous active set are factorised first (or the previous
  * factors are kept, keep_factor), their multipliers computed, negative ones dropped until dual
- * feasible, then the dual iterations start there. At the end the minimiser on the final active
- * set is recomputed in one solve and refined by one step of iterative refinement.
+ * feasible, then the dual iterations start there. At the end the solution is corrected by one
+ * step of iterative refinement of the KKT system on the final active set.
  *
  * Bounds may be +-INFINITY. No allocation: the workspace is a fixed-size struct.
  */
