@@ -290,6 +290,10 @@ class CController:
         self._ptr = ptr
         self._finalizer = weakref.finalize(self, lib.hmc_controller_destroy, ptr)
         self._res = HmcResult()
+        self._res_ref = ct.byref(self._res)
+        # input buffers with their pointers made once (ctypes' data_as costs microseconds)
+        self._pv, self._av = np.empty(self.n), np.empty(self.n)
+        self._pv_ptr, self._av_ptr = _dptr(self._pv), _dptr(self._av)
 
     def reset(self) -> None:
         """Forget warm start, cache and the schedule's latch."""
@@ -334,16 +338,16 @@ class CController:
 
         ``alpha`` (K-1 values in [0, 1]) overrides the schedule (``hmc_step_alpha``).
         """
-        pv = keep_p = av = keep_a = None
+        pv = av = None
         if preview is not None:
-            keep_p = _vector("preview", preview, self.n)     # keeps the buffer alive during the call
-            pv = _dptr(keep_p)
+            self._pv[:] = _vector("preview", preview, self.n)
+            pv = self._pv_ptr
         if alpha is not None:
-            keep_a = _vector("alpha_h", alpha, self.n)
-            av = _dptr(keep_a)
+            self._av[:] = _vector("alpha_h", alpha, self.n)
+            av = self._av_ptr
         have = u_driver is not None
         rc = self._lib.hmc_step_alpha(self._ptr, float(t), float(speed), float(pred_speed), float(gap),
-                                      float(u_driver) if have else 0.0, int(have), pv, av, ct.byref(self._res))
+                                      float(u_driver) if have else 0.0, int(have), pv, av, self._res_ref)
         if rc:
             _raise(rc, self._lib.hmc_last_error(self._ptr).decode(), "hmc_step")
         return self._res
