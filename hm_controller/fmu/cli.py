@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from contextlib import contextmanager
 from functools import partial
 from pathlib import Path
 
@@ -69,18 +68,6 @@ def cmd_fmu_build(args) -> int:
     return 0
 
 
-@contextmanager
-def _run_with(runner):
-    """Let ``hmcacc simulate``'s command run scenarios with ``runner`` (same outputs, other engine)."""
-    from ..sim import scenarios
-    saved = scenarios.run_scenario
-    scenarios.run_scenario = runner
-    try:
-        yield
-    finally:
-        scenarios.run_scenario = saved
-
-
 def cmd_cosim(args) -> int:
     """``hmcacc cosim``: the simulate command with the FMU co-simulation as its engine."""
     from ..sim.cli import cmd_simulate
@@ -90,5 +77,4 @@ def cmd_cosim(args) -> int:
         raise ParameterError(f"--fmi must be 2 or 3, got {args.fmi!r}")
     runner = partial(run_cosim_scenario, fmi_version=args.fmi, coupling=args.coupling,
                      fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None)
-    with _run_with(runner):
-        return cmd_simulate(args)
+    return cmd_simulate(args, runner=runner)

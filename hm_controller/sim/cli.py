@@ -71,11 +71,17 @@ def add_parser(subparsers) -> None:
     q.set_defaults(func=cmd_reproduce)
 
 
-def cmd_simulate(args) -> int:
-    """``hmcacc simulate``: run, then write the CSV and the JSON atomically."""
+def cmd_simulate(args, runner=None) -> int:
+    """``hmcacc simulate``: run, then write the CSV and the JSON atomically.
+
+    ``runner`` replaces :func:`~hm_controller.sim.scenarios.run_scenario` (same signature and
+    result), e.g. the FMU co-simulation of ``hmcacc cosim``; outputs are identical in form.
+    """
     from .measures import eval_window, summarize
     from .output import atomic_write_many, json_text, trajectory_csv_text
     from .scenarios import make_scenario, run_scenario
+
+    run_scenario = run_scenario if runner is None else runner
 
     preset = get_preset(args.preset)
     if args.case not in CASES:
