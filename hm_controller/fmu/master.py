@@ -428,11 +428,8 @@ class PlatoonCosim:
             for i, c in enumerate(self.cavs + self.ups):
                 X[k + 1, i + 1], V[k + 1, i + 1], A[k + 1, i + 1] = c.v_out.read()
             G[k + 1, 1:] = X[k + 1, :-1] - X[k + 1, 1:] - L
-            if np.any(G[k + 1, 1:] <= 0.0):
-                hit = int(np.flatnonzero(G[k + 1, 1:] <= 0.0)[0]) + 1
-                collision = Collision(step=k + 1, time=(k + 1) * dt, follower=hit, gap=float(G[k + 1, hit]),
-                                      closing_speed=float(V[k + 1, hit] - V[k + 1, hit - 1]))
-                log.info("collision at t=%.2f s: vehicle %d hit vehicle %d", collision.time, hit, hit - 1)
+            collision = Collision.detect(k + 1, dt, G[k + 1], V[k + 1])
+            if collision is not None:
                 k_end = k + 1
                 break
         A[k_end, 0] = A[k_end - 1, 0]

@@ -65,6 +65,26 @@ class Collision:
     gap: float
     closing_speed: float
 
+    @classmethod
+    def detect(cls, step: int, dt: float, gaps, speeds) -> "Collision | None":
+        """The collision at ``step`` if any gap of vehicles ``1..`` is <= 0, else ``None``.
+
+        Parameters
+        ----------
+        step : int
+            Step of the state examined; its time is ``step * dt`` [s].
+        gaps, speeds : ndarray
+            Gaps [m] (index 0, the leader, is ignored) and speeds [m/s] of all vehicles.
+        """
+        bad = np.flatnonzero(gaps[1:] <= 0.0)
+        if bad.size == 0:
+            return None
+        hit = int(bad[0]) + 1
+        c = cls(step=step, time=step * dt, follower=hit, gap=float(gaps[hit]),
+                closing_speed=float(speeds[hit] - speeds[hit - 1]))
+        log.info("collision at t=%.2f s: vehicle %d hit vehicle %d", c.time, hit, hit - 1)
+        return c
+
     def to_dict(self) -> dict:
         """JSON-ready mapping."""
         return {"step": self.step, "time": self.time, "follower": self.follower,
@@ -368,11 +388,8 @@ def simulate_platoon(spec: PlatoonSpec, leader_speed, initial_gaps, initial_plan
         V[k + 1, 0] = v0[k + 1]
         X[k + 1, 1:], V[k + 1, 1:], A[k + 1, 1:] = spec.vehicle.step(X[k, 1:], V[k, 1:], A[k, 1:], U[k, 1:])
         G[k + 1, 1:] = X[k + 1, :-1] - X[k + 1, 1:] - L
-        if np.any(G[k + 1, 1:] <= 0.0):
-            hit = int(np.flatnonzero(G[k + 1, 1:] <= 0.0)[0]) + 1
-            collision = Collision(step=k + 1, time=(k + 1) * dt, follower=hit, gap=float(G[k + 1, hit]),
-                                  closing_speed=float(V[k + 1, hit] - V[k + 1, hit - 1]))
-            log.info("collision at t=%.2f s: vehicle %d hit vehicle %d", collision.time, hit, hit - 1)
+        collision = Collision.detect(k + 1, dt, G[k + 1], V[k + 1])
+        if collision is not None:
             k_end = k + 1
             break
     A[k_end, 0] = a0[k_end - 1]
