@@ -31,7 +31,11 @@
  *     (or via hmc_last_error), a message naming the parameter, the expected range and the value
  *     given, e.g. "alpha_h must lie in [0, 1], got 1.3". Nothing returns NaN: non-finite inputs
  *     and parameters are rejected, and a non-finite result is reported as HMC_ERR_NUMERIC.
- *   - an invalid call leaves the controller's state unchanged.
+ *   - an invalid call (bad input: HMC_ERR_INPUT / HMC_ERR_STATE) leaves the controller's state
+ *     unchanged, bit for bit. After HMC_ERR_NUMERIC (non-finite intermediate results from
+ *     absurd inputs) the schedule latch and warm-start set are unchanged, but the condensation
+ *     cache and QP workspace may hold this step's values; later results can then differ from an
+ *     error-free history by rounding only.
  *
  * Units: SI throughout; each field says its unit.
  */
@@ -307,7 +311,7 @@ int hmc_controller_set_takeover(hmc_controller *c, double t_takeover);
  * Updates the schedule (gap-aware latch), rebuilds the condensation if alpha changed, solves the
  * constrained QP warm-started from the previous active set, fuses (Eq. (6)).
  * Returns HMC_OK, or HMC_ERR_INPUT / HMC_ERR_NUMERIC / HMC_ERR_STATE with a message available
- * from hmc_last_error(c); on error the controller's state is unchanged and *res is not written. */
+ * from hmc_last_error(c); on error *res is not written (state: see the design rules above). */
 int hmc_step(hmc_controller *c, double t, double speed, double pred_speed, double gap,
              double u_driver, int have_driver, const double *preview, hmc_result *res);
 
