@@ -315,7 +315,9 @@ def test_bad_step_inputs_refused_and_state_unchanged():
         assert expected in str(err.value)
     with pytest.raises(ParameterError, match=r"alpha_h must lie in \[0.0, 1.0\], got 1.5 at index 2"):
         c.step(**{**good, "t": 0.1}, alpha=np.array([0, 0, 1.5, 0, 0, 0, 0.0]))
-    assert c.snapshot()[:4096] == before[:4096]          # configuration and schedule untouched
+    msg_at = cb.load_library().hmc_controller_size() - cb.MSG_LEN      # the message is the last field
+    after = c.snapshot()
+    assert after[:msg_at] == before[:msg_at]              # all state but the message untouched
     a, b = c.step(**{**good, "t": 0.1}), ref.step(**{**good, "t": 0.1})
     assert np.array_equal(a.machine_plan, b.machine_plan) and a.u == b.u
 

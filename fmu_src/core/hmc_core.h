@@ -32,10 +32,10 @@
  *     given, e.g. "alpha_h must lie in [0, 1], got 1.3". Nothing returns NaN: non-finite inputs
  *     and parameters are rejected, and a non-finite result is reported as HMC_ERR_NUMERIC.
  *   - an invalid call (bad input: HMC_ERR_INPUT / HMC_ERR_STATE) leaves the controller's state
- *     unchanged, bit for bit. After HMC_ERR_NUMERIC (non-finite intermediate results from
- *     absurd inputs) the schedule latch and warm-start set are unchanged, but the condensation
- *     cache and QP workspace may hold this step's values; later results can then differ from an
- *     error-free history by rounding only.
+ *     unchanged bit for bit, but for the message. After HMC_ERR_NUMERIC (non-finite
+ *     intermediate results from absurd inputs) the schedule latch and warm-start set are
+ *     unchanged, but the condensation cache and QP workspace may hold this step's values; later
+ *     results can then differ from an error-free history by rounding only.
  *
  * Units: SI throughout; each field says its unit.
  */
