@@ -866,6 +866,25 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     return HMC_OK;
 }
 
+/* Name of entry i of a list of constraint codes: active ("u_max[3]", "a_min[0]", "gap_min[4]")
+ * or violated ("a[0]", "gap_min[4]", "v[2]"), as hm_controller.qp names them. */
+static int code_name(const hmc_controller *c, const int *codes, int count, int i, int violated,
+                     char *buf, size_t len)
+{
+    if (!c || c->initialised != INIT_MAGIC || !buf || len == 0) return HMC_ERR_STATE;
+    if (i < 0 || i >= count) {
+        buf[0] = '\0';
+        return HMC_ERR_INPUT;
+    }
+    int kind, step, side;
+    sem_decode(codes[i], &kind, &step, &side);
+    static const char *const label[4] = {"u", "a", "gap", "v"};
+    if (kind == KIND_GAP) snprintf(buf, len, "gap_min[%d]", step);
+    else if (violated) snprintf(buf, len, "%s[%d]", label[kind + 1], step);
+    else snprintf(buf, len, "%s_%s[%d]", label[kind + 1], side ? "max" : "min", step);
+    return HMC_OK;
+}
+
 int hmc_active_count(const hmc_controller *c)
 {
     return (c && c->initialised == INIT_MAGIC) ? c->n_last_active : 0;
@@ -873,17 +892,7 @@ int hmc_active_count(const hmc_controller *c)
 
 int hmc_active_name(const hmc_controller *c, int i, char *buf, size_t len)
 {
-    if (!c || c->initialised != INIT_MAGIC || !buf || len == 0) return HMC_ERR_STATE;
-    if (i < 0 || i >= c->n_last_active) {
-        buf[0] = '\0';
-        return HMC_ERR_INPUT;
-    }
-    int kind, step, side;
-    sem_decode(c->last_active[i], &kind, &step, &side);
-    static const char *const label[4] = {"u", "a", "gap", "v"};
-    if (kind == KIND_GAP) snprintf(buf, len, "gap_min[%d]", step);
-    else snprintf(buf, len, "%s_%s[%d]", label[kind + 1], side ? "max" : "min", step);
-    return HMC_OK;
+    return code_name(c, c ? c->last_active : NULL, c ? c->n_last_active : 0, i, 0, buf, len);
 }
 
 int hmc_violated_count(const hmc_controller *c)
@@ -893,14 +902,5 @@ int hmc_violated_count(const hmc_controller *c)
 
 int hmc_violated_name(const hmc_controller *c, int i, char *buf, size_t len)
 {
-    if (!c || c->initialised != INIT_MAGIC || !buf || len == 0) return HMC_ERR_STATE;
-    if (i < 0 || i >= c->n_last_violated) {
-        buf[0] = '\0';
-        return HMC_ERR_INPUT;
-    }
-    int kind, step, side;
-    sem_decode(c->last_violated[i], &kind, &step, &side);
-    static const char *const label[3] = {"a", "gap_min", "v"};
-    snprintf(buf, len, "%s[%d]", label[kind], step);
-    return HMC_OK;
+    return code_name(c, c ? c->last_violated : NULL, c ? c->n_last_violated : 0, i, 1, buf, len);
 }
