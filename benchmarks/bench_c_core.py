@@ -8,6 +8,7 @@ the gap and the speed):
 * ``new_alpha_active``: a linear-gradient takeover, so the authority sequence changes every step
   (Theorem 1 recursion, condensation, Cholesky factor every step), with constraints active. The
   issue's target: median <= 20 us at ``K = 30``.
+* ``new_alpha_mild``: the same with milder braking (about one active constraint).
 * ``same_alpha_active``: constant ``alpha_h = 0.3`` (cached condensation), constraints active.
 * ``new_alpha_free``: linear gradient, no constraint.
 
@@ -48,7 +49,7 @@ __all__ = ["run_c_bench", "closed_loop_inputs", "time_python_and_ctypes", "main"
 
 #: Issue 5's target for the median step at K = 30, new alpha every step, constraints active [us].
 TARGET_US = 20.0
-BRAKE = {"new_alpha_active": -2.5, "same_alpha_active": -2.5, "new_alpha_free": -0.5}
+BRAKE = {"new_alpha_active": -2.5, "new_alpha_mild": -1.6, "same_alpha_active": -2.5, "new_alpha_free": -0.5}
 
 
 def _config(K: int, scenario: str):
@@ -141,13 +142,18 @@ def main(argv=None) -> int:
         print(f"--- C core, hmc_step alone (bench_core.c, -O2), K = {K}, best of {args.repeat} runs")
         for line in best_line.values():
             print(line)
-        print(f"--- same closed loops, side by side, {args.py_steps} steps: Python SharedController.step vs C")
-        for sc in ("new_alpha_active", "same_alpha_active", "new_alpha_free"):
+        same = {}        # C alone on the same first py_steps steps as the Python comparison
+        for _ in range(max(args.repeat, 1)):
+            for line in run_c_bench(K, args.py_steps).splitlines():
+                parts = line.split()
+                same[parts[0]] = min(same.get(parts[0], math.inf), float(parts[parts.index("median") + 1]))
+        print(f"--- the first {args.py_steps} steps of the same closed loops: Python SharedController.step vs C")
+        for sc in BRAKE:
             r = time_python_and_ctypes(K, sc, args.py_steps)
             print(f"{sc:18s} K={K:3d} Python {r['python_us']:9.1f} us | C via ctypes {r['ctypes_us']:7.2f} us "
                   f"(x{r['python_us'] / r['ctypes_us']:6.1f}; back to back {r['ctypes_b2b_us']:6.2f} us) "
-                  f"| C alone {c_median[sc]:7.2f} us "
-                  f"(x{r['python_us'] / c_median[sc]:6.1f}) | active {r['active']:.1f} | max |dU_m| {r['max_dU']:.1e}")
+                  f"| C alone {same[sc]:7.2f} us (x{r['python_us'] / same[sc]:6.1f}) "
+                  f"| active {r['active']:.1f} | max |dU_m| {r['max_dU']:.1e}")
         if K == 30:
             ok = c_median["new_alpha_active"] <= TARGET_US
             missed |= not ok

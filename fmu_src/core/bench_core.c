@@ -7,7 +7,9 @@
  *   new_alpha_active  : linear-gradient takeover (a new alpha sequence every step), predecessor
  *                       braking in the preview, bounds on u_m, fused acceleration, gap and speed
  *                       that bind (the issue's target: median <= 20 us at K = 30);
- *   same_alpha_active : the same with a constant alpha_h = 0.3 (condensation cached);
+ *   new_alpha_mild    : the same with milder braking (fewer active constraints);
+ *   same_alpha_active : the same as new_alpha_active with a constant alpha_h = 0.3 (condensation
+ *                       cached);
  *   new_alpha_free    : linear gradient, no constraint active.
  * Build: gcc -std=c99 -O2 -Wall -Wextra -Werror bench_core.c hmc_core.c hmc_qp.c hmc_schedule.c -lm
  */
@@ -113,6 +115,7 @@ int main(int argc, char **argv)
     cfg.schedule.start = 0.0;
     cfg.schedule.end = 1.0;
     rc |= run("new_alpha_active", &cfg, steps, -2.5);
+    rc |= run("new_alpha_mild", &cfg, steps, -1.6);
     hmc_config same = cfg;
     same.schedule.kind = HMC_SCHED_CONSTANT;
     same.schedule.alpha_h = 0.3;
