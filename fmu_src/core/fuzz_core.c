@@ -93,6 +93,7 @@ static void random_config(hmc_config *c)
     c->schedule.cap = unif(0, 1);
     c->schedule.gap_threshold = unif(0, 40);
     c->schedule.release_time = pick(3) ? unif(0, 5) : 0.0;
+    if (pick(8) == 0) c->qp_max_iter = 1 + pick(4);   /* forces softened / fallback paths */
     if (pick(4) == 0) {   /* break one parameter */
         double *fields[] = {&c->dt, &c->human.q_v, &c->human.r, &c->machine.q_g, &c->machine.gap_ref,
                             &c->cons.u_min, &c->cons.a_max, &c->cons.soft_penalty, &c->schedule.alpha_h,
@@ -102,6 +103,7 @@ static void random_config(hmc_config *c)
         *fields[pick(nf)] = bad[pick(7)];
         if (pick(5) == 0) c->horizon = pick(2) ? -3 + pick(5) : HMC_MAX_HORIZON + 1 + pick(5);
         if (pick(8) == 0) c->schedule.kind = 7;
+        if (pick(8) == 0) c->qp_max_iter = -1 - pick(3);
     }
 }
 
