@@ -161,7 +161,7 @@ void hmc_schedule_reset(hmc_schedule *s);
 /* Observe the measured gap [m] at time t [s] (AuthoritySchedule.update; latches GAP_AWARE).
  * Returns HMC_ERR_INPUT if t or gap is not finite (state unchanged). */
 int hmc_schedule_update(hmc_schedule *s, double t, double gap);
-/* alpha_h [-] at time t [s] (AuthoritySchedule.alpha_h); t must be finite. */
+/* alpha_h [-] at time t [s] (AuthoritySchedule.alpha_h); t must be finite (0 if s is NULL). */
 double hmc_schedule_alpha(const hmc_schedule *s, double t);
 /* alpha_{h,1..n} at times t, t + dt, ..., t + (n-1) dt (AuthoritySchedule.horizon) into
  * alpha[0..n-1]; n in [1, HMC_MAX_N]. Returns HMC_OK or HMC_ERR_INPUT. */

@@ -113,6 +113,7 @@ static double base_alpha(int kind, const hmc_schedule_config *c, double t)
 
 double hmc_schedule_alpha(const hmc_schedule *s, double t)
 {
+    if (!s) return 0.0;
     const hmc_schedule_config *c = &s->cfg;
     if (c->kind != HMC_SCHED_GAP_AWARE) return base_alpha(c->kind, c, t);
     /* GapAwareAuthority.current_cap */
