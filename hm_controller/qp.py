@@ -172,21 +172,28 @@ class ConstraintMatrices:
         for ap, lb, ub, name in self.const_rows:
             v = ap @ p
             if v < lb - tol or v > ub + tol:
-                out.append(name)
+                out.append(_bound_name(name, upper=v > ub + tol))
         return tuple(out)
 
     def violations(self, U: np.ndarray, p: np.ndarray, tol: float = 1e-7) -> tuple:
-        """Names of rows (including the uninfluenceable ones) violated by ``U``."""
+        """Names of the bounds (including the uninfluenceable rows) violated by ``U``.
+
+        Named like active constraints: ``a_max[3]``, ``v_min[0]``, ``gap_min[4]``.
+        """
         out = []
         if self.m:
             val = self.A @ U + self.Ap @ p
             for j in np.flatnonzero((val < self.lo - tol) | (val > self.hi + tol)):
-                out.append(self.names[j])
-        for ap, lb, ub, name in self.const_rows:
-            v = ap @ p
-            if v < lb - tol or v > ub + tol:
-                out.append(name)
-        return tuple(out)
+                out.append(_bound_name(self.names[j], upper=val[j] > self.hi[j] + tol))
+        return tuple(out) + self.const_violations(p, tol)
+
+
+def _bound_name(row_name: str, upper: bool) -> str:
+    """``"a[3]"`` -> ``"a_max[3]"`` / ``"a_min[3]"``; ``"gap_min[i]"`` is one-sided already."""
+    if row_name.startswith("gap_min"):
+        return row_name
+    label, idx = row_name.split("[")
+    return f"{label}_{'max' if upper else 'min'}[{idx}"
 
 
 @functools.lru_cache(maxsize=64)
@@ -200,12 +207,7 @@ def _active_names(lam_b, lam_r, cm: ConstraintMatrices) -> tuple:
     for i in np.flatnonzero(np.abs(lam_b) > ACTIVE_TOL):
         names.append(f"u_max[{i}]" if lam_b[i] > 0 else f"u_min[{i}]")
     for j in np.flatnonzero(np.abs(lam_r) > ACTIVE_TOL):
-        nm = cm.names[j]
-        if cm.kinds[j] == "gap":
-            names.append(nm)
-        else:
-            label, idx = nm.split("[")
-            names.append(f"{label}_{'max' if lam_r[j] > 0 else 'min'}[{idx}")
+        names.append(_bound_name(cm.names[j], upper=lam_r[j] > 0))
     return tuple(names)
 
 
@@ -266,11 +268,16 @@ class ConstrainedGMPC:
         bu, bl = cm.bounds(p)
         if self._model is None:
             self._model = daqp.Model()
-            self._model.setup(cond.H, f, cm.A if cm.m else np.zeros((0, n)), bu, bl, self._sense.copy())
-            self._model.settings = {"primal_tol": PRIMAL_TOL}
+            setup_flag = self._model.setup(cond.H, f, cm.A if cm.m else np.zeros((0, n)), bu, bl,
+                                           self._sense.copy())[0]
+            if setup_flag < 0:      # DAQP detected infeasibility already while setting up
+                flag, x, info = setup_flag, None, None
+            else:
+                self._model.settings = {"primal_tol": PRIMAL_TOL}
+                x, _, flag, info = self._model.solve()
         else:
             self._model.update(f=f, bupper=bu, blower=bl)
-        x, _, flag, info = self._model.solve()
+            x, _, flag, info = self._model.solve()
         if flag == 1:
             lam = np.asarray(info["lam"], dtype=float)
             self._sense = np.where(lam > ACTIVE_TOL, 1, np.where(lam < -ACTIVE_TOL, 3, 0)).astype(np.int32)

@@ -141,3 +141,23 @@ def test_fast_condensation_equals_reference(rng, K):
     for name in ("X_U", "X_p", "Uh_U", "Uh_p", "Uf_U", "Uf_p", "V_U", "V_p", "H", "Fp"):
         a, b = getattr(fast, name), getattr(ref, name)
         assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, np.max(np.abs(b))), name
+
+
+def test_infeasible_at_setup_is_softened():
+    """A step whose hard QP DAQP already rejects while setting up (found by the C-core fuzz)."""
+    import json
+    from pathlib import Path
+
+    from hm_controller import ConstrainedGMPC, Weights
+    d = json.loads((Path(__file__).parent / "data" / "gmpc_daqp_setup_infeasible.json").read_text())
+    hw, mw = Weights(**d["human"]), Weights(**d["machine"])
+    cons = Constraints(**d["constraints"])
+    model = PairModel(d["dt"])
+    K = d["horizon"]
+    cond = CondensedGMPC.build(model, d["alpha"], hw, mw, K)
+    p = param_vector(K, (d["pred_speed"] - d["speed"], d["gap"]), hw.gap_ref, mw.gap_ref, d["preview"],
+                     d["speed"])
+    res = ConstrainedGMPC(cond, cons).solve(p)
+    assert res.status == "softened"
+    assert np.all(np.isfinite(res.U_m)) and res.violated
+    assert all(n.split("[")[0] in {"a_min", "a_max", "gap_min", "v_min", "v_max"} for n in res.violated)

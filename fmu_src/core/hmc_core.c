@@ -825,7 +825,8 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
                 const double fu = out.plan[i];
                 v += dt * fu;
                 const double val = k == KIND_A ? fu : k == KIND_GAP ? out.states_gap[i + 1] : v;
-                if (val < klo[k] - VIOLATION_TOL || val > khi[k] + VIOLATION_TOL) viol[n_viol++] = sem_code(k, i, 0);
+                if (val < klo[k] - VIOLATION_TOL || val > khi[k] + VIOLATION_TOL)
+                    viol[n_viol++] = sem_code(k, i, val > khi[k] + VIOLATION_TOL);
             }
         }
     }
@@ -866,10 +867,9 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     return HMC_OK;
 }
 
-/* Name of entry i of a list of constraint codes: active ("u_max[3]", "a_min[0]", "gap_min[4]")
- * or violated ("a[0]", "gap_min[4]", "v[2]"), as hm_controller.qp names them. */
-static int code_name(const hmc_controller *c, const int *codes, int count, int i, int violated,
-                     char *buf, size_t len)
+/* Name of entry i of a list of constraint codes, active or violated ("u_max[3]", "a_min[0]",
+ * "gap_min[4]", "v_max[2]"), as hm_controller.qp names them. */
+static int code_name(const hmc_controller *c, const int *codes, int count, int i, char *buf, size_t len)
 {
     if (!c || c->initialised != INIT_MAGIC || !buf || len == 0) return HMC_ERR_STATE;
     if (i < 0 || i >= count) {
@@ -880,7 +880,6 @@ static int code_name(const hmc_controller *c, const int *codes, int count, int i
     sem_decode(codes[i], &kind, &step, &side);
     static const char *const label[4] = {"u", "a", "gap", "v"};
     if (kind == KIND_GAP) snprintf(buf, len, "gap_min[%d]", step);
-    else if (violated) snprintf(buf, len, "%s[%d]", label[kind + 1], step);
     else snprintf(buf, len, "%s_%s[%d]", label[kind + 1], side ? "max" : "min", step);
     return HMC_OK;
 }
@@ -892,7 +891,7 @@ int hmc_active_count(const hmc_controller *c)
 
 int hmc_active_name(const hmc_controller *c, int i, char *buf, size_t len)
 {
-    return code_name(c, c ? c->last_active : NULL, c ? c->n_last_active : 0, i, 0, buf, len);
+    return code_name(c, c ? c->last_active : NULL, c ? c->n_last_active : 0, i, buf, len);
 }
 
 int hmc_violated_count(const hmc_controller *c)
@@ -902,5 +901,5 @@ int hmc_violated_count(const hmc_controller *c)
 
 int hmc_violated_name(const hmc_controller *c, int i, char *buf, size_t len)
 {
-    return code_name(c, c ? c->last_violated : NULL, c ? c->n_last_violated : 0, i, 1, buf, len);
+    return code_name(c, c ? c->last_violated : NULL, c ? c->n_last_violated : 0, i, buf, len);
 }

@@ -331,7 +331,7 @@ const char *hmc_last_error(const hmc_controller *c);
 int hmc_active_count(const hmc_controller *c);
 int hmc_active_name(const hmc_controller *c, int i, char *buf, size_t len);
 /* The same for the predicted violations beyond 1e-7 of the last step, named as
- * ConstraintMatrices.violations ("a[0]", "gap_min[4]", "v[2]"). */
+ * ConstraintMatrices.violations ("a_max[0]", "gap_min[4]", "v_min[2]"). */
 int hmc_violated_count(const hmc_controller *c);
 int hmc_violated_name(const hmc_controller *c, int i, char *buf, size_t len);
 
