@@ -257,7 +257,7 @@ def _predict_reference(model: PairModel, react: HumanReaction):
 
 
 def _predict(model: PairModel, react: HumanReaction):
-    """Shared dynamics (40) as one block lower-bidiagonal triangular solve (production).
+    """Shared dynamics (40) as one block lower-bidiagonal system, solved with the transition matrix.
 
     ``x_{k+1} - N_k x_k = (B_{h,k} L_k + B_{m,k} e_k^T) U + B_{h,k} ell_k g_h + C a^p_k``, with
     ``N_k = A + B_{h,k} K_{h,k}`` (Eq. (23)) and ``x_1`` from ``p``; same outputs as
@@ -269,8 +269,6 @@ def _predict(model: PairModel, react: HumanReaction):
     dt = model.dt
     idx = np.arange(n)
     m = 2 * (n + 1)
-    sys_ = np.eye(m)
-    sys_.reshape(n + 1, 2, n + 1, 2)[idx + 1, :, idx, :] = -react.N
     rhs = np.zeros((m, n + npar))
     rhs[0, n + P_DV] = 1.0
     rhs[1, n + P_GAP] = 1.0
@@ -279,8 +277,8 @@ def _predict(model: PairModel, react: HumanReaction):
     rhs[2 * idx + 2, idx] += -(1.0 - alpha) * dt
     rhs[2 * idx + 2, n + P_GH] = bh * react.ell
     rhs[2 * idx + 2, n + P_AP + idx] = dt      # C = [dt, 0]
-    sol = sla.solve_triangular(sys_, rhs, lower=True, unit_diagonal=True, check_finite=False)
-    sol = sol.reshape(n + 1, 2, n + npar)
+    # (I - L_N) is the transpose of the human's backward system: its inverse is transition^T
+    sol = (react.transition.T @ rhs).reshape(n + 1, 2, n + npar)
     X_U = np.ascontiguousarray(sol[:, :, :n])
     X_p = np.ascontiguousarray(sol[:, :, n:])
     Uh_U = react.K_h[:, 0:1] * X_U[:n, 0] + react.K_h[:, 1:2] * X_U[:n, 1] + react.L

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-import scipy.linalg as sla
+from scipy.linalg import lapack
 
 from .dynamics import PairModel
 from .params import Weights
@@ -87,6 +87,11 @@ class HumanReaction:
     phi: np.ndarray
     L: np.ndarray
     ell: np.ndarray
+
+    @cached_property
+    def transition(self) -> np.ndarray:
+        """Block transition matrix ``(I - U_N)^{-1}``, shape (2K, 2K); see :func:`_transition`."""
+        return _transition(self.N)
 
     @cached_property
     def M(self) -> np.ndarray:
@@ -213,6 +218,24 @@ def human_reaction_reference(model: PairModel, alpha_h, weights: Weights, horizo
                          T_h=T_h, D=D, N=N, Phi=Phi, phi=phi, L=L, ell=ell)
 
 
+def _transition(N: np.ndarray) -> np.ndarray:
+    """``(I - U_N)^{-1}`` with ``U_N`` holding ``N_k^T`` at block ``(k, k+1)`` (Eq. (23)).
+
+    Block ``(i, j)``, ``j >= i``, is ``N_i^T N_{i+1}^T ... N_{j-1}^T``: the backward transition
+    of the human's closed loop; its transpose propagates the states forward. Computed by one
+    LAPACK triangular inversion (``dtrtri``) of the unit upper-triangular matrix.
+    """
+    n = N.shape[0]
+    m = 2 * (n + 1)
+    sys_t = np.eye(m)          # built as the transpose, i.e. Fortran order of the upper matrix
+    idx = np.arange(n)
+    sys_t.reshape(n + 1, 2, n + 1, 2)[idx + 1, :, idx, :] = -N
+    inv_t, info = lapack.dtrtri(sys_t, lower=1, unitdiag=1)
+    if info != 0:  # pragma: no cover - a unit triangular matrix is always invertible
+        raise np.linalg.LinAlgError(f"dtrtri failed with info={info}")
+    return inv_t.T
+
+
 def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) -> HumanReaction:
     """Backward recursion of Theorem 1, Eqs. (19)-(26), with ``F_k`` affine in ``U_m``.
 
@@ -285,20 +308,38 @@ def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) ->
     Bh[:, 0] = -alpha * dt
     T_h = -H_h[:, None] * Bh
     # Phi, phi: (I - U_N) [Phi_1; ...; Phi_K] = rhs, U_N with blocks N_k^T at (k, k+1)
-    sys_ = np.eye(2 * (n + 1))
     idx = np.arange(n)
-    sys_.reshape(n + 1, 2, n + 1, 2)[idx, :, idx + 1, :] = -N.transpose(0, 2, 1)
+    trans = _transition(N)
     rhs = np.zeros((2 * (n + 1), n + 1))
     rhs[2 * idx, idx] = R[:, 6]
     rhs[2 * idx + 1, idx] = R[:, 7]
     rhs[2 * idx + 1, n] = -qg                   # -Q_k x_ref per metre of g_ref
     rhs[2 * n + 1, n] = -QK[1, 1]
-    sol = sla.solve_triangular(sys_, rhs, lower=False, unit_diagonal=True, check_finite=False)
-    sol = sol.reshape(n + 1, 2, n + 1)
+    sol = (trans @ rhs).reshape(n + 1, 2, n + 1)
     Phi = np.ascontiguousarray(sol[:, :, :n])
     phi = np.ascontiguousarray(sol[:, :, n])
     L = -(H_h * Bh[:, 0])[:, None] * Phi[1:, 0, :]
     L[idx, idx] += P_h
     ell = -(H_h * Bh[:, 0]) * phi[1:, 0]
-    return HumanReaction(model=model, alpha_h=alpha, weights=weights, K_h=K_h, P_h=P_h, H_h=H_h,
-                         T_h=T_h, D=D, N=N, Phi=Phi, phi=phi, L=L, ell=ell)
+    out = HumanReaction(model=model, alpha_h=alpha, weights=weights, K_h=K_h, P_h=P_h, H_h=H_h,
+                        T_h=T_h, D=D, N=N, Phi=Phi, phi=phi, L=L, ell=ell)
+    out.__dict__["transition"] = trans           # the cached_property, already computed
+    return out
+
+
+def _transition(N: np.ndarray) -> np.ndarray:
+    """``(I - U_N)^{-1}`` with ``U_N`` holding ``N_k^T`` at block ``(k, k+1)`` (Eq. (23)).
+
+    Block ``(i, j)``, ``j >= i``, is ``N_i^T N_{i+1}^T ... N_{j-1}^T``: the backward transition
+    of the human's closed loop; its transpose propagates the states forward. Computed by one
+    LAPACK triangular inversion (``dtrtri``) of the unit upper-triangular matrix.
+    """
+    n = N.shape[0]
+    m = 2 * (n + 1)
+    sys_t = np.eye(m)          # built as the transpose, i.e. Fortran order of the upper matrix
+    idx = np.arange(n)
+    sys_t.reshape(n + 1, 2, n + 1, 2)[idx + 1, :, idx, :] = -N
+    inv_t, info = lapack.dtrtri(sys_t, lower=1, unitdiag=1)
+    if info != 0:  # pragma: no cover - a unit triangular matrix is always invertible
+        raise np.linalg.LinAlgError(f"dtrtri failed with info={info}")
+    return inv_t.T
