@@ -268,19 +268,22 @@ def _predict(model: PairModel, react: HumanReaction):
     npar = P_AP + n
     dt = model.dt
     idx = np.arange(n)
-    m = 2 * (n + 1)
-    rhs = np.zeros((m, n + npar))
-    rhs[0, n + P_DV] = 1.0
-    rhs[1, n + P_GAP] = 1.0
+    # (I - L_N) is the transpose of the human's backward system: its inverse is transition^T.
+    # The right-hand side is nonzero only in the rows of x_1 and in the dv-rows of x_2..x_K
+    # (B and C have a zero second entry), so only those columns of the inverse are needed.
+    Wt = react.transition.T
+    W_dv = Wt[:, 2::2]                         # response to a unit dv-increment at x_2..x_K
     bh = -alpha * dt                           # first entry of B_{h,k}; the second is 0
-    rhs[2 * idx + 2, :n] = bh[:, None] * react.L
-    rhs[2 * idx + 2, idx] += -(1.0 - alpha) * dt
-    rhs[2 * idx + 2, n + P_GH] = bh * react.ell
-    rhs[2 * idx + 2, n + P_AP + idx] = dt      # C = [dt, 0]
-    # (I - L_N) is the transpose of the human's backward system: its inverse is transition^T
-    sol = (react.transition.T @ rhs).reshape(n + 1, 2, n + npar)
-    X_U = np.ascontiguousarray(sol[:, :, :n])
-    X_p = np.ascontiguousarray(sol[:, :, n:])
+    RU = bh[:, None] * react.L
+    RU[idx, idx] += -(1.0 - alpha) * dt        # B_{m,k} e_k^T
+    XU = W_dv @ RU
+    Xp = np.zeros((2 * (n + 1), npar))
+    Xp[:, P_DV] = Wt[:, 0]
+    Xp[:, P_GAP] = Wt[:, 1]
+    Xp[:, P_GH] = W_dv @ (bh * react.ell)
+    Xp[:, P_AP:] = dt * W_dv                   # C = [dt, 0]
+    X_U = XU.reshape(n + 1, 2, n)
+    X_p = Xp.reshape(n + 1, 2, npar)
     Uh_U = react.K_h[:, 0:1] * X_U[:n, 0] + react.K_h[:, 1:2] * X_U[:n, 1] + react.L
     Uh_p = react.K_h[:, 0:1] * X_p[:n, 0] + react.K_h[:, 1:2] * X_p[:n, 1]
     Uh_p[:, P_GH] += react.ell

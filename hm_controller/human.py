@@ -310,14 +310,12 @@ def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) ->
     # Phi, phi: (I - U_N) [Phi_1; ...; Phi_K] = rhs, U_N with blocks N_k^T at (k, k+1)
     idx = np.arange(n)
     trans = _transition(N)
-    rhs = np.zeros((2 * (n + 1), n + 1))
-    rhs[2 * idx, idx] = R[:, 6]
-    rhs[2 * idx + 1, idx] = R[:, 7]
-    rhs[2 * idx + 1, n] = -qg                   # -Q_k x_ref per metre of g_ref
-    rhs[2 * n + 1, n] = -QK[1, 1]
-    sol = (trans @ rhs).reshape(n + 1, 2, n + 1)
-    Phi = np.ascontiguousarray(sol[:, :, :n])
-    phi = np.ascontiguousarray(sol[:, :, n])
+    # right-hand side: column k holds c_k = N_k^T D_{k+1} B_{m,k} in rows 2k, 2k+1 (Eq. (26));
+    # the reference column holds -Q_k [0, 1]^T per metre of g_ref. It is sparse, so
+    # trans @ rhs reduces to scaled columns of trans.
+    even, odd = trans[:, 0::2], trans[:, 1::2]
+    Phi = (even[:, :n] * R[:, 6] + odd[:, :n] * R[:, 7]).reshape(n + 1, 2, n)
+    phi = (-qg * odd[:, :n].sum(axis=1) - QK[1, 1] * odd[:, n]).reshape(n + 1, 2)
     L = -(H_h * Bh[:, 0])[:, None] * Phi[1:, 0, :]
     L[idx, idx] += P_h
     ell = -(H_h * Bh[:, 0]) * phi[1:, 0]

@@ -75,7 +75,8 @@ class QPResult:
         Active-set iterations.
     lam_bounds, lam_rows : ndarray
         Multipliers of the simple bounds and of the general rows (positive: upper bound active,
-        negative: lower bound active).
+        negative: lower bound active); ``lam_rows`` is empty when the unconstrained minimiser
+        was feasible and the rows were never assembled (all multipliers zero).
     """
 
     U_m: np.ndarray
@@ -128,12 +129,13 @@ class ConstraintMatrices:
             else:
                 rows_A.append(AU)
                 rows_p.append(Ap)
-                keep = range(n)
-            lo.append(np.full(len(keep), lb))
-            hi.append(np.full(len(keep), ub))
-            kinds.extend([kind] * len(keep))
+                keep = None
+            nk = n if keep is None else len(keep)
+            lo.append(np.full(nk, lb))
+            hi.append(np.full(nk, ub))
+            kinds.extend([kind] * nk)
             all_names = _row_names(label, n)
-            names.extend(all_names[i] for i in keep)
+            names.extend(all_names if keep is None else [all_names[i] for i in keep])
         cat = (lambda xs, w: np.concatenate(xs) if xs else np.zeros((0, w)))
         return cls(A=cat(rows_A, n).reshape(-1, n), Ap=cat(rows_p, npar).reshape(-1, npar),
                    lo=np.concatenate(lo) if lo else np.zeros(0), hi=np.concatenate(hi) if hi else np.zeros(0),
@@ -227,19 +229,64 @@ class ConstrainedGMPC:
     def __init__(self, cond: CondensedGMPC, constraints: Constraints, warm_sense=None):
         self.cond = cond
         self.constraints = constraints
-        self.cm = ConstraintMatrices.build(cond, constraints)
+        self._cm: ConstraintMatrices | None = None
         self._model = None
-        self._sense = (np.zeros(cond.n + self.cm.m, dtype=np.int32) if warm_sense is None
-                       or len(warm_sense) != cond.n + self.cm.m else np.asarray(warm_sense, np.int32))
+        self._warm = warm_sense
+        self._sense_arr = None
         self._unconstrained = (not constraints.any)
+
+    @property
+    def cm(self) -> ConstraintMatrices:
+        """The constraint rows (built on first need: a feasible unconstrained step needs none)."""
+        if self._cm is None:
+            self._cm = ConstraintMatrices.build(self.cond, self.constraints)
+        return self._cm
+
+    @property
+    def _sense(self) -> np.ndarray:
+        """DAQP working-set flags (simple bounds first), seeded from ``warm_sense`` if it fits."""
+        if self._sense_arr is None:
+            size = self.cond.n + self.cm.m
+            w = self._warm
+            self._sense_arr = (np.asarray(w, np.int32).copy() if w is not None and len(w) == size
+                               else np.zeros(size, dtype=np.int32))
+        return self._sense_arr
+
+    @_sense.setter
+    def _sense(self, value) -> None:
+        self._sense_arr = value
 
     @property
     def n(self) -> int:
         """Number of decision variables."""
         return self.cond.n
 
-    def shifted_sense(self) -> np.ndarray:
-        """The current working set shifted by one step, to seed the next horizon."""
+    def _unconstrained_feasible(self, U: np.ndarray, p: np.ndarray) -> bool:
+        """True if ``U`` satisfies every bound, the rows the machine cannot influence included.
+
+        Evaluated on the condensed predictions, without assembling the constraint rows.
+        """
+        c, cons = self.cond, self.constraints
+        if U.min() < cons.u_min or U.max() > cons.u_max:
+            return False
+        if math.isfinite(cons.a_min) or math.isfinite(cons.a_max):
+            fu = c.Uf_U @ U + c.Uf_p @ p
+            if fu.min() < cons.a_min or fu.max() > cons.a_max:
+                return False
+        if math.isfinite(cons.gap_min):
+            gap = c.X_U[1:, 1, :] @ U + c.X_p[1:, 1, :] @ p
+            if gap.min() < cons.gap_min:
+                return False
+        if math.isfinite(cons.v_min) or math.isfinite(cons.v_max):
+            v = c.V_U[1:] @ U + c.V_p[1:] @ p
+            if v.min() < cons.v_min or v.max() > cons.v_max:
+                return False
+        return True
+
+    def shifted_sense(self) -> np.ndarray | None:
+        """The current working set shifted by one step, to seed the next horizon (``None``: empty)."""
+        if self._sense_arr is None or not self._sense_arr.any():
+            return None
         n, m = self.n, self.cm.m
         s = self._sense
         out = np.zeros_like(s)
@@ -253,7 +300,7 @@ class ConstrainedGMPC:
 
     def solve(self, p: np.ndarray) -> QPResult:
         """Solve the QP for parameter vector ``p`` (see :func:`~hm_controller.gmpc.param_vector`)."""
-        cond, cm = self.cond, self.cm
+        cond = self.cond
         n = cond.n
         if self._unconstrained:
             U = cond.solve_unconstrained(p)
@@ -261,9 +308,12 @@ class ConstrainedGMPC:
         # Empty active set first: if the unconstrained minimiser is feasible it is the optimum
         # (KKT with zero multipliers), and no active-set iteration is needed.
         U0 = cond.solve_unconstrained(p)
-        if cm.feasible(U0, p):
-            self._sense[:] = 0
-            return QPResult(U0, STATUS_OPTIMAL, (), cm.const_violations(p), 0, np.zeros(n), np.zeros(cm.m))
+        if self._unconstrained_feasible(U0, p):
+            if self._sense_arr is not None:
+                self._sense_arr[:] = 0
+            m = self._cm.m if self._cm is not None else 0
+            return QPResult(U0, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(m))
+        cm = self.cm
         f = cond.Fp @ p
         bu, bl = cm.bounds(p)
         if self._model is None:

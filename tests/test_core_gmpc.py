@@ -67,6 +67,8 @@ def test_hessian_is_true_cost(rng):
 
 def kkt_residuals(cond, cm, U, lam_b, lam_r, p):
     """Stationarity, primal feasibility, complementarity, dual sign of the constrained QP."""
+    if lam_r.size == 0:              # no row multiplier reported: all zero
+        lam_r = np.zeros(cm.m)
     grad = cond.H @ U + cond.Fp @ p
     stat = grad + lam_b + (cm.A.T @ lam_r if cm.m else 0.0)
     rows = cm.A @ U + cm.Ap @ p if cm.m else np.zeros(0)
