@@ -160,6 +160,9 @@ class StepResult:
 
 
 def _expand(cond: CondensedGMPC, qp: QPResult, p: np.ndarray):
+    """Predicted human commands, fused plan and states along the machine sequence."""
+    if qp.predictions is not None:
+        return qp.predictions
     U = qp.U_m
     return (cond.human_commands(U, p), cond.fused(U, p), cond.states(U, p))
 

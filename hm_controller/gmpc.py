@@ -97,6 +97,7 @@ class CondensedGMPC:
     _chol: tuple | None = field(default=None, repr=False)
     _gain: np.ndarray | None = field(default=None, repr=False)
     _solves: int = field(default=0, repr=False)
+    _explicit: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -187,6 +188,28 @@ class CondensedGMPC:
     def gradient(self, p: np.ndarray) -> np.ndarray:
         """Linear term ``f = Fp p`` of the condensed QP."""
         return self.Fp @ p
+
+    @property
+    def warm(self) -> bool:
+        """True once the explicit gain has been formed (the authority has been reused)."""
+        return self._gain is not None
+
+    def unconstrained_outputs(self, p: np.ndarray):
+        """Unconstrained minimiser and its predictions from one stacked explicit law.
+
+        Returns ``(U_m, U_h, u, X, v)``: machine sequence, human commands (Eq. (44)), fused
+        plan (Eq. (6)) [m/s^2], states ``x_1..x_K`` [m/s, m] (shape (K, 2)) and speeds
+        ``v_1..v_K`` [m/s]. The stacked matrix is formed on the first call.
+        """
+        n, K = self.n, self.n + 1
+        if self._explicit is None:
+            G = self.gain
+            self._explicit = np.vstack([G, self.Uh_U @ G + self.Uh_p, self.Uf_U @ G + self.Uf_p,
+                                        self.X_U.reshape(2 * K, n) @ G + self.X_p.reshape(2 * K, -1),
+                                        self.V_U @ G + self.V_p])
+        out = self._explicit @ p
+        return (out[:n], out[n:2 * n], out[2 * n:3 * n], out[3 * n:3 * n + 2 * K].reshape(K, 2),
+                out[3 * n + 2 * K:])
 
     def solve_unconstrained(self, p: np.ndarray) -> np.ndarray:
         """Minimiser of the condensed QP without inequality constraints [m/s^2].

@@ -73,6 +73,8 @@ class QPResult:
         Constraints violated by the prediction (only when softened or not enforceable).
     iterations : int
         Active-set iterations.
+    predictions : tuple or None
+        ``(U_h, u, X)`` along ``U_m`` when the solver already computed them, else ``None``.
     lam_bounds, lam_rows : ndarray
         Multipliers of the simple bounds and of the general rows (positive: upper bound active,
         negative: lower bound active); ``lam_rows`` is empty when the unconstrained minimiser
@@ -86,6 +88,7 @@ class QPResult:
     iterations: int
     lam_bounds: np.ndarray
     lam_rows: np.ndarray
+    predictions: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -307,12 +310,24 @@ class ConstrainedGMPC:
             return QPResult(U, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(0))
         # Empty active set first: if the unconstrained minimiser is feasible it is the optimum
         # (KKT with zero multipliers), and no active-set iteration is needed.
-        U0 = cond.solve_unconstrained(p)
-        if self._unconstrained_feasible(U0, p):
-            if self._sense_arr is not None:
-                self._sense_arr[:] = 0
-            m = self._cm.m if self._cm is not None else 0
-            return QPResult(U0, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(m))
+        if cond.warm:
+            # authority reused: the explicit law gives the minimiser and all its predictions
+            U0, Uh, fu, X, v = cond.unconstrained_outputs(p)
+            cons = self.constraints
+            if (U0.min() >= cons.u_min and U0.max() <= cons.u_max and fu.min() >= cons.a_min
+                    and fu.max() <= cons.a_max and X[1:, 1].min() >= cons.gap_min
+                    and v[1:].min() >= cons.v_min and v[1:].max() <= cons.v_max):
+                if self._sense_arr is not None:
+                    self._sense_arr[:] = 0
+                m = self._cm.m if self._cm is not None else 0
+                return QPResult(U0, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(m), (Uh, fu, X))
+        else:
+            U0 = cond.solve_unconstrained(p)
+            if self._unconstrained_feasible(U0, p):
+                if self._sense_arr is not None:
+                    self._sense_arr[:] = 0
+                m = self._cm.m if self._cm is not None else 0
+                return QPResult(U0, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(m))
         cm = self.cm
         f = cond.Fp @ p
         bu, bl = cm.bounds(p)
