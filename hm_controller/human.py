@@ -218,24 +218,6 @@ def human_reaction_reference(model: PairModel, alpha_h, weights: Weights, horizo
                          T_h=T_h, D=D, N=N, Phi=Phi, phi=phi, L=L, ell=ell)
 
 
-def _transition(N: np.ndarray) -> np.ndarray:
-    """``(I - U_N)^{-1}`` with ``U_N`` holding ``N_k^T`` at block ``(k, k+1)`` (Eq. (23)).
-
-    Block ``(i, j)``, ``j >= i``, is ``N_i^T N_{i+1}^T ... N_{j-1}^T``: the backward transition
-    of the human's closed loop; its transpose propagates the states forward. Computed by one
-    LAPACK triangular inversion (``dtrtri``) of the unit upper-triangular matrix.
-    """
-    n = N.shape[0]
-    m = 2 * (n + 1)
-    sys_t = np.eye(m)          # built as the transpose, i.e. Fortran order of the upper matrix
-    idx = np.arange(n)
-    sys_t.reshape(n + 1, 2, n + 1, 2)[idx + 1, :, idx, :] = -N
-    inv_t, info = lapack.dtrtri(sys_t, lower=1, unitdiag=1)
-    if info != 0:  # pragma: no cover - a unit triangular matrix is always invertible
-        raise np.linalg.LinAlgError(f"dtrtri failed with info={info}")
-    return inv_t.T
-
-
 def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) -> HumanReaction:
     """Backward recursion of Theorem 1, Eqs. (19)-(26), with ``F_k`` affine in ``U_m``.
 
