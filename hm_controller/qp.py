@@ -162,15 +162,6 @@ class ConstraintMatrices:
         np.clip(bl, -DAQP_INF, DAQP_INF, out=bl)
         return bu, bl
 
-    def feasible(self, U: np.ndarray, p: np.ndarray, tol: float = 0.0) -> bool:
-        """True if ``U`` satisfies the simple bounds and every general row (within ``tol``)."""
-        if (self.u_lo - U).max() > tol or (U - self.u_hi).max() > tol:
-            return False
-        if self.m:
-            val = self.A @ U + self.Ap @ p
-            return bool((self.lo - val).max() <= tol and (val - self.hi).max() <= tol)
-        return True
-
     def const_violations(self, p: np.ndarray, tol: float = 1e-7) -> tuple:
         """Names of the rows the machine cannot influence that ``p`` violates."""
         out = []
