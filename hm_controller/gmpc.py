@@ -21,6 +21,7 @@ the speed bounds), the two gap references [m] and the predecessor's previewed ac
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -145,15 +146,17 @@ class CondensedGMPC:
         alpha = react.alpha_h
         n = alpha.size
         X_U, X_p, Uh_U, Uh_p = (_predict_reference if reference else _predict)(model, react)
-        # Eq. (6): fused u = alpha_h u_h + alpha_m u_m; speeds v_{k+1} = v_k + dt u_k
+        # Eq. (6): fused u = alpha_h u_h + alpha_m u_m
         Uf_U = alpha[:, None] * Uh_U
         Uf_U[np.arange(n), np.arange(n)] += 1.0 - alpha
         Uf_p = alpha[:, None] * Uh_p
-        V_U = np.zeros((n + 1, n))
-        V_p = np.zeros((n + 1, Uh_p.shape[1]))
-        V_p[:, P_V] = 1.0
-        np.cumsum(model.dt * Uf_U, axis=0, out=V_U[1:])
-        V_p[1:] += np.cumsum(model.dt * Uf_p, axis=0)
+        # speeds: v_{k+1} = v_k + dt u_k and dv_{k+1} = dv_k + dt (a^p_k - u_k) (Eq. (12)) give
+        # v_k = v_1 + dv_1 - dv_k + dt sum_{j<k} a^p_j
+        V_U = -X_U[:, 0, :]
+        V_p = -X_p[:, 0, :]
+        V_p[:, P_V] += 1.0
+        V_p[:, P_DV] += 1.0
+        V_p[1:, P_AP:] += model.dt * _lower_ones(n)
         # Machine cost (34), (38)-(39) on x_2..x_K (the x_1 term is a constant).
         # Q_m is diagonal: 0.5 sum_k (x_k - x_ref)^T Q (x_k - x_ref) = 0.5 |W (X - X_ref)|^2
         q = np.empty((n, 2))
@@ -164,8 +167,7 @@ class CondensedGMPC:
         Xp[1::2, P_GM] -= 1.0                  # x - x_m^ref, x_m^ref = [0, g_m^ref]
         QXU = q.reshape(-1, 1) * XU
         H = XU.T @ QXU
-        H[np.diag_indices(n)] += machine.r
-        H = 0.5 * (H + H.T)
+        H[np.diag_indices(n)] += machine.r     # X_U^T diag(q) X_U + r I: symmetric by construction
         Fp = QXU.T @ Xp
         return cls(model=model, reaction=react, machine=machine, X_U=X_U, X_p=X_p, Uh_U=Uh_U,
                    Uh_p=Uh_p, Uf_U=Uf_U, Uf_p=Uf_p, V_U=V_U, V_p=V_p, H=H, Fp=Fp)
@@ -246,6 +248,14 @@ class CondensedGMPC:
         """Machine cost (34) without the constant ``x_1`` term and constant offset."""
         U = np.asarray(U, dtype=float)
         return 0.5 * U @ self.H @ U + (self.Fp @ p) @ U
+
+
+@functools.lru_cache(maxsize=16)
+def _lower_ones(n: int) -> np.ndarray:
+    """``(n, n)`` lower-triangular matrix of ones (read-only, cached)."""
+    out = np.tri(n)
+    out.flags.writeable = False
+    return out
 
 
 def _predict_reference(model: PairModel, react: HumanReaction):
