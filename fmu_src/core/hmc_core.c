@@ -341,6 +341,18 @@ int hmc_human_first_command(double dt, int horizon, const hmc_weights *human,
 size_t hmc_controller_size(void) { return sizeof(hmc_controller); }
 int hmc_max_horizon(void) { return HMC_MAX_HORIZON; }
 
+/* Forget the cached condensation, the warm starts and the last step's constraint lists. */
+static void clear_runtime(hmc_controller *c)
+{
+    c->have_cache = 0;
+    c->qp_factor_valid = 0;
+    c->n_warm = 0;
+    c->n_soft_warm = 0;
+    c->n_last_active = 0;
+    c->n_last_violated = 0;
+    c->msg[0] = '\0';
+}
+
 int hmc_controller_init(hmc_controller *c, const hmc_config *cfg, char *msg, size_t len)
 {
     if (!c) return hmc__fail(HMC_ERR_STATE, msg, len, "controller must not be NULL");
@@ -353,13 +365,7 @@ int hmc_controller_init(hmc_controller *c, const hmc_config *cfg, char *msg, siz
     c->cfg = *cfg;
     c->n = cfg->horizon - 1;
     hmc_schedule_init(&c->sched, &cfg->schedule, NULL, 0);
-    c->have_cache = 0;
-    c->qp_factor_valid = 0;
-    c->n_warm = 0;
-    c->n_soft_warm = 0;
-    c->n_last_active = 0;
-    c->n_last_violated = 0;
-    c->msg[0] = '\0';
+    clear_runtime(c);
     c->initialised = INIT_MAGIC;
     return HMC_OK;
 }
@@ -387,13 +393,7 @@ void hmc_controller_reset(hmc_controller *c)
 {
     if (!c || c->initialised != INIT_MAGIC) return;
     hmc_schedule_reset(&c->sched);
-    c->have_cache = 0;
-    c->qp_factor_valid = 0;
-    c->n_warm = 0;
-    c->n_soft_warm = 0;
-    c->n_last_active = 0;
-    c->n_last_violated = 0;
-    c->msg[0] = '\0';
+    clear_runtime(c);
 }
 
 void hmc_controller_copy(hmc_controller *dst, const hmc_controller *src)
