@@ -28,8 +28,7 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-import hm_controller
-
+from ..resources import fmu_src_dir
 from ..validation import ParameterError
 
 __all__ = ["MODELS", "FMU_SRC", "BuildError", "fmi_headers_dir", "fmi2_description", "model_sources",
@@ -37,8 +36,8 @@ __all__ = ["MODELS", "FMU_SRC", "BuildError", "fmi_headers_dir", "fmi2_descripti
 
 log = logging.getLogger(__name__)
 
-#: Source tree of the FMUs (the project is installed editable).
-FMU_SRC = Path(hm_controller.__file__).resolve().parents[1] / "fmu_src"
+#: Source tree of the FMUs (:func:`hm_controller.resources.fmu_src_dir`).
+FMU_SRC = fmu_src_dir()
 
 #: The models, and whether each needs the C core (``fmu_src/core``).
 MODELS = {"Vehicle": False, "Leader": False, "HumanDriver": True, "HMController": True}

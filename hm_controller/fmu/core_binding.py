@@ -31,6 +31,7 @@ import numpy as np
 
 from ..controller import ControllerConfig, StepResult
 from ..params import Constraints, Weights
+from ..resources import core_dir
 from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
                          LinearGradient)
 from ..validation import ParameterError
@@ -42,7 +43,7 @@ __all__ = ["CORE_DIR", "CFLAGS", "MAX_HORIZON", "build_library", "load_library",
 log = logging.getLogger(__name__)
 
 #: Directory of the C sources.
-CORE_DIR = Path(__file__).resolve().parents[2] / "fmu_src" / "core"
+CORE_DIR = core_dir()
 #: Compiler flags of the shared library (the project's C standard).
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared")
 #: HMC_MAX_HORIZON the structures below are laid out for.
