@@ -23,7 +23,7 @@ import numpy as np
 from hm_controller.controller import SharedController
 from hm_controller.fmu.build import MAX_HORIZON, ensure_built
 from hm_controller.fmu.fmi import Slave
-from hm_controller.fmu.master import controller_params, run_cosim_scenario
+from hm_controller.fmu.master import controller_params
 from hm_controller.presets import get_preset
 from hm_controller.schedules import LinearGradient
 from hm_controller.sim.scenarios import make_scenario, run_scenario
@@ -123,7 +123,7 @@ def bench_platoon(version: int, duration: float) -> dict:
     for name in ("Leader", "Vehicle", "HumanDriver", "HMController"):
         ensure_built(name, version)  # a stale FMU is rebuilt before the clock starts
     t0 = time.perf_counter()
-    res = run_cosim_scenario(preset, sc, fmi_version=version)
+    res = run_scenario(preset, sc, engine="fmu", engine_options={"fmi_version": version})
     wall = time.perf_counter() - t0
     t1 = time.perf_counter()
     ref = run_scenario(preset, sc)

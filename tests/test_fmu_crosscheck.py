@@ -23,7 +23,7 @@ import pytest
 from hm_controller.controller import ControllerConfig, SharedController
 from hm_controller.fmu.build import MAX_HORIZON, ensure_built
 from hm_controller.fmu.fmi import Slave
-from hm_controller.fmu.master import controller_params, leader_params, run_cosim_scenario, vehicle_params
+from hm_controller.fmu.master import controller_params, leader_params, vehicle_params
 from hm_controller.params import Constraints, Weights
 from hm_controller.presets import get_preset
 from hm_controller.schedules import ConstantAuthority, GapAwareAuthority, LinearGradient, DirectTakeover
@@ -33,7 +33,7 @@ from hm_controller.sim.vehicles import VehicleModel
 
 NP = MAX_HORIZON - 1
 TOL_C = 1e-9
-TOL_SIM = 1e-6
+TOL_SIM = 1e-9
 
 
 def _ctrl(version, cfg, sched, L=5.0):
@@ -178,7 +178,7 @@ def test_cosim_equals_simulate(case, skw, rkw, version):
     sc = make_scenario(preset, case, duration=duration, **skw)
     kw = dict(n_cav=3, n_upstream=2, **rkw)
     a = run_scenario(preset, sc, **kw)
-    b = run_cosim_scenario(preset, sc, fmi_version=version, **kw)
+    b = run_scenario(preset, sc, engine="fmu", engine_options={"fmi_version": version}, **kw)
     assert a.t.shape == b.t.shape
     for f in ("x", "v", "a", "gap", "u", "u_driver", "u_machine", "u_h_pred", "alpha_h", "plans", "previews"):
         A, B = getattr(a, f), getattr(b, f)
@@ -194,7 +194,7 @@ def test_mpc_driver_fmu_answers_as_the_controller_predicted():
     """The driver FMU's Theorem 1 reaction equals the controller's u_h_pred of step k - r."""
     preset = get_preset("paper")
     sc = make_scenario(preset, "case2", alpha_h=0.3, duration=15.0)
-    res = run_cosim_scenario(preset, sc, n_cav=2, n_upstream=0, reaction_delay=0.5)
+    res = run_scenario(preset, sc, engine="fmu", n_cav=2, n_upstream=0, reaction_delay=0.5)
     r = 5
     ud, uhp = res.u_driver[:, 1:3], res.u_h_pred[:, 1:3]
     assert np.max(np.abs(ud[r:] - uhp[:-r])) <= 1e-12
@@ -261,6 +261,6 @@ def test_cosim_with_recorded_driver_equals_simulate(tmp_path):
     sc = make_scenario(preset, "case1", strategy="linear", duration=10.0)
     kw = dict(n_cav=2, n_upstream=1, driver="recorded", driver_csv=str(csv_path))
     a = run_scenario(preset, sc, **kw)
-    b = run_cosim_scenario(preset, sc, fmi_version=2, **kw)
+    b = run_scenario(preset, sc, engine="fmu", engine_options={"fmi_version": 2}, **kw)
     for f in ("x", "v", "u", "u_driver"):
         assert np.nanmax(np.abs(getattr(a, f) - getattr(b, f))) <= TOL_SIM, f

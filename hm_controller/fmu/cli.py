@@ -3,20 +3,17 @@
 ``hmcacc fmu build [--fmi 2|3] [--out DIR]`` compiles the four FMUs from ``fmu_src/`` (both FMI
 versions by default) into ``DIR/fmi2/*.fmu`` and ``DIR/fmi3/*.fmu`` (default ``build/fmu``).
 
-``hmcacc cosim`` takes every option of ``hmcacc simulate`` (the same parser), plus ``--fmi``,
-``--coupling`` and ``--fmu-dir``, runs the scenario as an FMU co-simulation with the fmpy master
-(:mod:`.master`) and writes the CSV and the measures with the simulator's own writer, so both
-commands produce files of one format.
+``hmcacc cosim`` is an alias of ``hmcacc simulate --engine fmu``: the same parser and command,
+with the FMU engine (:class:`.master.FmuEngine`) as default.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from functools import partial
 from pathlib import Path
 
-__all__ = ["add_parser", "cmd_fmu_build", "cmd_cosim"]
+__all__ = ["add_parser", "cmd_fmu_build"]
 
 
 def _simulate_parser():
@@ -44,15 +41,12 @@ def add_parser(subparsers) -> None:
     b.set_defaults(func=cmd_fmu_build)
 
     parent = _simulate_parser()
-    kw = {"parents": [parent], "conflict_handler": "resolve"} if parent is not None else {}
-    c = subparsers.add_parser("cosim", help="run a scenario as an FMU co-simulation (fmpy master)",
-                              description="Co-simulate one scenario with the FMUs (fmpy master) and write "
-                                          "the same CSV and measures JSON as 'hmcacc simulate'.", **kw)
-    c.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the FMUs (default 2)")
-    c.add_argument("--coupling", default="sequential", choices=("sequential", "jacobi"),
-                   help="master algorithm (default sequential: the simulator's semantics)")
-    c.add_argument("--fmu-dir", default=None, help="directory of the FMUs (built there if stale)")
-    c.set_defaults(func=cmd_cosim)
+    if parent is not None:
+        c = subparsers.add_parser("cosim", parents=[parent], conflict_handler="resolve",
+                                  help="alias of 'hmcacc simulate --engine fmu'",
+                                  description="'hmcacc simulate' with the FMU engine by default (FMUs driven "
+                                              "by the fmpy master); every option of simulate applies.")
+        c.set_defaults(func=parent.get_default("func"), engine="fmu")
 
 
 def cmd_fmu_build(args) -> int:
@@ -66,15 +60,3 @@ def cmd_fmu_build(args) -> int:
     for path in build_all(versions, Path(args.out) if args.out else None, args.model):
         sys.stdout.write(f"{path}\n")
     return 0
-
-
-def cmd_cosim(args) -> int:
-    """``hmcacc cosim``: the simulate command with the FMU co-simulation as its engine."""
-    from ..sim.cli import cmd_simulate
-    from ..validation import ParameterError
-    from .master import run_cosim_scenario
-    if args.fmi not in (2, 3):
-        raise ParameterError(f"--fmi must be 2 or 3, got {args.fmi!r}")
-    runner = partial(run_cosim_scenario, fmi_version=args.fmi, coupling=args.coupling,
-                     fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None)
-    return cmd_simulate(args, runner=runner)

@@ -344,6 +344,13 @@ class Channel:
         self.slave = slave
         vrs = [vr for r in refs for vr in r.vrs]
         self.n_values = sum(r.count for r in refs)
+        #: Where each variable's values are in :meth:`read`'s result (name -> slice), so that
+        #: callers read by name, never by offset.
+        self.slices = {}
+        pos = 0
+        for r in refs:
+            self.slices[r.name] = slice(pos, pos + r.count)
+            pos += r.count
         ctype = {"Float64": c_double, "Int32": c_int32 if slave.version == 3 else c_int,
                  "Boolean": c_bool if slave.version == 3 else c_int}[kind]
         self._vr = (c_uint * len(vrs))(*vrs)

@@ -44,14 +44,15 @@ from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, G
                          LinearGradient)
 from ..sim.drivers import DriverModel
 from ..sim.leader import ConstantSpeed, HardBrake, SinusoidSpeed, SpeedProfile, TableSpeed
-from ..sim.platoon import STATUS_CODES, Collision, PlatoonSpec, SimResult, initial_conditions
+from ..sim.loop import CavStep, Engine, Preview, Recorder, SimResult, run_platoon
+from ..sim.spec import PlatoonSpec
 from ..sim.vehicles import VehicleModel
 from ..validation import ParameterError, check_int_range
 from .build import MAX_HORIZON, ensure_built
-from .fmi import Slave
+from .fmi import Channel, Slave
 
 __all__ = ["COUPLINGS", "Instance", "platoon_instances", "platoon_connections", "schedule_params", "controller_params", "vehicle_params", "driver_params",
-           "leader_params", "PlatoonCosim", "cosimulate_platoon", "run_cosim_scenario"]
+           "leader_params", "FmuEngine", "cosimulate_platoon"]
 
 log = logging.getLogger(__name__)
 
@@ -232,265 +233,207 @@ def platoon_connections(spec: PlatoonSpec) -> list:
 
 
 @dataclass
-class _CAV:
+class _Agent:
+    """The FMU instances of one vehicle and their pre-built channels (``None`` where absent)."""
+
     driver: Slave | None
-    ctrl: Slave
+    ctrl: Slave | None
     veh: Slave
-    drv_in: object = None
-    drv_plan_in: object = None
-    drv_out_r: object = None
-    drv_out_b: object = None
-    c_in_r: object = None
-    c_in_b: object = None
-    c_in_i: object = None
-    c_out_r: object = None
-    c_out_i: object = None
-    v_in: object = None
-    v_out: object = None
+    drv_in: Channel | None = None
+    drv_plan_in: Channel | None = None
+    drv_out: Channel | None = None
+    drv_valid: Channel | None = None
+    c_in: Channel | None = None
+    c_in_b: Channel | None = None
+    c_in_i: Channel | None = None
+    c_out: Channel | None = None
+    c_status: Channel | None = None
+    v_in: Channel | None = None
+    v_out: Channel | None = None
 
 
-class PlatoonCosim:
-    """The FMUs of one platoon and the master loop (see the module docstring).
+#: Inputs of a driver or controller that carry the step-``k`` states, in this order.
+_STATE_IN = ("speed", "pred_speed", "position", "pred_position")
+#: Outputs of the controller that the loop records.
+_CTRL_OUT = ("u", "u_m", "u_h_pred", "u_driver_used", "alpha_h", "plan_out", "machine_plan", "alpha_plan")
+
+
+class FmuEngine(Engine):
+    """The agents as FMUs, driven by fmpy (the module docstring gives both couplings).
 
     Parameters
     ----------
     spec : PlatoonSpec
         The platoon (controller, drivers, vehicles, V2V, upstream traffic), as for the simulator.
-    profile : SpeedProfile
-        The leader's speed profile.
-    initial_gaps : array_like (n + m,)
-        Gaps at step 0 [m].
-    initial_plans : array_like (n, K-1), optional
-        Plans in the V2V queue before step 0 [m/s^2].
+    leader : SpeedProfile
+        The leader's speed profile (the ``Leader`` FMU implements it).
+    n_steps : int
+        Steps to run.
     fmi_version : int
         2 or 3.
     coupling : str
         ``"sequential"`` or ``"jacobi"``.
     fmu_dir : Path, optional
-        Where the FMUs are (built there if missing or stale); default ``build/fmu``.
+        Where the FMUs are (built there if missing or stale); default
+        :func:`~hm_controller.fmu.build.default_build_dir`.
     """
 
-    def __init__(self, spec: PlatoonSpec, profile: SpeedProfile, initial_gaps, initial_plans=None,
-                 fmi_version: int = 2, coupling: str = "sequential", fmu_dir: Path | None = None):
+    name = "fmu"
+
+    def __init__(self, spec: PlatoonSpec, leader: SpeedProfile, n_steps: int, fmi_version: int = 2,
+                 coupling: str = "sequential", fmu_dir: Path | None = None):
         if coupling not in COUPLINGS:
             raise ParameterError(f"coupling must be one of {', '.join(COUPLINGS)}, got {coupling!r}")
         if fmi_version not in (2, 3):
             raise ParameterError(f"fmi version must be 2 or 3, got {fmi_version!r}")
-        self.spec, self.profile, self.coupling, self.version = spec, profile, coupling, fmi_version
-        cfg = spec.config
-        self.dt, self.n_p = cfg.dt, cfg.horizon - 1
-        n, m = spec.n_cav, spec.n_upstream
-        self.gaps0 = np.asarray(initial_gaps, dtype=float)
-        if self.gaps0.shape != (n + m,) or not np.all(np.isfinite(self.gaps0)) or np.any(self.gaps0 <= 0):
-            raise ParameterError(f"initial_gaps must be {n + m} finite gaps > 0 m, got {self.gaps0!r}")
-        self.plans0 = (np.zeros((n, self.n_p)) if initial_plans is None
-                       else np.asarray(initial_plans, dtype=float))
-        if self.plans0.shape != (n, self.n_p):
-            raise ParameterError(f"initial_plans must have shape ({n}, {self.n_p}), got {self.plans0.shape}")
+        if not isinstance(leader, SpeedProfile):
+            raise ParameterError(f"the FMU engine needs a leader SpeedProfile, got {type(leader).__name__}")
         if spec.driver.kind == "recorded" and coupling == "jacobi":
             raise ParameterError("the recorded driver needs the sequential coupling (the master plays it)")
         if coupling == "jacobi" and (spec.v2v_delay != 1 or spec.packet_loss > 0):
             raise ParameterError("the jacobi coupling connects plans directly: v2v_delay must be 1 and "
-                                 "packet_loss 0")
-        paths = {name: ensure_built(name, fmi_version, fmu_dir)
+                                 f"packet_loss 0, got {spec.v2v_delay} and {spec.packet_loss}")
+        self.spec, self.profile, self.coupling, self.version = spec, leader, coupling, fmi_version
+        self.fmu_dir = fmu_dir
+        self.n_p = spec.config.horizon - 1
+        self._slaves: list = []
+
+    @property
+    def initial_speed(self) -> float:
+        return float(self.profile.speed(np.array([0.0]))[0])
+
+    def start(self, rec: Recorder, initial_plans: np.ndarray) -> None:
+        spec, n, m = self.spec, self.spec.n_cav, self.spec.n_upstream
+        self.rec = rec
+        paths = {name: ensure_built(name, self.version, self.fmu_dir)
                  for name in ("Leader", "Vehicle", "HumanDriver", "HMController")}
-        self.paths = paths
-        self.instances = platoon_instances(spec, profile, self.gaps0, self.plans0)
-        self.x0 = np.concatenate([[0.0], -np.cumsum(self.gaps0 + spec.vehicle_length)])
         slaves = {}
-        for inst in self.instances:
+        for inst in platoon_instances(spec, self.profile, rec.initial_gaps, initial_plans):
             s = Slave(paths[inst.model], inst.name)
+            self._slaves.append(s)
             s.initialize(inst.params)
             slaves[inst.name] = s
-        self.by_name = slaves
-        self.leader = slaves["leader"]
-        self.cavs = [self._channels(_CAV(slaves.get(f"driver{i}"), slaves[f"controller{i}"], slaves[f"vehicle{i}"]))
+        self.leader_fmu = slaves["leader"]
+        self.l_out = self.leader_fmu.channel(["x", "v", "a"])
+        self.cavs = [self._channels(_Agent(slaves.get(f"driver{i}"), slaves[f"controller{i}"], slaves[f"vehicle{i}"]))
                      for i in range(1, n + 1)]
-        self.ups = [self._channels(_CAV(slaves[f"driver{j}"], None, slaves[f"vehicle{j}"]))
+        self.ups = [self._channels(_Agent(slaves[f"driver{j}"], None, slaves[f"vehicle{j}"]))
                     for j in range(n + 1, n + m + 1)]
         self.connections = ([(slaves[a], va, slaves[b], vb) for a, va, b, vb in platoon_connections(spec)]
-                            if coupling == "jacobi" else [])
-        self.l_out = self.leader.channel(["x", "v", "a"])
+                            if self.coupling == "jacobi" else [])
+        # controller outputs of the previous step (the MPC driver answers the announced plan)
+        self.last_out = [np.zeros(c.c_out.n_values) for c in self.cavs]
+        self._pad = np.zeros(MAX_HORIZON - 1)
 
-    def _channels(self, c: _CAV) -> _CAV:
-        state = ["speed", "pred_speed", "position", "pred_position"]
+    @staticmethod
+    def _channels(c: _Agent) -> _Agent:
         if c.driver is not None:
-            c.drv_in = c.driver.channel(state, write=True)
+            c.drv_in = c.driver.channel(_STATE_IN, write=True)
             c.drv_plan_in = c.driver.channel(["machine_plan", "alpha_plan"], write=True)
-            c.drv_out_r = c.driver.channel(["u"])
-            c.drv_out_b = c.driver.channel(["u_valid"], "Boolean")
+            c.drv_out = c.driver.channel(["u"])
+            c.drv_valid = c.driver.channel(["u_valid"], "Boolean")
         if c.ctrl is not None:
-            c.c_in_r = c.ctrl.channel(state + ["u_driver", "plan_in"], write=True)
+            c.c_in = c.ctrl.channel([*_STATE_IN, "u_driver", "plan_in"], write=True)
             c.c_in_b = c.ctrl.channel(["driver_active", "plan_valid"], "Boolean", write=True)
             c.c_in_i = c.ctrl.channel(["plan_age"], "Int32", write=True)
-            c.c_out_r = c.ctrl.channel(["u", "u_m", "u_h_pred", "u_driver_used", "alpha_h", "plan_out",
-                                        "machine_plan", "alpha_plan"])
-            c.c_out_i = c.ctrl.channel(["qp_status"], "Int32")
+            c.c_out = c.ctrl.channel(_CTRL_OUT)
+            c.c_status = c.ctrl.channel(["qp_status"], "Int32")
         c.v_in = c.veh.channel(["u"], write=True)
         c.v_out = c.veh.channel(["x", "v", "a"])
         return c
 
-    def slaves(self) -> list:
-        """Every FMU instance of the platoon."""
-        out = [self.leader]
-        for c in self.cavs + self.ups:
-            out += [s for s in (c.driver, c.ctrl, c.veh) if s is not None]
-        return out
-
-    def free(self) -> None:
-        """Free every instance."""
-        for s in self.slaves():
+    def close(self) -> None:
+        for s in self._slaves:
             s.free()
+        self._slaves = []
 
-    def run(self, n_steps: int) -> SimResult:
-        """Run ``n_steps`` steps (fewer after a collision) and return the trajectories."""
-        n_steps = check_int_range("n_steps", n_steps, 1)
-        spec, dt, n_p = self.spec, self.dt, self.n_p
-        n, m = spec.n_cav, spec.n_upstream
-        nv, N, L, d = 1 + n + m, n_steps, spec.vehicle_length, spec.v2v_delay
-        r = spec.driver.steps(dt)
-        r_up = int(round(spec.upstream_reaction_delay / dt))
-        if r >= N or (m and r_up >= N) or d >= N:
-            raise ParameterError(f"reaction and V2V delays ({max(r, r_up, d)} steps) must be shorter than the "
-                                 f"run ({N} steps)")
-        X, V, A = np.empty((N + 1, nv)), np.empty((N + 1, nv)), np.zeros((N + 1, nv))
-        G = np.full((N + 1, nv), np.nan)
-        U, Ud, Um, Uhp, Al = (np.full((N, nv), np.nan) for _ in range(5))
-        status = np.zeros((N, n), dtype=np.int8)
-        plans = np.zeros((N, n, n_p))
-        previews = np.zeros((N, n, n_p))
-        X[0], V[0], A[0] = self.x0, self.leader.get("v"), 0.0
-        G[0, 1:] = self.gaps0
-        rng = np.random.default_rng(spec.seed)
-        lost = (rng.random((N, n)) < spec.packet_loss) if spec.packet_loss > 0 else np.zeros((N, n), bool)
-        recv_plan = [None] + [self.plans0[s] for s in range(n - 1)]
-        recv_stamp = np.full(n, -d)
-        rec = spec.driver.recorded
-        Np = MAX_HORIZON - 1
-        pad = np.zeros(Np)
-        last_ctrl = [np.zeros(5 + 3 * Np) for _ in range(n)]  # controller outputs of the previous step
-        for i, c in enumerate(self.cavs):
-            last_ctrl[i][5:5 + Np] = c.ctrl.get("plan_out")
-        collision, k_end = None, N
-        slaves = self.slaves()
-        for k in range(N):
-            t = k * dt
-            if self.coupling == "sequential":
-                j = k - d
-                if j >= 0:
-                    for s in range(1, n):
-                        if not lost[j, s]:
-                            recv_plan[s] = plans[j, s - 1]
-                            recv_stamp[s] = j
-                for i, c in enumerate(self.cavs):
-                    veh = i + 1
-                    st = (V[k, veh], V[k, veh - 1], X[k, veh], X[k, veh - 1])
-                    if c.driver is not None:
-                        c.drv_in.write(st)
-                        if spec.driver.kind == "mpc":
-                            lc = last_ctrl[i]
-                            c.drv_plan_in.write(np.concatenate([lc[5 + Np:5 + 2 * Np], lc[5 + 2 * Np:5 + 3 * Np]]))
-                        c.driver.do_step(dt, t)
-                        ud, active = c.drv_out_r.read()[0], bool(c.drv_out_b.read()[0])
-                    else:
-                        ud, active = float(rec.at(t, n)[i]), True
-                    if recv_plan[i] is None:
-                        valid, age, raw = False, 0, pad
-                    else:
-                        valid, age = True, int(k - recv_stamp[i])
-                        raw = pad.copy()
-                        raw[:n_p] = recv_plan[i]
-                        previews[k, i] = shift_plan(recv_plan[i], age, n_p)
-                    c.c_in_r.write((*st, ud, *raw))
-                    c.c_in_b.write((active, valid))
-                    c.c_in_i.write((age,))
-                    c.ctrl.do_step(dt, t)
-                    out = np.asarray(c.c_out_r.read())
-                    last_ctrl[i] = out
-                    self._record(k, i, out, c, U, Ud, Um, Uhp, Al, status, plans)
-                    c.v_in.write((out[0],))
-                    c.veh.do_step(dt, t)
-                for jj, c in enumerate(self.ups):
-                    veh = n + 1 + jj
-                    c.drv_in.write((V[k, veh], V[k, veh - 1], X[k, veh], X[k, veh - 1]))
-                    c.driver.do_step(dt, t)
-                    u = c.drv_out_r.read()[0]
-                    U[k, veh] = Ud[k, veh] = u
-                    c.v_in.write((u,))
-                    c.veh.do_step(dt, t)
-                U[k, 0] = A[k, 0] = self.l_out.read()[2]
-                self.leader.do_step(dt, t)
-            else:
-                self._jacobi_step(k, t, X, V, U, Ud, Um, Uhp, Al, status, plans, previews, last_ctrl, A)
-                for s in slaves:
-                    s.do_step(dt, t)
-            X[k + 1, 0], V[k + 1, 0], _ = self.l_out.read()
-            for i, c in enumerate(self.cavs + self.ups):
-                X[k + 1, i + 1], V[k + 1, i + 1], A[k + 1, i + 1] = c.v_out.read()
-            G[k + 1, 1:] = X[k + 1, :-1] - X[k + 1, 1:] - L
-            collision = Collision.detect(k + 1, dt, G[k + 1], V[k + 1])
-            if collision is not None:
-                k_end = k + 1
-                break
-        A[k_end, 0] = A[k_end - 1, 0]
-        s_, c_ = slice(0, k_end + 1), slice(0, k_end)
-        return SimResult(t=np.arange(k_end + 1) * dt, x=X[s_], v=V[s_], a=A[s_], gap=G[s_], u=U[c_],
-                         u_driver=Ud[c_], u_machine=Um[c_], u_h_pred=Uhp[c_], alpha_h=Al[c_],
-                         status=status[c_], plans=plans[c_], previews=previews[c_], n_cav=n, n_upstream=m,
-                         initial_gaps=self.gaps0.copy(), collision=collision, n_steps_planned=N,
-                         meta={"fmi_version": self.version, "coupling": self.coupling, "master": "fmpy"})
+    def meta(self) -> dict:
+        return {"engine": self.name, "fmi_version": self.version, "coupling": self.coupling, "master": "fmpy"}
 
-    def _record(self, k, i, out, c, U, Ud, Um, Uhp, Al, status, plans):
-        veh, n_p = i + 1, self.n_p
-        U[k, veh], Um[k, veh], Uhp[k, veh], Ud[k, veh], Al[k, veh] = out[:5]
-        plans[k, i] = out[5:5 + n_p]
-        status[k, i] = int(c.c_out_i.read()[0])
+    def leader(self, k: int) -> tuple:
+        return float(self.l_out.read()[2]), None
 
-    def _jacobi_step(self, k, t, X, V, U, Ud, Um, Uhp, Al, status, plans, previews, last_ctrl, A):
-        """Set every input from the outputs all FMUs had at t_k (what a generic fixed-step master
-        does), by the connection list that the SSP export writes too."""
-        n_p = self.n_p
-        for i, c in enumerate(self.cavs):
-            out = np.asarray(c.c_out_r.read())
-            self._record(k, i, out, c, U, Ud, Um, Uhp, Al, status, plans)
+    def _states(self, k: int, veh: int) -> tuple:
+        rec = self.rec
+        return rec.v[k, veh], rec.v[k, veh - 1], rec.x[k, veh], rec.x[k, veh - 1]
+
+    def _step_of(self, c: _Agent, out: np.ndarray, preview) -> CavStep:
+        sl = c.c_out.slices
+        return CavStep(u=float(out[sl["u"]][0]), u_driver=float(out[sl["u_driver_used"]][0]),
+                       u_m=float(out[sl["u_m"]][0]), u_h_pred=float(out[sl["u_h_pred"]][0]),
+                       alpha_h=float(out[sl["alpha_h"]][0]), status=int(c.c_status.read()[0]),
+                       plan=out[sl["plan_out"]][:self.n_p].copy(), preview=preview)
+
+    def cav_step(self, k: int, i: int, preview: Preview) -> CavStep:
+        c = self.cavs[i]
+        if self.coupling == "jacobi":
+            # the outputs computed at k - 1 from the inputs set then; the inputs of step k are set
+            # by advance() from the outputs every FMU has now
+            prev = None
             if i >= 1:
-                previews[k, i] = shift_plan(plans[k, i - 1], 1, n_p)
+                sl = self.cavs[i - 1].c_out.slices["plan_out"]
+                prev = shift_plan(self.cavs[i - 1].c_out.read()[sl][:self.n_p], 1, self.n_p)
+            return self._step_of(c, c.c_out.read(), prev)
+        t, st = k * self.spec.config.dt, self._states(k, i + 1)
+        if c.driver is not None:
+            c.drv_in.write(st)
+            if self.spec.driver.kind == "mpc":
+                lo, sl = self.last_out[i], c.c_out.slices
+                c.drv_plan_in.write(np.concatenate([lo[sl["machine_plan"]], lo[sl["alpha_plan"]]]))
+            c.driver.do_step(self.spec.config.dt, t)
+            ud, active = float(c.drv_out.read()[0]), bool(c.drv_valid.read()[0])
+        else:
+            ud, active = float(self.spec.driver.recorded.at(t, self.spec.n_cav)[i]), True
+        raw = self._pad
+        if preview.plan is not None:
+            raw = self._pad.copy()
+            raw[:self.n_p] = preview.plan
+        c.c_in.write((*st, ud, *raw))
+        c.c_in_b.write((active, preview.plan is not None))
+        c.c_in_i.write((preview.age,))
+        c.ctrl.do_step(self.spec.config.dt, t)
+        out = c.c_out.read()
+        self.last_out[i] = out
+        return self._step_of(c, out, preview.aligned)
+
+    def upstream_commands(self, k: int) -> np.ndarray:
+        n, dt = self.spec.n_cav, self.spec.config.dt
+        u = np.empty(len(self.ups))
         for jj, c in enumerate(self.ups):
-            veh = self.spec.n_cav + 1 + jj
-            U[k, veh] = Ud[k, veh] = c.drv_out_r.read()[0]
-        U[k, 0] = A[k, 0] = self.l_out.read()[2]
-        values = [(dst, vd, src.get(vs)) for src, vs, dst, vd in self.connections]
-        for dst, vd, val in values:
-            dst.set(vd, val)
+            if self.coupling == "sequential":
+                c.drv_in.write(self._states(k, n + 1 + jj))
+                c.driver.do_step(dt, k * dt)
+            u[jj] = c.drv_out.read()[0]
+        return u
+
+    def advance(self, k: int, u: np.ndarray) -> tuple:
+        dt, t = self.spec.config.dt, k * self.spec.config.dt
+        agents = self.cavs + self.ups
+        if self.coupling == "jacobi":
+            values = [(dst, vd, src.get(vs)) for src, vs, dst, vd in self.connections]
+            for dst, vd, val in values:
+                dst.set(vd, val)
+            for c in agents:
+                for s in (c.driver, c.ctrl):
+                    if s is not None:
+                        s.do_step(dt, t)
+        else:
+            for veh, c in enumerate(agents, start=1):
+                c.v_in.write((u[veh],))
+        for c in agents:
+            c.veh.do_step(dt, t)
+        self.leader_fmu.do_step(dt, t)
+        nv = self.spec.n_vehicles
+        x, v, a = np.empty(nv), np.empty(nv), np.zeros(nv)
+        x[0], v[0], _ = self.l_out.read()
+        for veh, c in enumerate(agents, start=1):
+            x[veh], v[veh], a[veh] = c.v_out.read()
+        return x, v, a
 
 
 def cosimulate_platoon(spec: PlatoonSpec, profile: SpeedProfile, n_steps: int, initial_gaps,
                        initial_plans=None, fmi_version: int = 2, coupling: str = "sequential",
                        fmu_dir: Path | None = None) -> SimResult:
-    """Build the platoon's FMUs, run ``n_steps`` and free them (see :class:`PlatoonCosim`)."""
-    cos = PlatoonCosim(spec, profile, initial_gaps, initial_plans, fmi_version, coupling, fmu_dir)
-    try:
-        return cos.run(n_steps)
-    finally:
-        cos.free()
-
-
-def run_cosim_scenario(preset, scenario, fmi_version: int = 2, coupling: str = "sequential",
-                       fmu_dir: Path | None = None, **overrides) -> SimResult:
-    """The FMU co-simulation of a scenario, set up exactly as
-    :func:`hm_controller.sim.scenarios.run_scenario` (same spec, initial equilibrium, leader)."""
-    from ..sim.scenarios import build_spec
-    spec = build_spec(preset, schedule=scenario.schedule, **overrides)
-    n_steps = int(round(scenario.duration / preset.dt))
-    if n_steps < 2:
-        raise ParameterError(f"duration must be at least 2 steps ({2 * preset.dt} s), got {scenario.duration}")
-    v0 = scenario.leader.sample(preset.dt, 1)
-    if not v0[0] > 0:
-        raise ParameterError(f"the leader's initial speed must be > 0 m/s, got {v0[0]}")
-    if spec.n_upstream and v0[0] >= spec.idm.v0:
-        raise ParameterError(f"the leader's initial speed must be below idm.v0 = {spec.idm.v0} m/s, got {v0[0]}")
-    gaps, plans = initial_conditions(spec, scenario.alpha_init, float(v0[0]))
-    res = cosimulate_platoon(spec, scenario.leader, n_steps, gaps, plans, fmi_version, coupling, fmu_dir)
-    res.meta.update(scenario=scenario.name, case=scenario.case, preset=preset.name,
-                    cruise_speed=float(v0[0]), alpha_init=scenario.alpha_init)
-    return res
+    """The platoon loop (:func:`~hm_controller.sim.loop.run_platoon`) with the FMU engine."""
+    engine = FmuEngine(spec, profile, n_steps, fmi_version, coupling, fmu_dir)
+    return run_platoon(spec, engine, n_steps, initial_gaps, initial_plans)

@@ -17,11 +17,14 @@ from ..presets import PRESET_NAMES, get_preset
 from ..schedules import SCHEDULE_NAMES
 from ..validation import ParameterError
 from .drivers import DRIVER_KINDS
+from .loop import ENGINES
 from .scenarios import CASE1_STRATEGIES, CASES, VEHICLE_KINDS
 
 __all__ = ["add_parser", "cmd_simulate", "cmd_reproduce"]
 
 log = logging.getLogger(__name__)
+
+ENGINE_NAMES = tuple(ENGINES)
 
 
 def _float(text: str) -> float:
@@ -58,6 +61,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--actuator-lag", type=_float, default=None, help="actuator time constant [s]")
     p.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
     p.add_argument("--seed", type=int, default=0, help="seed of the packet-loss generator")
+    p.add_argument("--engine", default="python", choices=ENGINE_NAMES,
+                   help="engine of the platoon loop: python (default) or fmu (the FMUs, fmpy master)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=None,
+                   help="fmu engine: FMI version of the FMUs (default 2)")
+    p.add_argument("--coupling", default=None, choices=("sequential", "jacobi"),
+                   help="fmu engine: master algorithm (default sequential: the simulator's semantics)")
+    p.add_argument("--fmu-dir", default=None, help="fmu engine: directory of the FMUs (built there if stale)")
     p.add_argument("--csv", default="trajectories.csv", help="trajectory CSV to write")
     p.add_argument("--json", default="measures.json", help="measures JSON to write")
     p.set_defaults(func=cmd_simulate)
@@ -71,18 +81,31 @@ def add_parser(subparsers) -> None:
     q.set_defaults(func=cmd_reproduce)
 
 
-def cmd_simulate(args, runner=None) -> int:
-    """``hmcacc simulate``: run, then write the CSV and the JSON atomically.
+def engine_options(args) -> dict:
+    """The ``--engine`` and its options from the parsed arguments; options of another engine are
+    refused (they would be ignored silently)."""
+    fmu_opts = {"fmi_version": args.fmi, "coupling": args.coupling, "fmu_dir": args.fmu_dir}
+    given = {k: v for k, v in fmu_opts.items() if v is not None}
+    if args.engine != "fmu":
+        if given:
+            flags = ", ".join("--" + {"fmi_version": "fmi", "fmu_dir": "fmu-dir"}.get(k, k) for k in given)
+            raise ParameterError(f"{flags} apply to --engine fmu only, got --engine {args.engine}")
+        return {}
+    if "fmu_dir" in given:
+        d = Path(given["fmu_dir"])
+        if d.exists() and not d.is_dir():
+            raise ParameterError(f"--fmu-dir must be a directory, got the file {str(d)!r}")
+        given["fmu_dir"] = d
+    return given
 
-    ``runner`` replaces :func:`~hm_controller.sim.scenarios.run_scenario` (same signature and
-    result), e.g. the FMU co-simulation of ``hmcacc cosim``; outputs are identical in form.
-    """
+
+def cmd_simulate(args) -> int:
+    """``hmcacc simulate``: run on the chosen engine, then write the CSV and the JSON atomically."""
     from .measures import eval_window, summarize
     from .output import atomic_write_many, json_text, trajectory_csv_text
     from .scenarios import make_scenario, run_scenario
 
-    run_scenario = run_scenario if runner is None else runner
-
+    opts = engine_options(args)
     preset = get_preset(args.preset)
     if args.case not in CASES:
         raise ParameterError(f"case must be one of {', '.join(CASES)}, got {args.case!r}")
@@ -95,8 +118,8 @@ def cmd_simulate(args, runner=None) -> int:
     scen = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h,
                          strategy=args.strategy, profile=args.profile, duration=args.duration,
                          t_takeover=args.t_takeover, ramp_time=args.ramp_time)
-    res = run_scenario(preset, scen, n_cav=args.n_cav, n_upstream=args.n_upstream, driver=args.driver,
-                       driver_csv=args.driver_csv, reaction_delay=args.reaction_delay,
+    res = run_scenario(preset, scen, engine=args.engine, engine_options=opts, n_cav=args.n_cav,
+                       n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv, reaction_delay=args.reaction_delay,
                        v2v_delay=args.v2v_delay, packet_loss=args.packet_loss, vehicle=args.vehicle,
                        actuator_lag=args.actuator_lag, seed=args.seed)
     window = None
@@ -106,8 +129,9 @@ def cmd_simulate(args, runner=None) -> int:
     meas = summarize(res, window=window, gap_safe=preset.gap_safe, hard_brake=preset.hard_brake,
                      ttc_threshold=preset.ttc_threshold, v_ref=float(res.v[0, 0]),
                      speed_threshold=c2.speed_threshold)
-    meta = dict(res.meta)
-    meta.update({k: v for k, v in vars(args).items() if k not in ("func",) and not callable(v)})
+    # the options as given, then what the run resolved (engine facts such as the coupling in use)
+    meta = {k: v for k, v in vars(args).items() if k != "func" and not callable(v)}
+    meta.update(res.meta)
     out = {"scenario": meta, "measures": meas}
     atomic_write_many({args.csv: trajectory_csv_text(res), args.json: json_text(out)})
     msg = f"{scen.name}: {res.t.size - 1} steps, Θ_max={meas['theta_max']}, min gap {meas['min_gap_cav']:.2f} m"

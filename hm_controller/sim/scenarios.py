@@ -17,15 +17,14 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-import numpy as np
-
 from ..presets import Preset
 from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, LinearGradient,
                          make_schedule)
 from ..validation import ParameterError, check_range
 from .drivers import DriverModel, load_recorded_commands
 from .leader import ConstantSpeed, HardBrake, SinusoidSpeed, SpeedProfile, load_speed_profile
-from .platoon import PlatoonSpec, SimResult, initial_conditions, simulate_platoon
+from .loop import SimResult, make_engine, run_platoon
+from .spec import PlatoonSpec, initial_conditions
 from .vehicles import VehicleModel
 
 __all__ = ["CASES", "CASE1_STRATEGIES", "VEHICLE_KINDS", "StepTakeover", "Scenario", "case1",
@@ -156,24 +155,40 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                        idm=preset.idm, upstream_reaction_delay=preset.upstream_reaction_delay, seed=seed)
 
 
-def run_scenario(preset: Preset, scenario: Scenario, **overrides) -> SimResult:
-    """Run ``scenario`` with the platoon of ``preset`` (keyword overrides as in :func:`build_spec`).
+def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
+                 engine_options: dict | None = None, **overrides) -> SimResult:
+    """Run ``scenario`` with the platoon of ``preset`` on an engine of the platoon loop.
 
-    The platoon starts at the equilibrium of ``scenario.alpha_init`` at the leader's initial speed.
+    The platoon starts at the equilibrium of ``scenario.alpha_init`` at the leader's initial speed
+    (docs/simulation_loop.md, initial conditions).
+
+    Parameters
+    ----------
+    preset : Preset
+        Parameters.
+    scenario : Scenario
+        Leader, duration and schedule.
+    engine : str
+        A name of :data:`hm_controller.sim.loop.ENGINES` (``python``, ``fmu``).
+    engine_options : dict, optional
+        Keyword options of that engine (for ``fmu``: ``fmi_version``, ``coupling``, ``fmu_dir``).
+    **overrides
+        Platoon overrides, as in :func:`build_spec`.
     """
     spec = build_spec(preset, schedule=scenario.schedule, **overrides)
     n_steps = int(round(scenario.duration / preset.dt))
     if n_steps < 2:
         raise ParameterError(f"duration must be at least 2 steps ({2 * preset.dt} s), got {scenario.duration}")
-    v0 = scenario.leader.sample(preset.dt, n_steps)
-    if v0[0] <= 0:
-        raise ParameterError(f"the leader's initial speed must be > 0 m/s, got {v0[0]}")
-    if spec.n_upstream and v0[0] >= spec.idm.v0:
-        raise ParameterError(f"the leader's initial speed must be below idm.v0 = {spec.idm.v0} m/s, got {v0[0]}")
-    gaps, plans = initial_conditions(spec, scenario.alpha_init, float(v0[0]))
-    res = simulate_platoon(spec, v0, gaps, plans)
+    eng = make_engine(engine, spec, scenario.leader, n_steps, **(engine_options or {}))
+    v0 = eng.initial_speed
+    if not v0 > 0:
+        raise ParameterError(f"the leader's initial speed must be > 0 m/s, got {v0}")
+    if spec.n_upstream and v0 >= spec.idm.v0:
+        raise ParameterError(f"the leader's initial speed must be below idm.v0 = {spec.idm.v0} m/s, got {v0}")
+    gaps, plans = initial_conditions(spec, scenario.alpha_init, v0)
+    res = run_platoon(spec, eng, n_steps, gaps, plans)
     res.meta.update(scenario=scenario.name, case=scenario.case, preset=preset.name,
-                    cruise_speed=float(v0[0]), alpha_init=scenario.alpha_init)
+                    cruise_speed=v0, alpha_init=scenario.alpha_init)
     return res
 
 
@@ -229,7 +244,3 @@ def make_scenario(preset: Preset, case: str, *, schedule: str | None = None, alp
         sc = Scenario(sc.name, sc.case, sc.leader, float(duration), sc.schedule)
     return sc
 
-
-def leader_speeds(preset: Preset, scenario: Scenario) -> np.ndarray:
-    """The leader's sampled speeds ``v_0(k)`` [m/s] over the scenario's duration."""
-    return scenario.leader.sample(preset.dt, int(round(scenario.duration / preset.dt)))
