@@ -8,6 +8,7 @@ import pytest
 
 from hm_controller.presets import get_preset
 from hm_controller.sim import reproduce as R
+from hm_controller.validation import ParameterError
 
 
 def test_bisection_finds_a_known_threshold_to_the_resolution():
@@ -32,18 +33,27 @@ def _small():
                       case3=dc.replace(P.case3, duration=12.0))
 
 
-@pytest.fixture(scope="module")
-def small_eval(monkeypatch_module):
-    monkeypatch_module.setattr(R, "ALPHA_GRID", (0.0, 0.3, 0.5, 1.0))
-    monkeypatch_module.setattr(R, "CASE3_GRID", (0.0, 0.3, 1.0))
-    return R.evaluate(_small())
+#: A reduced plan: few grid points, and Fig. 5 shows runs that exist.
+SMALL_PLAN = R.EvaluationPlan(alpha_grid=(0.0, 0.3, 0.5, 1.0), case3_grid=(0.0, 0.3, 1.0),
+                              fig5_alphas=(0.0, 0.3, 0.5, 1.0))
 
 
 @pytest.fixture(scope="module")
-def monkeypatch_module():
-    mp = pytest.MonkeyPatch()
-    yield mp
-    mp.undo()
+def small_eval():
+    return R.evaluate(_small(), SMALL_PLAN)
+
+
+@pytest.mark.parametrize("field,value,message", [
+    ("alpha_grid", (0.0, 0.5, 1.0), "must contain 0.3"),
+    ("case3_grid", (0.0, 0.3), "must contain 1"),
+    ("traffic_alphas", (0.3, 1.0), "must contain 0"),
+    ("alpha_grid", (0.0, 1.0, 0.3), "increasing values in \\[0, 1\\]"),
+    ("fig5_alphas", (0.0, 1.5), "increasing values"),
+    ("bisection_tol", 0.0, "bisection_tol"),
+])
+def test_plan_is_validated(field, value, message):
+    with pytest.raises(ParameterError, match=message):
+        R.EvaluationPlan(**{field: value})
 
 
 def test_claims_have_the_required_keys(small_eval):
@@ -63,18 +73,15 @@ def test_alpha_star_is_consistent_with_the_runs(small_eval):
     a = ev.alpha_star
     lo, hi = ev.alpha_star_bracket
     if np.isfinite(a) and hi > lo:
-        assert hi - lo <= R.BISECTION_TOL
+        assert hi - lo <= ev.plan.bisection_tol
         assert R.case2_point(ev.preset, lo).stable
         assert not R.case2_point(ev.preset, hi).stable
 
 
-def test_reproduce_writes_every_file(tmp_path, monkeypatch):
-    monkeypatch.setattr(R, "ALPHA_GRID", (0.0, 0.3, 0.5, 1.0))
-    monkeypatch.setattr(R, "CASE3_GRID", (0.0, 0.3, 1.0))
-    monkeypatch.setattr(R, "FIG5_ALPHAS", (0.0, 0.3, 0.5, 1.0))
+def test_reproduce_writes_every_file(tmp_path):
     seen = []
     out = tmp_path / "res"
-    summ = R.reproduce(_small(), out, plots=True, progress=seen.append)
+    summ = R.reproduce(_small(), out, plots=True, progress=seen.append, plan=SMALL_PLAN)
     names = {p.name for p in out.iterdir()}
     assert {"summary.json", "REPORT.md", "case2_odd.csv", "case3_safety.csv", "traffic_influence.csv",
             "fig3_takeover.png", "fig9_traffic.png"} <= names

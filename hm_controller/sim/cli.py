@@ -179,11 +179,12 @@ class ProgressBar:
 
 def cmd_reproduce(args) -> int:
     """``hmcacc reproduce``: all five evaluations into ``--out``."""
-    from .reproduce import expected_runs, reproduce
+    from .reproduce import EvaluationPlan, expected_runs, reproduce
     preset = get_preset(args.preset)
-    bar = ProgressBar(expected_runs(plots=not args.no_plots))
+    plan = EvaluationPlan()
+    bar = ProgressBar(expected_runs(plan, plots=not args.no_plots))
     try:
-        summary = reproduce(preset, Path(args.out), plots=not args.no_plots, progress=bar)
+        summary = reproduce(preset, Path(args.out), plots=not args.no_plots, progress=bar, plan=plan)
     finally:
         bar.close()
     held = sum(1 for c in summary["claims"].values() if c["holds"])

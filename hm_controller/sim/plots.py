@@ -94,8 +94,7 @@ def fig_composition(ev, cav: int = 3) -> bytes:
 
 def fig_gaps_alpha(ev) -> bytes:
     """Fig. 5: Case 2 gap deviations of the CAVs for several ``alpha_h``."""
-    from .reproduce import FIG5_ALPHAS
-    alphas = _available(FIG5_ALPHAS, ev.case2)
+    alphas = _available(ev.plan.fig5_alphas, ev.case2)
     fig, axes = plt.subplots(1, len(alphas), figsize=(14, 3.6), sharey=True, squeeze=False)
     axes = axes[0]
     for ax, a in zip(axes, alphas):
@@ -142,7 +141,7 @@ def fig_odd(ev) -> bytes:
 
 def fig_accel_range(ev) -> bytes:
     """Fig. 7: acceleration range of the leader and every CAV for several ``alpha_h``."""
-    alphas = _available((0.0, 0.3, 0.7, 1.0), ev.case2)
+    alphas = _available(ev.plan.fig7_alphas, ev.case2)
     fig, axes = plt.subplots(1, len(alphas), figsize=(14, 3.6), sharey=True, squeeze=False)
     axes = axes[0]
     for ax, a in zip(axes, alphas):
@@ -159,7 +158,7 @@ def fig_accel_range(ev) -> bytes:
 
 def fig_gap_distribution(ev) -> bytes:
     """Fig. 8: Case 3 gap distributions per CAV and the minimum gap over ``alpha_h``."""
-    alphas = _available((0.0, 0.3, 0.6, 1.0), ev.case3)
+    alphas = _available(ev.plan.fig8_alphas, ev.case3)
     fig, axes = plt.subplots(1, len(alphas) + 1, figsize=(16, 3.8))
     gs = ev.preset.gap_safe
     for ax, a in zip(axes, alphas):
@@ -172,7 +171,7 @@ def fig_gap_distribution(ev) -> bytes:
         ax.set_xlabel("CAV")
     axes[0].set_ylabel("gap [m]")
     al = sorted(ev.case3)
-    mg = [np.min(ev.case3[a].gap[:, ev.case3[a].cav]) for a in al]
+    mg = [ev.case3_rows[a]["min_gap_all"] for a in al]
     axes[-1].plot(al, mg, marker=".")
     axes[-1].axhline(gs, color="r", ls="--", lw=0.8, label="safety threshold")
     axes[-1].set_xlabel("α_h [-]")
@@ -189,9 +188,8 @@ def fig_traffic(ev) -> bytes:
     Positions are drawn in a frame moving at the cruise speed (``x - v_c t``), so that the
     oscillation's waves are visible.
     """
-    from .reproduce import _duration
     alphas = sorted(ev.traffic)
-    show = [a for a in alphas if a in (0.0, 0.3, 1.0)] or alphas[:3]
+    show = _available(ev.plan.fig9_alphas, ev.traffic)[:3]
     fig, axes = plt.subplots(1, len(show) + 1, figsize=(16, 4))
     vmin = min(float(np.min(ev.traffic[a].v)) for a in show)
     vmax = max(float(np.max(ev.traffic[a].v)) for a in show)
@@ -207,7 +205,7 @@ def fig_traffic(ev) -> bytes:
     axes[0].set_ylabel("position − v_c t [m]")
     if sc is not None:
         fig.colorbar(sc, ax=axes[len(show) - 1], label="speed [m/s]")
-    durs = [_duration(ev.preset, ev.traffic[a]) for a in alphas]
+    durs = [ev.traffic_duration[a] for a in alphas]
     axes[-1].bar([f"{a:g}" for a in alphas], durs)
     axes[-1].set_xlabel("α_h [-]")
     axes[-1].set_ylabel("upstream oscillation duration [s]")

@@ -22,13 +22,14 @@ from typing import Callable
 import numpy as np
 
 from ..presets import Preset
+from ..validation import ParameterError, check_positive
 from .measures import (accel_range, eval_window, hard_braking_events, min_gap, oscillation_duration,
                        theta_pairs)
 from .output import atomic_write_many, json_text
 from .scenarios import CASE1_STRATEGIES, case1, case2, case3, run_scenario
 
-__all__ = ["PAPER", "ALPHA_GRID", "CASE3_GRID", "TRAFFIC_ALPHAS", "BISECTION_TOL", "Case2Point",
-           "Evaluation", "expected_runs", "case2_point", "bisect_alpha_star", "evaluate", "claims", "reproduce"]
+__all__ = ["PAPER", "BISECTION_TOL", "EvaluationPlan", "Case2Point", "Evaluation", "expected_runs",
+           "case2_point", "bisect_alpha_star", "evaluate", "claims", "reproduce"]
 
 log = logging.getLogger(__name__)
 
@@ -39,13 +40,55 @@ PAPER = {"alpha_star": 0.327, "accel_range_reduction": 0.5323, "max_safe_alpha_h
 ALPHA_STAR_RANGE = (0.30, 0.36)
 MIN_ACCEL_RANGE_REDUCTION = 0.5
 MIN_DURATION_REDUCTION = 0.6
-#: Grids of ``alpha_h`` [-].
-ALPHA_GRID = tuple(round(0.1 * i, 1) for i in range(11))
-CASE3_GRID = tuple(round(0.05 * i, 2) for i in range(21))
-TRAFFIC_ALPHAS = (0.0, 0.3, 0.5, 1.0)
-FIG5_ALPHAS = (0.0, 0.2, 0.4, 0.6)
-#: Resolution of ``alpha_star_simulated`` [-].
+#: Resolution of ``alpha_star_simulated`` [-] (default of :attr:`EvaluationPlan.bisection_tol`).
 BISECTION_TOL = 0.005
+
+
+def _grid(name: str, values, required=()) -> tuple:
+    vals = tuple(float(v) for v in values)
+    if not vals or any(not 0.0 <= v <= 1.0 for v in vals) or list(vals) != sorted(set(vals)):
+        raise ParameterError(f"{name} must be increasing values in [0, 1], got {values!r}")
+    for r in required:
+        if r not in vals:
+            raise ParameterError(f"{name} must contain {r:g} (a claim compares it), got {values!r}")
+    return vals
+
+
+@dataclass(frozen=True)
+class EvaluationPlan:
+    """Which runs :func:`evaluate` makes and which of them the figures show.
+
+    Parameters
+    ----------
+    alpha_grid : tuple of float
+        Case 2 grid of ``alpha_h`` [-] (must contain 0.3 and 1: the perceived-safety claim compares
+        them), refined by bisection.
+    case3_grid : tuple of float
+        Case 3 grid of ``alpha_h`` [-] (must contain 1).
+    traffic_alphas : tuple of float
+        ``alpha_h`` of the traffic-influence runs [-] (must contain 0 and 1).
+    bisection_tol : float
+        Resolution of ``alpha_star_simulated`` [-], > 0.
+    fig5_alphas, fig7_alphas, fig8_alphas, fig9_alphas : tuple of float
+        The runs shown in Figs. 5, 7, 8 and 9 (those that were run).
+    """
+
+    alpha_grid: tuple = tuple(round(0.1 * i, 1) for i in range(11))
+    case3_grid: tuple = tuple(round(0.05 * i, 2) for i in range(21))
+    traffic_alphas: tuple = (0.0, 0.3, 0.5, 1.0)
+    bisection_tol: float = BISECTION_TOL
+    fig5_alphas: tuple = (0.0, 0.2, 0.4, 0.6)
+    fig7_alphas: tuple = (0.0, 0.3, 0.7, 1.0)
+    fig8_alphas: tuple = (0.0, 0.3, 0.6, 1.0)
+    fig9_alphas: tuple = (0.0, 0.3, 1.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "alpha_grid", _grid("alpha_grid", self.alpha_grid, (0.3, 1.0)))
+        object.__setattr__(self, "case3_grid", _grid("case3_grid", self.case3_grid, (1.0,)))
+        object.__setattr__(self, "traffic_alphas", _grid("traffic_alphas", self.traffic_alphas, (0.0, 1.0)))
+        for f in ("fig5_alphas", "fig7_alphas", "fig8_alphas", "fig9_alphas"):
+            object.__setattr__(self, f, _grid(f, getattr(self, f)))
+        object.__setattr__(self, "bisection_tol", check_positive("bisection_tol", self.bisection_tol))
 
 
 @dataclass
@@ -69,13 +112,16 @@ class Evaluation:
     """Everything :func:`evaluate` computed."""
 
     preset: Preset
+    plan: EvaluationPlan
     case1: dict
     case2: dict
     bisection: list
     alpha_star: float
     alpha_star_bracket: tuple
     case3: dict
+    case3_rows: dict
     traffic: dict
+    traffic_duration: dict
     claims: dict
     runtime_s: float = 0.0
     timings: dict = field(default_factory=dict)
@@ -120,11 +166,13 @@ def bisect_alpha_star(stable: Callable[[float], bool], lo: float, hi: float, tol
     return lo, (lo, hi), trace
 
 
-def expected_runs(plots: bool = True) -> int:
-    """Number of progress steps of :func:`reproduce` (bisection steps estimated for a 0.1 grid)."""
-    n_bis = int(np.ceil(np.log2(0.1 / BISECTION_TOL)))
-    return (len(CASE1_STRATEGIES) + len(ALPHA_GRID) + n_bis + len(CASE3_GRID) + len(TRAFFIC_ALPHAS)
-            + (1 if plots else 0))
+def expected_runs(plan: EvaluationPlan, plots: bool = True) -> int:
+    """Number of progress steps of :func:`reproduce` (bisection steps estimated for the largest
+    spacing of the Case 2 grid)."""
+    spacing = max(np.diff(plan.alpha_grid), default=1.0)
+    n_bis = max(int(np.ceil(np.log2(spacing / plan.bisection_tol))), 0)
+    return (len(CASE1_STRATEGIES) + len(plan.alpha_grid) + n_bis + len(plan.case3_grid)
+            + len(plan.traffic_alphas) + (1 if plots else 0))
 
 
 def _notify(progress, label):
@@ -132,14 +180,21 @@ def _notify(progress, label):
         progress(label)
 
 
-def evaluate(preset: Preset, progress: Callable[[str], None] | None = None) -> Evaluation:
+def evaluate(preset: Preset, plan: EvaluationPlan | None = None,
+             progress: Callable[[str], None] | None = None) -> Evaluation:
     """Run all five evaluations with ``preset``.
 
     Parameters
     ----------
+    preset : Preset
+        Parameters.
+    plan : EvaluationPlan, optional
+        Grids and figure selections (default :class:`EvaluationPlan`).
     progress : callable(str), optional
         Called once per simulation run with a label (for a progress bar).
     """
+    plan = EvaluationPlan() if plan is None else plan
+    grid = plan.alpha_grid
     t0 = time.perf_counter()
     timings = {}
     # 1. Case 1
@@ -151,17 +206,17 @@ def evaluate(preset: Preset, progress: Callable[[str], None] | None = None) -> E
     # 2.-3. Case 2 grid and bisection
     t1 = time.perf_counter()
     c2 = {}
-    for a in ALPHA_GRID:
+    for a in grid:
         _notify(progress, f"case2 alpha_h={a:g}")
         c2[a] = case2_point(preset, a)
-    stable_grid = [a for a in ALPHA_GRID if c2[a].stable]
+    stable_grid = [a for a in grid if c2[a].stable]
     lo = 0.0
-    for a in ALPHA_GRID:              # the first crossing: every grid value below is stable
+    for a in grid:                    # the first crossing: every grid value below is stable
         if not c2[a].stable:
             break
         lo = a
-    unstable_above = [a for a in ALPHA_GRID if a > lo and not c2[a].stable]
-    if not c2[ALPHA_GRID[0]].stable:
+    unstable_above = [a for a in grid if a > lo and not c2[a].stable]
+    if not c2[grid[0]].stable:
         alpha_star, bracket, trace = float("nan"), (float("nan"), 0.0), []
         log.warning("Case 2 is string unstable already at alpha_h = 0")
     elif not unstable_above:
@@ -172,25 +227,28 @@ def evaluate(preset: Preset, progress: Callable[[str], None] | None = None) -> E
             pt = case2_point(preset, a)
             c2.setdefault(round(a, 6), pt)
             return pt.stable
-        alpha_star, bracket, trace = bisect_alpha_star(stable, lo, unstable_above[0])
+        alpha_star, bracket, trace = bisect_alpha_star(stable, lo, unstable_above[0], plan.bisection_tol)
     timings["case2"] = time.perf_counter() - t1
     log.info("alpha_star_simulated = %.4f (stable grid points %s)", alpha_star, stable_grid)
     # 4. Case 3
     t1 = time.perf_counter()
     c3 = {}
-    for a in CASE3_GRID:
+    for a in plan.case3_grid:
         _notify(progress, f"case3 alpha_h={a:g}")
         c3[a] = run_scenario(preset, case3(preset, a), n_upstream=0)
+    rows3 = {a: _case3_row(preset, r) for a, r in c3.items()}
     timings["case3"] = time.perf_counter() - t1
     # 5. traffic influence
     t1 = time.perf_counter()
     tr = {}
-    for a in TRAFFIC_ALPHAS:
+    for a in plan.traffic_alphas:
         _notify(progress, f"traffic alpha_h={a:g}")
         tr[a] = run_scenario(preset, case2(preset, a, traffic=True))
+    dur = {a: _duration(preset, r) for a, r in tr.items()}
     timings["traffic"] = time.perf_counter() - t1
-    ev = Evaluation(preset=preset, case1=c1, case2=c2, bisection=trace, alpha_star=alpha_star,
-                    alpha_star_bracket=bracket, case3=c3, traffic=tr, claims={}, timings=timings)
+    ev = Evaluation(preset=preset, plan=plan, case1=c1, case2=c2, bisection=trace, alpha_star=alpha_star,
+                    alpha_star_bracket=bracket, case3=c3, case3_rows=rows3, traffic=tr, traffic_duration=dur,
+                    claims={}, timings=timings)
     ev.claims = claims(ev)
     ev.runtime_s = time.perf_counter() - t0
     return ev
@@ -213,6 +271,7 @@ def _duration(preset: Preset, res) -> float:
 def claims(ev: Evaluation) -> dict:
     """The paper's claims with the paper's figure, ours, and whether it holds (``summary.json``)."""
     P = ev.preset
+    grid, grid3 = ev.plan.alpha_grid, ev.plan.case3_grid
     hb = P.hard_brake
     # 1. smooth takeover
     mins = {s: float(np.min(r.a[:, r.cav])) for s, r in ev.case1.items()}
@@ -226,31 +285,31 @@ def claims(ev: Evaluation) -> dict:
     lo_t, hi_t = ALPHA_STAR_RANGE
     a_star = ev.alpha_star
     odd = {"paper": PAPER["alpha_star"], "ours": a_star, "alpha_star_simulated": a_star,
-           "bracket": list(ev.alpha_star_bracket), "resolution": BISECTION_TOL,
-           "theta_max_grid": {f"{a:g}": float(np.max(ev.case2[a].theta)) for a in ALPHA_GRID},
+           "bracket": list(ev.alpha_star_bracket), "resolution": ev.plan.bisection_tol,
+           "theta_max_grid": {f"{a:g}": float(np.max(ev.case2[a].theta)) for a in grid},
            "holds": bool(np.isfinite(a_star) and lo_t <= a_star <= hi_t)}
     # 3. perceived safety: mean acceleration range of the CAVs, alpha_h = 0.3 vs 1
-    mean_range = {a: float(np.mean(ev.case2[a].accel_range[1:])) for a in ALPHA_GRID}
-    red = {f"{a:g}": 1.0 - mean_range[a] / mean_range[1.0] for a in ALPHA_GRID if a < 1.0}
+    mean_range = {a: float(np.mean(ev.case2[a].accel_range[1:])) for a in grid}
+    red = {f"{a:g}": 1.0 - mean_range[a] / mean_range[1.0] for a in grid if a < 1.0}
     perceived = {"paper": PAPER["accel_range_reduction"], "ours": red["0.3"],
                  "accel_range_reduction": red["0.3"], "reduction_vs_alpha_1": red,
                  "mean_accel_range": {f"{a:g}": v for a, v in mean_range.items()},
                  "holds": bool(red["0.3"] >= MIN_ACCEL_RANGE_REDUCTION)}
     # 4. actual safety
-    rows = {a: _case3_row(P, r) for a, r in ev.case3.items()}
+    rows = ev.case3_rows
     max_safe = None
-    for a in CASE3_GRID:
+    for a in grid3:
         if not rows[a]["safe"]:
             break
         max_safe = a
-    low_ok = all(rows[a]["safe"] for a in CASE3_GRID if a <= 0.3 + 1e-9)
+    low_ok = all(rows[a]["safe"] for a in grid3 if a <= 0.3 + 1e-9)
     actual = {"paper": PAPER["max_safe_alpha_h"], "ours": max_safe, "max_safe_alpha_h": max_safe,
               "gap_safe": P.gap_safe,
-              "min_gap": {f"{a:g}": rows[a]["min_gap_all"] for a in CASE3_GRID},
-              "collisions": [a for a in CASE3_GRID if rows[a]["collision"] is not None],
+              "min_gap": {f"{a:g}": rows[a]["min_gap_all"] for a in grid3},
+              "collisions": [a for a in grid3 if rows[a]["collision"] is not None],
               "holds": bool(low_ok and not rows[1.0]["safe"])}
     # 5. traffic influence
-    dur = {a: _duration(P, r) for a, r in ev.traffic.items()}
+    dur = ev.traffic_duration
     d_red = 1.0 - dur[0.0] / dur[1.0] if dur[1.0] > 0 else float("nan")
     traffic = {"paper": {"machine_s": PAPER["duration_machine"], "human_s": PAPER["duration_human"],
                          "duration_reduction": PAPER["duration_reduction"]},
@@ -286,12 +345,12 @@ def tables(ev: Evaluation) -> dict:
     hdr3 = ["alpha_h", "safe", "collision_time"] + [f"min_gap_{i}" for i in range(1, n + 1)]
     rows3 = []
     for a, r in ev.case3.items():
-        row = _case3_row(P, r)
+        row = ev.case3_rows[a]
         rows3.append([a, str(row["safe"]).lower(), None if r.collision is None else r.collision.time,
                       *row["min_gap"]])
     out["case3_safety.csv"] = _csv(hdr3, rows3)
     out["traffic_influence.csv"] = _csv(["alpha_h", "duration_s", "max_upstream_speed_deviation"],
-                                        [[a, _duration(P, r),
+                                        [[a, ev.traffic_duration[a],
                                           float(np.max(np.abs(r.v[:, r.upstream] - P.cruise_speed)))]
                                          for a, r in ev.traffic.items()])
     return out
@@ -304,14 +363,14 @@ def summary(ev: Evaluation) -> dict:
 
 
 def reproduce(preset: Preset, out: Path, plots: bool = True,
-              progress: Callable[[str], None] | None = None) -> dict:
+              progress: Callable[[str], None] | None = None, plan: EvaluationPlan | None = None) -> dict:
     """Run :func:`evaluate` and write every file into ``out``; returns the summary.
 
     All files are rendered in memory first and then written atomically (nothing half-written).
     """
     from .report import report_markdown
     t0 = time.perf_counter()
-    ev = evaluate(preset, progress)
+    ev = evaluate(preset, plan, progress)
     files = {Path(out) / name: text for name, text in tables(ev).items()}
     if plots:
         from .plots import render_all
