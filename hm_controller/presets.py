@@ -297,11 +297,6 @@ class Preset:
         return int(round(self.reaction_delay / self.controller.dt))
 
     @property
-    def upstream_reaction_steps(self) -> int:
-        """Upstream IDM drivers' reaction delay in steps."""
-        return int(round(self.upstream_reaction_delay / self.controller.dt))
-
-    @property
     def cacc_gap(self) -> float:
         """CACC gap at the cruise speed, ``standstill_gap + cacc_headway v_c`` [m]."""
         return self.standstill_gap + self.cacc_headway * self.cruise_speed

@@ -9,6 +9,7 @@ it, so the FMI specifics live here only.
 
 from __future__ import annotations
 
+import atexit
 import copy
 import ctypes
 import logging
@@ -21,7 +22,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
-__all__ = ["FMUError", "VarRef", "Slave", "Channel", "unpack", "cleanup_unpacked"]
+__all__ = ["FMUError", "VarRef", "Slave", "Channel", "unpack"]
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +85,8 @@ def unpack(fmu: Path):
     key = (str(fmu), fmu.stat().st_mtime_ns)
     hit = _UNZIPPED.get(key)
     if hit is None or not Path(hit).is_dir():
+        if not _UNZIPPED:
+            atexit.register(_cleanup_unpacked)
         hit = extract(str(fmu), unzipdir=tempfile.mkdtemp(prefix=f"hmc_{fmu.stem}_"))
         _UNZIPPED[key] = hit
     return hit
@@ -393,8 +396,8 @@ class Channel:
         return self._view.copy() if self._double else self._buf[:]
 
 
-def cleanup_unpacked() -> None:
-    """Remove the extracted FMUs of this process."""
+def _cleanup_unpacked() -> None:
+    """Remove the extracted FMUs of this process (at exit)."""
     for d in list(_UNZIPPED.values()):
         shutil.rmtree(d, ignore_errors=True)
     _UNZIPPED.clear()

@@ -20,8 +20,7 @@ import numpy as np
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
-__all__ = ["TRAJECTORY_COLUMNS", "trajectory_rows", "trajectory_csv_text", "atomic_write_text",
-           "atomic_write_many", "json_text"]
+__all__ = ["TRAJECTORY_COLUMNS", "trajectory_rows", "trajectory_csv_text", "atomic_write_many", "json_text"]
 
 #: Columns of the trajectory CSV (units: s, -, -, m, m/s, m/s^2, m, m/s^2 x 4, -).
 TRAJECTORY_COLUMNS = ("time", "vehicle", "kind", "position", "speed", "acceleration", "gap", "u",
@@ -103,7 +102,3 @@ def atomic_write_many(files: dict) -> None:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
 
-
-def atomic_write_text(path, text: str) -> None:
-    """Write one text file atomically."""
-    atomic_write_many({path: text})
