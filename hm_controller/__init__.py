@@ -2,7 +2,7 @@
 
 Public API: the pair model (Eq. (12)), the human reaction function (Theorem 1), the machine's
 game-based MPC (Theorem 2, condensed and constrained), authority schedules and the
-:class:`SharedController` step API. Conventions: ``shared/MATH.md``.
+:class:`SharedController` step API. Conventions: ``docs/conventions.md``.
 """
 
 from .controller import ControllerConfig, SharedController, StepResult, shift_plan, solve_gmpc

@@ -2,11 +2,11 @@
 
 The seed paper gives no parameter values (Section III). The ``paper`` preset (the default) holds
 physically plausible values, calibrated so that the paper's claims can be checked with one set
-for all three cases (issue 3, item 8; the calibration is recorded in the README's simulation
+for all three cases (the calibration and its targets are recorded in the README's simulation
 section). Other areas (verification, FMUs) import :func:`get_preset`; the attribute names are
 stable, calibration changes values only.
 
-Conventions: SI units, ``shared/MATH.md``; per-step semantics: ``docs/simulation_loop.md``.
+Conventions: SI units, ``docs/conventions.md``; per-step semantics: ``docs/simulation_loop.md``.
 """
 
 from __future__ import annotations

@@ -87,7 +87,7 @@ def export_ssp(spec: PlatoonSpec, profile, initial_gaps, initial_plans, path, du
     Parameters
     ----------
     spec, profile, initial_gaps, initial_plans
-        As for :class:`~hm_controller.fmu.master.PlatoonCosim`.
+        As for :class:`~hm_controller.fmu.master.FmuEngine`.
     path : str or Path
         Output directory or ``.ssp`` file.
     duration : float

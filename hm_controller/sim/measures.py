@@ -5,7 +5,7 @@ constructed signals; :func:`summarize` applies them to a run.
 
 Definitions
 -----------
-* **Θ** (Eq. (67), MATH.md section 7): for CAV ``i = 2 .. n``,
+* **Θ** (Eq. (67); docs/conventions.md, section 7.1): for CAV ``i = 2 .. n``,
   ``Θ_i = ‖g̃_i‖₂ / ‖g̃_{i−1}‖₂`` over an evaluation window, with ``g̃_i = g_i − g_i^eq`` the gap's
   deviation from its equilibrium (the run's initial gap). ``Θ_i < 1``: the oscillation shrinks from
   CAV ``i−1`` to CAV ``i``.

@@ -51,7 +51,7 @@ DEFINITIONS = """\
 
 - **Θ** (Eq. (67)), per CAV pair `i = 2..n`: `‖g̃_i‖₂ / ‖g̃_{i−1}‖₂` over the last
   `eval_periods` periods of the continuous sinusoid, with `g̃_i` the gap's deviation from its
-  equilibrium (the initial gap; MATH.md section 7). `α*` is the largest `α_h` with every Θ < 1,
+  equilibrium (the initial gap; docs/conventions.md, section 7.1). `α*` is the largest `α_h` with every Θ < 1,
   found by a grid (step 0.1) and a bisection to 0.005; we report the largest value found stable.
 - **Acceleration range** (perceived safety): `max a − min a` per vehicle over the same window;
   the reduction is `1 − mean_CAV range(α_h) / mean_CAV range(α_h = 1)`.

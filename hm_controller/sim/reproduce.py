@@ -33,10 +33,10 @@ __all__ = ["PAPER", "BISECTION_TOL", "EvaluationPlan", "Case2Point", "Evaluation
 
 log = logging.getLogger(__name__)
 
-#: The paper's figures (Section III.D, MATH.md section 7).
+#: The paper's figures (Section III.D; docs/conventions.md, section 7.3).
 PAPER = {"alpha_star": 0.327, "accel_range_reduction": 0.5323, "max_safe_alpha_h": 0.4,
          "duration_machine": 40.0, "duration_human": 100.0, "duration_reduction": 0.6}
-#: Calibration targets of issue 3 item 8 (what "holds" checks).
+#: Calibration targets of the ``paper`` preset: what "holds" checks (README, simulation section).
 ALPHA_STAR_RANGE = (0.30, 0.36)
 MIN_ACCEL_RANGE_REDUCTION = 0.5
 MIN_DURATION_REDUCTION = 0.6
