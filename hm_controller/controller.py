@@ -27,7 +27,7 @@ from .qp import ConstrainedGMPC, QPResult
 from .schedules import AuthoritySchedule, ConstantAuthority
 from .validation import ParameterError, check_finite, check_int_range, check_positive
 
-__all__ = ["ControllerConfig", "StepResult", "SharedController", "shift_plan", "condensed_cached",
+__all__ = ["ControllerConfig", "StepResult", "SharedController", "BACKENDS", "shift_plan", "condensed_cached",
            "solve_gmpc"]
 
 log = logging.getLogger(__name__)
@@ -182,6 +182,41 @@ def solve_gmpc(cfg: ControllerConfig, alpha_h, state, preview=None, speed: float
     return (qp, *_expand(cond, qp, p))
 
 
+#: Backends of :class:`SharedController`: the C core (``fmu_src/core`` through
+#: :mod:`hm_controller.ccore`) and the Python modules (:mod:`.gmpc`, :mod:`.qp`).
+BACKENDS = ("c", "python")
+_fallback_noticed = False
+
+
+def _c_core(config: ControllerConfig, backend: str | None):
+    """The C core of a controller (``None``: run the Python backend); see :class:`SharedController`."""
+    global _fallback_noticed
+    if backend not in (None, *BACKENDS):
+        raise ParameterError(f"backend must be one of {', '.join(BACKENDS)} or None, got {backend!r}")
+    if backend == "python":
+        return None
+    from .ccore.binding import MAX_HORIZON, CController, core_unavailable
+    why = core_unavailable()
+    if why is None and config.horizon > MAX_HORIZON:
+        if backend == "c":
+            raise ParameterError(f"horizon must be at most {MAX_HORIZON} for backend 'c' "
+                                 f"(HMC_MAX_HORIZON of fmu_src/core/hmc_core.h), got {config.horizon}")
+        why = f"horizon {config.horizon} exceeds HMC_MAX_HORIZON = {MAX_HORIZON}"
+    if why is None:
+        try:
+            return CController(config)
+        except ParameterError as err:
+            if backend == "c":
+                raise
+            why = f"the C core refuses the configuration: {err}"
+    if backend == "c":
+        raise ParameterError(f"backend 'c' is unavailable here ({why}); use backend='python'")
+    if not _fallback_noticed:
+        _fallback_noticed = True
+        log.warning("SharedController runs the Python backend (%s); this notice is given once", why)
+    return None
+
+
 class SharedController:
     """Human-machine shared controller of one CAV (Section II).
 
@@ -191,9 +226,22 @@ class SharedController:
         Weights, horizon, interval and constraints.
     schedule : AuthoritySchedule, optional
         Authority schedule; default a constant ``alpha_h = 0``.
+    backend : {"c", "python"} or None
+        Where steps 2-4 of the module docstring run: ``"c"`` the C core (``fmu_src/core``, via
+        :class:`hm_controller.ccore.binding.CController`), ``"python"`` :mod:`.gmpc` and
+        :mod:`.qp`. ``None`` (default): ``"c"`` if the core builds and loads and ``K`` is within
+        its ``HMC_MAX_HORIZON``, else ``"python"`` (with one logged warning per process). Both
+        give the same results (to rounding, ``tests/test_ccore_backend.py``); the schedule is
+        always the Python object, which gives the C core its authority sequence.
+
+    Raises
+    ------
+    ParameterError
+        For ``backend="c"`` where the C core cannot run (no compiler, ``K`` too large).
     """
 
-    def __init__(self, config: ControllerConfig, schedule: AuthoritySchedule | None = None):
+    def __init__(self, config: ControllerConfig, schedule: AuthoritySchedule | None = None,
+                 backend: str | None = None):
         if not isinstance(config, ControllerConfig):
             raise ParameterError(f"config must be a ControllerConfig, got {type(config).__name__}")
         self.config = config
@@ -201,6 +249,9 @@ class SharedController:
         if not isinstance(self.schedule, AuthoritySchedule):
             raise ParameterError(f"schedule must be an AuthoritySchedule, got {type(schedule).__name__}")
         self.n = config.horizon - 1
+        self._core = _c_core(config, backend)
+        #: The backend in use, ``"c"`` or ``"python"``.
+        self.backend = "python" if self._core is None else "c"
         self._solver: ConstrainedGMPC | None = None
         self._alpha_key: bytes | None = None
         self.last: StepResult | None = None
@@ -210,10 +261,12 @@ class SharedController:
         self._solver = None
         self._alpha_key = None
         self.last = None
+        if self._core is not None:
+            self._core.reset()
         self.schedule.reset()
 
     def solver_for(self, alpha: np.ndarray) -> ConstrainedGMPC:
-        """The constrained solver for ``alpha``; reused (warm) while ``alpha`` is unchanged."""
+        """The constrained solver for ``alpha``; reused (warm) while ``alpha`` is unchanged (Python backend)."""
         key = alpha.tobytes()
         if self._solver is None or key != self._alpha_key:
             warm = self._solver.shifted_sense() if self._solver is not None else None
@@ -249,6 +302,9 @@ class SharedController:
         g = check_finite("gap", gap)
         self.schedule.update(t, g)
         alpha = self.schedule.horizon(t, cfg.dt, self.n)
+        if self._core is not None:
+            self.last = self._core.step_alpha(t, v, vp, g, u_driver, preview, alpha)
+            return self.last
         p = param_vector(cfg.horizon, (vp - v, g), cfg.human.gap_ref, cfg.machine.gap_ref, preview, v)
         solver = self.solver_for(alpha)
         qp = solver.solve(p)

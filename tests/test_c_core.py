@@ -27,7 +27,8 @@ from hm_controller.validation import ParameterError
 if shutil.which("gcc") is None:
     pytest.skip("gcc is not installed: the C core cannot be built", allow_module_level=True)
 
-from hm_controller.fmu import core_binding as cb  # noqa: E402
+from hm_controller.ccore import binding as cb  # noqa: E402
+from hm_controller.ccore.build import BuildError, build_core_program  # noqa: E402
 
 TOL = 1e-9
 
@@ -79,7 +80,7 @@ def _closed_loop(rng, K, regime, steps):
     cfg = ControllerConfig(dt=rng.uniform(0.05, 0.2), horizon=K, human=hw, machine=mw,
                            constraints=_constraints(rng, regime, gap_c))
     sched = SequenceSchedule()
-    py, c = SharedController(cfg, sched), cb.CController(cfg)
+    py, c = SharedController(cfg, sched, backend="python"), cb.CController(cfg)
     v = rng.uniform(15.0, 22.0)
     vp = v + rng.normal()
     for k in range(steps):
@@ -186,7 +187,7 @@ def test_schedules_match_python(make):
     cfg = ControllerConfig(dt=0.1, horizon=12, human=Weights(1.0, 0.3, 1.0, 25.0, name="human"),
                            machine=Weights(1.0, 0.05, 1.0, 18.0, name="machine"),
                            constraints=Constraints(u_min=-3.0, u_max=1.5))
-    py, c = SharedController(cfg, make()), cb.CController(cfg, make())
+    py, c = SharedController(cfg, make(), backend="python"), cb.CController(cfg, make())
     v, vp, gap = 20.0, 21.0, 19.0
     latched = False
     for k in range(40):
@@ -224,7 +225,7 @@ def test_machine_without_authority(rng):
     cfg = ControllerConfig(dt=0.1, horizon=15, human=random_weights(rng, "human"),
                            machine=random_weights(rng, "machine"),
                            constraints=Constraints(u_min=-2, u_max=1, a_min=-2, a_max=1, gap_min=5.0))
-    py, c = SharedController(cfg, ConstantAuthority(1.0)), cb.CController(cfg, ConstantAuthority(1.0))
+    py, c = SharedController(cfg, ConstantAuthority(1.0), backend="python"), cb.CController(cfg, ConstantAuthority(1.0))
     a, b = py.step(0.0, 20, 19, 4.0, 0.3), c.step(0.0, 20, 19, 4.0, 0.3)
     assert a.status == b.status and _diff(a, b) < TOL and b.u == 0.3
     assert set(b.violated) == set(a.violated) and len(b.violated) > 0
@@ -246,8 +247,8 @@ def _struct(cfg=None):
 @pytest.mark.parametrize("field,value,expected", [
     ("dt", -1.0, "dt must lie in (0.0, inf), got -1.0"),
     ("dt", math.nan, "dt must be a finite real number, got nan"),
-    ("horizon", 1, "horizon must be an integer in [2, 128], got 1"),
-    ("horizon", 129, "horizon must be an integer in [2, 128], got 129"),
+    ("horizon", 1, f"horizon must be an integer in [2, {cb.MAX_HORIZON}], got 1"),
+    ("horizon", cb.MAX_HORIZON + 1, f"horizon must be an integer in [2, {cb.MAX_HORIZON}], got {cb.MAX_HORIZON + 1}"),
     ("human.r", 0.0, "human.r must lie in (0.0, inf), got 0.0"),
     ("human.q_v", -0.5, "human.q_v must lie in [0.0, inf), got -0.5"),
     ("machine.q_g_terminal", math.inf, "machine.q_g_terminal must be a finite real number, got inf"),
@@ -362,12 +363,11 @@ def test_snapshot_restore_is_bit_identical(rng):
 def test_fuzz_under_sanitizers(tmp_path):
     """The fuzz driver (random configs, inputs, call sequences) is clean under ASan and UBSan."""
     exe = tmp_path / "fuzz_core"
-    src = [str(cb.CORE_DIR / f) for f in ("fuzz_core.c", *cb.SOURCES)]
-    flags = ["-std=c99", "-O1", "-g", "-Wall", "-Wextra", "-Werror", "-fsanitize=address,undefined",
-             "-fno-omit-frame-pointer", "-fno-sanitize-recover=all"]
-    build = subprocess.run(["gcc", *flags, "-o", str(exe), *src, "-lm"], capture_output=True, text=True)
-    if build.returncode != 0:
-        pytest.skip(f"gcc cannot build with -fsanitize=address,undefined here: {build.stderr[-300:]}")
+    flags = ["-O1", "-g", "-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all"]
+    try:
+        build_core_program("fuzz_core.c", exe, flags)
+    except BuildError as err:
+        pytest.skip(f"gcc cannot build with -fsanitize=address,undefined here: {str(err)[-300:]}")
     run = subprocess.run([str(exe), "1000", "12"], capture_output=True, text=True, timeout=120,
                          env={"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "PATH": "/usr/bin:/bin"})
     if run.returncode != 0 and "LeakSanitizer does not work under ptrace" in run.stderr:
@@ -381,10 +381,7 @@ def test_fuzz_under_valgrind(tmp_path):
     """A shorter fuzz run under valgrind: 0 errors, 0 bytes definitely lost."""
     if shutil.which("valgrind") is None:
         pytest.skip("valgrind is not installed")
-    exe = tmp_path / "fuzz_core"
-    src = [str(cb.CORE_DIR / f) for f in ("fuzz_core.c", *cb.SOURCES)]
-    subprocess.run(["gcc", "-std=c99", "-O2", "-g", "-Wall", "-Wextra", "-Werror", "-o", str(exe), *src, "-lm"],
-                   check=True, capture_output=True)
+    exe = build_core_program("fuzz_core.c", tmp_path / "fuzz_core", ["-g"])
     run = subprocess.run(["valgrind", "--leak-check=full", "--error-exitcode=99", str(exe), "150", "5"],
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]

@@ -59,7 +59,7 @@ CONFIGS = [
 @pytest.mark.parametrize("name,cfg,sched", CONFIGS, ids=[c[0] for c in CONFIGS])
 def test_c_controller_equals_python_controller_step_by_step(name, cfg, sched, version):
     rng = np.random.default_rng(zlib.crc32(name.encode()))  # stable across processes
-    py = SharedController(cfg, sched())
+    py = SharedController(cfg, sched(), backend="python")   # the independent implementation
     fmu = _ctrl(version, cfg, sched())
     n = cfg.horizon - 1
     worst, active_steps = 0.0, 0
@@ -240,7 +240,8 @@ def test_takeover_request_input_equals_a_scheduled_takeover(version):
     """A rising takeover_request at t = 0.5 s: before it the controller plans without a takeover
     (it is not known in advance), from it on as DirectTakeover(0.5)."""
     cfg = ControllerConfig(dt=0.1, horizon=20)
-    before, after = SharedController(cfg, DirectTakeover(1e6)), SharedController(cfg, DirectTakeover(0.5))
+    before = SharedController(cfg, DirectTakeover(1e6), backend="python")
+    after = SharedController(cfg, DirectTakeover(0.5), backend="python")
     fmu = _ctrl(version, cfg, DirectTakeover(1e6))
     try:
         for k in range(12):

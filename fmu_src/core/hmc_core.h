@@ -57,6 +57,10 @@ extern "C" {
 #endif
 /* Largest number of controls K - 1 (HMC_MAX_HORIZON is also set by hmc_qp.h). */
 #define HMC_MAX_N (HMC_MAX_HORIZON - 1)
+/* HMC_MAX_HORIZON of the FMU builds (HMController, HumanDriver): their modelDescription.xml
+ * arrays hold HMC_FMU_MAX_HORIZON - 1 values, and hm_controller/ccore/build.py compiles them
+ * with -DHMC_MAX_HORIZON=HMC_FMU_MAX_HORIZON. */
+#define HMC_FMU_MAX_HORIZON 64
 
 /* ---- return codes ---------------------------------------------------------------------- */
 #define HMC_OK 0

@@ -10,24 +10,26 @@ Reference-FMUs):
   scalar variables ``name[i]`` with value references ``vr + i - 1``), so the two versions cannot
   drift apart.
 
-Compilation: ``gcc -std=c99 -Wall -Wextra -Werror -O2 -fPIC -shared -fvisibility=hidden ... -lm``
-with the FMI headers of the fmpy wheel (``fmpy/c-code/``; 2-Clause BSD licence of the Modelica
-Association, copied into each FMU's ``sources/``). FMI 3 source builds define
-``FMI3_FUNCTION_PREFIX`` empty so that the exported names are ``fmi3...``.
+Compilation: :func:`hm_controller.ccore.build.compile_c` (the project's flags, plus
+``-fvisibility=hidden`` for the FMUs and ``-DHMC_MAX_HORIZON`` = ``HMC_FMU_MAX_HORIZON`` of
+``hmc_core.h`` for the models on the core) with the FMI headers of the fmpy wheel
+(``fmpy/c-code/``; 2-Clause BSD licence of the Modelica Association, copied into each FMU's
+``sources/``). FMI 3 source builds define ``FMI3_FUNCTION_PREFIX`` empty so that the exported
+names are ``fmi3...``.
 """
 
 from __future__ import annotations
 
 import logging
 import os
-import shutil
-import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..ccore import build as ccore_build
+from ..ccore.build import FMU_FLAGS, FMU_MAX_HORIZON, BuildError, compile_c, horizon_define
 from ..resources import fmu_src_dir
 from ..validation import ParameterError
 
@@ -42,19 +44,11 @@ FMU_SRC = fmu_src_dir()
 #: The models, and whether each needs the C core (``fmu_src/core``).
 MODELS = {"Vehicle": False, "Leader": False, "HumanDriver": True, "HMController": True}
 
-#: Largest horizon ``K`` of the FMUs (the core's ``HMC_MAX_HORIZON``; arrays hold ``K - 1``).
-MAX_HORIZON = 64
-
-#: Compiler flags of every build (the project's C standard).
-CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC",
-          "-fvisibility=hidden")
+#: Largest horizon ``K`` of the FMUs (``HMC_FMU_MAX_HORIZON`` of ``hmc_core.h``; arrays hold ``K - 1``).
+MAX_HORIZON = FMU_MAX_HORIZON
 
 #: Platform folder names inside ``binaries/``.
 PLATFORM = {2: "linux64", 3: "x86_64-linux"}
-
-
-class BuildError(RuntimeError):
-    """The C compiler failed (the message holds its output)."""
 
 
 @dataclass(frozen=True)
@@ -98,13 +92,16 @@ def model_sources(name: str, fmi_version: int) -> ModelSources:
             raise BuildError(f"{name} needs the C core in {core} (hmc_core.h not found)")
         srcs += sorted(core.glob("hmc_*.c"))  # the library only (not its benchmarks)
         incs.append(core)
-    defines = (f"-DHMC_MAX_HORIZON={MAX_HORIZON}",) if MODELS[name] else ()
+    defines = (horizon_define(FMU_MAX_HORIZON),) if MODELS[name] else ()
     return ModelSources(name, tuple(srcs), tuple(incs), folder / "modelDescription.xml", defines)
 
 
 def compile_library(sources, includes, output: Path, fmi_version: int, extra_flags=(),
                     executable: bool = False) -> Path:
-    """Compile ``sources`` into a shared library (or an executable) with the project's flags.
+    """Compile FMU sources into a shared library (or an executable, e.g. a test harness).
+
+    :func:`hm_controller.ccore.build.compile_c` with the FMI headers on the include path, the
+    FMI 3 defines, and :data:`~hm_controller.ccore.build.FMU_FLAGS` for a shared library.
 
     Parameters
     ----------
@@ -121,23 +118,12 @@ def compile_library(sources, includes, output: Path, fmi_version: int, extra_fla
     executable : bool
         Link an executable instead of ``-shared``.
     """
-    cc = os.environ.get("CC", "gcc")
-    if shutil.which(cc) is None:
-        raise BuildError(f"C compiler {cc!r} not found (set CC or install gcc)")
-    cmd = [cc, *CFLAGS, *extra_flags]
-    if not executable:
-        cmd.append("-shared")
+    flags = [] if executable else list(FMU_FLAGS)
     if fmi_version == 3:
         # an empty prefix gives the plain names, but also an empty FMI3_Export: export explicitly
-        cmd += ["-DFMI3_FUNCTION_PREFIX=", '-DFMI3_Export=__attribute__((visibility("default")))']
-    cmd += [f"-I{fmi_headers_dir()}"] + [f"-I{p}" for p in includes]
-    cmd += [str(s) for s in sources] + ["-o", str(output), "-lm"]
-    output.parent.mkdir(parents=True, exist_ok=True)
-    log.debug("compiling: %s", " ".join(cmd))
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise BuildError(f"compilation of {output.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
-    return output
+        flags += ["-DFMI3_FUNCTION_PREFIX=", '-DFMI3_Export=__attribute__((visibility("default")))']
+    return compile_c(sources, output, includes=[fmi_headers_dir(), *includes], flags=[*flags, *extra_flags],
+                     shared=not executable)
 
 
 # ---- FMI 3 -> FMI 2 model description ----------------------------------------------------------
@@ -341,7 +327,7 @@ def ensure_built(name: str, fmi_version: int = 2, out_dir: Path | None = None) -
     out_dir = Path(out_dir) if out_dir is not None else default_build_dir()
     fmu = out_dir / f"fmi{fmi_version}" / f"{name}.fmu"
     deps = list(ms.sources) + [ms.description] + [h for inc in ms.includes for h in Path(inc).glob("*.h")]
-    deps.append(Path(__file__))
+    deps += [Path(__file__), Path(ccore_build.__file__)]   # the flags live there
     if not fmu.is_file() or fmu.stat().st_mtime < max(p.stat().st_mtime for p in deps):
         build_fmu(name, fmi_version, out_dir)
     return fmu

@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..ccore.params import controller_params, driver_params, schedule_params
 from ..controller import ControllerConfig, shift_plan
 from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
                          LinearGradient)
@@ -57,83 +58,11 @@ log = logging.getLogger(__name__)
 
 COUPLINGS = ("sequential", "jacobi")
 
-#: Width [s] of the ramp that emulates a step of ``alpha_h`` with the linear-gradient schedule.
-_STEP_RAMP = 1e-13
-#: Tolerance of DirectTakeover's comparison ``t >= t_takeover - 1e-12`` [s].
-_DIRECT_TOL = 1e-12
-
-
-def _inner_params(sched: AuthoritySchedule) -> dict:
-    """Core parameters of a constant, direct, linear (or Case 1 step) schedule."""
-    from ..sim.scenarios import StepTakeover
-    if isinstance(sched, ConstantAuthority):
-        return {"schedule": 0, "alpha_h_const": sched.value}
-    if isinstance(sched, DirectTakeover):
-        return {"schedule": 1, "t_takeover": sched.t_takeover}
-    if isinstance(sched, LinearGradient):
-        return {"schedule": 2, "t_takeover": sched.t_takeover, "ramp_time": sched.ramp_time,
-                "ramp_start": sched.start, "ramp_end": sched.end}
-    if isinstance(sched, StepTakeover):
-        # alpha_h = value for t >= t_takeover - 1e-12, else 0: a ramp that ends exactly there
-        t_to = sched._direct.t_takeover
-        return {"schedule": 2, "t_takeover": t_to - _DIRECT_TOL - _STEP_RAMP, "ramp_time": _STEP_RAMP,
-                "ramp_start": 0.0, "ramp_end": sched.value}
-    raise ParameterError(f"schedule {sched!r} has no FMU equivalent (constant, direct, linear, "
-                         f"gap-aware and Case 1's step are supported)")
-
-
-def schedule_params(sched: AuthoritySchedule) -> dict:
-    """``HMController`` parameters of an authority schedule object (:mod:`hm_controller.schedules`)."""
-    if isinstance(sched, GapAwareAuthority):
-        inner = _inner_params(sched.inner)
-        out = {k: v for k, v in inner.items() if k != "schedule"}
-        out.update(schedule=3, schedule_inner=inner["schedule"], cap=sched.cap,
-                   gap_threshold=sched.gap_threshold, release_time=sched.release_time)
-        return out
-    return _inner_params(sched)
-
-
-def _weights(prefix: str, w) -> dict:
-    return {f"{prefix}_q_v": w.q_v, f"{prefix}_q_g": w.q_g, f"{prefix}_r": w.r, f"{prefix}_gap_ref": w.gap_ref,
-            f"{prefix}_q_v_terminal": -1.0 if w.q_v_terminal is None else w.q_v_terminal,
-            f"{prefix}_q_g_terminal": -1.0 if w.q_g_terminal is None else w.q_g_terminal}
-
-
-def controller_params(cfg: ControllerConfig, sched: AuthoritySchedule, vehicle_length: float,
-                      plan_init=None) -> dict:
-    """``HMController`` parameters: ``dt`` [s], horizon, weights, constraints, schedule, ``L`` [m]."""
-    if cfg.horizon > MAX_HORIZON:
-        raise ParameterError(f"horizon must be at most {MAX_HORIZON} for the FMUs, got {cfg.horizon}")
-    c = cfg.constraints
-    p = {"dt": cfg.dt, "horizon": cfg.horizon, "vehicle_length": vehicle_length,
-         "u_min": c.u_min, "u_max": c.u_max, "a_min": c.a_min, "a_max": c.a_max, "gap_min": c.gap_min,
-         "v_min": c.v_min, "v_max": c.v_max, "soft_penalty": c.soft_penalty}
-    p.update(_weights("human", cfg.human))
-    p.update(_weights("machine", cfg.machine))
-    p.update(schedule_params(sched))
-    if plan_init is not None:
-        buf = np.zeros(MAX_HORIZON - 1)
-        buf[:cfg.horizon - 1] = plan_init
-        p["plan_init"] = buf
-    return p
-
 
 def vehicle_params(veh: VehicleModel, x0: float, v0: float) -> dict:
     """``Vehicle`` parameters from a :class:`~hm_controller.sim.vehicles.VehicleModel`."""
     return {"dt": veh.dt, "tau_a": veh.tau_a, "a_min": veh.a_min, "a_max": veh.a_max, "x0": x0, "v0": v0,
             "a0": 0.0, "n_substeps": 1}
-
-
-def driver_params(kind: str, reaction_delay: float, cfg: ControllerConfig, vehicle_length: float, idm) -> dict:
-    """``HumanDriver`` parameters (``kind`` ``"mpc"`` or ``"idm"``)."""
-    if kind not in ("mpc", "idm"):
-        raise ParameterError(f"driver kind must be mpc or idm for the HumanDriver FMU, got {kind!r}")
-    p = {"dt": cfg.dt, "kind": 0 if kind == "mpc" else 1, "reaction_delay": reaction_delay,
-         "vehicle_length": vehicle_length, "horizon": cfg.horizon,
-         "idm_v0": idm.v0, "idm_T": idm.T, "idm_a": idm.a, "idm_b": idm.b, "idm_s0": idm.s0,
-         "idm_delta": idm.delta}
-    p.update(_weights("human", cfg.human))
-    return p
 
 
 def leader_params(profile: SpeedProfile, dt: float) -> dict:

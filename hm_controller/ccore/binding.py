@@ -1,61 +1,58 @@
-"""ctypes binding of the C core of the shared controller (``fmu_src/core``, the HMController FMU).
+"""ctypes binding of the C core of the shared controller (``fmu_src/core``).
 
 Two layers, as in FMPy: a literal mirror of ``hmc_core.h`` (``HmcConfig``, ``HmcResult``, the
 function prototypes in :func:`load_library`) and a Pythonic layer (:class:`CController`,
 :func:`human_rollout`, :func:`human_first_command`) that takes the Python objects of
 :mod:`hm_controller` and raises :class:`~hm_controller.validation.ParameterError` with the C
-core's message on bad input.
+core's message on bad input. :class:`CController` is also the ``"c"`` backend of
+:class:`hm_controller.controller.SharedController` (:meth:`CController.step_alpha`).
 
-The library is compiled on first use with
-``gcc -std=c99 -O2 -Wall -Wextra -Werror -fPIC -shared ... -lm`` into a cache directory
-(``$HMCACC_CACHE_DIR`` or ``~/.cache/hmcacc``), named by a hash of the sources and flags, so an
-unchanged source tree reuses the build.
+The library is compiled on first use by :func:`hm_controller.ccore.build.build_core_library`
+(the project's flags, a cache named by a hash of sources and flags); the structures are laid
+out for ``HMC_MAX_HORIZON`` as read from ``hmc_core.h``
+(:data:`~hm_controller.ccore.build.MAX_HORIZON`), and :func:`load_library` checks that the
+library was built with it (``hmc_max_horizon()``).
 """
 
 from __future__ import annotations
 
 import ctypes as ct
-import hashlib
 import logging
 import math
-import os
-import shutil
-import subprocess
-import tempfile
 import weakref
 from dataclasses import dataclass, field
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
 from ..controller import ControllerConfig, StepResult
 from ..params import Constraints, Weights
 from ..resources import core_dir
-from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
-                         LinearGradient)
-from ..validation import ParameterError
+from ..schedules import AuthoritySchedule, ConstantAuthority
+from ..validation import ParameterError, check_array, check_finite
+from .build import CORE_SOURCES, MAX_HORIZON, BuildError, build_core_library, header_macros
+from .params import schedule_fields, weight_fields
 
-__all__ = ["CORE_DIR", "CFLAGS", "MAX_HORIZON", "build_library", "load_library", "CController",
-           "CStepResult", "CoreError", "human_rollout", "human_first_command", "config_struct",
-           "check_config", "STATUS_NAMES"]
+__all__ = ["CORE_DIR", "MAX_HORIZON", "load_library", "CController", "CStepResult", "CoreError",
+           "human_rollout", "human_first_command", "config_struct", "check_config", "STATUS_NAMES",
+           "core_unavailable"]
 
 log = logging.getLogger(__name__)
 
 #: Directory of the C sources.
 CORE_DIR = core_dir()
-#: Compiler flags of the shared library (the project's C standard).
-CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared")
-#: HMC_MAX_HORIZON the structures below are laid out for.
-MAX_HORIZON = 128
+SOURCES = CORE_SOURCES
 MAX_N = MAX_HORIZON - 1
-SOURCES = ("hmc_core.c", "hmc_qp.c", "hmc_schedule.c")
-HEADERS = ("hmc_core.h", "hmc_qp.h", "hmc_internal.h")
 
-#: hmc_result.status -> the names of hm_controller.qp.
-STATUS_NAMES = {0: "optimal", 1: "softened", 2: "fallback"}
-_ERR_NAMES = {-1: "HMC_ERR_PARAM", -2: "HMC_ERR_INPUT", -3: "HMC_ERR_NUMERIC", -4: "HMC_ERR_STATE"}
-MSG_LEN = 256
+_MACROS = header_macros()
+#: hmc_result.status (``HMC_STATUS_*``) -> the names of hm_controller.qp.
+STATUS_NAMES = {_MACROS["HMC_STATUS_OPTIMAL"]: "optimal", _MACROS["HMC_STATUS_SOFTENED"]: "softened",
+                _MACROS["HMC_STATUS_FALLBACK"]: "fallback"}
+_SOFTENED = _MACROS["HMC_STATUS_SOFTENED"]
+_ERR_NAMES = {_MACROS[k]: k for k in ("HMC_ERR_PARAM", "HMC_ERR_INPUT", "HMC_ERR_NUMERIC", "HMC_ERR_STATE")}
+_BAD_INPUT = (_MACROS["HMC_ERR_PARAM"], _MACROS["HMC_ERR_INPUT"])
+MSG_LEN = _MACROS["HMC_MSG_LEN"]
+_NAME_LEN = 32
 
 
 class CoreError(RuntimeError):
@@ -101,63 +98,8 @@ class HmcResult(ct.Structure):
                 ("slack_v", ct.c_double)]
 
 
-SCHED_CONSTANT, SCHED_DIRECT, SCHED_LINEAR, SCHED_GAP_AWARE = 0, 1, 2, 3
-
-
-def _source_hash(flags) -> str:
-    h = hashlib.sha256()
-    for name in SOURCES + HEADERS:
-        h.update(name.encode())
-        h.update((CORE_DIR / name).read_bytes())
-    h.update(" ".join(flags).encode())
-    return h.hexdigest()[:16]
-
-
-def _cache_dir() -> Path:
-    env = os.environ.get("HMCACC_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "hmcacc"
-
-
-def build_library(extra_flags=(), force: bool = False) -> Path:
-    """Compile the core into a shared library in the cache directory and return its path.
-
-    Parameters
-    ----------
-    extra_flags : sequence of str
-        More compiler flags (e.g. ``-fsanitize=address``); they enter the cache key.
-    force : bool
-        Rebuild even if a library for these sources and flags exists.
-
-    Raises
-    ------
-    CoreError
-        If gcc is missing or the compilation fails (its output is in the message).
-    """
-    flags = tuple(CFLAGS) + tuple(extra_flags)
-    out_dir = _cache_dir()
-    out = out_dir / f"libhmc_core-{_source_hash(flags)}.so"
-    if out.exists() and not force:
-        return out
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        raise CoreError("gcc not found: the C core cannot be compiled")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=out.stem + ".", suffix=".tmp", dir=out_dir)
-    os.close(fd)
-    cmd = [gcc, *flags, "-o", tmp, *(str(CORE_DIR / s) for s in SOURCES), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        os.unlink(tmp)
-        raise CoreError(f"compiling the C core failed ({' '.join(cmd)}):\n{proc.stderr}")
-    os.replace(tmp, out)          # atomic: concurrent builders never see a partial file
-    log.info("built %s", out)
-    return out
-
-
-@lru_cache(maxsize=None)
-def load_library(path: str | None = None) -> ct.CDLL:
-    """Load (building if needed) the core and declare its prototypes."""
-    lib = ct.CDLL(str(path or build_library()))
+def _declare(lib: ct.CDLL) -> ct.CDLL:
+    """Declare the prototypes of ``hmc_core.h`` on a loaded library."""
     D, I, P = ct.c_double, ct.c_int, ct.POINTER
     dp, cp, sz = P(D), ct.c_char_p, ct.c_size_t
     lib.hmc_max_horizon.restype = I
@@ -169,7 +111,6 @@ def load_library(path: str | None = None) -> ct.CDLL:
     lib.hmc_controller_destroy.argtypes = [ct.c_void_p]
     lib.hmc_controller_reset.argtypes = [ct.c_void_p]
     lib.hmc_controller_copy.argtypes = [ct.c_void_p, ct.c_void_p]
-    lib.hmc_controller_set_takeover.argtypes = [ct.c_void_p, D]
     lib.hmc_step.argtypes = [ct.c_void_p, D, D, D, D, D, I, dp, P(HmcResult)]
     lib.hmc_step_alpha.argtypes = [ct.c_void_p, D, D, D, D, D, I, dp, dp, P(HmcResult)]
     lib.hmc_last_error.argtypes = [ct.c_void_p]
@@ -180,57 +121,62 @@ def load_library(path: str | None = None) -> ct.CDLL:
     lib.hmc_violated_name.argtypes = [ct.c_void_p, I, cp, sz]
     lib.hmc_human_rollout.argtypes = [D, I, P(HmcWeights), dp, D, D, dp, D, dp, dp, dp, cp, sz]
     lib.hmc_human_first_command.argtypes = [D, I, P(HmcWeights), dp, D, D, dp, D, dp, cp, sz]
-    if lib.hmc_max_horizon() != MAX_HORIZON:
-        raise CoreError(f"C core built with HMC_MAX_HORIZON={lib.hmc_max_horizon()}, binding expects {MAX_HORIZON}")
     return lib
+
+
+@lru_cache(maxsize=None)
+def load_library(path: str | None = None) -> ct.CDLL:
+    """Load (building if needed) the core and declare its prototypes.
+
+    Raises
+    ------
+    BuildError
+        If there is no compiler or the compilation fails.
+    CoreError
+        If the library was built with another ``HMC_MAX_HORIZON`` than the header's.
+    """
+    lib = _declare(ct.CDLL(str(path or build_core_library())))
+    if lib.hmc_max_horizon() != MAX_HORIZON:
+        raise CoreError(f"C core built with HMC_MAX_HORIZON={lib.hmc_max_horizon()}, hmc_core.h says {MAX_HORIZON}")
+    return lib
+
+
+@lru_cache(maxsize=None)
+def core_unavailable() -> str | None:
+    """Why the C core cannot be used in this process (``None`` if it builds and loads).
+
+    Tried once per process; the reason is e.g. a missing compiler or a failed build.
+    """
+    try:
+        load_library()
+    except (BuildError, CoreError, OSError) as err:
+        return f"{type(err).__name__}: {str(err).splitlines()[0]}"
+    return None
 
 
 # --- Pythonic layer -------------------------------------------------------------------------------
 def _raise(rc: int, msg: str, where: str):
-    if rc in (-1, -2):
+    if rc in _BAD_INPUT:
         raise ParameterError(msg)
     raise CoreError(f"{where}: {_ERR_NAMES.get(rc, rc)}: {msg}")
 
 
-def _weights(w: Weights) -> HmcWeights:
-    qvK = w.q_v if w.q_v_terminal is None else w.q_v_terminal
-    qgK = w.q_g if w.q_g_terminal is None else w.q_g_terminal
-    return HmcWeights(w.q_v, w.q_g, w.r, w.gap_ref, qvK, qgK)
-
-
-def _base_schedule(s: AuthoritySchedule, sc: HmcScheduleConfig, inner: bool) -> int:
-    if isinstance(s, ConstantAuthority):
-        sc.alpha_h = s.value
-        return SCHED_CONSTANT
-    if isinstance(s, DirectTakeover):
-        sc.t_takeover = s.t_takeover
-        return SCHED_DIRECT
-    if isinstance(s, LinearGradient):
-        sc.t_takeover, sc.ramp_time, sc.start, sc.end = s.t_takeover, s.ramp_time, s.start, s.end
-        return SCHED_LINEAR
-    where = "the inner schedule of GapAwareAuthority" if inner else "schedule"
-    raise ParameterError(f"{where} must be ConstantAuthority, DirectTakeover or LinearGradient for the "
-                         f"C core, got {type(s).__name__}")
-
-
 def config_struct(config: ControllerConfig, schedule: AuthoritySchedule | None = None) -> HmcConfig:
-    """The ``hmc_config`` of a Python configuration and schedule (default constant ``alpha_h = 0``)."""
+    """The ``hmc_config`` of a Python configuration and schedule (default constant ``alpha_h = 0``).
+
+    Weights and schedule are translated by :func:`hm_controller.ccore.params.weight_fields` and
+    :func:`~hm_controller.ccore.params.schedule_fields`.
+    """
     if not isinstance(config, ControllerConfig):
         raise ParameterError(f"config must be a ControllerConfig, got {type(config).__name__}")
     cfg = HmcConfig()
     load_library().hmc_config_default(ct.byref(cfg))
     cfg.dt, cfg.horizon = config.dt, config.horizon
-    cfg.human, cfg.machine = _weights(config.human), _weights(config.machine)
+    cfg.human, cfg.machine = HmcWeights(**weight_fields(config.human)), HmcWeights(**weight_fields(config.machine))
     c: Constraints = config.constraints
     cfg.cons = HmcConstraints(c.u_min, c.u_max, c.a_min, c.a_max, c.gap_min, c.v_min, c.v_max, c.soft_penalty)
-    sched = ConstantAuthority(0.0) if schedule is None else schedule
-    sc = cfg.schedule
-    if isinstance(sched, GapAwareAuthority):
-        sc.kind = SCHED_GAP_AWARE
-        sc.inner_kind = _base_schedule(sched.inner, sc, True)
-        sc.cap, sc.gap_threshold, sc.release_time = sched.cap, sched.gap_threshold, sched.release_time
-    else:
-        sc.kind = _base_schedule(sched, sc, False)
+    for key, value in schedule_fields(ConstantAuthority(0.0) if schedule is None else schedule).items():
+        setattr(cfg.schedule, key, value)
     return cfg
 
 
@@ -257,10 +203,14 @@ def _dptr(a: np.ndarray):
 
 
 def _vector(name: str, value, n: int) -> np.ndarray:
+    """``value`` as a contiguous float vector of length ``n`` (finiteness is the caller's check)."""
     arr = np.ascontiguousarray(np.asarray(value, dtype=float).reshape(-1))
     if arr.size != n:
         raise ParameterError(f"{name} must have length {n}, got length {arr.size}")
     return arr
+
+
+_F64 = np.dtype(np.float64)
 
 
 class CController:
@@ -269,9 +219,11 @@ class CController:
     Parameters
     ----------
     config : ControllerConfig
-        Weights, horizon ``K`` (<= 128), interval [s] and constraints.
+        Weights, horizon ``K`` (<= :data:`MAX_HORIZON`), interval [s] and constraints.
     schedule : AuthoritySchedule, optional
-        A constant, direct, linear or gap-aware (around one of those) schedule.
+        The schedule of :meth:`step` (run by the C core): see
+        :func:`hm_controller.ccore.params.schedule_fields`. :meth:`step_alpha` takes the
+        authority sequence instead.
     qp_max_iter : int
         Active-set iteration limit per QP (0: the default; small values force the softened and
         fallback paths).
@@ -281,7 +233,7 @@ class CController:
                  qp_max_iter: int = 0):
         self._lib = lib = load_library()
         self.config = config
-        self.n = config.horizon - 1
+        self.n = n = config.horizon - 1
         self._cfg = config_struct(config, schedule)
         self._cfg.qp_max_iter = int(qp_max_iter)
         buf = ct.create_string_buffer(MSG_LEN)
@@ -290,21 +242,23 @@ class CController:
             raise ParameterError(buf.value.decode())
         self._ptr = ptr
         self._finalizer = weakref.finalize(self, lib.hmc_controller_destroy, ptr)
-        self._res = HmcResult()
-        self._res_ref = ct.byref(self._res)
+        self._res = res = HmcResult()
+        self._res_ref = ct.byref(res)
+        self._step_fn = lib.hmc_step_alpha
         # input buffers with their pointers made once (ctypes' data_as costs microseconds)
-        self._pv, self._av = np.empty(self.n), np.empty(self.n)
+        self._pv, self._av = np.empty(n), np.empty(n)
         self._pv_ptr, self._av_ptr = _dptr(self._pv), _dptr(self._av)
+        self._name_buf = ct.create_string_buffer(_NAME_LEN)
+        # one view of the result's arrays (plan .. states_gap are consecutive doubles)
+        first, last = HmcResult.plan.offset, HmcResult.states_gap.offset + HmcResult.states_gap.size
+        self._arrays = np.ctypeslib.as_array((ct.c_double * ((last - first) // 8)).from_buffer(res, first))
+        at = (lambda f: (f.offset - first) // 8)  # noqa: E731
+        self._at = (at(HmcResult.plan), at(HmcResult.machine_plan), at(HmcResult.human_plan),
+                    at(HmcResult.states_dv))
 
     def reset(self) -> None:
         """Forget warm start, cache and the schedule's latch."""
         self._lib.hmc_controller_reset(self._ptr)
-
-    def set_takeover(self, t_takeover: float) -> None:
-        """Move the schedule's takeover time [s]."""
-        rc = self._lib.hmc_controller_set_takeover(self._ptr, float(t_takeover))
-        if rc:
-            _raise(rc, self._lib.hmc_last_error(self._ptr).decode(), "hmc_controller_set_takeover")
 
     def snapshot(self) -> bytes:
         """The whole controller state as bytes (what the FMU's get-state copies)."""
@@ -318,40 +272,67 @@ class CController:
                                  f"of length {len(state) if hasattr(state, '__len__') else '?'}")
         ct.memmove(self._ptr, bytes(state), size)
 
-    def _names(self, count, name) -> tuple:
-        buf = ct.create_string_buffer(32)
+    def _names(self, count: int, name) -> tuple:
+        buf, ptr = self._name_buf, self._ptr
         out = []
-        for i in range(count(self._ptr)):
-            name(self._ptr, i, buf, 32)
+        for i in range(count):
+            name(ptr, i, buf, _NAME_LEN)
             out.append(buf.value.decode())
         return tuple(out)
 
     def active_names(self) -> tuple:
         """Names of the constraints active at the last step (as ``hm_controller.qp``)."""
-        return self._names(self._lib.hmc_active_count, self._lib.hmc_active_name)
+        return self._names(self._lib.hmc_active_count(self._ptr), self._lib.hmc_active_name)
 
     def violated_names(self) -> tuple:
         """Names of the constraints the last step's prediction violates (beyond 1e-7)."""
-        return self._names(self._lib.hmc_violated_count, self._lib.hmc_violated_name)
+        return self._names(self._lib.hmc_violated_count(self._ptr), self._lib.hmc_violated_name)
+
+    def _load(self, buf: np.ndarray, ptr, value, name: str):
+        """Copy an input vector into its buffer and return the buffer's pointer.
+
+        A float vector of length ``n`` is copied as it is (the core then checks that it is finite,
+        with the message of :func:`~hm_controller.validation.check_array`); anything else goes
+        through :func:`~hm_controller.validation.check_array` first.
+        """
+        if value is None:
+            return None
+        if type(value) is not np.ndarray or value.dtype != _F64 or value.shape != buf.shape:
+            value = check_array(name, value, self.n)
+        buf[:] = value
+        return ptr
 
     def step_raw(self, t, speed, pred_speed, gap, u_driver=None, preview=None, alpha=None) -> HmcResult:
-        """One step returning the raw ``hmc_result`` (no copies; for benchmarks).
+        """One step returning the raw ``hmc_result`` (no copies; overwritten by the next step).
 
-        ``alpha`` (K-1 values in [0, 1]) overrides the schedule (``hmc_step_alpha``).
+        ``alpha`` (K-1 values in [0, 1]) overrides the schedule (``hmc_step_alpha``). The scalar
+        inputs must be real numbers (the core refuses non-finite ones).
         """
-        pv = av = None
-        if preview is not None:
-            self._pv[:] = _vector("preview", preview, self.n)
-            pv = self._pv_ptr
-        if alpha is not None:
-            self._av[:] = _vector("alpha_h", alpha, self.n)
-            av = self._av_ptr
+        pv = self._load(self._pv, self._pv_ptr, preview, "preview")
+        av = self._load(self._av, self._av_ptr, alpha, "alpha_h")
         have = u_driver is not None
-        rc = self._lib.hmc_step_alpha(self._ptr, float(t), float(speed), float(pred_speed), float(gap),
-                                      float(u_driver) if have else 0.0, int(have), pv, av, self._res_ref)
+        rc = self._step_fn(self._ptr, t, speed, pred_speed, gap, u_driver if have else 0.0, have, pv, av,
+                           self._res_ref)
         if rc:
             _raise(rc, self._lib.hmc_last_error(self._ptr).decode(), "hmc_step")
         return self._res
+
+    def _result(self, alphas=None) -> CStepResult:
+        """The last step's :class:`CStepResult` (copies of the result arrays)."""
+        r, n, lib = self._res, self.n, self._lib
+        block = self._arrays.copy()
+        i_plan, i_um, i_uh, i_dv = self._at
+        states = block[i_dv:i_dv + 2 * MAX_HORIZON].reshape(2, MAX_HORIZON)[:, :n + 1].T
+        status = r.status
+        return CStepResult(
+            u_m=r.u_m, u_h_pred=r.u_h_pred, u_driver=r.u_driver, u=r.u, alpha_h=r.alpha_h,
+            plan=block[i_plan:i_plan + n], machine_plan=block[i_um:i_um + n],
+            human_plan=block[i_uh:i_uh + n], states=states, status=STATUS_NAMES[status],
+            active=self._names(r.n_active, lib.hmc_active_name) if r.n_active else (),
+            violated=self._names(r.n_violated, lib.hmc_violated_name) if r.n_violated else (),
+            alphas=np.array(np.ctypeslib.as_array(r.alphas)[:n]) if alphas is None else alphas,
+            iterations=r.iterations,
+            slacks={"a": r.slack_a, "gap": r.slack_gap, "v": r.slack_v} if status == _SOFTENED else {})
 
     def step(self, t: float, speed: float, pred_speed: float, gap: float, u_driver: float | None = None,
              preview=None, alpha=None) -> CStepResult:
@@ -359,17 +340,37 @@ class CController:
 
         ``alpha`` (K-1 values [-]) replaces the schedule's authority sequence for this step.
         """
-        r = self.step_raw(t, speed, pred_speed, gap, u_driver, preview, alpha)
-        n = self.n
-        states = np.column_stack([np.ctypeslib.as_array(r.states_dv)[:n + 1],
-                                  np.ctypeslib.as_array(r.states_gap)[:n + 1]])
-        arr = (lambda a: np.array(np.ctypeslib.as_array(a)[:n]))
-        slacks = {"a": r.slack_a, "gap": r.slack_gap, "v": r.slack_v} if r.status == 1 else {}
-        return CStepResult(u_m=r.u_m, u_h_pred=r.u_h_pred, u_driver=r.u_driver, u=r.u, alpha_h=r.alpha_h,
-                           plan=arr(r.plan), machine_plan=arr(r.machine_plan), human_plan=arr(r.human_plan),
-                           states=states, status=STATUS_NAMES[r.status], active=self.active_names(),
-                           violated=self.violated_names(), alphas=arr(r.alphas), iterations=r.iterations,
-                           slacks=slacks)
+        t, speed = check_finite("t", t), check_finite("speed", speed)
+        pred_speed, gap = check_finite("pred_speed", pred_speed), check_finite("gap", gap)
+        u_driver = None if u_driver is None else check_finite("u_driver", u_driver)
+        self.step_raw(t, speed, pred_speed, gap, u_driver, preview, alpha)
+        return self._result()
+
+    def step_alpha(self, t: float, speed: float, pred_speed: float, gap: float, u_driver: float | None,
+                   preview, alpha: np.ndarray) -> CStepResult:
+        """One step with the authority sequence ``alpha`` [-] (K-1 values in [0, 1]).
+
+        The ``"c"`` backend of :class:`hm_controller.controller.SharedController`, whose Python
+        schedule gives ``alpha``: ``t``, ``speed``, ``pred_speed`` and ``gap`` are finite floats
+        already (the core checks them again); ``alpha`` is returned as the result's ``alphas``.
+        Bad inputs raise the errors of the Python backend, in its order (``preview`` before
+        ``u_driver``).
+        """
+        pv = self._load(self._pv, self._pv_ptr, preview, "preview")
+        if u_driver is not None:
+            try:
+                u_driver = check_finite("u_driver", u_driver)
+            except ParameterError:
+                if pv is not None:
+                    check_array("preview", self._pv, self.n)
+                raise
+        av = self._load(self._av, self._av_ptr, alpha, "alpha_h")
+        have = u_driver is not None
+        rc = self._step_fn(self._ptr, t, speed, pred_speed, gap, u_driver if have else 0.0, have, pv, av,
+                           self._res_ref)
+        if rc:
+            _raise(rc, self._lib.hmc_last_error(self._ptr).decode(), "hmc_step")
+        return self._result(alpha)
 
 
 def _human_args(dt, horizon, weights: Weights, alpha_h, U_m):
@@ -384,7 +385,7 @@ def _human_args(dt, horizon, weights: Weights, alpha_h, U_m):
     n = K - 1
     a = np.asarray(alpha_h, dtype=float)
     alpha = np.full(n, float(a)) if a.ndim == 0 else _vector("alpha_h", a, n)
-    return float(dt), K, _weights(weights), np.ascontiguousarray(alpha), _vector("U_m", U_m, n)
+    return float(dt), K, HmcWeights(**weight_fields(weights)), np.ascontiguousarray(alpha), _vector("U_m", U_m, n)
 
 
 def human_rollout(dt: float, horizon: int, weights: Weights, alpha_h, state, U_m, gap_ref: float | None = None,
@@ -396,7 +397,7 @@ def human_rollout(dt: float, horizon: int, weights: Weights, alpha_h, state, U_m
     dt : float
         Interval [s].
     horizon : int
-        ``K`` in [2, 128].
+        ``K`` in [2, :data:`MAX_HORIZON`].
     weights : Weights
         Human weights; ``gap_ref`` [m] is used unless ``gap_ref`` is given.
     alpha_h : float or array_like (K-1,)
