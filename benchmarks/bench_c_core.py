@@ -7,19 +7,21 @@ the gap and the speed):
 
 * ``new_alpha_active``: a linear-gradient takeover, so the authority sequence changes every step
   (Theorem 1 recursion, condensation, Cholesky factor every step), with constraints active. The
-  issue's target: median <= 20 us at ``K = 30``.
+  target: median <= 20 us at ``K = 30``.
 * ``new_alpha_mild``: the same with milder braking (about one active constraint).
 * ``same_alpha_active``: constant ``alpha_h = 0.3`` (cached condensation), constraints active.
 * ``new_alpha_free``: linear gradient, no constraint.
 
 Measured three ways:
 
-1. ``C``: ``bench_core.c`` compiled with the core's flags (``-O2``), timing ``hmc_step`` alone;
-2. ``C via ctypes``: :class:`hm_controller.fmu.core_binding.CController.step_raw` on the inputs
+1. ``C``: ``bench_core.c`` compiled with the core's flags (``-O2``,
+   :func:`hm_controller.ccore.build.build_core_program`), timing ``hmc_step`` alone;
+2. ``C via ctypes``: :class:`hm_controller.ccore.binding.CController.step_raw` on the inputs
    of the same closed loop, interleaved with the Python step (so with the caches the Python step
    leaves behind) and back to back (adds only the ctypes call cost, about what fmpy adds to an
    FMU call);
-3. ``Python``: :meth:`hm_controller.controller.SharedController.step` on the same inputs.
+3. ``Python``: :meth:`hm_controller.controller.SharedController.step` (``backend="python"``) on
+   the same inputs.
 
 Medians; the C-only run is repeated (``--repeat``) and the smallest median per scenario is
 kept, since other processes on a shared machine only ever add time. The ratios (measured side
@@ -30,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -43,11 +44,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, LinearGradient,  # noqa: E402
                            SharedController, Weights)
-from hm_controller.fmu import core_binding as cb  # noqa: E402
+from hm_controller.ccore import binding as cb  # noqa: E402
+from hm_controller.ccore.build import build_core_program  # noqa: E402
 
 __all__ = ["run_c_bench", "closed_loop_inputs", "time_python_and_ctypes", "main", "TARGET_US"]
 
-#: Issue 5's target for the median step at K = 30, new alpha every step, constraints active [us].
+#: Target for the median step at K = 30, new alpha every step, constraints active [us].
 TARGET_US = 20.0
 BRAKE = {"new_alpha_active": -2.5, "new_alpha_mild": -1.6, "same_alpha_active": -2.5, "new_alpha_free": -0.5}
 
@@ -66,14 +68,8 @@ def _config(K: int, scenario: str):
 
 def run_c_bench(K: int, steps: int) -> str:
     """Compile and run ``bench_core.c``; return its output."""
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        raise RuntimeError("gcc not found")
     with tempfile.TemporaryDirectory() as tmp:
-        exe = Path(tmp) / "bench_core"
-        src = [str(cb.CORE_DIR / f) for f in ("bench_core.c", *cb.SOURCES)]
-        flags = [f for f in cb.CFLAGS if f not in ("-fPIC", "-shared")]
-        subprocess.run([gcc, *flags, "-o", str(exe), *src, "-lm"], check=True)
+        exe = build_core_program("bench_core.c", Path(tmp) / "bench_core")
         out = subprocess.run([str(exe), str(K), str(steps)], check=True, capture_output=True, text=True)
     return out.stdout
 
@@ -100,7 +96,7 @@ def closed_loop_inputs(K: int, scenario: str, steps: int):
 def time_python_and_ctypes(K: int, scenario: str, steps: int) -> dict:
     """Median step times [us] of Python and of the C core via ctypes on identical inputs."""
     cfg, make, inputs = closed_loop_inputs(K, scenario, steps)
-    py, c = SharedController(cfg, make()), cb.CController(cfg, make())
+    py, c = SharedController(cfg, make(), backend="python"), cb.CController(cfg, make())
     tp, tc, active, worst = [], [], [], 0.0
     for t, v, vp, gap, prev in inputs:
         t0 = time.perf_counter()

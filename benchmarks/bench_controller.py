@@ -1,6 +1,7 @@
-"""Benchmark of one SharedController step (issue 2 item 8), with cvxpy and DAQP on the same QPs.
+"""Benchmark of one SharedController step per backend (C core, Python), with cvxpy and DAQP on the same QPs.
 
-Cases, each at horizon ``K = 30`` and ``K = 100``:
+Cases, each at horizon ``K = 30`` and ``K = 100``, timed through :meth:`SharedController.step`
+(so the Python wrapper of the C backend counts):
 
 (a) ``alpha`` unchanged from the previous step (constant schedule), constraints configured but
     inactive: the cached factorisation / DAQP workspace is reused;
@@ -13,11 +14,13 @@ are also solved by cvxpy with Parameters (DPP, one compiled problem, Clarabel): 
 bounds are Parameters, and in (b) the Hessian factor and constraint matrix as well,
 and by a cold ``daqp.solve`` call, so the ratios compare like with like. Medians
 over repeated steps; run it on a quiet machine, the ratios matter more than the absolute times.
+``hmcacc bench`` (:mod:`benchmarks.cli`) runs it for one backend or both side by side.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import time
 
 import numpy as np
@@ -27,13 +30,15 @@ from hm_controller import (ConstantAuthority, ConstrainedGMPC, Constraints, Cont
 from hm_controller.controller import condensed_cached
 from hm_controller.gmpc import param_vector
 
-__all__ = ["run", "format_table", "TARGETS_US"]
+__all__ = ["run", "format_table", "format_ratios", "cases_json", "TARGETS_US", "C_TARGET_US"]
 
 log = logging.getLogger(__name__)
 
-#: Targets of issue 2 at K = 30 [us] and the minimum speed-up over cvxpy.
+#: Targets of the Python backend at K = 30 [us] and its minimum speed-up over cvxpy.
 TARGETS_US = {"a": 30.0, "b": 300.0, "c": 100.0}
 CVXPY_MIN_RATIO = 20.0
+#: Target of the C backend at K = 30 in every case [us] (through SharedController.step).
+C_TARGET_US = 30.0
 
 HUMAN = Weights(q_v=0.5, q_g=0.1, r=1.0, gap_ref=25.0, name="human")
 MACHINE = Weights(q_v=2.0, q_g=0.02, r=0.5, gap_ref=10.0, name="machine")
@@ -116,8 +121,30 @@ def _time_daqp(qps):
     return times, sols
 
 
-def run(horizons=(30, 100), steps: int = 300, cvxpy_steps: int = 40, seed: int = 0) -> dict:
-    """Measure the three cases for each horizon; return a nested dict of medians [us] and ratios."""
+def run(horizons=(30, 100), steps: int = 300, cvxpy_steps: int = 40, seed: int = 0, backend: str = "python",
+        compare: bool = True) -> dict:
+    """Measure the three cases for each horizon with one backend.
+
+    Parameters
+    ----------
+    horizons : tuple of int
+        Horizons ``K``.
+    steps : int
+        Timed steps per case (after one warm-up step).
+    cvxpy_steps : int
+        Steps whose QPs are also solved by cvxpy and DAQP.
+    seed : int
+        Seed of the measured data.
+    backend : {"python", "c"}
+        :class:`SharedController`'s backend.
+    compare : bool
+        Time cvxpy and DAQP on the same QPs (their figures are ``nan`` otherwise).
+
+    Returns
+    -------
+    dict
+        ``{K: {case: {"step_us": median [us], ...}}}``.
+    """
     out = {}
     for K in horizons:
         cfg = ControllerConfig(dt=0.1, horizon=K, human=HUMAN, machine=MACHINE, constraints=CONS)
@@ -129,10 +156,10 @@ def run(horizons=(30, 100), steps: int = 300, cvxpy_steps: int = 40, seed: int =
                 sched = LinearGradient(t_takeover=0.0, ramp_time=2.0 * steps * cfg.dt)   # new alpha every step
             else:
                 sched = ConstantAuthority(0.3)
-            ctl = SharedController(cfg, sched)
+            ctl = SharedController(cfg, sched, backend=backend)
             data = [_scenario(case, k, n, rng) for k in range(steps + 1)]
             ctl.step(*data[0][:5], preview=data[0][5])        # warm-up (builds the first factorisation)
-            times, statuses, actives, ps, alphas = [], [], 0, [], []
+            times, statuses, actives, ps, alphas, ours = [], [], 0, [], [], []
             for k in range(1, steps + 1):
                 t, v, vp, g, ud, prev = data[k]
                 t0 = time.perf_counter()
@@ -143,42 +170,81 @@ def run(horizons=(30, 100), steps: int = 300, cvxpy_steps: int = 40, seed: int =
                 if k <= cvxpy_steps:
                     ps.append(param_vector(K, (vp - v, g), HUMAN.gap_ref, MACHINE.gap_ref, prev, v))
                     alphas.append(res.alphas)
+                    ours.append(res.machine_plan)
             step_us = _median_us(times)
-            # the same per-step QPs (each with its own alpha) for cvxpy and DAQP
-            qps, ours = [], []
-            for alpha, p in zip(alphas, ps):
-                solver = ConstrainedGMPC(condensed_cached(cfg, alpha), cfg.constraints)
-                qps.append((solver.cond, solver.cm, p))
-                ours.append(solver.solve(p).U_m)
-            cv_t, cv_sol = _time_cvxpy(qps, vary=(case == "b"))
-            dq_t, dq_sol = _time_daqp(qps)
-            err_cvx = max((float(np.max(np.abs(a - b))) for a, b in zip(ours, cv_sol) if b is not None),
-                          default=float("nan"))
-            err_dq = max((float(np.max(np.abs(a - b))) for a, b in zip(ours, dq_sol) if b is not None),
-                         default=float("nan"))
             softened = sum(s != "optimal" for s in statuses)
-            row[case] = {"step_us": step_us, "cvxpy_us": _median_us(cv_t), "daqp_cold_us": _median_us(dq_t),
-                         "ratio_cvxpy": _median_us(cv_t) / step_us, "ratio_daqp": _median_us(dq_t) / step_us,
-                         "steps_with_active": actives, "steps": steps, "steps_softened": softened,
-                         "status": max(set(statuses), key=statuses.count),
-                         "max_diff_cvxpy": err_cvx, "max_diff_daqp": err_dq}
+            r = {"step_us": step_us, "backend": backend, "steps_with_active": actives, "steps": steps,
+                 "steps_softened": softened, "status": max(set(statuses), key=statuses.count),
+                 "cvxpy_us": math.nan, "daqp_cold_us": math.nan, "ratio_cvxpy": math.nan, "ratio_daqp": math.nan,
+                 "max_diff_cvxpy": math.nan, "max_diff_daqp": math.nan}
+            if compare:
+                # the same per-step QPs (each with its own alpha) for cvxpy and DAQP
+                qps = []
+                for alpha, p in zip(alphas, ps):
+                    solver = ConstrainedGMPC(condensed_cached(cfg, alpha), cfg.constraints)
+                    qps.append((solver.cond, solver.cm, p))
+                cv_t, cv_sol = _time_cvxpy(qps, vary=(case == "b"))
+                dq_t, dq_sol = _time_daqp(qps)
+                r.update(cvxpy_us=_median_us(cv_t), daqp_cold_us=_median_us(dq_t),
+                         ratio_cvxpy=_median_us(cv_t) / step_us, ratio_daqp=_median_us(dq_t) / step_us,
+                         max_diff_cvxpy=_max_diff(ours, cv_sol), max_diff_daqp=_max_diff(ours, dq_sol))
+            row[case] = r
         out[K] = row
     return out
 
 
+def _max_diff(ours, theirs) -> float:
+    return max((float(np.max(np.abs(a - b))) for a, b in zip(ours, theirs) if b is not None), default=math.nan)
+
+
+def cases_json(results) -> dict:
+    """``{"cases": [{"case", "horizon", "backend", "median_us", ...}, ...]}`` of :func:`run` results.
+
+    Parameters
+    ----------
+    results : iterable of dict
+        Results of :func:`run` (one per backend).
+    """
+    cases = []
+    for res in results:
+        for K, row in res.items():
+            for case, r in row.items():
+                extra = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()
+                         if k not in ("step_us", "backend")}
+                cases.append({"case": case, "horizon": K, "backend": r["backend"], "median_us": r["step_us"],
+                              **extra})
+    return {"cases": cases}
+
+
+def format_ratios(res_c: dict, res_py: dict) -> str:
+    """Side-by-side table of the C and Python backends' medians and their ratio."""
+    lines = ["case  K    C[us]  target  Python[us]  Python/C", "-" * 46]
+    for K, row in res_c.items():
+        for case, r in row.items():
+            py = res_py[K][case]["step_us"]
+            tgt = f"{C_TARGET_US:6.0f}" if K == 30 else "     -"
+            lines.append(f"({case})  {K:<4d} {r['step_us']:6.1f}  {tgt}  {py:10.1f}  {py / r['step_us']:8.1f}")
+    lines.append(f"Target of the C backend at K=30: <= {C_TARGET_US:.0f} us in every case "
+                 "(through SharedController.step).")
+    return "\n".join(lines)
+
+
 def format_table(res: dict) -> str:
-    """Human-readable table of :func:`run`'s result, with the targets."""
-    lines = ["case  K    step[us]  target  cvxpy[us]  x-cvxpy  daqp-cold[us]  x-daqp  active/steps  soft  |dU| cvxpy  |dU| daqp",
+    """Human-readable table of one :func:`run` result, with the targets of its backend."""
+    backend = next(iter(next(iter(res.values())).values()))["backend"]
+    targets = {c: C_TARGET_US for c in "abc"} if backend == "c" else TARGETS_US
+    lines = [f"backend {backend}",
+             "case  K    step[us]  target  cvxpy[us]  x-cvxpy  daqp-cold[us]  x-daqp  active/steps  soft  |dU| cvxpy  |dU| daqp",
              "-" * 118]
     for K, row in res.items():
         for case, r in row.items():
-            tgt = f"{TARGETS_US[case]:6.0f}" if K == 30 else "     -"
+            tgt = f"{targets[case]:6.0f}" if K == 30 else "     -"
             lines.append(f"({case})  {K:<4d} {r['step_us']:8.1f}  {tgt}  {r['cvxpy_us']:9.1f}  {r['ratio_cvxpy']:7.1f}"
                          f"  {r['daqp_cold_us']:13.1f}  {r['ratio_daqp']:6.2f}  {r['steps_with_active']:5d}/{r['steps']:<6d}"
                          f"  {r['steps_softened']:4d}"
                          f"  {r['max_diff_cvxpy']:10.1e}  {r['max_diff_daqp']:9.1e}")
     lines.append("(a) alpha unchanged, constraints inactive; (b) new alpha every step; (c) constraints active.")
     lines.append("soft: steps whose hard QP was infeasible (softened); cvxpy/DAQP errors exclude those steps.")
-    lines.append(f"Targets at K=30: (a) <= {TARGETS_US['a']:.0f} us, (b) <= {TARGETS_US['b']:.0f} us, "
-                 f"(c) <= {TARGETS_US['c']:.0f} us; >= {CVXPY_MIN_RATIO:.0f}x faster than cvxpy (Clarabel, DPP).")
+    lines.append(f"Targets at K=30: (a) <= {targets['a']:.0f} us, (b) <= {targets['b']:.0f} us, "
+                 f"(c) <= {targets['c']:.0f} us; >= {CVXPY_MIN_RATIO:.0f}x faster than cvxpy (Clarabel, DPP).")
     return "\n".join(lines)

@@ -23,7 +23,8 @@ import numpy as np
 from hm_controller.controller import SharedController
 from hm_controller.fmu.build import MAX_HORIZON, ensure_built
 from hm_controller.fmu.fmi import Slave
-from hm_controller.fmu.master import controller_params, run_cosim_scenario
+from hm_controller.ccore.params import controller_params
+from hm_controller.fmu.master import run_cosim_scenario
 from hm_controller.presets import get_preset
 from hm_controller.schedules import LinearGradient
 from hm_controller.sim.scenarios import make_scenario, run_scenario
@@ -53,7 +54,7 @@ def bench_controller(n_steps: int, version: int = 2) -> dict:
     veh = Slave(ensure_built("Vehicle", version), "bare")
     veh.initialize()
     # the Python controller gets its own ramp (other alpha values: no hit in its condensation cache)
-    py = SharedController(cfg, LinearGradient(5000.0, 1e5 * dt * 0.3, 0.0, 0.3))
+    py = SharedController(cfg, LinearGradient(5000.0, 1e5 * dt * 0.3, 0.0, 0.3), backend="python")
     # the predecessor brakes hard in its plan: the gap and command bounds bind
     plan = np.r_[np.full(15, -7.0), np.zeros(NP - 15)]
     inputs = {"speed": 12.0, "pred_speed": 10.0, "position": -12.0, "pred_position": 0.0, "plan_valid": True,

@@ -1,8 +1,10 @@
 """``hmcacc bench``: run the benchmarks and print their tables.
 
-Without ``--suite`` only the Python controller benchmark runs (issue 2); ``--suite all`` also runs
-the C core (``benchmarks.bench_c_core``), the FMUs (``benchmarks.bench_fmu``) and the analytic
-alpha* timing (``verification.bench``), each with its defaults.
+Without ``--suite`` only the controller benchmark runs (:mod:`benchmarks.bench_controller`): for
+the backend given by ``--backend``, or for both backends with their ratio side by side;
+``--suite all`` also runs the C core (``benchmarks.bench_c_core``), the FMUs
+(``benchmarks.bench_fmu``) and the analytic alpha* timing (``verification.bench``), each with
+its defaults.
 """
 
 from __future__ import annotations
@@ -18,12 +20,23 @@ SUITES = {"c-core": "benchmarks.bench_c_core", "fmu": "benchmarks.bench_fmu", "a
 
 
 def _cmd(args) -> int:
+    from hm_controller.controller import BACKENDS
+
     from . import bench_controller
-    res = bench_controller.run(horizons=tuple(args.horizon), steps=args.steps)
-    print(bench_controller.format_table(res))
+    backends = [args.backend] if args.backend else list(BACKENDS)
+    results = {}
+    for backend in backends:
+        # cvxpy and DAQP solve the same QPs whatever the backend: time them once
+        compare = backend == backends[-1]
+        results[backend] = bench_controller.run(horizons=tuple(args.horizon), steps=args.steps, backend=backend,
+                                                compare=compare)
+        print(bench_controller.format_table(results[backend]))
+        print()
+    if len(backends) == 2:
+        print(bench_controller.format_ratios(results["c"], results["python"]))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump({str(k): v for k, v in res.items()}, fh, indent=2)
+            json.dump(bench_controller.cases_json(results.values()), fh, indent=2)
     names = list(SUITES) if args.suite == ["all"] else (args.suite or [])
     rc = 0
     for name in names:
@@ -35,9 +48,11 @@ def _cmd(args) -> int:
 
 def add_parser(sub) -> None:
     """Register ``bench``."""
-    p = sub.add_parser("bench", help="benchmark one controller step against cvxpy and DAQP (and more)")
+    p = sub.add_parser("bench", help="benchmark one controller step (C and Python backends) against cvxpy and DAQP")
     p.add_argument("--horizon", type=int, nargs="+", default=[30, 100], help="horizons K")
     p.add_argument("--steps", type=int, default=300, help="steps per case")
-    p.add_argument("--json", help="also write the controller figures to this JSON file")
+    p.add_argument("--backend", choices=["c", "python"],
+                   help="SharedController backend (default: both, with their ratio)")
+    p.add_argument("--json", help="also write the controller figures to this JSON file ({'cases': [...]})")
     p.add_argument("--suite", nargs="+", choices=["all", *SUITES], help="also run these benchmark suites")
     p.set_defaults(func=_cmd)

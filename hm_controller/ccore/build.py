@@ -4,8 +4,8 @@ Everything that compiles C goes through :func:`compile_c`: the ctypes library of
 (:func:`build_core_library`), the FMUs (:mod:`hm_controller.fmu.build`), the sanitizer and
 valgrind harnesses (:mod:`hm_controller.fmu.checks`, :func:`build_core_program`) and the
 benchmarks. The flags are the project's C standard, :data:`CFLAGS`
-(``-std=c99 -Wall -Wextra -Werror -O2 -fPIC``, plus ``-D_POSIX_C_SOURCE=200809L`` for the FMI glue);
-shared libraries of the FMUs add :data:`FMU_FLAGS`.
+(``-std=c99 -Wall -Wextra -Werror -O2 -fPIC``); the FMUs' sources add :data:`FMU_FLAGS` and their
+shared libraries :data:`FMU_LIB_FLAGS`.
 
 The limits are defined once, in ``fmu_src/core/hmc_core.h``, and parsed from there
 (:func:`header_macros`): :data:`MAX_HORIZON` (``HMC_MAX_HORIZON``, the ctypes library) and
@@ -31,16 +31,18 @@ from pathlib import Path
 
 from ..resources import core_dir
 
-__all__ = ["BuildError", "CFLAGS", "FMU_FLAGS", "CORE_SOURCES", "CORE_HEADERS", "MAX_HORIZON",
+__all__ = ["BuildError", "CFLAGS", "FMU_FLAGS", "FMU_LIB_FLAGS", "CORE_SOURCES", "CORE_HEADERS", "MAX_HORIZON",
            "FMU_MAX_HORIZON", "header_macros", "horizon_define", "compiler", "compile_c", "cache_dir",
            "build_core_library", "build_core_program"]
 
 log = logging.getLogger(__name__)
 
-#: Compiler flags of every build: the project's C standard (``_POSIX_C_SOURCE`` for the FMI glue).
-CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC")
+#: Compiler flags of every build: the project's C standard.
+CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC")
+#: Added for every build of the FMUs' sources (the FMI glue and harnesses use POSIX functions).
+FMU_FLAGS = ("-D_POSIX_C_SOURCE=200809L",)
 #: Added for the FMUs' shared libraries: only the ``fmi2``/``fmi3`` entry points are exported.
-FMU_FLAGS = ("-fvisibility=hidden",)
+FMU_LIB_FLAGS = ("-fvisibility=hidden",)
 
 #: The core's library sources (not its stand-alone programs ``bench_core.c``, ``fuzz_core.c``).
 CORE_SOURCES = ("hmc_core.c", "hmc_qp.c", "hmc_schedule.c")

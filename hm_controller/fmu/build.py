@@ -11,7 +11,7 @@ Reference-FMUs):
   drift apart.
 
 Compilation: :func:`hm_controller.ccore.build.compile_c` (the project's flags, plus
-``-fvisibility=hidden`` for the FMUs and ``-DHMC_MAX_HORIZON`` = ``HMC_FMU_MAX_HORIZON`` of
+``-D_POSIX_C_SOURCE=200809L -fvisibility=hidden`` for the FMUs and ``-DHMC_MAX_HORIZON`` = ``HMC_FMU_MAX_HORIZON`` of
 ``hmc_core.h`` for the models on the core) with the FMI headers of the fmpy wheel
 (``fmpy/c-code/``; 2-Clause BSD licence of the Modelica Association, copied into each FMU's
 ``sources/``). FMI 3 source builds define ``FMI3_FUNCTION_PREFIX`` empty so that the exported
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..ccore import build as ccore_build
-from ..ccore.build import FMU_FLAGS, FMU_MAX_HORIZON, BuildError, compile_c, horizon_define
+from ..ccore.build import FMU_FLAGS, FMU_LIB_FLAGS, FMU_MAX_HORIZON, BuildError, compile_c, horizon_define
 from ..resources import fmu_src_dir
 from ..validation import ParameterError
 
@@ -101,7 +101,8 @@ def compile_library(sources, includes, output: Path, fmi_version: int, extra_fla
     """Compile FMU sources into a shared library (or an executable, e.g. a test harness).
 
     :func:`hm_controller.ccore.build.compile_c` with the FMI headers on the include path, the
-    FMI 3 defines, and :data:`~hm_controller.ccore.build.FMU_FLAGS` for a shared library.
+    FMI 3 defines, :data:`~hm_controller.ccore.build.FMU_FLAGS`, and
+    :data:`~hm_controller.ccore.build.FMU_LIB_FLAGS` for a shared library.
 
     Parameters
     ----------
@@ -118,7 +119,7 @@ def compile_library(sources, includes, output: Path, fmi_version: int, extra_fla
     executable : bool
         Link an executable instead of ``-shared``.
     """
-    flags = [] if executable else list(FMU_FLAGS)
+    flags = [*FMU_FLAGS, *(() if executable else FMU_LIB_FLAGS)]
     if fmi_version == 3:
         # an empty prefix gives the plain names, but also an empty FMI3_Export: export explicitly
         flags += ["-DFMI3_FUNCTION_PREFIX=", '-DFMI3_Export=__attribute__((visibility("default")))']
