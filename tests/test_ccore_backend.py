@@ -251,6 +251,7 @@ def test_one_translation_for_the_library_and_the_fmus(rng):
         for key, value in cparams.schedule_fields(sched).items():
             assert getattr(s.schedule, key) == value == p[cparams.FMU_SCHEDULE_NAMES.get(key, key)]
     hp = cparams.driver_params("mpc", 0.0, cfg, 5.0, IDMParams())
-    assert hp["human_q_v_terminal"] == 1.0 and hp["human_q_g_terminal"] == 0.2 == cb.config_struct(cfg).human.q_g_terminal
+    assert hp["human_q_v_terminal"] == 1.0 and hp["human_q_g_terminal"] == 0.2     # None -> running weight
+    assert cb.config_struct(cfg).human.q_g_terminal == 0.2
     with pytest.raises(ParameterError, match=f"at most {cbuild.FMU_MAX_HORIZON} for the FMUs"):
         cparams.controller_params(ControllerConfig(horizon=cbuild.FMU_MAX_HORIZON + 1), ConstantAuthority(0.0), 5.0)

@@ -309,7 +309,10 @@ class CController:
         inputs must be real numbers (the core refuses non-finite ones).
         """
         pv = self._load(self._pv, self._pv_ptr, preview, "preview")
-        av = self._load(self._av, self._av_ptr, alpha, "alpha_h")
+        return self._call(t, speed, pred_speed, gap, u_driver, pv, self._load(self._av, self._av_ptr, alpha, "alpha_h"))
+
+    def _call(self, t, speed, pred_speed, gap, u_driver, pv, av) -> HmcResult:
+        """``hmc_step_alpha`` on the loaded input buffers (``pv``, ``av``: their pointers or ``None``)."""
         have = u_driver is not None
         rc = self._step_fn(self._ptr, t, speed, pred_speed, gap, u_driver if have else 0.0, have, pv, av,
                            self._res_ref)
@@ -364,12 +367,7 @@ class CController:
                 if pv is not None:
                     check_array("preview", self._pv, self.n)
                 raise
-        av = self._load(self._av, self._av_ptr, alpha, "alpha_h")
-        have = u_driver is not None
-        rc = self._step_fn(self._ptr, t, speed, pred_speed, gap, u_driver if have else 0.0, have, pv, av,
-                           self._res_ref)
-        if rc:
-            _raise(rc, self._lib.hmc_last_error(self._ptr).decode(), "hmc_step")
+        self._call(t, speed, pred_speed, gap, u_driver, pv, self._load(self._av, self._av_ptr, alpha, "alpha_h"))
         return self._result(alpha)
 
 
