@@ -28,7 +28,7 @@ if shutil.which("gcc") is None:
     pytest.skip("gcc is not installed: the C core cannot be built", allow_module_level=True)
 
 from hm_controller.ccore import binding as cb  # noqa: E402
-from hm_controller.ccore.build import BuildError, build_core_program  # noqa: E402
+from hm_controller.ccore.build import SANITIZE_FLAGS, BuildError, build_core_program  # noqa: E402
 
 TOL = 1e-9
 
@@ -363,9 +363,8 @@ def test_snapshot_restore_is_bit_identical(rng):
 def test_fuzz_under_sanitizers(tmp_path):
     """The fuzz driver (random configs, inputs, call sequences) is clean under ASan and UBSan."""
     exe = tmp_path / "fuzz_core"
-    flags = ["-O1", "-g", "-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all"]
     try:
-        build_core_program("fuzz_core.c", exe, flags)
+        build_core_program("fuzz_core.c", exe, SANITIZE_FLAGS)
     except BuildError as err:
         pytest.skip(f"gcc cannot build with -fsanitize=address,undefined here: {str(err)[-300:]}")
     run = subprocess.run([str(exe), "1000", "12"], capture_output=True, text=True, timeout=120,

@@ -27,21 +27,17 @@ import numpy as np
 
 from ..controller import ControllerConfig, StepResult
 from ..params import Constraints, Weights
-from ..resources import core_dir
 from ..schedules import AuthoritySchedule, ConstantAuthority
 from ..validation import ParameterError, check_array, check_finite
-from .build import CORE_SOURCES, MAX_HORIZON, BuildError, build_core_library, header_macros
+from .build import MAX_HORIZON, BuildError, build_core_library, header_macros
 from .params import schedule_fields, weight_fields
 
-__all__ = ["CORE_DIR", "MAX_HORIZON", "load_library", "CController", "CStepResult", "CoreError",
+__all__ = ["MAX_HORIZON", "load_library", "CController", "CStepResult", "CoreError",
            "human_rollout", "human_first_command", "config_struct", "check_config", "STATUS_NAMES",
            "core_unavailable"]
 
 log = logging.getLogger(__name__)
 
-#: Directory of the C sources.
-CORE_DIR = core_dir()
-SOURCES = CORE_SOURCES
 MAX_N = MAX_HORIZON - 1
 
 _MACROS = header_macros()

@@ -31,7 +31,7 @@ from pathlib import Path
 
 from ..resources import core_dir
 
-__all__ = ["BuildError", "CFLAGS", "FMU_FLAGS", "FMU_LIB_FLAGS", "CORE_SOURCES", "CORE_HEADERS", "MAX_HORIZON",
+__all__ = ["BuildError", "CFLAGS", "FMU_FLAGS", "FMU_LIB_FLAGS", "SANITIZE_FLAGS", "CORE_SOURCES", "CORE_HEADERS", "MAX_HORIZON",
            "FMU_MAX_HORIZON", "header_macros", "horizon_define", "compiler", "compile_c", "cache_dir",
            "build_core_library", "build_core_program"]
 
@@ -43,6 +43,9 @@ CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC")
 FMU_FLAGS = ("-D_POSIX_C_SOURCE=200809L",)
 #: Added for the FMUs' shared libraries: only the ``fmi2``/``fmi3`` entry points are exported.
 FMU_LIB_FLAGS = ("-fvisibility=hidden",)
+#: Added for the sanitizer builds of the fuzz drivers (any report aborts the run).
+SANITIZE_FLAGS = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g",
+                  "-O1")
 
 #: The core's library sources (not its stand-alone programs ``bench_core.c``, ``fuzz_core.c``).
 CORE_SOURCES = ("hmc_core.c", "hmc_qp.c", "hmc_schedule.c")

@@ -1,7 +1,8 @@
 """Heavy checks of the C sources: a sanitizer fuzz run and a co-simulation under valgrind.
 
 * :func:`run_fuzz` compiles ``fmu_src/common/harness/fuzz.c`` with one model, ``hm_fmu.c`` and
-  both API files, with ``-fsanitize=address,undefined -fno-sanitize-recover=all``, and drives it
+  both API files, with :data:`hm_controller.ccore.build.SANITIZE_FLAGS`
+  (``-fsanitize=address,undefined -fno-sanitize-recover=all``), and drives it
   with random call sequences and values (NaN, inf, out-of-range, wrong value references and
   counts, wrong communication points, corrupted serialised states, reset, terminate). Any
   sanitizer report aborts the process.
@@ -23,6 +24,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from ..ccore.build import SANITIZE_FLAGS
 from .build import FMU_SRC, MODELS, compile_library, default_build_dir, ensure_built, model_sources
 
 __all__ = ["FuzzResult", "ValgrindResult", "build_fuzzer", "run_fuzz", "run_valgrind"]
@@ -30,7 +32,6 @@ __all__ = ["FuzzResult", "ValgrindResult", "build_fuzzer", "run_fuzz", "run_valg
 log = logging.getLogger(__name__)
 
 HARNESS = FMU_SRC / "common" / "harness"
-SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1")
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,7 @@ def build_fuzzer(model: str, out_dir: Path | None = None) -> Path:
     srcs = [s for s in ms.sources if s.name != "fmi2Functions.c"]
     srcs += [FMU_SRC / "common" / "fmi2Functions.c", FMU_SRC / "common" / "fmi3Functions.c", HARNESS / "fuzz.c"]
     out = (Path(out_dir) if out_dir else default_build_dir() / "checks") / f"fuzz_{model}"
-    return compile_library(srcs, ms.includes, out, 3, (*ms.defines, *SANITIZE), executable=True)
+    return compile_library(srcs, ms.includes, out, 3, (*ms.defines, *SANITIZE_FLAGS), executable=True)
 
 
 def run_fuzz(model: str, seed: int = 1, operations: int = 3000, out_dir: Path | None = None) -> FuzzResult:
