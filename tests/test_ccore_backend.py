@@ -255,3 +255,17 @@ def test_one_translation_for_the_library_and_the_fmus(rng):
     assert cb.config_struct(cfg).human.q_g_terminal == 0.2
     with pytest.raises(ParameterError, match=f"at most {cbuild.FMU_MAX_HORIZON} for the FMUs"):
         cparams.controller_params(ControllerConfig(horizon=cbuild.FMU_MAX_HORIZON + 1), ConstantAuthority(0.0), 5.0)
+
+
+def test_bench_cli_writes_cases_json(tmp_path):
+    """``hmcacc bench --backend c --json F`` writes one entry per case and horizon (figures not checked)."""
+    import json
+    import subprocess
+    import sys
+    out = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, "-m", "hm_controller.cli", "bench", "--backend", "c", "--horizon", "5",
+                           "--steps", "5", "--json", str(out)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    cases = json.loads(out.read_text())["cases"]
+    assert [(c["case"], c["horizon"], c["backend"]) for c in cases] == [("a", 5, "c"), ("b", 5, "c"), ("c", 5, "c")]
+    assert all(c["median_us"] > 0 for c in cases)
