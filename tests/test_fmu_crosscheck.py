@@ -23,8 +23,7 @@ import pytest
 from hm_controller.controller import ControllerConfig, SharedController
 from hm_controller.fmu.build import MAX_HORIZON, ensure_built
 from hm_controller.fmu.fmi import Slave
-from hm_controller.ccore.params import controller_params
-from hm_controller.fmu.master import leader_params, run_cosim_scenario, vehicle_params
+from hm_controller.fmu.master import controller_params, leader_params, run_cosim_scenario, vehicle_params
 from hm_controller.params import Constraints, Weights
 from hm_controller.presets import get_preset
 from hm_controller.schedules import ConstantAuthority, GapAwareAuthority, LinearGradient, DirectTakeover

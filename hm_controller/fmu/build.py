@@ -30,7 +30,7 @@ from pathlib import Path
 
 from ..ccore import build as ccore_build
 from ..ccore.build import FMU_FLAGS, FMU_LIB_FLAGS, FMU_MAX_HORIZON, BuildError, compile_c, horizon_define
-from ..resources import fmu_src_dir
+from ..resources import core_dir, fmu_src_dir
 from ..validation import ParameterError
 
 __all__ = ["MODELS", "FMU_SRC", "BuildError", "fmi_headers_dir", "fmi2_description", "model_sources",
@@ -87,7 +87,7 @@ def model_sources(name: str, fmi_version: int) -> ModelSources:
     srcs = [common / "hm_fmu.c", common / f"fmi{fmi_version}Functions.c", folder / "model.c"]
     incs = [folder, common]
     if MODELS[name]:
-        core = FMU_SRC / "core"
+        core = core_dir()
         if not (core / "hmc_core.h").is_file():
             raise BuildError(f"{name} needs the C core in {core} (hmc_core.h not found)")
         srcs += sorted(core.glob("hmc_*.c"))  # the library only (not its benchmarks)
