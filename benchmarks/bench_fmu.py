@@ -53,7 +53,7 @@ def bench_controller(n_steps: int, version: int = 2) -> dict:
     veh = Slave(ensure_built("Vehicle", version), "bare")
     veh.initialize()
     # the Python controller gets its own ramp (other alpha values: no hit in its condensation cache)
-    py = SharedController(cfg, LinearGradient(5000.0, 1e5 * dt * 0.3, 0.0, 0.3))
+    py = SharedController(cfg, LinearGradient(5000.0, 1e5 * dt * 0.3, 0.0, 0.3), backend="python")
     # the predecessor brakes hard in its plan: the gap and command bounds bind
     plan = np.r_[np.full(15, -7.0), np.zeros(NP - 15)]
     inputs = {"speed": 12.0, "pred_speed": 10.0, "position": -12.0, "pred_position": 0.0, "plan_valid": True,
