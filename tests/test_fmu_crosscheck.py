@@ -23,7 +23,8 @@ import pytest
 from hm_controller.controller import ControllerConfig, SharedController
 from hm_controller.fmu.build import MAX_HORIZON, ensure_built
 from hm_controller.fmu.fmi import Slave
-from hm_controller.fmu.master import controller_params, leader_params, vehicle_params
+from hm_controller.ccore.params import controller_params
+from hm_controller.fmu.master import leader_params, vehicle_params
 from hm_controller.params import Constraints, Weights
 from hm_controller.presets import get_preset
 from hm_controller.schedules import ConstantAuthority, GapAwareAuthority, LinearGradient, DirectTakeover
@@ -177,7 +178,7 @@ def test_cosim_equals_simulate(case, skw, rkw, version):
     duration = {"case1": 16.0, "case2": 20.0, "case3": 12.0}[case]
     sc = make_scenario(preset, case, duration=duration, **skw)
     kw = dict(n_cav=3, n_upstream=2, **rkw)
-    a = run_scenario(preset, sc, **kw)
+    a = run_scenario(preset, sc, backend="python", **kw)  # the independent implementation
     b = run_scenario(preset, sc, engine="fmu", engine_options={"fmi_version": version}, **kw)
     assert a.t.shape == b.t.shape
     for f in ("x", "v", "a", "gap", "u", "u_driver", "u_machine", "u_h_pred", "alpha_h", "plans", "previews"):
@@ -261,7 +262,7 @@ def test_cosim_with_recorded_driver_equals_simulate(tmp_path):
     preset = get_preset("paper")
     sc = make_scenario(preset, "case1", strategy="linear", duration=10.0)
     kw = dict(n_cav=2, n_upstream=1, driver="recorded", driver_csv=str(csv_path))
-    a = run_scenario(preset, sc, **kw)
+    a = run_scenario(preset, sc, backend="python", **kw)
     b = run_scenario(preset, sc, engine="fmu", engine_options={"fmi_version": 2}, **kw)
     for f in ("x", "v", "u", "u_driver"):
         assert np.nanmax(np.abs(getattr(a, f) - getattr(b, f))) <= TOL_SIM, f

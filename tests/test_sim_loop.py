@@ -89,11 +89,12 @@ CASES = [("case1", dict(strategy="direct"), dict(reaction_delay=0.3)),
 @pytest.mark.parametrize("version", (2, 3))
 @pytest.mark.parametrize("case,skw,rkw", CASES, ids=[c[0] for c in CASES])
 def test_fmu_engine_equals_python_engine(case, skw, rkw, version):
-    """Cases 1-3 on both engines through the one loop: every record to 1e-9, same statuses."""
+    """Cases 1-3 on both engines through the one loop: every record to 1e-9, same statuses. The
+    Python engine runs the Python controller, so two implementations are compared."""
     preset = get_preset("paper")
     sc = make_scenario(preset, case, duration={"case1": 14.0, "case2": 16.0, "case3": 10.0}[case], **skw)
     kw = dict(n_cav=3, n_upstream=2, **rkw)
-    a = run_scenario(preset, sc, **kw)
+    a = run_scenario(preset, sc, backend="python", **kw)
     b = run_scenario(preset, sc, engine="fmu", engine_options={"fmi_version": version}, **kw)
     assert a.meta["engine"] == "python" and b.meta["engine"] == "fmu" and b.meta["fmi_version"] == version
     assert a.t.shape == b.t.shape

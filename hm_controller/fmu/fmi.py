@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import atexit
 import copy
-import ctypes
 import logging
 import shutil
 import tempfile

@@ -33,27 +33,23 @@ Coupling schemes (each FMU's output after ``doStep(t_k)`` is computed from the i
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..ccore.params import controller_params, driver_params, schedule_params
-from ..controller import ControllerConfig, shift_plan
-from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
-                         LinearGradient)
-from ..sim.drivers import DriverModel
+from ..ccore.params import controller_params, driver_params
+from ..controller import shift_plan
 from ..sim.leader import ConstantSpeed, HardBrake, SinusoidSpeed, SpeedProfile, TableSpeed
 from ..sim.loop import CavStep, Engine, Preview, Recorder, SimResult, run_platoon
 from ..sim.spec import PlatoonSpec
 from ..sim.vehicles import VehicleModel
-from ..validation import ParameterError, check_int_range
+from ..validation import ParameterError
 from .build import MAX_HORIZON, ensure_built
 from .fmi import Channel, Slave
 
-__all__ = ["COUPLINGS", "Instance", "platoon_instances", "platoon_connections", "schedule_params", "controller_params", "vehicle_params", "driver_params",
-           "leader_params", "FmuEngine", "cosimulate_platoon"]
+__all__ = ["COUPLINGS", "Instance", "platoon_instances", "platoon_connections", "vehicle_params", "leader_params",
+           "FmuEngine", "cosimulate_platoon"]
 
 log = logging.getLogger(__name__)
 

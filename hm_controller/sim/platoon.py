@@ -77,7 +77,8 @@ class PythonEngine(Engine):
 
     def start(self, rec: Recorder, initial_plans: np.ndarray) -> None:
         self.rec = rec
-        self.ctrls = [SharedController(self.spec.config, self.spec.schedule()) for _ in range(self.spec.n_cav)]
+        spec = self.spec
+        self.ctrls = [SharedController(spec.config, spec.schedule(), backend=spec.backend) for _ in range(spec.n_cav)]
 
     def leader(self, k: int) -> tuple:
         return float(self.a0[k]), (None if self.lplans is None else self.lplans[k])

@@ -132,7 +132,8 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                driver: str = "mpc", driver_csv=None, reaction_delay: float | None = None,
                v2v_delay: int | None = None, packet_loss: float | None = None,
                vehicle: str = "limited", actuator_lag: float | None = None, seed: int | None = 0,
-               schedule: Callable[[], AuthoritySchedule] | None = None) -> PlatoonSpec:
+               schedule: Callable[[], AuthoritySchedule] | None = None,
+               backend: str | None = None) -> PlatoonSpec:
     """A :class:`PlatoonSpec` from a preset, with optional overrides (``None``: the preset's value)."""
     dt = preset.dt
     rd = preset.reaction_delay if reaction_delay is None else reaction_delay
@@ -152,7 +153,8 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                        v2v_delay=preset.v2v_delay if v2v_delay is None else v2v_delay,
                        packet_loss=preset.packet_loss if packet_loss is None else packet_loss,
                        n_upstream=preset.n_upstream if n_upstream is None else n_upstream,
-                       idm=preset.idm, upstream_reaction_delay=preset.upstream_reaction_delay, seed=seed)
+                       idm=preset.idm, upstream_reaction_delay=preset.upstream_reaction_delay, seed=seed,
+                       backend=backend)
 
 
 def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",

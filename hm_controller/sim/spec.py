@@ -54,6 +54,9 @@ class PlatoonSpec:
         Their reaction delay [s].
     seed : int or None
         Seed of the packet-loss generator (``numpy.random.default_rng``).
+    backend : {"c", "python"} or None
+        Backend of the CAVs' :class:`~hm_controller.controller.SharedController` in the Python
+        engine (``None``: its default).
     """
 
     config: ControllerConfig
@@ -68,6 +71,7 @@ class PlatoonSpec:
     idm: IDMParams = field(default_factory=IDMParams)
     upstream_reaction_delay: float = 0.0
     seed: int | None = 0
+    backend: str | None = None
 
     def __post_init__(self):
         if not isinstance(self.config, ControllerConfig):
@@ -87,6 +91,8 @@ class PlatoonSpec:
         elif abs(self.vehicle.dt - self.config.dt) > 1e-12:
             raise ParameterError(f"vehicle.dt must equal the controller's dt = {self.config.dt} s, "
                                  f"got {self.vehicle.dt}")
+        if self.backend not in (None, "c", "python"):
+            raise ParameterError(f"backend must be 'c', 'python' or None, got {self.backend!r}")
         if not callable(self.schedule):
             raise ParameterError("schedule must be a callable returning an AuthoritySchedule")
 
