@@ -7,7 +7,6 @@
 #include "hmc_internal.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -22,59 +21,6 @@
 #define DROP_TOL 1e-13        /* rows with max |a_j| below this cannot be influenced: dropped */
 
 enum { KIND_A = 0, KIND_GAP = 1, KIND_V = 2, KIND_BOUND = -1 };
-
-/* ==== messages ============================================================================ */
-
-int hmc__fail(int code, char *buf, size_t len, const char *fmt, ...)
-{
-    if (buf && len > 0) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(buf, len, fmt, ap);
-        va_end(ap);
-    }
-    return code;
-}
-
-const char *hmc__repr(double x, char buf[32])
-{
-    if (isnan(x)) { snprintf(buf, 32, "nan"); return buf; }
-    if (isinf(x)) { snprintf(buf, 32, x > 0 ? "inf" : "-inf"); return buf; }
-    /* shortest round-tripping significand, then Python's layout: fixed notation for decimal
-     * exponents in [-4, 16), else exponent notation */
-    int p = 1;
-    for (; p < 17; ++p) {
-        snprintf(buf, 32, "%.*e", p - 1, x);
-        if (strtod(buf, NULL) == x) break;
-    }
-    snprintf(buf, 32, "%.*e", p - 1, x);
-    const int e10 = atoi(strchr(buf, 'e') + 1);
-    if (e10 >= -4 && e10 < 16) {
-        const int decimals = p - 1 - e10 > 0 ? p - 1 - e10 : 0;
-        snprintf(buf, 32, "%.*f", decimals, x);
-        if (!strchr(buf, '.')) {
-            size_t l = strlen(buf);
-            if (l + 2 < 32) { buf[l] = '.'; buf[l + 1] = '0'; buf[l + 2] = '\0'; }
-        }
-    }
-    return buf;
-}
-
-int hmc__check_range(const char *name, double x, double lo, double hi, int lo_open, int hi_open,
-                     char *msg, size_t len)
-{
-    char bx[32], bl[32], bh[32];
-    if (!isfinite(x))
-        return hmc__fail(HMC_ERR_PARAM, msg, len, "%s must be a finite real number, got %s", name,
-                         hmc__repr(x, bx));
-    int bad_lo = lo_open ? x <= lo : x < lo;
-    int bad_hi = hi_open ? x >= hi : x > hi;
-    if (bad_lo || bad_hi)
-        return hmc__fail(HMC_ERR_PARAM, msg, len, "%s must lie in %s%s, %s%s, got %s", name,
-                         lo_open ? "(" : "[", hmc__repr(lo, bl), hmc__repr(hi, bh), hi_open ? ")" : "]",
-                         hmc__repr(x, bx));
-    return HMC_OK;
-}
 
 /* ==== configuration ======================================================================= */
 
@@ -623,25 +569,26 @@ static int qp_to_code(const hmc_controller *c, int qcode, int ns)
     return sem_code(c->row_kind[k - n - ns], c->row_step[k - n - ns], side);
 }
 
-int hmc_step(hmc_controller *c, double t, double speed, double pred_speed, double gap,
-             double u_driver, int have_driver, const double *preview, hmc_result *res)
-{
-    return hmc_step_alpha(c, t, speed, pred_speed, gap, u_driver, have_driver, preview, NULL, res);
-}
+/* ==== one step (SharedController.step), in the order of docs/simulation_loop.md step 4 ====== */
 
-int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed, double gap,
-                   double u_driver, int have_driver, const double *preview, const double *alpha_in,
-                   hmc_result *res)
+/* Outcome of the constrained QP of one step (qp.QPResult): the status, the active set as
+ * semantic codes in sw->act, the softened solve's active set in sw->soft_new, the slacks. */
+typedef struct {
+    int status;      /* HMC_STATUS_* */
+    int n_act;       /* active constraints (sw->act) */
+    int n_soft;      /* active set of the softened solve (sw->soft_new); 0 unless softened */
+    double slack[3]; /* slack of each row kind when softened [m/s^2], [m], [m/s]; else 0 */
+} qp_outcome;
+
+/* Every input of a step checked before the state is touched (SharedController.step's
+ * check_finite; the lengths of the preview and of alpha_h are K - 1). Message in c->msg. */
+static int check_step(hmc_controller *c, double t, double speed, double pred_speed, double gap,
+                      double u_driver, int have_driver, const double *preview, const double *alpha_in)
 {
-    if (!c || c->initialised != INIT_MAGIC) return HMC_ERR_STATE;
     char *msg = c->msg;
     const size_t len = sizeof c->msg;
-    if (!res) return hmc__fail(HMC_ERR_STATE, msg, len, "result must not be NULL");
-    const hmc_config *cfg = &c->cfg;
     const int n = c->n;
-    const double dt = cfg->dt;
     int rc;
-    /* --- validate everything before touching the state --- */
     if ((rc = check_finite_input("t", t, msg, len))) return rc;
     if ((rc = check_finite_input("speed", speed, msg, len))) return rc;
     if ((rc = check_finite_input("pred_speed", pred_speed, msg, len))) return rc;
@@ -649,78 +596,194 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     if (have_driver && (rc = check_finite_input("u_driver", u_driver, msg, len))) return rc;
     if (preview && (rc = check_array("preview", preview, n, -INFINITY, INFINITY, msg, len))) return rc;
     if (alpha_in && (rc = check_array("alpha_h", alpha_in, n, 0.0, 1.0, msg, len))) return rc;
-    /* --- 1. authority over the horizon (schedule updated on a copy, committed on success) --- */
-    hmc_schedule sched = c->sched;
-    double alpha[HMC_MAX_N];
+    return HMC_OK;
+}
+
+/* The authority alpha_{h,1..K-1} over the horizon (AuthoritySchedule.update, then .horizon) for
+ * the shares of Eq. (12), B_{h,k} = alpha_{h,k} B and B_{m,k} = (1 - alpha_{h,k}) B
+ * (docs/conventions.md, section 2). The schedule is advanced on the copy `sched`, committed
+ * only when the step succeeds; alpha_in (if not NULL) replaces the schedule. */
+static int alpha_horizon(hmc_controller *c, double t, double gap, const double *alpha_in,
+                         hmc_schedule *sched, double *alpha)
+{
+    *sched = c->sched;
     if (alpha_in) {
-        memcpy(alpha, alpha_in, sizeof(double) * (size_t)n);
-    } else {
-        hmc_schedule_update(&sched, t, gap);
-        if (hmc_schedule_horizon(&sched, t, dt, n, alpha))
-            return hmc__fail(HMC_ERR_NUMERIC, msg, len, "schedule gave alpha_h outside [0, 1] at t = %g", t);
+        memcpy(alpha, alpha_in, sizeof(double) * (size_t)c->n);
+        return HMC_OK;
     }
-    /* --- 2. condensation for this alpha (cached), warm start shifted when alpha changed --- */
+    hmc_schedule_update(sched, t, gap);
+    if (hmc_schedule_horizon(sched, t, c->cfg.dt, c->n, alpha))
+        return hmc__fail(HMC_ERR_NUMERIC, c->msg, sizeof c->msg,
+                         "schedule gave alpha_h outside [0, 1] at t = %g", t);
+    return HMC_OK;
+}
+
+/* SharedController.solver_for: the condensation for alpha (Theorem 1, Eqs. (19)-(26), and the
+ * condensed Theorem 2, Eqs. (34)-(51); cache_build), rebuilt only when alpha changed, and the
+ * warm starts of the hard and the softened QP copied into sw->warm_new / sw->soft_new, shifted
+ * by one step when alpha changed (ConstrainedGMPC.shifted_sense). Message in c->msg. */
+static int solver_for(hmc_controller *c, const double *alpha, int *n_warm, int *n_soft)
+{
     hmc_step_work *sw = &c->sw;
-    int n_warm = c->n_warm, n_soft = c->n_soft_warm;
-    int *warm_sem = sw->warm_new, *soft_sem = sw->soft_new;
-    memcpy(warm_sem, c->warm, sizeof(int) * (size_t)n_warm);
-    memcpy(soft_sem, c->soft_warm, sizeof(int) * (size_t)n_soft);
+    const int n = c->n;
+    *n_warm = c->n_warm;
+    *n_soft = c->n_soft_warm;
+    memcpy(sw->warm_new, c->warm, sizeof(int) * (size_t)*n_warm);
+    memcpy(sw->soft_new, c->soft_warm, sizeof(int) * (size_t)*n_soft);
     if (!c->have_cache || memcmp(alpha, c->g.alpha, sizeof(double) * (size_t)n) != 0) {
         if (cache_build(c, alpha))
-            return hmc__fail(HMC_ERR_NUMERIC, msg, len,
+            return hmc__fail(HMC_ERR_NUMERIC, c->msg, sizeof c->msg,
                              "condensed GMPC is not finite or not positive definite (extreme parameters)");
-        n_warm = shift_codes(warm_sem, n_warm);
-        n_soft = shift_codes(soft_sem, n_soft);
+        *n_warm = shift_codes(sw->warm_new, *n_warm);
+        *n_soft = shift_codes(sw->soft_new, *n_soft);
     }
+    return HMC_OK;
+}
+
+/* gmpc.param_vector and the part of every prediction that does not depend on U_m (X_p p,
+ * Uf_p p, V_p p of CondensedGMPC): the shared dynamics (40) rolled out with U_m = 0 from
+ * x_1 = [v_p - v, g] (dv = v_p - v, docs/conventions.md, section 1), own speed v_1 = v, the
+ * human's gap reference g_h^ref (docs/conventions.md, section 5) and the preview a^p
+ * (C a^p_k of Eq. (12); NULL: zeros, docs/conventions.md, section 6). Writes sw->x0d, sw->x0g
+ * (states x_1..x_K), sw->v0 (speeds v_1..v_K) and sw->fused0 (fused accelerations, Eq. (6)). */
+static void param_vector(hmc_controller *c, const double *alpha, double speed, double pred_speed,
+                         double gap, const double *preview)
+{
     const hmc_gains *g = &c->g;
-    const double g_h = cfg->human.gap_ref, g_m = cfg->machine.gap_ref;
-    /* --- 3. the parameter part (U = 0) of the prediction: x = X_U U + X_p p --- */
+    const int n = c->n;
+    const double dt = c->cfg.dt, g_h = c->cfg.human.gap_ref;
+    hmc_step_work *sw = &c->sw;
     double *x0d = sw->x0d, *x0g = sw->x0g, *v0 = sw->v0, *fused0 = sw->fused0;
     x0d[0] = pred_speed - speed;
     x0g[0] = gap;
     v0[0] = speed;
     for (int i = 0; i < n; ++i) {
-        const double uh0 = g->k0[i] * x0d[i] + g->k1[i] * x0g[i] + g_h * g->ell[i];
-        const double f0 = alpha[i] * uh0;
+        const double uh0 = g->k0[i] * x0d[i] + g->k1[i] * x0g[i] + g_h * g->ell[i];   /* Eq. (18) */
+        const double f0 = alpha[i] * uh0;                                               /* Eq. (6) */
         fused0[i] = f0;
-        x0d[i + 1] = x0d[i] - dt * f0 + (preview ? dt * preview[i] : 0.0);
+        x0d[i + 1] = x0d[i] - dt * f0 + (preview ? dt * preview[i] : 0.0);             /* Eq. (12) */
         x0g[i + 1] = x0g[i] + dt * x0d[i];
         v0[i + 1] = v0[i] + dt * f0;
     }
-    /* gradient f = Fp p = W^T y with y_i = B^T z_{i+1}, z_s = Q_s (x0_s - x_m^ref) + N_s^T z_{s+1} */
-    const hmc_weights *mw = &cfg->machine;
+}
+
+/* CondensedGMPC.gradient: the linear term f = Fp p of the condensed machine QP (Eq. (50) with X
+ * eliminated) into sw->c. f = W^T y with y_i = B^T z_{i+1} and the adjoint
+ * z_s = Q_{m,s} (x0_s - x_m^ref) + N_s^T z_{s+1} of the machine costs (38)-(39) along the U = 0
+ * prediction of param_vector, x_m^ref = [0, g_m^ref] (docs/conventions.md, section 5). */
+static void gradient(hmc_controller *c)
+{
+    const hmc_gains *g = &c->g;
+    const hmc_weights *mw = &c->cfg.machine;
+    const int n = c->n;
+    const double dt = c->cfg.dt, g_m = mw->gap_ref;
+    hmc_step_work *sw = &c->sw;
+    const double *x0d = sw->x0d, *x0g = sw->x0g;
     double *y = sw->zy, *f = sw->c;
-    {
-        double z0 = 0.0, z1 = 0.0;
-        for (int s = n; s >= 1; --s) {
-            const double qv = s == n ? mw->q_v_terminal : mw->q_v;
-            const double qg = s == n ? mw->q_g_terminal : mw->q_g;
-            const double ed = x0d[s], eg = x0g[s] - g_m;
-            if (s == n) {
-                z0 = qv * ed;
-                z1 = qg * eg;
-            } else {
-                const double a0 = z0, a1 = z1;
-                z0 = qv * ed + g->n00[s] * a0 + dt * a1;
-                z1 = qg * eg + g->n01[s] * a0 + a1;
-            }
-            y[s - 1] = -dt * z0;
+    double z0 = 0.0, z1 = 0.0;
+    for (int s = n; s >= 1; --s) {
+        const double qv = s == n ? mw->q_v_terminal : mw->q_v;
+        const double qg = s == n ? mw->q_g_terminal : mw->q_g;
+        const double ed = x0d[s], eg = x0g[s] - g_m;
+        if (s == n) {
+            z0 = qv * ed;
+            z1 = qg * eg;
+        } else {
+            const double a0 = z0, a1 = z1;
+            z0 = qv * ed + g->n00[s] * a0 + dt * a1;
+            z1 = qg * eg + g->n01[s] * a0 + a1;
         }
-        for (int j = 0; j < n; ++j) f[j] = 0.0;
-        for (int i = 0; i < n; ++i) {
-            const double *wi = c->W + (size_t)i * n;
-            const double yi = y[i];
-            hmc__axpy(f + i, yi, wi + i, n - i);
-        }
+        y[s - 1] = -dt * z0;
     }
-    /* --- 4. the constrained QP (ConstrainedGMPC.solve) --- */
+    for (int j = 0; j < n; ++j) f[j] = 0.0;
+    for (int i = 0; i < n; ++i) {
+        const double *wi = c->W + (size_t)i * n;
+        const double yi = y[i];
+        hmc__axpy(f + i, yi, wi + i, n - i);
+    }
+}
+
+/* Lower and upper bounds of the three row kinds (KIND_A fused acceleration [m/s^2], KIND_GAP
+ * gap [m], KIND_V own speed [m/s]): the constraints (36) that the code adds to Theorem 2
+ * (docs/conventions.md, section 4). */
+static void kind_limits(const hmc_constraints *cn, double lo[3], double hi[3])
+{
+    lo[KIND_A] = cn->a_min;
+    lo[KIND_GAP] = cn->gap_min;
+    lo[KIND_V] = cn->v_min;
+    hi[KIND_A] = cn->a_max;
+    hi[KIND_GAP] = INFINITY;
+    hi[KIND_V] = cn->v_max;
+}
+
+/* ConstrainedGMPC._solve_soft: the hard QP P was infeasible (or failed). The general rows are
+ * relaxed with one slack per row kind, penalised by soft_penalty (exact L1) plus SLACK_QUAD
+ * (quadratic); the bounds (37) on u_m stay hard (docs/conventions.md, section 4). Warm start:
+ * the last softened solve's active set (soft_sem[0..n_soft-1]) if any, else the hard solver's
+ * last active set. Sets o->status to SOFTENED or, if this fails too, FALLBACK. */
+static void solve_soft(hmc_controller *c, hmc_qp_problem *P, int n_soft, qp_outcome *o)
+{
+    hmc_step_work *sw = &c->sw;
+    hmc_qp_work *qp = &c->qp;
+    const hmc_constraints *cn = &c->cfg.cons;
+    const int n = c->n, ns = c->n_kinds;
+    int *soft_sem = sw->soft_new, *act = sw->act;
+    double *f = sw->c;
+    o->status = HMC_STATUS_SOFTENED;
+    for (int k = 0; k < ns; ++k) {
+        f[n + k] = cn->soft_penalty;
+        sw->lb[n + k] = 0.0;
+        sw->ub[n + k] = INFINITY;
+    }
+    P->ns = ns;
+    P->row_slack = sw->row_slack;
+    P->keep_factor = 0;
+    int nsw;
+    if (n_soft > 0) {
+        nsw = codes_to_qp(c, soft_sem, n_soft, ns, sw->warm_qp);
+    } else {
+        nsw = 0;
+        for (int j = 0; j < qp->q; ++j) {
+            const int code = qp_to_code(c, qp->active[j], 0);
+            if (code >= 0) soft_sem[nsw++] = code;
+        }
+        nsw = codes_to_qp(c, soft_sem, nsw, ns, sw->warm_qp);
+    }
+    hmc_qp_solve(P, qp, sw->warm_qp, nsw);
+    o->n_soft = 0;
+    if (qp->status == HMC_QP_OPTIMAL && all_finite(qp->x, n + ns)) {
+        for (int j = 0; j < qp->q; ++j) {
+            const int code = qp_to_code(c, qp->active[j], ns);
+            if (code < 0) continue;
+            if (qp->u[j] > ACTIVE_TOL) soft_sem[o->n_soft++] = code;
+            if ((qp->active[j] >> 1) < n && qp->u[j] > ACTIVE_TOL) act[o->n_act++] = code;
+        }
+        for (int k = 0; k < 3; ++k)
+            if (c->kind_slack[k] >= 0) o->slack[k] = qp->x[n + c->kind_slack[k]];
+    } else {
+        o->status = HMC_STATUS_FALLBACK;
+    }
+}
+
+/* ConstrainedGMPC.solve: the condensed machine QP (Theorem 2, Eqs. (50)-(51) with X eliminated)
+ * with the bounds (37) on u_m and the rows (36) -- fused acceleration, minimum gap, speed --
+ * that the paper states but Theorem 2 leaves out (docs/conventions.md, section 4). The hard QP
+ * is warm-started from the previous active set (warm_sem[0..n_warm-1], or the factorised set
+ * kept from the last solve while alpha is unchanged); if it fails, solve_soft; if that fails
+ * too, full braking at u_min (FALLBACK_BRAKE when u_min is unbounded). Writes U_m to U[0..n-1]. */
+static void solve(hmc_controller *c, int n_warm, int n_soft, double *U, qp_outcome *o)
+{
+    const hmc_config *cfg = &c->cfg;
     const hmc_constraints *cn = &cfg->cons;
-    const double klo[3] = {cn->a_min, cn->gap_min, cn->v_min};
-    const double khi[3] = {cn->a_max, INFINITY, cn->v_max};
+    const int n = c->n;
+    hmc_step_work *sw = &c->sw;
+    hmc_qp_work *qp = &c->qp;
+    double klo[3], khi[3];
+    kind_limits(cn, klo, khi);
     const double *rows[HMC_QP_MAX_M];
     for (int j = 0; j < c->m; ++j) {
         const int k = c->row_kind[j], i = c->row_step[j];
-        const double shift = k == KIND_A ? fused0[i] : k == KIND_GAP ? x0g[i + 1] : v0[i + 1];
+        const double shift = k == KIND_A ? sw->fused0[i] : k == KIND_GAP ? sw->x0g[i + 1] : sw->v0[i + 1];
         sw->lo[j] = klo[k] - shift;
         sw->hi[j] = khi[k] - shift;
         sw->row_slack[j] = c->kind_slack[k];
@@ -736,7 +799,7 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     P.R = c->Lh;
     P.ldr = n;
     P.slack_w = SLACK_QUAD;
-    P.c = f;
+    P.c = sw->c;
     P.lb = sw->lb;
     P.ub = sw->ub;
     P.m = c->m;
@@ -748,121 +811,152 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     P.rowval = rowval;
     P.ctx = c;
     P.max_iter = cfg->qp_max_iter;
-    const int nq = codes_to_qp(c, warm_sem, n_warm, 0, sw->warm_qp);
-    hmc_qp_work *qp = &c->qp;
-    int status = HMC_STATUS_OPTIMAL;
+    const int nq = codes_to_qp(c, sw->warm_new, n_warm, 0, sw->warm_qp);
     /* alpha unchanged and the last hard solve optimal: its factorised active set is the warm
      * start (DAQP's workspace update in qp.py), else the (shifted) active-set list */
     P.keep_factor = c->qp_factor_valid;
     hmc_qp_solve(&P, qp, sw->warm_qp, nq);
     c->qp_factor_valid = qp->status == HMC_QP_OPTIMAL;
-    double slack[3] = {0.0, 0.0, 0.0};
-    int n_act = 0;
-    int *act = sw->act;        /* semantic codes of the active set */
+    o->status = HMC_STATUS_OPTIMAL;
+    o->n_act = 0;
+    o->slack[0] = o->slack[1] = o->slack[2] = 0.0;
     if (qp->status == HMC_QP_OPTIMAL) {
         for (int j = 0; j < qp->q; ++j)
-            if (qp->u[j] > ACTIVE_TOL) act[n_act++] = qp_to_code(c, qp->active[j], 0);
-        n_soft = 0;
+            if (qp->u[j] > ACTIVE_TOL) sw->act[o->n_act++] = qp_to_code(c, qp->active[j], 0);
+        o->n_soft = 0;
     } else {
-        /* _solve_soft: one slack per kind, exact L1 penalty rho plus SLACK_QUAD quadratic */
-        status = HMC_STATUS_SOFTENED;
-        const int ns = c->n_kinds;
-        for (int k = 0; k < ns; ++k) {
-            f[n + k] = cn->soft_penalty;
-            sw->lb[n + k] = 0.0;
-            sw->ub[n + k] = INFINITY;
-        }
-        P.ns = ns;
-        P.row_slack = sw->row_slack;
-        P.keep_factor = 0;
-        /* warm start: the last softened solve's active set if there is one, else the hard
-         * solver's last active set (same bounds and rows, slacks added) */
-        int nsw;
-        if (n_soft > 0) {
-            nsw = codes_to_qp(c, soft_sem, n_soft, ns, sw->warm_qp);
-        } else {
-            nsw = 0;
-            for (int j = 0; j < qp->q; ++j) {
-                const int code = qp_to_code(c, qp->active[j], 0);
-                if (code >= 0) soft_sem[nsw++] = code;
-            }
-            nsw = codes_to_qp(c, soft_sem, nsw, ns, sw->warm_qp);
-        }
-        hmc_qp_solve(&P, qp, sw->warm_qp, nsw);
-        n_soft = 0;
-        if (qp->status == HMC_QP_OPTIMAL && all_finite(qp->x, n + ns)) {
-            for (int j = 0; j < qp->q; ++j) {
-                const int code = qp_to_code(c, qp->active[j], ns);
-                if (code < 0) continue;
-                if (qp->u[j] > ACTIVE_TOL) soft_sem[n_soft++] = code;
-                if ((qp->active[j] >> 1) < n && qp->u[j] > ACTIVE_TOL) act[n_act++] = code;
-            }
-            for (int k = 0; k < 3; ++k)
-                if (c->kind_slack[k] >= 0) slack[k] = qp->x[n + c->kind_slack[k]];
-        } else {
-            status = HMC_STATUS_FALLBACK;
-        }
+        solve_soft(c, &P, n_soft, o);
     }
-    hmc_result out;
-    memset(&out, 0, sizeof out);
-    double *U = out.machine_plan;
-    if (status == HMC_STATUS_FALLBACK) {
+    if (o->status == HMC_STATUS_FALLBACK) {
         const double brake = isfinite(cn->u_min) ? cn->u_min : FALLBACK_BRAKE;
         for (int i = 0; i < n; ++i) U[i] = brake;
     } else {
         memcpy(U, qp->x, sizeof(double) * (size_t)n);
     }
-    /* --- 5. predictions along the solution, fusion (Eq. (6)) --- */
-    gains_rollout(g, x0d[0], gap, U, g_h, preview, out.human_plan, out.states_dv, out.states_gap, out.plan);
+}
+
+/* controller._expand: along the machine plan out->machine_plan, the predicted human commands
+ * (Theorem 1's law (18) on the predicted states, i.e. Eq. (44) with F_k affine in U_m,
+ * docs/conventions.md, section 3), the states x_1..x_K of the shared dynamics (40) with the
+ * preview, and the fused plan u_1..u_{K-1} of Eq. (6) that the vehicle broadcasts. */
+static void expand(const hmc_controller *c, double gap, const double *preview, hmc_result *out)
+{
+    gains_rollout(&c->g, c->sw.x0d[0], gap, out->machine_plan, c->cfg.human.gap_ref, preview,
+                  out->human_plan, out->states_dv, out->states_gap, out->plan);
+}
+
+/* ConstraintMatrices.violations: the predicted rows (36) -- fused acceleration, gap on
+ * x_2..x_K, speed on x_2..x_K from v_1 = speed -- outside their bounds by more than
+ * VIOLATION_TOL, as semantic codes in row-block order into viol; returns their number. */
+static int violations(const hmc_controller *c, double speed, const hmc_result *out, int *viol)
+{
+    const int n = c->n;
+    const double dt = c->cfg.dt;
+    double klo[3], khi[3];
+    kind_limits(&c->cfg.cons, klo, khi);
     int n_viol = 0;
-    int *viol = sw->viol;    /* ConstraintMatrices.violations, in row-block order */
-    {
-        double v = speed;
-        for (int k = 0; k < 3; ++k) {
-            if (!c->kind_on[k]) continue;
-            v = speed;
-            for (int i = 0; i < n; ++i) {
-                const double fu = out.plan[i];
-                v += dt * fu;
-                const double val = k == KIND_A ? fu : k == KIND_GAP ? out.states_gap[i + 1] : v;
-                if (val < klo[k] - VIOLATION_TOL || val > khi[k] + VIOLATION_TOL)
-                    viol[n_viol++] = sem_code(k, i, val > khi[k] + VIOLATION_TOL);
-            }
+    double v = speed;
+    for (int k = 0; k < 3; ++k) {
+        if (!c->kind_on[k]) continue;
+        v = speed;
+        for (int i = 0; i < n; ++i) {
+            const double fu = out->plan[i];
+            v += dt * fu;
+            const double val = k == KIND_A ? fu : k == KIND_GAP ? out->states_gap[i + 1] : v;
+            if (val < klo[k] - VIOLATION_TOL || val > khi[k] + VIOLATION_TOL)
+                viol[n_viol++] = sem_code(k, i, val > khi[k] + VIOLATION_TOL);
         }
     }
-    out.n = n;
-    memcpy(out.alphas, alpha, sizeof(double) * (size_t)n);
-    out.u_m = U[0];
-    out.u_h_pred = out.human_plan[0];
-    out.u_driver = have_driver ? u_driver : out.u_h_pred;
-    out.alpha_h = alpha[0];
-    out.u = alpha[0] * out.u_driver + (1.0 - alpha[0]) * out.u_m;
-    out.status = status;
-    out.n_active = n_act;
-    out.n_violated = n_viol;
-    out.iterations = qp->iterations;
-    out.slack_a = slack[KIND_A];
-    out.slack_gap = slack[KIND_GAP];
-    out.slack_v = slack[KIND_V];
-    if (!isfinite(out.u) || !all_finite(U, n) || !all_finite(out.plan, n) || !all_finite(out.human_plan, n) ||
-        !all_finite(out.states_dv, n + 1) || !all_finite(out.states_gap, n + 1))
-        return hmc__fail(HMC_ERR_NUMERIC, msg, len, "controller output is not finite (extreme inputs)");
-    /* --- commit --- */
-    qsort(act, (size_t)n_act, sizeof(int), cmp_int);
-    c->sched = sched;
-    if (status == HMC_STATUS_OPTIMAL) {
-        memcpy(c->warm, act, sizeof(int) * (size_t)n_act);
-        c->n_warm = n_act;
+    return n_viol;
+}
+
+/* The command applied now: the fusion of Eq. (6) at k = 1, u = alpha_{h,1} u_driver +
+ * alpha_{m,1} u_{m,1}, with the driver's command if there is one, else the predicted reaction
+ * u_{h,1} (docs/conventions.md, section 2); and the rest of the StepResult. */
+static void fuse(const hmc_controller *c, const double *alpha, double u_driver, int have_driver,
+                 const qp_outcome *o, int n_viol, hmc_result *out)
+{
+    const int n = c->n;
+    out->n = n;
+    memcpy(out->alphas, alpha, sizeof(double) * (size_t)n);
+    out->u_m = out->machine_plan[0];
+    out->u_h_pred = out->human_plan[0];
+    out->u_driver = have_driver ? u_driver : out->u_h_pred;
+    out->alpha_h = alpha[0];
+    out->u = alpha[0] * out->u_driver + (1.0 - alpha[0]) * out->u_m;
+    out->status = o->status;
+    out->n_active = o->n_act;
+    out->n_violated = n_viol;
+    out->iterations = c->qp.iterations;
+    out->slack_a = o->slack[KIND_A];
+    out->slack_gap = o->slack[KIND_GAP];
+    out->slack_v = o->slack[KIND_V];
+}
+
+/* 1 if every output of the step is finite (nothing returns NaN). */
+static int result_finite(const hmc_result *out)
+{
+    const int n = out->n;
+    return isfinite(out->u) && all_finite(out->machine_plan, n) && all_finite(out->plan, n) &&
+           all_finite(out->human_plan, n) && all_finite(out->states_dv, n + 1) &&
+           all_finite(out->states_gap, n + 1);
+}
+
+/* Commit a successful step: the schedule's latch, the warm starts of the next step (qp.py
+ * resets the hard working set after a failed hard solve), the active and violated lists. */
+static void commit(hmc_controller *c, const hmc_schedule *sched, const qp_outcome *o, int n_viol)
+{
+    hmc_step_work *sw = &c->sw;
+    int *act = sw->act;
+    qsort(act, (size_t)o->n_act, sizeof(int), cmp_int);
+    c->sched = *sched;
+    if (o->status == HMC_STATUS_OPTIMAL) {
+        memcpy(c->warm, act, sizeof(int) * (size_t)o->n_act);
+        c->n_warm = o->n_act;
     } else {
-        c->n_warm = 0;   /* qp.py resets the working set after a failed hard solve */
+        c->n_warm = 0;
     }
-    memcpy(c->soft_warm, soft_sem, sizeof(int) * (size_t)n_soft);
-    c->n_soft_warm = n_soft;
-    memcpy(c->last_active, act, sizeof(int) * (size_t)n_act);
-    c->n_last_active = n_act;
-    memcpy(c->last_violated, viol, sizeof(int) * (size_t)n_viol);
+    memcpy(c->soft_warm, sw->soft_new, sizeof(int) * (size_t)o->n_soft);
+    c->n_soft_warm = o->n_soft;
+    memcpy(c->last_active, act, sizeof(int) * (size_t)o->n_act);
+    c->n_last_active = o->n_act;
+    memcpy(c->last_violated, sw->viol, sizeof(int) * (size_t)n_viol);
     c->n_last_violated = n_viol;
     c->msg[0] = '\0';
+}
+
+int hmc_step(hmc_controller *c, double t, double speed, double pred_speed, double gap,
+             double u_driver, int have_driver, const double *preview, hmc_result *res)
+{
+    return hmc_step_alpha(c, t, speed, pred_speed, gap, u_driver, have_driver, preview, NULL, res);
+}
+
+int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed, double gap,
+                   double u_driver, int have_driver, const double *preview, const double *alpha_in,
+                   hmc_result *res)
+{
+    if (!c || c->initialised != INIT_MAGIC) return HMC_ERR_STATE;
+    if (!res) return hmc__fail(HMC_ERR_STATE, c->msg, sizeof c->msg, "result must not be NULL");
+    int rc, n_warm, n_soft;
+    if ((rc = check_step(c, t, speed, pred_speed, gap, u_driver, have_driver, preview, alpha_in)))
+        return rc;
+    hmc_schedule sched;
+    double alpha[HMC_MAX_N];
+    if ((rc = alpha_horizon(c, t, gap, alpha_in, &sched, alpha))) return rc;
+    if ((rc = solver_for(c, alpha, &n_warm, &n_soft))) return rc;
+    param_vector(c, alpha, speed, pred_speed, gap, preview);
+    gradient(c);
+    hmc_result out;
+    memset(&out, 0, sizeof out);
+    qp_outcome o;
+    solve(c, n_warm, n_soft, out.machine_plan, &o);
+    expand(c, gap, preview, &out);
+    const int n_viol = violations(c, speed, &out, c->sw.viol);
+    fuse(c, alpha, u_driver, have_driver, &o, n_viol, &out);
+    if (!result_finite(&out))
+        return hmc__fail(HMC_ERR_NUMERIC, c->msg, sizeof c->msg,
+                         "controller output is not finite (extreme inputs)");
+    commit(c, &sched, &o, n_viol);
     *res = out;
     return HMC_OK;
 }

@@ -1,25 +1,81 @@
 /*
- * hmc_internal.h -- helpers shared by the C core's translation units (not public API).
+ * hmc_internal.h -- helpers shared by the C core's translation units (not public API): the
+ * error messages ("<name> must lie in [lo, hi], got x", Python's wording) and two vector
+ * kernels. Header-only (static inline), so that hmc_core.c, hmc_qp.c and hmc_schedule.c share
+ * them without depending on one another.
  */
 #ifndef HMC_INTERNAL_H
 #define HMC_INTERNAL_H
 
+#include <math.h>
+#include <stdarg.h>
 #include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "hmc_error.h"
 
 /* Write msg (printf format) into buf[len] if buf is not NULL; returns `code`. */
-int hmc__fail(int code, char *buf, size_t len, const char *fmt, ...)
+static inline int hmc__fail(int code, char *buf, size_t len, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 4, 5)))
 #endif
     ;
 
+static inline int hmc__fail(int code, char *buf, size_t len, const char *fmt, ...)
+{
+    if (buf && len > 0) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(buf, len, fmt, ap);
+        va_end(ap);
+    }
+    return code;
+}
+
 /* Format x like Python's repr(float) ("1.3", "-1.0", "nan", "inf", "1e+16") into buf[32]. */
-const char *hmc__repr(double x, char buf[32]);
+static inline const char *hmc__repr(double x, char buf[32])
+{
+    if (isnan(x)) { snprintf(buf, 32, "nan"); return buf; }
+    if (isinf(x)) { snprintf(buf, 32, x > 0 ? "inf" : "-inf"); return buf; }
+    /* shortest round-tripping significand, then Python's layout: fixed notation for decimal
+     * exponents in [-4, 16), else exponent notation */
+    int p = 1;
+    for (; p < 17; ++p) {
+        snprintf(buf, 32, "%.*e", p - 1, x);
+        if (strtod(buf, NULL) == x) break;
+    }
+    snprintf(buf, 32, "%.*e", p - 1, x);
+    const int e10 = atoi(strchr(buf, 'e') + 1);
+    if (e10 >= -4 && e10 < 16) {
+        const int decimals = p - 1 - e10 > 0 ? p - 1 - e10 : 0;
+        snprintf(buf, 32, "%.*f", decimals, x);
+        if (!strchr(buf, '.')) {
+            size_t l = strlen(buf);
+            if (l + 2 < 32) { buf[l] = '.'; buf[l + 1] = '0'; buf[l + 2] = '\0'; }
+        }
+    }
+    return buf;
+}
 
 /* Check lo (<|<=) x (<|<=) hi and finiteness; on failure write
  * "<name> must lie in [lo, hi], got x" (brackets per openness) and return HMC_ERR_PARAM. */
-int hmc__check_range(const char *name, double x, double lo, double hi, int lo_open, int hi_open,
-                     char *msg, size_t len);
+static inline int hmc__check_range(const char *name, double x, double lo, double hi, int lo_open,
+                                   int hi_open, char *msg, size_t len)
+{
+    char bx[32], bl[32], bh[32];
+    if (!isfinite(x))
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "%s must be a finite real number, got %s", name,
+                         hmc__repr(x, bx));
+    int bad_lo = lo_open ? x <= lo : x < lo;
+    int bad_hi = hi_open ? x >= hi : x > hi;
+    if (bad_lo || bad_hi)
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "%s must lie in %s%s, %s%s, got %s", name,
+                         lo_open ? "(" : "[", hmc__repr(lo, bl), hmc__repr(hi, bh), hi_open ? ")" : "]",
+                         hmc__repr(x, bx));
+    return HMC_OK;
+}
 
 /* Dot product with four partial sums (vectorisable without reassociation flags). The
  * summation order is fixed, so results are deterministic. */

@@ -1,9 +1,10 @@
 /*
  * hmc_schedule.c -- authority schedules for the fusion of Eq. (6), u = alpha_h u_h + alpha_m u_m,
  * exactly as hm_controller/schedules.py (ConstantAuthority, DirectTakeover, LinearGradient,
- * GapAwareAuthority). alpha_m = 1 - alpha_h always.
+ * GapAwareAuthority). alpha_m = 1 - alpha_h always. Depends only on hmc_schedule.h and the
+ * message helpers of hmc_internal.h, not on the controller.
  */
-#include "hmc_core.h"
+#include "hmc_schedule.h"
 #include "hmc_internal.h"
 
 #include <math.h>
@@ -127,7 +128,7 @@ double hmc_schedule_alpha(const hmc_schedule *s, double t)
 int hmc_schedule_horizon(const hmc_schedule *s, double t, double dt, int n, double *alpha)
 {
     if (!s || !alpha) return HMC_ERR_STATE;
-    if (!isfinite(t) || !isfinite(dt) || n < 1 || n > HMC_MAX_N) return HMC_ERR_INPUT;
+    if (!isfinite(t) || !isfinite(dt) || n < 1) return HMC_ERR_INPUT;
     for (int i = 0; i < n; ++i) {
         double a = hmc_schedule_alpha(s, t + (double)i * dt);
         if (!(a >= 0.0 && a <= 1.0)) return HMC_ERR_INPUT;
