@@ -1,7 +1,10 @@
 /*
  * hmc_core.c -- the shared controller in C99 (see hmc_core.h): Theorem 1 (human reaction
  * function), Theorem 2 (condensed game-based MPC), the constrained QP with softening and
- * fallback (hm_controller/qp.py), and the step API (hm_controller/controller.py).
+ * fallback (hm_controller/qp.py), and the step API (hm_controller/controller.py). hmc_step_alpha
+ * is a sequence of static helpers named after their Python counterparts: check_step,
+ * alpha_horizon, solver_for (cache_build), param_vector, gradient, solve (solve_soft), expand,
+ * violations, fuse, commit.
  */
 #include "hmc_core.h"
 #include "hmc_internal.h"
@@ -147,7 +150,8 @@ static int check_finite_input(const char *name, double x, char *msg, size_t len)
 
 /* Backward recursion of Theorem 1, Eqs. (19)-(26), in scalar form (the state is 2-D and
  * B = [-dt, 0]^T), as hm_controller.human.human_reaction. M_{h,k} of Eq. (24) vanishes
- * (MATH.md section 3), so Eq. (26) reads F_k = -Q x_ref + N_k^T (D_{k+1} B_{m,k} u_{m,k} + F_{k+1}).
+ * (docs/conventions.md, section 3), so Eq. (26) reads
+ * F_k = -Q x_ref + N_k^T (D_{k+1} B_{m,k} u_{m,k} + F_{k+1}).
  * Returns 0, or -1 if a gain is not finite. */
 static int gains_build(hmc_gains *g, double dt, int n, const double *alpha, const hmc_weights *w)
 {

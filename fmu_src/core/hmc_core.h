@@ -8,16 +8,21 @@
  *     bounds) enforced by a dual active-set QP solver (Goldfarb-Idnani, hmc_qp.h), softened with
  *     one slack per constraint kind when infeasible, full braking as the last resort,
  *   - the authority schedules and the fusion of Eq. (6).
- * Conventions (shared/MATH.md): state x = [dv, g] with dv = v_p - v [m/s] and g = x_p - x [m];
- * forward Euler, A = [[1, 0], [dt, 1]], B = [-dt, 0]^T, C = [dt, 0]^T (Eq. (12)); horizon K
- * (states x_1..x_K, controls u_1..u_{K-1}); arrays are 0-based, index i is the paper's k = i + 1.
+ * Conventions (docs/conventions.md, sections 1-2): state x = [dv, g] with dv = v_p - v [m/s] and
+ * g = x_p - x [m]; forward Euler, A = [[1, 0], [dt, 1]], B = [-dt, 0]^T, C = [dt, 0]^T (Eq. (12));
+ * horizon K (states x_1..x_K, controls u_1..u_{K-1}); arrays are 0-based, index i is the paper's
+ * k = i + 1.
  *
  * Semantics are those of hm_controller.controller.SharedController.step (documented in
  * docs/simulation_loop.md); the test tests/test_c_core.py checks agreement to 1e-9.
  *
- * Sources: hmc_core.c, hmc_qp.c, hmc_schedule.c (headers hmc_core.h, hmc_qp.h, hmc_internal.h);
- * compile with -std=c99 -Wall -Wextra -Werror and link -lm. bench_core.c (timing) and
- * fuzz_core.c (sanitizer / valgrind driver) are stand-alone programs with their own main().
+ * Sources: hmc_core.c, hmc_qp.c, hmc_schedule.c; compile with -std=c99 -Wall -Wextra -Werror and
+ * link -lm. bench_core.c (timing) and fuzz_core.c (sanitizer / valgrind driver) are stand-alone
+ * programs with their own main(). Headers, each self-contained, included one way only:
+ *   hmc_core.h -> hmc_error.h (return codes), hmc_qp.h (the QP solver), hmc_schedule.h
+ *   (authority schedules); hmc_schedule.h -> hmc_error.h; hmc_internal.h (private, header-only
+ *   message helpers and vector kernels) -> hmc_error.h. hmc_schedule.c and hmc_qp.c know nothing
+ *   of the controller.
  *
  * Design rules:
  *   - no global state: everything lives in the structs below, which contain NO pointers, so a
