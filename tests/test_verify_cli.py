@@ -1,4 +1,4 @@
-"""``hmcacc verify``: the CI subset on the paper preset, as a subprocess (issue 4, item 8)."""
+"""``hmcacc verify``: the CI subset on the paper preset, as a subprocess."""
 
 import json
 import subprocess

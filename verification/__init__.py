@@ -1,4 +1,4 @@
-"""Verification suite of hmcacc (issue 4).
+"""Verification suite of hmcacc: string stability (docs/conventions.md, section 7), cross-checks.
 
 * :mod:`verification.lti` - the closed-loop follower of docs/simulation_loop.md as an LTI system;
 * :mod:`verification.frequency` - its frequency responses and string-stability measures;

@@ -1,4 +1,4 @@
-"""Agreement of the analytic amplification with the platoon simulator (issue 4, item 5).
+"""Agreement of the analytic amplification with the platoon simulator (docs/conventions.md, section 7.2).
 
 Two comparisons, both on Case 2 (the leader's sinusoidal speed) of a :class:`~hm_controller.presets.Preset`:
 
@@ -42,7 +42,7 @@ __all__ = ["lti_vs_simulator", "lti_vs_simulator_preset", "loop_from_preset", "f
 
 log = logging.getLogger(__name__)
 
-#: Relative agreement required of far-pair Θ and the spectral radius (issue 4, item 5).
+#: Relative agreement required of far-pair Θ (Eq. (67)) and the spectral radius.
 TOL_THETA = 0.03
 #: Agreement required of the analytic and simulated alpha* [-].
 TOL_ALPHA = 0.01

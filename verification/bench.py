@@ -1,4 +1,4 @@
-"""Speed of the verification against its targets (issue 4, item 9), printed as ratios.
+"""Speed of the verification against its targets, printed as ratios.
 
 ``python -m verification.bench [--verify]`` times, on the ``paper`` preset, the analytic ``alpha*``
 at the Case 2 frequency and over the band (bisection included; target 5 s each) and, with

@@ -16,7 +16,7 @@ And the human's reaction function (Theorem 1) against a cvxpy solve of the human
 (13)-(17) for a random ``U_m``: without preview all commands ``u_{h,1..K-1}`` coincide; with a
 preview the feedback law along the machine's predicted states (Eq. (44)) is checked by the
 principle of optimality: ``u_{h,k}`` equals the first command of the human's problem restarted
-at step ``k`` from the predicted state ``x_k`` (MATH.md section 3).
+at step ``k`` from the predicted state ``x_k`` (docs/conventions.md, section 3.3).
 """
 
 from __future__ import annotations
@@ -42,14 +42,14 @@ __all__ = ["Instance", "random_instance", "cvxpy_machine", "cvxpy_human", "run_c
 
 log = logging.getLogger(__name__)
 
-#: Agreement required in ``U_m`` [m/s^2] (issue 4, item 7).
+#: Agreement required in ``U_m`` [m/s^2] (cvxpy against the condensed Theorem 2).
 TOL_U_M = 1e-6
 #: Agreement required of the human reaction [m/s^2].
 TOL_HUMAN = 1e-8
 #: Clarabel with tight tolerances (at 1e-10 a weakly active bound was left 7e-6 off).
 CLARABEL_OPTS = dict(tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12, tol_ktratio=1e-14,
                      max_iter=500)
-#: OSQP polished with tight eps (its defaults are loose: shared/ANCHORS.md). Polishing needs more
+#: OSQP polished with tight eps (defaults loose: errors up to 1e-1 with active bounds). Polishing needs more
 #: refinement steps and a smaller regularisation than the defaults on instances with many active
 #: rows (measured: 6e-6 error with the default polish, 8e-13 with these); tighter eps than 1e-9
 #: makes the ADMM stall before polishing.

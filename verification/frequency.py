@@ -4,7 +4,7 @@ For the follower ``w_i = G(z) w_{i-1}`` of :mod:`verification.lti` (input: the p
 plan and acceleration; output: the own plan and acceleration), at a normalised frequency
 ``theta = omega dt`` [rad/sample], ``z = exp(j theta)``:
 
-* **far-platoon amplification** ``rho(G(z))``, the spectral radius (MATH.md section 7): far down
+* **far-platoon amplification** ``rho(G(z))``, spectral radius (docs/conventions.md, section 7.2): far down
   a chain, ``w_N = G^N w_0`` grows by ``rho`` per vehicle at that frequency;
 * **strict bound** ``sigma_max(G(z))``, the largest singular value: ``||w_i|| <= sigma_max
   ||w_{i-1}||`` for every vehicle; its supremum over the band is the H-infinity norm of ``G``;
