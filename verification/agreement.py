@@ -176,7 +176,7 @@ def far_theta(preset: Preset, alpha_h: float, n_cav: int = 12, n_pairs: int = 2,
     alpha_h : float
         Constant human share [-].
     n_cav : int
-        Platoon length (>= 10 for the issue's check).
+        Platoon length (>= 10 for far pairs whose Θ approaches ρ, docs/conventions.md, section 7.2).
     n_pairs : int
         Number of farthest pairs compared.
     amplitude : float or None
