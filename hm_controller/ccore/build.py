@@ -49,9 +49,10 @@ SANITIZE_FLAGS = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "
 
 #: The core's library sources (not its stand-alone programs ``bench_core.c``, ``fuzz_core.c``).
 CORE_SOURCES = ("hmc_core.c", "hmc_qp.c", "hmc_schedule.c")
-CORE_HEADERS = ("hmc_core.h", "hmc_qp.h", "hmc_internal.h")
+CORE_HEADERS = ("hmc_core.h", "hmc_error.h", "hmc_qp.h", "hmc_schedule.h", "hmc_internal.h")
 
 _DEFINE = re.compile(r"^\s*#\s*define\s+(HMC_\w+)\s+\(?\s*(-?\d+)\s*\)?\s*(?:/\*.*)?$")
+_INCLUDE = re.compile(r'^\s*#\s*include\s+"(hmc_\w+\.h)"')
 
 
 class BuildError(RuntimeError):
@@ -60,7 +61,8 @@ class BuildError(RuntimeError):
 
 @lru_cache(maxsize=None)
 def header_macros(header: str = "hmc_core.h") -> dict:
-    """The integer macros ``#define HMC_... <int>`` of a header of the core.
+    """The integer macros ``#define HMC_... <int>`` of a header of the core and of the core's
+    headers it includes (``#include "hmc_*.h"``, read where the preprocessor reads them).
 
     Parameters
     ----------
@@ -73,12 +75,23 @@ def header_macros(header: str = "hmc_core.h") -> dict:
         Macro name -> value (the first definition of each name, e.g. the default of an
         ``#ifndef`` block).
     """
-    out = {}
+    out: dict = {}
+    _read_macros(header, out, set())
+    return out
+
+
+def _read_macros(header: str, out: dict, seen: set) -> None:
+    if header in seen:  # include guard
+        return
+    seen.add(header)
     for line in (core_dir() / header).read_text(encoding="utf-8").splitlines():
+        inc = _INCLUDE.match(line)
+        if inc:
+            _read_macros(inc.group(1), out, seen)
+            continue
         m = _DEFINE.match(line)
         if m:
             out.setdefault(m.group(1), int(m.group(2)))
-    return out
 
 
 #: Largest horizon ``K`` of the ctypes library (``HMC_MAX_HORIZON`` of ``hmc_core.h``).
