@@ -91,7 +91,7 @@ def condensed_cached(cfg: ControllerConfig, alpha: np.ndarray) -> CondensedGMPC:
 
 
 def shift_plan(plan, age: int, n: int) -> np.ndarray | None:
-    """Align a received plan with the current step (MATH.md section 6).
+    """Align a received plan with the current step (docs/conventions.md, section 6).
 
     A plan ``[a_1 .. a_m]`` computed ``age`` steps ago is shifted by ``age`` steps and padded to
     length ``n`` by holding its last value.
