@@ -3,7 +3,7 @@
 Subcommands of other areas live beside their code and register themselves through a function
 ``add_parser(subparsers)`` listed in :data:`SUBCOMMAND_MODULES`; a module that is absent (an area
 not installed) is skipped. Exit codes: 0 success, 2 bad input (a message names the problem),
-1 other failure; ``verify`` exits with the number of failed checks.
+1 other failure, 130 interrupted (Ctrl-C); ``verify`` exits with the number of failed checks.
 """
 
 from __future__ import annotations
@@ -16,9 +16,11 @@ import sys
 
 from .validation import ParameterError
 
-__all__ = ["main", "build_parser", "EXIT_BAD_INPUT"]
+__all__ = ["main", "build_parser", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED"]
 
 EXIT_BAD_INPUT = 2
+#: Exit code after Ctrl-C (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED = 130
 
 #: Modules that contribute subcommands: each has ``add_parser(subparsers)``, and the parser it adds
 #: sets ``func`` (a callable taking the parsed args and returning an exit code).
@@ -85,6 +87,11 @@ def main(argv=None) -> int:
     except ParameterError as exc:
         sys.stderr.write(f"hmcacc {args.command}: error: {exc}\n")
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        # files are committed whole (hm_controller.files): earlier results are intact and the
+        # temporary files of this run are already removed
+        sys.stderr.write(f"\nhmcacc {args.command}: interrupted; no output of this run was written\n")
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,9 +13,11 @@ __all__ = ["add_parser", "cmd_verify"]
 
 def cmd_verify(args) -> int:
     """Run :func:`verification.report.run_verify` and write its outputs into ``--out``."""
+    from hm_controller.files import check_dir_destination
     from hm_controller.presets import get_preset
 
     from .report import run_verify, write_outputs
+    out = check_dir_destination("--out", args.out)
     preset = get_preset(args.preset)
 
     def progress(label):
@@ -23,7 +25,7 @@ def cmd_verify(args) -> int:
         sys.stderr.flush()
 
     res = run_verify(preset, quick=args.quick, summary_path=args.summary, progress=progress)
-    paths = write_outputs(res, args.out, plots=not args.no_plots)
+    paths = write_outputs(res, out, plots=not args.no_plots)
     for name, c in res["checks"].items():
         sys.stderr.write(f"  {'ok  ' if c['passed'] else 'FAIL'} {name}: {c['value']}\n")
     sys.stderr.write(f"alpha* (Case 2 frequency) = {res['alpha_star_analytic']}, alpha* (band) = "

@@ -11,7 +11,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import io
 
 import matplotlib
 
@@ -25,15 +25,16 @@ __all__ = ["plot_bode", "plot_amplification", "plot_odd"]
 DPI = 110
 
 
-def _save(fig, path) -> Path:
+def _png(fig) -> bytes:
+    """The figure as PNG bytes (the caller commits the files of a run together)."""
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=DPI)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
     plt.close(fig)
-    return path
+    return buf.getvalue()
 
 
-def plot_bode(path, curves: dict, f0: float) -> Path:
+def plot_bode(curves: dict, f0: float) -> bytes:
     """Bode-magnitude panels.
 
     Parameters
@@ -64,10 +65,10 @@ def plot_bode(path, curves: dict, f0: float) -> Path:
         ax.set_xlabel("frequency [Hz]")
     axes[0, 0].legend(fontsize=7, ncol=2)
     fig.suptitle("Closed-loop follower: frequency responses (red: Case 2 excitation)")
-    return _save(fig, path)
+    return _png(fig)
 
 
-def plot_amplification(path, alphas, rho0, far_rows, alpha_star, alpha_star_sim=None) -> Path:
+def plot_amplification(alphas, rho0, far_rows, alpha_star, alpha_star_sim=None) -> bytes:
     """``rho(G(exp(j theta0)))`` over ``alpha_h`` with the simulated far-pair Θ.
 
     Parameters
@@ -95,10 +96,10 @@ def plot_amplification(path, alphas, rho0, far_rows, alpha_star, alpha_star_sim=
     ax.set_ylabel("amplification per vehicle [-]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return _png(fig)
 
 
-def plot_odd(path, odd: dict) -> Path:
+def plot_odd(odd: dict) -> bytes:
     """``alpha*`` over each parameter of the ODD map (:func:`verification.odd.odd_map`)."""
     names = [k for k, v in odd.items() if isinstance(v, dict)]
     fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.6), sharey=True)
@@ -112,4 +113,4 @@ def plot_odd(path, odd: dict) -> Path:
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("alpha* at the Case 2 frequency [-]")
     fig.suptitle("ODD of string stability: critical human authority (red: preset)")
-    return _save(fig, path)
+    return _png(fig)

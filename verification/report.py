@@ -27,7 +27,8 @@ from typing import Callable
 import numpy as np
 
 from hm_controller.presets import Preset
-from hm_controller.sim.output import atomic_write_many, json_text
+from hm_controller.files import commit_files
+from hm_controller.sim.output import json_text
 
 from .agreement import (TOL_ALPHA, alpha_star_simulated, far_theta, far_theta_grid, loop_from_preset,
                         lti_vs_simulator_preset)
@@ -314,20 +315,20 @@ def verify_markdown(res: dict) -> str:
 
 
 def write_outputs(res: dict, out_dir, plots: bool = True) -> list:
-    """Write ``verify.json``, ``VERIFY.md`` and (optionally) the PNGs into ``out_dir``; returns the paths."""
+    """Write ``verify.json``, ``VERIFY.md`` and (optionally) the PNGs into ``out_dir``, all or
+    none (:func:`hm_controller.files.commit_files`); returns the paths."""
     from .plots import plot_amplification, plot_bode, plot_odd
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     curves = res.pop("_curves", {})
-    paths = []
+    files = {}
     if plots and curves:
-        paths.append(plot_bode(out / "bode.png", curves, res["excitation"]["f0_hz"]))
+        files[out / "bode.png"] = plot_bode(curves, res["excitation"]["f0_hz"])
         tab = res["measures_over_alpha"]
-        paths.append(plot_amplification(out / "amplification.png", [r["alpha_h"] for r in tab],
-                                        [r["rho_theta0"] for r in tab], res["far_theta"]["rows"],
-                                        res["alpha_star_analytic"], res["alpha_star_simulated"]["value"]))
-        paths.append(plot_odd(out / "odd.png", res["odd"]))
-    files = {out / "verify.json": json_text(res), out / "VERIFY.md": verify_markdown(res)}
-    atomic_write_many(files)
-    paths.extend(files)
-    return paths
+        files[out / "amplification.png"] = plot_amplification(
+            [r["alpha_h"] for r in tab], [r["rho_theta0"] for r in tab], res["far_theta"]["rows"],
+            res["alpha_star_analytic"], res["alpha_star_simulated"]["value"])
+        files[out / "odd.png"] = plot_odd(res["odd"])
+    files[out / "verify.json"] = json_text(res)
+    files[out / "VERIFY.md"] = verify_markdown(res)
+    commit_files(files)
+    return list(files)

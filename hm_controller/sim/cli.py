@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -100,11 +101,17 @@ def engine_options(args) -> dict:
 
 
 def cmd_simulate(args) -> int:
-    """``hmcacc simulate``: run on the chosen engine, then write the CSV and the JSON atomically."""
+    """``hmcacc simulate``: check the destinations, run on the chosen engine, then write the CSV
+    and the JSON together (:func:`hm_controller.files.commit_files`)."""
+    from ..files import check_file_destination, commit_files
     from .measures import eval_window, summarize
-    from .output import atomic_write_many, json_text, trajectory_csv_text
+    from .output import json_text, trajectory_csv_text
     from .scenarios import make_scenario, run_scenario
 
+    csv_path = check_file_destination("--csv", args.csv)
+    json_path = check_file_destination("--json", args.json)
+    if os.path.realpath(csv_path) == os.path.realpath(json_path):
+        raise ParameterError(f"--csv and --json must be different files, got {args.csv!r} and {args.json!r}")
     opts = engine_options(args)
     preset = get_preset(args.preset)
     if args.case not in CASES:
@@ -113,14 +120,12 @@ def cmd_simulate(args) -> int:
         raise ParameterError("case csv needs a leader profile CSV (--profile)")
     if args.driver == "recorded" and args.driver_csv is None:
         raise ParameterError("driver 'recorded' needs a CSV of commands (--driver-csv)")
-    if Path(args.csv).resolve() == Path(args.json).resolve():
-        raise ParameterError(f"--csv and --json must be different files, got {args.csv!r} twice")
     scen = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h,
                          strategy=args.strategy, profile=args.profile, duration=args.duration,
                          t_takeover=args.t_takeover, ramp_time=args.ramp_time)
     res = run_scenario(preset, scen, engine=args.engine, engine_options=opts, n_cav=args.n_cav,
-                       n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv, reaction_delay=args.reaction_delay,
-                       v2v_delay=args.v2v_delay, packet_loss=args.packet_loss, vehicle=args.vehicle,
+                       n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv,
+                       reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay, packet_loss=args.packet_loss, vehicle=args.vehicle,
                        actuator_lag=args.actuator_lag, seed=args.seed)
     window = None
     c2 = preset.case2
@@ -133,7 +138,7 @@ def cmd_simulate(args) -> int:
     meta = {k: v for k, v in vars(args).items() if k != "func" and not callable(v)}
     meta.update(res.meta)
     out = {"scenario": meta, "measures": meas}
-    atomic_write_many({args.csv: trajectory_csv_text(res), args.json: json_text(out)})
+    commit_files({csv_path: trajectory_csv_text(res), json_path: json_text(out)})
     msg = f"{scen.name}: {res.t.size - 1} steps, Θ_max={meas['theta_max']}, min gap {meas['min_gap_cav']:.2f} m"
     if res.collision is not None:
         c = res.collision
@@ -179,12 +184,14 @@ class ProgressBar:
 
 def cmd_reproduce(args) -> int:
     """``hmcacc reproduce``: all five evaluations into ``--out``."""
+    from ..files import check_dir_destination
     from .reproduce import EvaluationPlan, expected_runs, reproduce
+    out = check_dir_destination("--out", args.out)
     preset = get_preset(args.preset)
     plan = EvaluationPlan()
     bar = ProgressBar(expected_runs(plan, plots=not args.no_plots))
     try:
-        summary = reproduce(preset, Path(args.out), plots=not args.no_plots, progress=bar, plan=plan)
+        summary = reproduce(preset, out, plots=not args.no_plots, progress=bar, plan=plan)
     finally:
         bar.close()
     held = sum(1 for c in summary["claims"].values() if c["holds"])

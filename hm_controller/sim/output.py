@@ -1,26 +1,19 @@
-"""Files written by the simulator: trajectory CSV and measures JSON, written atomically.
+"""Contents of the simulator's files: the trajectory CSV and JSON texts.
 
-Every file is first written to a temporary file in its target directory and then renamed
-(:func:`os.replace`), so that an error leaves nothing half-written.
+They are rendered here and written by :func:`hm_controller.files.commit_files` (all files of a
+command or none).
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import json
 import math
-import os
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
-_UMASK = os.umask(0)
-os.umask(_UMASK)
-
-__all__ = ["TRAJECTORY_COLUMNS", "trajectory_rows", "trajectory_csv_text", "atomic_write_many", "json_text"]
+__all__ = ["TRAJECTORY_COLUMNS", "trajectory_rows", "trajectory_csv_text", "json_text"]
 
 #: Columns of the trajectory CSV (units: s, -, -, m, m/s, m/s^2, m, m/s^2 x 4, -).
 TRAJECTORY_COLUMNS = ("time", "vehicle", "kind", "position", "speed", "acceleration", "gap", "u",
@@ -79,26 +72,4 @@ def _clean(obj):
 def json_text(obj) -> str:
     """Indented JSON; non-finite numbers become ``null``."""
     return json.dumps(_clean(obj), indent=2, allow_nan=False) + "\n"
-
-
-def atomic_write_many(files: dict) -> None:
-    """Write ``{path: text or bytes}``: all to temporary files first, then rename them all."""
-    temps = []
-    try:
-        for path, content in files.items():
-            path = Path(path)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-            temps.append((tmp, path))
-            os.chmod(tmp, 0o666 & ~_UMASK)
-            mode = "wb" if isinstance(content, bytes) else "w"
-            with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": ""})) as fh:
-                fh.write(content)
-        for tmp, path in temps:
-            os.replace(tmp, path)
-        temps = []
-    finally:
-        for tmp, _ in temps:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
 

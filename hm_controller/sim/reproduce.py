@@ -25,7 +25,8 @@ from ..presets import Preset
 from ..validation import ParameterError, check_positive
 from .measures import (accel_range, eval_window, hard_braking_events, min_gap, oscillation_duration,
                        theta_pairs)
-from .output import atomic_write_many, json_text
+from ..files import commit_files
+from .output import json_text
 from .scenarios import CASE1_STRATEGIES, case1, case2, case3, run_scenario
 
 __all__ = ["PAPER", "BISECTION_TOL", "EvaluationPlan", "Case2Point", "Evaluation", "expected_runs",
@@ -381,5 +382,5 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
     summ = summary(ev)
     files[Path(out) / "summary.json"] = json_text(summ)
     files[Path(out) / "REPORT.md"] = report_markdown(ev, figures=plots)
-    atomic_write_many(files)
+    commit_files(files)
     return summ
