@@ -46,6 +46,19 @@ def test_simulate_csv_profile_and_recorded_driver(tmp_path):
     (["--schedule", "sometimes"], "schedule must be one of"),
     (["--driver", "robot"], "driver must be one of"),
     (["--alpha-h", "1.5"], "alpha_h must lie in [0.0, 1.0], got 1.5"),
+    # options that would be ignored are refused
+    (["--case", "case2", "--strategy", "direct"], "strategy does not apply to case2"),
+    (["--case", "case2", "--profile", "x.csv"], "profile does not apply to case2"),
+    (["--case", "case3", "--t-takeover", "3"], "t_takeover does not apply to case3"),
+    (["--case", "case1", "--alpha-h", "0.5"], "alpha_h does not apply to case1"),
+    (["--case", "case1", "--strategy", "direct", "--ramp-time", "4"], "ramp_time does not apply"),
+    (["--case", "case2", "--schedule", "direct", "--ramp-time", "4"], "ramp_time does not apply"),
+    (["--vehicle", "double-integrator", "--actuator-lag", "0.3"], "actuator_lag applies to the limited vehicle"),
+    (["--driver", "idm", "--driver-csv", "x.csv"], "driver_csv applies to the recorded driver"),
+    # resource limits and seeds, before anything is allocated
+    (["--seed", "-1"], "seed must be an integer >= 0"),
+    (["--duration", "1e12"], "at most 2e+08"),
+    (["--n-upstream", "10000000"], "at most 2e+08"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, message):
     assert _sim(tmp_path, *args) == 2

@@ -41,12 +41,13 @@ def add_parser(subparsers) -> None:
                               description="Simulate one scenario of the platoon and write a CSV of all "
                                           "trajectories and a JSON of the measures of effectiveness.")
     p.add_argument("--case", default="case2", help=f"scenario: {', '.join(CASES)} (default case2)")
-    p.add_argument("--strategy", default="linear",
+    p.add_argument("--strategy", default=None,
                    help=f"case1 takeover strategy: {', '.join(CASE1_STRATEGIES)} (default linear)")
     p.add_argument("--schedule", default=None,
                    help=f"authority schedule: {', '.join(SCHEDULE_NAMES)} (default: the case's own; "
                         "case1 uses --strategy)")
-    p.add_argument("--alpha-h", type=_float, default=0.3, help="human share of 'constant' (cap of 'gap-aware') [-]")
+    p.add_argument("--alpha-h", type=_float, default=None,
+                   help="human share of 'constant' (cap of 'gap-aware') [-] (default 0.3)")
     p.add_argument("--t-takeover", type=_float, default=None, help="takeover request time [s]")
     p.add_argument("--ramp-time", type=_float, default=None, help="linear-gradient ramp time [s]")
     p.add_argument("--profile", default=None, help="leader speed CSV (columns time,speed) for --case csv")
@@ -125,8 +126,9 @@ def cmd_simulate(args) -> int:
                          t_takeover=args.t_takeover, ramp_time=args.ramp_time)
     res = run_scenario(preset, scen, engine=args.engine, engine_options=opts, n_cav=args.n_cav,
                        n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv,
-                       reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay, packet_loss=args.packet_loss, vehicle=args.vehicle,
-                       actuator_lag=args.actuator_lag, seed=args.seed)
+                       reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
+                       packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
+                       seed=args.seed)
     window = None
     c2 = preset.case2
     if args.case == "case2" and math.isinf(c2.n_periods) and res.collision is None:

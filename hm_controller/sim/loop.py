@@ -35,7 +35,7 @@ from ..validation import ParameterError, check_int_range
 from .spec import PlatoonSpec
 
 __all__ = ["STATUS_CODES", "Collision", "SimResult", "Preview", "CavStep", "Recorder", "V2VLink",
-           "Engine", "ENGINES", "make_engine", "run_platoon"]
+           "Engine", "ENGINES", "MAX_RECORD_VALUES", "check_run_size", "make_engine", "run_platoon"]
 
 log = logging.getLogger(__name__)
 
@@ -407,6 +407,32 @@ class Engine(ABC):
         return {"engine": self.name}
 
 
+#: Largest number of values a run may record (``check_run_size``): 2e8 doubles, 1.6 GB.
+MAX_RECORD_VALUES = 200_000_000
+
+
+def check_run_size(spec: PlatoonSpec, n_steps) -> int:
+    """Check ``n_steps`` [-] and the memory the records of a run need, before anything is allocated.
+
+    The records hold ``(N+1) nv`` values of 4 state arrays, ``N nv`` of 5 command arrays and
+    ``N n (2 (K-1) + 1)`` of the plans, previews and statuses; their total must not exceed
+    :data:`MAX_RECORD_VALUES`.
+
+    Returns
+    -------
+    int
+        ``n_steps`` as an int.
+    """
+    N = check_int_range("n_steps", n_steps, 1)
+    nv, n, n_p = spec.n_vehicles, spec.n_cav, spec.config.horizon - 1
+    values = 4 * (N + 1) * nv + 5 * N * nv + N * n * (2 * n_p + 1) + N * n
+    if values > MAX_RECORD_VALUES:
+        raise ParameterError(f"the run would record {values:.3g} values ({N} steps x {nv} vehicles, horizon "
+                             f"{n_p + 1}); at most {MAX_RECORD_VALUES:.3g} (about "
+                             f"{8 * MAX_RECORD_VALUES / 1e9:.1f} GB) are allowed: shorten the duration or the platoon")
+    return N
+
+
 #: Engines of the loop: name -> ``"module:class"`` (imported on use, so that the Python engine
 #: does not import fmpy).
 ENGINES = {"python": "hm_controller.sim.platoon:PythonEngine",
@@ -443,7 +469,7 @@ def run_platoon(spec: PlatoonSpec, engine: Engine, n_steps: int, initial_gaps,
     -------
     SimResult
     """
-    N = check_int_range("n_steps", n_steps, 1)
+    N = check_run_size(spec, n_steps)
     cfg = spec.config
     dt, n_p = cfg.dt, cfg.horizon - 1
     n, m = spec.n_cav, spec.n_upstream

@@ -23,7 +23,7 @@ from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, L
 from ..validation import ParameterError, check_range
 from .drivers import DriverModel, load_recorded_commands
 from .leader import ConstantSpeed, HardBrake, SinusoidSpeed, SpeedProfile, load_speed_profile
-from .loop import SimResult, make_engine, run_platoon
+from .loop import SimResult, check_run_size, make_engine, run_platoon
 from .spec import PlatoonSpec, initial_conditions
 from .vehicles import VehicleModel
 
@@ -82,15 +82,26 @@ class Scenario:
         return float(self.schedule().alpha_h(0.0))
 
 
-def case1(preset: Preset, strategy: str) -> Scenario:
-    """Case 1 with one takeover ``strategy`` (``linear``, ``constant``, ``direct``)."""
+def case1(preset: Preset, strategy: str, t_takeover: float | None = None,
+          ramp_time: float | None = None) -> Scenario:
+    """Case 1 with one takeover ``strategy`` (``linear``, ``constant``, ``direct``).
+
+    ``t_takeover`` [s] and, for ``linear``, ``ramp_time`` [s] override the preset's.
+    """
     c = preset.case1
+    tt = c.t_takeover if t_takeover is None else t_takeover
+    rt = c.ramp_time if ramp_time is None else ramp_time
+    if strategy != "linear" and ramp_time is not None:
+        raise ParameterError(f"ramp_time applies to the linear strategy only, got strategy {strategy!r}")
     if strategy == "linear":
-        factory = lambda: LinearGradient(c.t_takeover, c.ramp_time)  # noqa: E731
+        LinearGradient(tt, rt)                                        # validate now
+        factory = lambda: LinearGradient(tt, rt)  # noqa: E731
     elif strategy == "constant":
-        factory = lambda: StepTakeover(c.t_takeover, c.alpha_constant)  # noqa: E731
+        StepTakeover(tt, c.alpha_constant)
+        factory = lambda: StepTakeover(tt, c.alpha_constant)  # noqa: E731
     elif strategy == "direct":
-        factory = lambda: DirectTakeover(c.t_takeover)  # noqa: E731
+        DirectTakeover(tt)
+        factory = lambda: DirectTakeover(tt)  # noqa: E731
     else:
         raise ParameterError(f"case1 strategy must be one of {', '.join(CASE1_STRATEGIES)}, got {strategy!r}")
     return Scenario(f"case1 {strategy}", "case1", ConstantSpeed(preset.cruise_speed), c.duration, factory)
@@ -136,6 +147,10 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                backend: str | None = None) -> PlatoonSpec:
     """A :class:`PlatoonSpec` from a preset, with optional overrides (``None``: the preset's value)."""
     dt = preset.dt
+    if driver_csv is not None and driver != "recorded":
+        raise ParameterError(f"driver_csv applies to the recorded driver only, got driver {driver!r}")
+    if actuator_lag is not None and vehicle != "limited":
+        raise ParameterError(f"actuator_lag applies to the limited vehicle only, got vehicle {vehicle!r}")
     rd = preset.reaction_delay if reaction_delay is None else reaction_delay
     rec = load_recorded_commands(driver_csv) if driver == "recorded" and driver_csv is not None else None
     drv = DriverModel(kind=driver, reaction_delay=rd, idm=preset.idm, recorded=rec)
@@ -181,6 +196,7 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
     n_steps = int(round(scenario.duration / preset.dt))
     if n_steps < 2:
         raise ParameterError(f"duration must be at least 2 steps ({2 * preset.dt} s), got {scenario.duration}")
+    check_run_size(spec, n_steps)
     eng = make_engine(engine, spec, scenario.leader, n_steps, **(engine_options or {}))
     v0 = eng.initial_speed
     if not v0 > 0:
@@ -194,33 +210,59 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
     return res
 
 
-def make_scenario(preset: Preset, case: str, *, schedule: str | None = None, alpha_h: float = 0.3,
-                  strategy: str = "linear", profile=None, duration: float | None = None,
+#: The options of :func:`make_scenario` that each schedule of the general branch uses.
+_SCHEDULE_USES = {"direct": {"t_takeover"}, "constant": {"alpha_h"}, "linear": {"t_takeover", "ramp_time"},
+                  "gap-aware": {"t_takeover", "alpha_h"}}
+
+
+def make_scenario(preset: Preset, case: str, *, schedule: str | None = None, alpha_h: float | None = None,
+                  strategy: str | None = None, profile=None, duration: float | None = None,
                   traffic: bool = False, t_takeover: float | None = None,
                   ramp_time: float | None = None) -> Scenario:
     """Scenario by name, as the ``simulate`` command builds it.
+
+    An option that the chosen case and schedule would not use is refused (a
+    :class:`~hm_controller.validation.ParameterError` naming it), never ignored.
 
     Parameters
     ----------
     case : str
         ``case1``, ``case2``, ``case3`` or ``csv``.
     schedule : str or None
-        For ``case2``/``case3``/``csv``: a schedule name of
-        :func:`~hm_controller.schedules.make_schedule` (default ``constant``). For ``case1``
-        the ``strategy`` is used instead.
-    alpha_h : float
-        Human share [-] of the ``constant`` schedule (and the cap of ``gap-aware``).
-    strategy : str
-        Case 1 takeover strategy.
+        A schedule name of :func:`~hm_controller.schedules.make_schedule`; default: for
+        ``case1`` the ``strategy``, otherwise ``constant``.
+    alpha_h : float or None
+        Human share [-] of the ``constant`` schedule (and the cap of ``gap-aware``); default 0.3.
+    strategy : str or None
+        Case 1 takeover strategy (``linear`` by default); only without ``schedule``.
     profile : path
-        The leader CSV for ``csv``.
+        The leader CSV for ``csv`` (and only there).
     duration : float or None
         Override of the case's duration [s].
+    t_takeover, ramp_time : float or None
+        Takeover request time and ramp time [s] of the schedules that have them.
     """
     if case not in CASES:
         raise ParameterError(f"case must be one of {', '.join(CASES)}, got {case!r}")
+    given = {k for k, v in (("alpha_h", alpha_h), ("strategy", strategy), ("profile", profile),
+                            ("t_takeover", t_takeover), ("ramp_time", ramp_time)) if v is not None}
     if case == "case1" and schedule is None:
-        sc = case1(preset, strategy)
+        strategy = "linear" if strategy is None else strategy
+        uses = {"strategy", "t_takeover"} | ({"ramp_time"} if strategy == "linear" else set())
+        what = f"case1 with the {strategy!r} strategy"
+    elif schedule is None or schedule == "constant":
+        uses, what = {"alpha_h"}, f"{case} with the constant schedule"
+    else:
+        uses, what = set(_SCHEDULE_USES.get(schedule, given)), f"{case} with the {schedule!r} schedule"
+    if case == "csv":
+        uses = uses | {"profile"}
+    unused = sorted(given - uses)
+    if unused:
+        raise ParameterError(f"{', '.join(unused)} do{'es' if len(unused) == 1 else ''} not apply to {what} "
+                             f"(it would be ignored)")
+    alpha_h = 0.3 if alpha_h is None else alpha_h
+    if case == "case1" and schedule is None:
+        sc = case1(preset, strategy, t_takeover, ramp_time)
     elif case == "case2" and schedule in (None, "constant"):
         sc = case2(preset, alpha_h, traffic)
     elif case == "case3" and schedule in (None, "constant"):

@@ -91,6 +91,9 @@ class PlatoonSpec:
         elif abs(self.vehicle.dt - self.config.dt) > 1e-12:
             raise ParameterError(f"vehicle.dt must equal the controller's dt = {self.config.dt} s, "
                                  f"got {self.vehicle.dt}")
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer))
+                                      or self.seed < 0):
+            raise ParameterError(f"seed must be an integer >= 0 or None, got {self.seed!r}")
         if self.backend not in (None, "c", "python"):
             raise ParameterError(f"backend must be 'c', 'python' or None, got {self.backend!r}")
         if not callable(self.schedule):
