@@ -98,21 +98,31 @@ def shift_plan(plan, age: int, n: int) -> np.ndarray | None:
 
     Parameters
     ----------
-    plan : array_like or None
-        Predecessor's broadcast plan [m/s^2] (``None``: no plan).
+    plan : array_like (m,) or None
+        Predecessor's broadcast plan [m/s^2], finite, ``m >= 1`` (``None``: no plan).
     age : int
         Steps since the plan was computed, >= 0.
     n : int
-        Required length ``K - 1``.
+        Required length ``K - 1``, >= 1.
+
+    Raises
+    ------
+    ParameterError
+        For a plan that is not a non-empty 1-D array of finite values, a negative age, or
+        ``n < 1``.
     """
     if plan is None:
         return None
     plan = np.asarray(plan, dtype=float)
+    if plan.ndim != 1 or plan.size == 0 or not np.all(np.isfinite(plan)):
+        raise ParameterError(f"plan must be a non-empty 1-D array of finite accelerations [m/s^2], got "
+                             f"shape {plan.shape}" + ("" if np.all(np.isfinite(plan)) else " with non-finite values"))
     age = check_int_range("age", age, 0)
+    n = check_int_range("n", n, 1)
     out = np.empty(n)
     tail = plan[age:age + n]
     out[:tail.size] = tail
-    out[tail.size:] = tail[-1] if tail.size else (plan[-1] if plan.size else 0.0)
+    out[tail.size:] = tail[-1] if tail.size else plan[-1]
     return out
 
 

@@ -58,7 +58,7 @@ def test_malformed_csv_profiles(name, match):
 def test_negative_speed_and_short_table(tmp_path):
     f = tmp_path / "neg.csv"
     f.write_text("time,speed\n0,1\n1,-2\n")
-    with pytest.raises(ParameterError, match="speed must be >= 0"):
+    with pytest.raises(ParameterError, match=r"line 3: column 'speed' must lie in \[0, 100\], got -2"):
         load_speed_profile(f)
     f.write_text("time,speed\n0,1\n")
     with pytest.raises(ParameterError, match="at least 2 data rows"):
@@ -75,3 +75,20 @@ def test_recorded_commands(tmp_path):
     f.write_text("time,x\n0,0\n2,1\n")
     with pytest.raises(ParameterError, match="u1..un"):
         load_recorded_commands(f)
+
+
+def test_physical_ranges_bom_and_directories(tmp_path):
+    f = tmp_path / "big.csv"
+    f.write_text("time,speed\n0,1\n1,1e300\n")
+    with pytest.raises(ParameterError, match="must lie in"):
+        load_speed_profile(f)
+    f.write_text("time,speed\n-5,1\n1,2\n")
+    with pytest.raises(ParameterError, match="column 'time' must lie in"):
+        load_speed_profile(f)
+    f.write_text("time,u\n0,0\n1,1e300\n")
+    with pytest.raises(ParameterError, match="column 'u' must lie in"):
+        load_recorded_commands(f)
+    f.write_bytes("\ufefftime,speed\n0,10\n5,8\n".encode("utf-8"))   # written by spreadsheet programs
+    assert load_speed_profile(f).speed(np.array([5.0]))[0] == 8.0
+    with pytest.raises(ParameterError, match="is a directory"):
+        load_speed_profile(tmp_path)

@@ -135,3 +135,16 @@ def test_cli_engine_option(tmp_path):
     p = _cli("simulate", *common, "--engine", "fmu", "--fmu-dir", str(tmp_path / "python.csv"),
              "--csv", str(tmp_path / "y.csv"), "--json", str(tmp_path / "y.json"))
     assert p.returncode == 2 and "--fmu-dir" in p.stderr
+
+
+@pytest.mark.parametrize("plan, age, n, message", [
+    ([1.0, 2.0], 0, -1, "n must be an integer"),
+    (np.ones((2, 2)), 0, 3, "1-D array"),
+    ([1.0, np.nan], 0, 2, "non-finite"),
+    ([], 0, 2, "non-empty"),
+    ([1.0], -1, 2, "age must be an integer"),
+])
+def test_shift_plan_refuses_what_it_cannot_align(plan, age, n, message):
+    from hm_controller.controller import shift_plan
+    with pytest.raises(ParameterError, match=message):
+        shift_plan(plan, age, n)

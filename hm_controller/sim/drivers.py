@@ -77,21 +77,35 @@ class RecordedCommands:
         return np.broadcast_to(vals, (n_cav,)).copy() if cols == 1 else vals
 
 
-def read_numeric_csv(path, required: tuple, what: str):
+#: Physical range of a table's time column [s].
+TIME_RANGE = (0.0, 1e7)
+#: Physical range of recorded driver commands [m/s^2] (3 g either way).
+COMMAND_RANGE = (-30.0, 30.0)
+
+
+def read_numeric_csv(path, required: tuple, what: str, ranges: dict | None = None):
     """Read a CSV with a header into ``{column: ndarray}``; ``ParameterError`` if malformed.
+
+    A UTF-8 byte-order mark is accepted.
 
     Parameters
     ----------
     path : str or Path
         File to read.
     required : tuple of str
-        Columns that must be present (the first is the time [s], strictly increasing).
+        Columns that must be present (the first is the time [s], strictly increasing, in
+        :data:`TIME_RANGE`).
     what : str
         Name used in messages (e.g. ``"leader profile"``).
+    ranges : dict, optional
+        ``{column: (lo, hi)}``: physical ranges; a value outside is refused with its line.
     """
     path = Path(path)
+    ranges = {required[0]: TIME_RANGE, **(ranges or {})}
+    if path.is_dir():
+        raise ParameterError(f"{what} {str(path)!r} is a directory, not a CSV file")
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
             rows = list(csv.reader(fh))
     except OSError as exc:
         raise ParameterError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
@@ -117,6 +131,10 @@ def read_numeric_csv(path, required: tuple, what: str):
                                      f"got {cell.strip()!r}") from None
             if not math.isfinite(val):
                 raise ParameterError(f"{what} {str(path)!r} line {lineno}: column {h!r} must be finite, got {val}")
+            lo, hi = ranges.get(h, (-math.inf, math.inf))
+            if not lo <= val <= hi:
+                raise ParameterError(f"{what} {str(path)!r} line {lineno}: column {h!r} must lie in "
+                                     f"[{lo:g}, {hi:g}], got {val:g}")
             data[h].append(val)
     out = {h: np.array(v) for h, v in data.items()}
     t = out[required[0]]
@@ -130,6 +148,11 @@ def read_numeric_csv(path, required: tuple, what: str):
 def load_recorded_commands(path) -> RecordedCommands:
     """Load recorded driver commands [m/s^2] from a CSV with columns ``time`` and ``u`` or ``u1..un``."""
     data = read_numeric_csv(path, ("time",), "recorded driver")
+    for c, col in data.items():
+        if c != "time" and np.any((col < COMMAND_RANGE[0]) | (col > COMMAND_RANGE[1])):
+            i = int(np.flatnonzero((col < COMMAND_RANGE[0]) | (col > COMMAND_RANGE[1]))[0])
+            raise ParameterError(f"recorded driver {str(path)!r} line {i + 2}: column {c!r} must lie in "
+                                 f"[{COMMAND_RANGE[0]:g}, {COMMAND_RANGE[1]:g}] m/s^2, got {col[i]:g}")
     if "u" in data:
         cols = ["u"]
     else:

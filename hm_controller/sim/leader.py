@@ -157,6 +157,10 @@ class TableSpeed(SpeedProfile):
         return float(self.time[-1])
 
 
+#: Physical range of a tabulated leader speed [m/s] (360 km/h).
+SPEED_RANGE = (0.0, 100.0)
+
+
 def load_speed_profile(path) -> TableSpeed:
     """Load a leader profile from a CSV with header columns ``time`` [s] and ``speed`` [m/s].
 
@@ -164,11 +168,7 @@ def load_speed_profile(path) -> TableSpeed:
     ------
     ParameterError
         If the file is missing, has fewer than two rows, non-numeric or non-finite cells, a time
-        column that is not strictly increasing, or a negative speed.
+        column that is not strictly increasing, or a speed outside :data:`SPEED_RANGE`.
     """
-    data = read_numeric_csv(path, ("time", "speed"), "leader profile")
-    v = data["speed"]
-    if np.any(v < 0):
-        i = int(np.flatnonzero(v < 0)[0])
-        raise ParameterError(f"leader profile {str(path)!r} line {i + 2}: speed must be >= 0 m/s, got {v[i]}")
-    return TableSpeed(time=data["time"], v=v)
+    data = read_numeric_csv(path, ("time", "speed"), "leader profile", {"speed": SPEED_RANGE})
+    return TableSpeed(time=data["time"], v=data["speed"])
