@@ -256,8 +256,10 @@ class Preset:
     case3: Case3 = field(default_factory=Case3)
 
     def __post_init__(self):
-        if not isinstance(self.controller, ControllerConfig):
-            raise ParameterError(f"controller must be a ControllerConfig, got {type(self.controller).__name__}")
+        for name, cls in (("controller", ControllerConfig), ("idm", IDMParams), ("case1", Case1),
+                          ("case2", Case2), ("case3", Case3)):
+            if not isinstance(getattr(self, name), cls):
+                raise ParameterError(f"{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
         object.__setattr__(self, "reaction_delay", check_nonnegative("reaction_delay", self.reaction_delay))
         object.__setattr__(self, "v2v_delay", check_int_range("v2v_delay", self.v2v_delay, 1))
         p = check_finite("packet_loss", self.packet_loss)

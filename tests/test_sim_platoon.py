@@ -161,3 +161,10 @@ def test_bad_inputs():
         dc.replace(sp, n_cav=-1)
     with pytest.raises(ParameterError, match="packet_loss"):
         dc.replace(sp, packet_loss=1.0)
+
+
+def test_actuator_lag_has_the_fmu_range():
+    from hm_controller.sim.vehicles import MAX_ACTUATOR_LAG, VehicleModel
+    VehicleModel(0.1, MAX_ACTUATOR_LAG)
+    with pytest.raises(ParameterError, match=r"actuator_lag must lie in \[0.0, 100.0\], got 1000000000.0"):
+        VehicleModel(0.1, 1e9)

@@ -36,3 +36,12 @@ def test_preset_validation():
         dc.replace(P, case2=dc.replace(P.case2, amplitude=20.0))
     with pytest.raises(ParameterError, match="eval_periods"):
         Case2(duration=30.0, period=10.0, eval_periods=4)
+
+
+def test_preset_parts_must_have_their_types():
+    import dataclasses as dc
+
+    from hm_controller.validation import ParameterError
+    for part in ("controller", "idm", "case1", "case2", "case3"):
+        with pytest.raises(ParameterError, match=f"{part} must be a"):
+            dc.replace(get_preset(), **{part: None})

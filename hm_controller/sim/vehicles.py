@@ -13,9 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..validation import ParameterError, check_nonnegative, check_positive
+from ..validation import ParameterError, check_positive, check_range
 
 __all__ = ["VehicleModel"]
+
+
+#: Largest actuator time constant [s] (the ``Vehicle`` FMU's ``tau_a`` range is [0, 100] s too).
+MAX_ACTUATOR_LAG = 100.0
 
 
 @dataclass(frozen=True)
@@ -27,8 +31,8 @@ class VehicleModel:
     dt : float
         Step [s], > 0.
     tau_a : float
-        Actuator time constant [s], >= 0 (0: the command acts in the same step). Stable forward
-        Euler requires ``tau_a == 0`` or ``tau_a >= dt``.
+        Actuator time constant [s] in [0, :data:`MAX_ACTUATOR_LAG`] (0: the command acts in the same
+        step). Stable forward Euler requires ``tau_a == 0`` or ``tau_a >= dt``.
     a_min, a_max : float
         Acceleration limits [m/s^2] (``-inf``/``inf``: none).
     """
@@ -40,7 +44,7 @@ class VehicleModel:
 
     def __post_init__(self):
         object.__setattr__(self, "dt", check_positive("dt", self.dt))
-        object.__setattr__(self, "tau_a", check_nonnegative("actuator_lag", self.tau_a))
+        object.__setattr__(self, "tau_a", check_range("actuator_lag", self.tau_a, 0.0, MAX_ACTUATOR_LAG))
         if 0.0 < self.tau_a < self.dt:
             raise ParameterError(f"actuator_lag must be 0 or >= dt = {self.dt} s, got {self.tau_a}")
         lo, hi = float(self.a_min), float(self.a_max)
