@@ -25,7 +25,8 @@ Measured three ways:
 
 Medians; the C-only run is repeated (``--repeat``) and the smallest median per scenario is
 kept, since other processes on a shared machine only ever add time. The ratios (measured side
-by side) matter more than the absolute figures. Run ``python benchmarks/bench_c_core.py [--horizons 30 100] [--steps N]``.
+by side) matter more than the absolute figures. Run
+``python -m hm_controller.benchmarks.bench_c_core [--horizons 30 100] [--steps N]``.
 """
 
 from __future__ import annotations
@@ -40,12 +41,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, LinearGradient,  # noqa: E402
+from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, LinearGradient,
                            SharedController, Weights)
-from hm_controller.ccore import binding as cb  # noqa: E402
-from hm_controller.ccore.build import build_core_program  # noqa: E402
+from hm_controller.ccore import binding as cb
+from hm_controller.ccore.build import build_core_program
 
 __all__ = ["run_c_bench", "closed_loop_inputs", "time_python_and_ctypes", "main", "TARGET_US"]
 

@@ -8,7 +8,7 @@
 2. The fmpy co-simulation (sequential coupling) of the ``paper`` preset's platoon (5 CAVs, 10
    upstream IDM vehicles), Case 2: simulated time / wall time.
 
-Run: ``python -m benchmarks.bench_fmu`` (``--quick`` for fewer repetitions).
+Run: ``python -m hm_controller.benchmarks.bench_fmu`` (``--quick`` for fewer repetitions).
 """
 
 from __future__ import annotations

@@ -1,10 +1,11 @@
 """``hmcacc bench``: run the benchmarks and print their tables.
 
-Without ``--suite`` only the controller benchmark runs (:mod:`benchmarks.bench_controller`): for
-the backend given by ``--backend``, or for both backends with their ratio side by side;
-``--suite all`` also runs the C core (``benchmarks.bench_c_core``), the FMUs
-(``benchmarks.bench_fmu``) and the analytic alpha* timing (``verification.bench``), each with
-its defaults.
+Without ``--suite`` only the controller benchmark runs
+(:mod:`hm_controller.benchmarks.bench_controller`): for the backend given by ``--backend``, or for
+both backends with their ratio side by side;
+``--suite all`` also runs the C core (``hm_controller.benchmarks.bench_c_core``), the FMUs
+(``hm_controller.benchmarks.bench_fmu``) and the analytic alpha* timing
+(``hm_controller.verification.bench``), each with its defaults.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import sys
 __all__ = ["add_parser"]
 
 #: Other suites: name -> module with ``main(argv) -> int``.
-SUITES = {"c-core": "benchmarks.bench_c_core", "fmu": "benchmarks.bench_fmu", "alpha-star": "verification.bench"}
+SUITES = {"c-core": "hm_controller.benchmarks.bench_c_core", "fmu": "hm_controller.benchmarks.bench_fmu",
+          "alpha-star": "hm_controller.verification.bench"}
 
 
 def _cmd(args) -> int:

@@ -27,8 +27,8 @@ EXIT_INTERRUPTED = 130
 SUBCOMMAND_MODULES = (
     "hm_controller.sim.cli",
     "hm_controller.fmu.cli",
-    "verification.cli",
-    "benchmarks.cli",
+    "hm_controller.verification.cli",
+    "hm_controller.benchmarks.cli",
 )
 
 

@@ -7,10 +7,11 @@ import pytest
 from hm_controller.controller import ControllerConfig
 from hm_controller.params import Weights
 from hm_controller.validation import ParameterError
-from verification.bounds import alpha_star, band_certificate, band_sup, hinf_norm, rho_at, stein_certificate
-from verification.frequency import (bode_data, excitation_theta, ideal_preview_vector, measures,
-                                    response_at)
-from verification.lti import LoopParams, follower_lti
+from hm_controller.verification.bounds import (alpha_star, band_certificate, band_sup, hinf_norm, rho_at,
+                                               stein_certificate)
+from hm_controller.verification.frequency import (bode_data, excitation_theta, ideal_preview_vector,
+                                                  measures, response_at)
+from hm_controller.verification.lti import LoopParams, follower_lti
 
 CFG = ControllerConfig(dt=0.1, horizon=15, human=Weights(1.0, 0.1, 1.0, 14.0, name="human"),
                        machine=Weights(0.5, 0.01, 8.0, 7.0, name="machine"))

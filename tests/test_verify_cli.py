@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from hm_controller.cli import main
-from verification.report import verify_markdown
+from hm_controller.verification.report import verify_markdown
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,7 @@ def test_exit_code_counts_failed_checks(quick_run, tmp_path, monkeypatch):
     for k in ("far_theta", "crosscheck", "hinf_consistent"):
         res["checks"][k]["passed"] = False
     res["n_failed"] = 3
-    import verification.report as rep
+    import hm_controller.verification.report as rep
     monkeypatch.setattr(rep, "run_verify", lambda *a, **k: res)
     assert main(["verify", "--quick", "--no-plots", "--out", str(tmp_path)]) == 3
     assert "**NO**" in verify_markdown(res)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from hm_controller.controller import solve_gmpc
-from verification.crosscheck import (TOL_HUMAN, TOL_U_M, cvxpy_human, cvxpy_machine, random_instance,
-                                     run_crosscheck)
+from hm_controller.verification.crosscheck import (TOL_HUMAN, TOL_U_M, cvxpy_human, cvxpy_machine,
+                                                   random_instance, run_crosscheck)
 
 
 def test_crosscheck_small_run_agrees():

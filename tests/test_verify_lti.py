@@ -13,8 +13,8 @@ from hm_controller.equilibrium import equilibrium_gap
 from hm_controller.params import Weights
 from hm_controller.presets import get_preset
 from hm_controller.validation import ParameterError
-from verification.agreement import lti_vs_simulator, lti_vs_simulator_preset
-from verification.lti import LoopParams, follower_lti, shift_matrix
+from hm_controller.verification.agreement import lti_vs_simulator, lti_vs_simulator_preset
+from hm_controller.verification.lti import LoopParams, follower_lti, shift_matrix
 
 
 CFG = ControllerConfig(dt=0.1, horizon=12, human=Weights(1.0, 0.2, 1.0, 25.0, name="human"),
@@ -53,7 +53,7 @@ def test_a_wrong_model_is_detected():
     v = 20.0 + np.sin(np.arange(N + 1) * 0.05)
     good = lti_vs_simulator(CFG, 0.4, loop, v)
     assert good["max"] < 1e-9
-    from verification import agreement
+    from hm_controller.verification import agreement
     real = agreement.follower_lti
     try:
         agreement.follower_lti = lambda cfg, a, lp: real(cfg, a + 0.05, lp)

@@ -1,7 +1,7 @@
 """Speed of the verification against its targets, printed as ratios.
 
-``python -m verification.bench [--verify]`` times, on the ``paper`` preset, the analytic ``alpha*``
-at the Case 2 frequency and over the band (bisection included; target 5 s each) and, with
+``python -m hm_controller.verification.bench [--verify]`` times, on the ``paper`` preset, the analytic
+``alpha*`` at the Case 2 frequency and over the band (bisection included; target 5 s each) and, with
 ``--verify``, the ``--quick`` verification (target 120 s). A ratio below 1 meets the target.
 The first run of each (cold: every condensed QP is built) and the median of ``--repeat`` runs.
 """
@@ -31,7 +31,8 @@ def _times(fn, repeat: int) -> tuple:
 
 def main(argv=None) -> int:
     """Run the timings and print ``name: time [s] / target [s] = ratio``; exit 0."""
-    ap = argparse.ArgumentParser(prog="python -m verification.bench", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m hm_controller.verification.bench",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="repetitions (median), default 3")
     ap.add_argument("--verify", action="store_true", help="also time run_verify(quick=True)")
     args = ap.parse_args(argv)

@@ -72,8 +72,13 @@ def fmi_headers_dir() -> Path:
 
 
 def default_build_dir() -> Path:
-    """``build/fmu`` of the source tree (git-ignored)."""
-    return FMU_SRC.parent / "build" / "fmu"
+    """``build/fmu`` of the current directory, where FMUs go when no directory is given.
+
+    Like the other outputs of ``hmcacc`` (``results/``, ``verify/``) it is relative to the current
+    directory, not to the package: an installed package's own folder (site-packages) is often not
+    writable. In a clone it is the git-ignored ``build/fmu`` when run from the clone's root.
+    """
+    return Path.cwd() / "build" / "fmu"
 
 
 def model_sources(name: str, fmi_version: int) -> ModelSources:
