@@ -58,8 +58,8 @@ class Installed:
 
     def __init__(self, root: Path, tracked: list[str]):
         import setuptools
-        if tuple(int(p) for p in setuptools.__version__.split(".")[:2]) < (70, 1):
-            pytest.fail(f"setuptools >= 70.1 is needed to build the wheel without build isolation, got "
+        if int(setuptools.__version__.split(".")[0]) < 77:
+            pytest.fail(f"setuptools >= 77 (pyproject.toml) builds the wheel without build isolation, got "
                         f"{setuptools.__version__}: reinstall with the test extra (pip install -e '.[test]')")
         self.tracked = tracked
         src = root / "src"
