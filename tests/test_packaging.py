@@ -12,6 +12,10 @@ current environment's site-packages, so numpy, fmpy, pip and setuptools come fro
 listed in a ``.pth`` file are added to ``sys.path`` without processing the ``.pth`` files they
 hold, so the editable install of the current environment (its path hook or meta-path finder)
 is not active there and cannot shadow the installed copy; the tests check this.
+
+The last test checks that the README's two commands make a virtual environment (so that they
+work where PEP 668 forbids ``pip install`` outside one) and that .ci/run runs the test command
+verbatim.
 """
 
 from __future__ import annotations
@@ -170,3 +174,20 @@ def test_reproduce_from_installed_package(installed):
     assert {"smooth_takeover", "string_stability_odd", "perceived_safety", "actual_safety",
             "traffic_influence"} <= set(summary["claims"])
     assert (installed.run_dir / "results" / "REPORT.md").is_file()
+
+
+def _readme_commands() -> list[str]:
+    """The one-line commands of the README's "Two commands" section, in order."""
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Two commands", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```bash\n(.+)\n```", section)
+
+
+def test_ci_runs_the_readme_test_command_verbatim():
+    install_and_reproduce, install_and_test = _readme_commands()
+    for cmd in (install_and_reproduce, install_and_test):
+        assert cmd.startswith("python3 -m venv .venv && "), "the commands must work where PEP 668 forbids pip"
+    assert install_and_reproduce.endswith("hmcacc reproduce")
+    assert install_and_test.endswith("python -m pytest -q")
+    ci = (REPO / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert any(line == install_and_test or line.startswith(install_and_test + " || exit") for line in ci)
