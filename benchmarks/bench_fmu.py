@@ -24,7 +24,7 @@ from hm_controller.controller import SharedController
 from hm_controller.fmu.build import MAX_HORIZON, ensure_built
 from hm_controller.fmu.fmi import Slave
 from hm_controller.ccore.params import controller_params
-from hm_controller.presets import get_preset
+from hm_controller.sim.presets import get_preset
 from hm_controller.schedules import LinearGradient
 from hm_controller.sim.scenarios import make_scenario, run_scenario
 

@@ -171,6 +171,6 @@ class Constraints:
 
 NO_CONSTRAINTS = Constraints()
 
-#: Default weights (the ``paper`` preset overrides them; see hm_controller.presets).
+#: Default weights (the ``paper`` preset overrides them; see hm_controller.sim.presets).
 HUMAN_DEFAULT = Weights(q_v=1.0, q_g=0.1, r=1.0, gap_ref=20.0, name="human")
 MACHINE_DEFAULT = Weights(q_v=1.0, q_g=0.01, r=1.0, gap_ref=20.0, name="machine")

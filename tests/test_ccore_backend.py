@@ -18,7 +18,7 @@ from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, Dir
                            GapAwareAuthority, LinearGradient, SharedController, Weights)
 from hm_controller import controller as controller_mod
 from hm_controller.schedules import AuthoritySchedule
-from hm_controller.presets import IDMParams
+from hm_controller.sim.presets import IDMParams
 from hm_controller.sim.scenarios import StepTakeover
 from hm_controller.validation import ParameterError
 

@@ -26,7 +26,7 @@ from hm_controller.fmu.fmi import Slave
 from hm_controller.ccore.params import controller_params
 from hm_controller.fmu.master import leader_params, vehicle_params
 from hm_controller.params import Constraints, Weights
-from hm_controller.presets import get_preset
+from hm_controller.sim.presets import get_preset
 from hm_controller.schedules import ConstantAuthority, GapAwareAuthority, LinearGradient, DirectTakeover
 from hm_controller.sim.leader import HardBrake, SinusoidSpeed, TableSpeed
 from hm_controller.sim.scenarios import make_scenario, run_scenario

@@ -14,7 +14,7 @@ import pytest
 
 from hm_controller.fmu.master import cosimulate_platoon, platoon_connections
 from hm_controller.fmu.ssp import export_ssp, libcosim_available, run_libcosim
-from hm_controller.presets import get_preset
+from hm_controller.sim.presets import get_preset
 from hm_controller.sim.platoon import initial_conditions
 from hm_controller.sim.scenarios import build_spec, make_scenario
 from hm_controller.validation import ParameterError

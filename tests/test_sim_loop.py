@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from hm_controller.presets import get_preset
+from hm_controller.sim.presets import get_preset
 from hm_controller.sim.loop import ENGINES, Engine, V2VLink, make_engine, run_platoon
 from hm_controller.sim.platoon import PythonEngine
 from hm_controller.sim.scenarios import build_spec, make_scenario, run_scenario

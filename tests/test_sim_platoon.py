@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hm_controller.controller import shift_plan
-from hm_controller.presets import get_preset
+from hm_controller.sim.presets import get_preset
 from hm_controller.schedules import ConstantAuthority
 from hm_controller.sim.drivers import DriverModel, idm_acceleration
 from hm_controller.sim.leader import ConstantSpeed, HardBrake

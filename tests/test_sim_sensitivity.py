@@ -2,7 +2,7 @@
 
 import pytest
 
-from hm_controller.presets import get_preset
+from hm_controller.sim.presets import get_preset
 from hm_controller.sim.sensitivity import PARAMETERS, markdown_table, perturb
 from hm_controller.validation import ParameterError
 

@@ -1,6 +1,6 @@
 """Agreement of the analytic amplification with the platoon simulator (docs/conventions.md, section 7.2).
 
-Two comparisons, both on Case 2 (the leader's sinusoidal speed) of a :class:`~hm_controller.presets.Preset`:
+Two comparisons, both on Case 2 (the leader's sinusoidal speed) of a :class:`~hm_controller.sim.presets.Preset`:
 
 * **far-platoon Θ**: the simulator (:func:`hm_controller.sim.scenarios.run_scenario`) runs a long
   platoon (``n_cav >= 10``) and Θ of Eq. (67) on gap deviations
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hm_controller.presets import Preset
+from hm_controller.sim.presets import Preset
 from hm_controller.sim.measures import eval_window, theta_pairs
 from hm_controller.sim.scenarios import case2, run_scenario
 from hm_controller.validation import ParameterError, check_int_range, check_positive

@@ -14,7 +14,7 @@ __all__ = ["add_parser", "cmd_verify"]
 def cmd_verify(args) -> int:
     """Run :func:`verification.report.run_verify` and write its outputs into ``--out``."""
     from hm_controller.files import check_dir_destination
-    from hm_controller.presets import get_preset
+    from hm_controller.sim.presets import get_preset
 
     from .report import run_verify, write_outputs
     out = check_dir_destination("--out", args.out)

@@ -20,7 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from hm_controller.presets import Preset
+from hm_controller.sim.presets import Preset
 from hm_controller.validation import ParameterError
 
 from .agreement import loop_from_preset

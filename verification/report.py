@@ -26,7 +26,7 @@ from typing import Callable
 
 import numpy as np
 
-from hm_controller.presets import Preset
+from hm_controller.sim.presets import Preset
 from hm_controller.files import commit_files
 from hm_controller.sim.output import json_text
 

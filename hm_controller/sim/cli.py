@@ -14,7 +14,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..presets import PRESET_NAMES, get_preset
+from .presets import PRESET_NAMES, get_preset
 from ..schedules import SCHEDULE_NAMES
 from ..validation import ParameterError
 from .drivers import DRIVER_KINDS

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..presets import IDMParams
+from .presets import IDMParams
 from ..validation import ParameterError
 
 __all__ = ["DRIVER_KINDS", "idm_acceleration", "RecordedCommands", "load_recorded_commands",

@@ -21,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..presets import Preset
+from .presets import Preset
 from ..validation import ParameterError, check_positive
 from .measures import (accel_range, eval_window, hard_braking_events, min_gap, oscillation_duration,
                        theta_pairs)

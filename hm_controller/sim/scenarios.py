@@ -1,4 +1,4 @@
-"""The paper's test scenarios (Section III.B) built from a :class:`~hm_controller.presets.Preset`.
+"""The paper's test scenarios (Section III.B) built from a :class:`~hm_controller.sim.presets.Preset`.
 
 * Case 1: leader at the cruise speed (paper: 10 m/s); takeover at ``t_takeover`` by a linear
   gradient, a constant 30 % human share, or a direct takeover. The platoon starts at the CACC gap
@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from ..presets import Preset
+from .presets import Preset
 from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, LinearGradient,
                          make_schedule)
 from ..validation import ParameterError, check_range

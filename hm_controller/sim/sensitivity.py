@@ -11,7 +11,7 @@ import argparse
 import dataclasses as dc
 import sys
 
-from ..presets import Preset, get_preset
+from .presets import Preset, get_preset
 from ..validation import ParameterError
 from .reproduce import evaluate
 

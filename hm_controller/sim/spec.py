@@ -15,7 +15,7 @@ import numpy as np
 
 from ..controller import ControllerConfig
 from ..equilibrium import platoon_equilibrium
-from ..presets import IDMParams
+from .presets import IDMParams
 from ..schedules import AuthoritySchedule
 from ..validation import ParameterError, check_int_range, check_nonnegative
 from .drivers import DriverModel

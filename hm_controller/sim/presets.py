@@ -14,10 +14,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from .controller import ControllerConfig
-from .params import Constraints, Weights
-from .validation import (ParameterError, check_finite, check_int_range, check_nonnegative,
-                         check_positive, check_range)
+from ..controller import ControllerConfig
+from ..params import Constraints, Weights
+from ..validation import (
+    ParameterError,
+    check_finite,
+    check_int_range,
+    check_nonnegative,
+    check_positive,
+    check_range,
+)
+from .vehicles import MAX_ACTUATOR_LAG
 
 __all__ = ["IDMParams", "Case1", "Case2", "Case3", "Preset", "get_preset", "PRESET_NAMES"]
 
@@ -266,7 +273,7 @@ class Preset:
         if not 0.0 <= p < 1.0:
             raise ParameterError(f"packet_loss must lie in [0, 1), got {p!r}")
         object.__setattr__(self, "packet_loss", p)
-        object.__setattr__(self, "actuator_lag", check_nonnegative("actuator_lag", self.actuator_lag))
+        object.__setattr__(self, "actuator_lag", check_range("actuator_lag", self.actuator_lag, 0.0, MAX_ACTUATOR_LAG))
         lo = check_range("a_min_veh", self.a_min_veh, -math.inf, 0.0, hi_open=True)
         hi = check_range("a_max_veh", self.a_max_veh, 0.0, math.inf, lo_open=True)
         object.__setattr__(self, "a_min_veh", lo)
