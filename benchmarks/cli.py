@@ -22,9 +22,16 @@ SUITES = {"c-core": "hm_controller.benchmarks.bench_c_core", "fmu": "hm_controll
 
 
 def _cmd(args) -> int:
+    from hm_controller.ccore.build import MAX_HORIZON
     from hm_controller.controller import BACKENDS
+    from hm_controller.files import check_file_destination, commit_files
+    from hm_controller.validation import check_int_range
 
     from . import bench_controller
+    check_int_range("--steps", args.steps, 10)
+    for k in args.horizon:
+        check_int_range("--horizon", k, 2, MAX_HORIZON)
+    out = check_file_destination("--json", args.json) if args.json else None
     backends = [args.backend] if args.backend else list(BACKENDS)
     results = {}
     for backend in backends:
@@ -36,9 +43,8 @@ def _cmd(args) -> int:
         print()
     if len(backends) == 2:
         print(bench_controller.format_ratios(results["c"], results["python"]))
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(bench_controller.cases_json(results.values()), fh, indent=2)
+    if out is not None:
+        commit_files({out: json.dumps(bench_controller.cases_json(results.values()), indent=2) + "\n"})
     names = list(SUITES) if args.suite == ["all"] else (args.suite or [])
     rc = 0
     for name in names:

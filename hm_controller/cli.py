@@ -34,7 +34,15 @@ SUBCOMMAND_MODULES = (
 
 def _cmd_solve(args) -> int:
     from .solve_io import solve_problem
-    text = sys.stdin.read() if args.input == "-" else open(args.input, encoding="utf-8").read()
+    if args.input == "-":
+        text = sys.stdin.read()
+    else:
+        try:
+            with open(args.input, encoding="utf-8") as fh:
+                text = fh.read()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ParameterError(f"input {args.input!r} cannot be read: "
+                                 f"{getattr(exc, 'strerror', None) or exc}") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

@@ -95,3 +95,24 @@ def test_ctrl_c_exits_130_and_leaves_earlier_results(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert (out / "summary.json").read_text() == "earlier" and not _leftovers(out)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["bench", "--steps", "0"], "--steps must be an integer in [10, inf], got 0"),
+    (["bench", "--horizon", "1"], "--horizon must be an integer in [2,"),
+    (["solve", "/nonexistent/problem.json"], "cannot be read"),
+    (["solve", "/tmp"], "cannot be read"),
+])
+def test_bad_command_input_exits_2_without_traceback(args, message):
+    p = _cli(*args, stdin=subprocess.DEVNULL)
+    assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("value", ["null", '"abc"', "true", "1.5"])
+def test_verify_refuses_a_bad_summary_before_computing(tmp_path, value):
+    f = tmp_path / "summary.json"
+    f.write_text('{"claims": {"string_stability_odd": {"alpha_star_simulated": %s}}}' % value)
+    t0 = time.perf_counter()
+    p = _cli("verify", "--quick", "--no-plots", "--summary", str(f), "--out", str(tmp_path / "v"))
+    assert p.returncode == 2 and "alpha_star_simulated must be a number in [0, 1]" in p.stderr
+    assert time.perf_counter() - t0 < 10.0 and not (tmp_path / "v").exists()

@@ -258,6 +258,9 @@ def alpha_star_simulated(preset: Preset, guess: float, summary_path=None, span: 
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ParameterError(f"summary must be a reproduce summary.json with "
                                  f"claims.string_stability_odd.alpha_star_simulated, got {path} ({exc})") from None
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not 0.0 <= val <= 1.0:
+            raise ParameterError(f"summary {path}: claims.string_stability_odd.alpha_star_simulated must be a "
+                                 f"number in [0, 1], got {val!r}")
         return {"value": float(val), "source": f"summary {path}", "bracket": None,
                 "seconds": time.perf_counter() - t0}
     from hm_controller.sim.reproduce import BISECTION_TOL, bisect_alpha_star, case2_point

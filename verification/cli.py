@@ -19,6 +19,9 @@ def cmd_verify(args) -> int:
     from .report import run_verify, write_outputs
     out = check_dir_destination("--out", args.out)
     preset = get_preset(args.preset)
+    if args.summary is not None:
+        from .agreement import alpha_star_simulated
+        alpha_star_simulated(preset, 0.0, args.summary)     # a bad summary is refused before the work
 
     def progress(label):
         sys.stderr.write(f"verify: {label} ...\n")
