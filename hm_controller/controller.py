@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import PairModel
+from .dynamics import PairModel, fuse
 from .gmpc import CondensedGMPC, param_vector
 from .human import alpha_sequence
 from .params import HUMAN_DEFAULT, MACHINE_DEFAULT, NO_CONSTRAINTS, Constraints, Weights
@@ -257,7 +257,7 @@ class SharedController:
         u_hp = float(U_h[0])
         ud = u_hp if u_driver is None else check_finite("u_driver", u_driver)
         a = float(alpha[0])
-        res = StepResult(u_m=u_m, u_h_pred=u_hp, u_driver=ud, u=a * ud + (1.0 - a) * u_m, alpha_h=a,
+        res = StepResult(u_m=u_m, u_h_pred=u_hp, u_driver=ud, u=fuse(ud, u_m, a), alpha_h=a,
                          plan=plan, machine_plan=qp.U_m, human_plan=U_h, states=X, status=qp.status,
                          active=qp.active, violated=qp.violated, alphas=alpha)
         self.last = res

@@ -1,9 +1,12 @@
-"""Vehicle-pair model of the shared controller, Eqs. (1)-(12), with the sign fix of MATH.md section 1.
+"""Vehicle-pair model of the shared controller, Eqs. (1)-(12) (signs: docs/conventions.md, Signs).
 
 State ``x = [dv, g]`` with ``dv = v_p - v`` [m/s] (predecessor minus ego) and ``g = x_p - x`` [m].
 Continuous model (Eq. (11)): ``dx/dt = A' x + B' u + C' a_p`` with
 ``A' = [[0, 0], [1, 0]]``, ``B' = [-1, 0]^T``, ``C' = [1, 0]^T``.
 Forward-Euler discretisation (Eq. (12)): ``A = I + A' dt``, ``B = B' dt``, ``C = C' dt``.
+
+The ego acceleration is the fusion of Eq. (6), :func:`fuse`: ``u = alpha_h u_h + alpha_m u_m``
+with ``alpha_m = 1 - alpha_h``.
 """
 
 from __future__ import annotations
@@ -14,11 +17,35 @@ import numpy as np
 
 from .validation import check_positive
 
-__all__ = ["PairModel", "A_CONT", "B_CONT", "C_CONT"]
+__all__ = ["PairModel", "fuse", "A_CONT", "B_CONT", "C_CONT"]
 
 A_CONT = np.array([[0.0, 0.0], [1.0, 0.0]])
 B_CONT = np.array([-1.0, 0.0])
 C_CONT = np.array([1.0, 0.0])
+
+
+def fuse(u_h, u_m, alpha_h):
+    """Fused command of Eq. (6), ``alpha_h u_h + (1 - alpha_h) u_m`` [m/s^2].
+
+    Elementwise, with numpy broadcasting: scalars, sequences over the horizon, or matrices
+    (e.g. ``alpha_h`` of shape (n, 1) fuses the rows of affine maps of ``U_m``). The caller
+    validates ``alpha_h`` in [0, 1] (:func:`hm_controller.human.alpha_sequence`, the schedules).
+
+    Parameters
+    ----------
+    u_h : float or array_like
+        Human command(s) [m/s^2] (or any quantity linear in them).
+    u_m : float or array_like
+        Machine command(s) [m/s^2].
+    alpha_h : float or array_like
+        Human authority share(s) [-] in [0, 1]; ``alpha_m = 1 - alpha_h``.
+
+    Returns
+    -------
+    float or ndarray
+        The fused command(s) [m/s^2]; a float when all inputs are scalars.
+    """
+    return alpha_h * u_h + (1.0 - alpha_h) * u_m
 
 
 @dataclass(frozen=True)

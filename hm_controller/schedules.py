@@ -1,5 +1,7 @@
 """Authority schedules for the fusion of Eq. (6): ``u = alpha_h u_h + alpha_m u_m``.
 
+The fusion itself is :func:`hm_controller.dynamics.fuse`.
+
 A schedule gives the human's share ``alpha_h`` in [0, 1] at a time [s] (and, for the gap-aware
 schedule, a gap [m]); ``alpha_m = 1 - alpha_h`` always. The controller asks a schedule for the
 whole horizon ``alpha_{h,1..K-1}`` (:meth:`AuthoritySchedule.horizon`), so a ramp is planned
@@ -19,13 +21,7 @@ import numpy as np
 from .validation import ParameterError, check_finite, check_nonnegative, check_range
 
 __all__ = ["AuthoritySchedule", "ConstantAuthority", "DirectTakeover", "LinearGradient",
-           "GapAwareAuthority", "fuse", "make_schedule", "SCHEDULE_NAMES"]
-
-
-def fuse(u_h: float, u_m: float, alpha_h: float) -> float:
-    """Fused command of Eq. (6), ``alpha_h u_h + (1 - alpha_h) u_m`` [m/s^2]."""
-    a = check_range("alpha_h", alpha_h, 0.0, 1.0)
-    return a * u_h + (1.0 - a) * u_m
+           "GapAwareAuthority", "make_schedule", "SCHEDULE_NAMES"]
 
 
 class AuthoritySchedule(ABC):
@@ -53,10 +49,6 @@ class AuthoritySchedule(ABC):
             raise ParameterError(f"{type(self).__name__}.alpha_h must lie in [0, 1], got {bad}")
         return out
 
-    def is_constant(self) -> bool:
-        """True if ``alpha_h`` never changes (lets the controller reuse one factorisation)."""
-        return False
-
 
 class ConstantAuthority(AuthoritySchedule):
     """Constant human share ``alpha_h`` [-]."""
@@ -69,9 +61,6 @@ class ConstantAuthority(AuthoritySchedule):
 
     def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
         return np.full(n, self.value)
-
-    def is_constant(self) -> bool:
-        return True
 
     def __repr__(self):
         return f"ConstantAuthority({self.value})"

@@ -7,7 +7,8 @@ from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, Dir
                            GapAwareAuthority, LinearGradient, SharedController, Weights, shift_plan,
                            solve_gmpc)
 from hm_controller.equilibrium import platoon_equilibrium
-from hm_controller.schedules import AuthoritySchedule, fuse
+from hm_controller.dynamics import fuse
+from hm_controller.schedules import AuthoritySchedule
 
 CFG = ControllerConfig(dt=0.1, horizon=20, human=Weights(1, 0.2, 1, 25, name="human"),
                        machine=Weights(2, 0.02, 0.5, 15, name="machine"))

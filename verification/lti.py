@@ -46,6 +46,7 @@ import control
 import numpy as np
 
 from hm_controller.controller import ControllerConfig, condensed_cached
+from hm_controller.dynamics import fuse
 from hm_controller.gmpc import P_AP, P_DV, P_GAP, P_GH, P_GM, P_V
 from hm_controller.human import alpha_sequence
 from hm_controller.validation import ParameterError, check_int_range, check_nonnegative, check_range
@@ -297,7 +298,7 @@ def follower_lti(config: ControllerConfig, alpha_h: float, loop: LoopParams | No
         z_drv = z_uh.copy()
     else:
         z_drv[I_H + r - 1] = 1.0
-    z_u = alpha_h * z_drv + (1.0 - alpha_h) * z_um
+    z_u = fuse(z_drv, z_um, alpha_h)
     z_anext = beta * z_u
     z_anext[I_A] += 1.0 - beta
     # next state

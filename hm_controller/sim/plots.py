@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..dynamics import fuse  # noqa: E402
 from .report import FIGURE_NAMES  # noqa: E402
 
 __all__ = ["render_all", "fig_takeover", "fig_composition", "fig_gaps_alpha", "fig_odd",
@@ -72,8 +73,8 @@ def fig_composition(ev, cav: int = 3) -> bytes:
         i = min(cav, r.n_cav)
         t = r.t[:-1]
         al = r.alpha_h[:, i]
-        hum = al * r.u_driver[:, i]
-        mac = (1.0 - al) * r.u_machine[:, i]
+        hum = fuse(r.u_driver[:, i], 0.0, al)      # the human and machine terms of Eq. (6)
+        mac = fuse(0.0, r.u_machine[:, i], al)
         ax = axes[j]
         ax.fill_between(t, 0, hum, color="tab:red", alpha=0.4, step="post", label="α_h u_h (human)")
         ax.fill_between(t, 0, mac, color="tab:green", alpha=0.4, step="post", label="α_m u_m (machine)")
