@@ -107,10 +107,11 @@ def _time_daqp(qps):
     times, sols = [], []
     for cond, cm, p in qps:
         A = cm.A if cm.m else np.zeros((0, cond.n))
+        H = np.array(cond.H)            # DAQP needs a writable Hessian; the condensation is read-only
         t0 = time.perf_counter()
         f = cond.Fp @ p
         bu, bl = cm.bounds(p)
-        x, _, flag, _ = daqp.solve(cond.H, f, A, bu, bl, np.zeros(cond.n + cm.m, dtype=np.int32))
+        x, _, flag, _ = daqp.solve(H, f, A, bu, bl, np.zeros(cond.n + cm.m, dtype=np.int32))
         times.append(time.perf_counter() - t0)
         sols.append(np.asarray(x) if flag == 1 else None)     # infeasible hard QP: no solution
     return times, sols

@@ -7,10 +7,11 @@ game-based MPC (Theorem 2, condensed and constrained), authority schedules and t
 
 from .controller import ControllerConfig, SharedController, StepResult, shift_plan, solve_gmpc
 from .dynamics import PairModel
-from .gmpc import CondensedGMPC, param_vector, theorem2_kkt
+from .gmpc import CondensedGMPC, param_vector
 from .human import HumanReaction, human_reaction
 from .params import Constraints, Weights
 from .qp import ConstrainedGMPC, QPResult
+from .reference import theorem2_kkt
 from .schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
                         LinearGradient, make_schedule)
 from .validation import ParameterError

@@ -30,11 +30,12 @@ from dataclasses import dataclass
 import daqp
 import numpy as np
 
-from .gmpc import CondensedGMPC
+from .gmpc import CondensedGMPC, Predictions
 from .params import Constraints
 
 __all__ = ["QPResult", "ConstraintMatrices", "ConstrainedGMPC", "STATUS_OPTIMAL",
-           "STATUS_SOFTENED", "STATUS_FALLBACK", "ACTIVE_TOL"]
+           "STATUS_SOFTENED", "STATUS_FALLBACK", "ACTIVE_TOL", "RESIDUAL_NAMES", "residuals",
+           "violated_names"]
 
 log = logging.getLogger(__name__)
 
@@ -52,6 +53,10 @@ PRIMAL_TOL = 1e-10
 SLACK_QUAD = 1.0
 #: Fallback braking when ``u_min`` is unbounded [m/s^2].
 FALLBACK_BRAKE = -9.0
+#: A constraint counts as violated when its residual exceeds this [m/s^2, m, m/s].
+VIOLATION_TOL = 1e-7
+#: The bounds in the row order of :func:`residuals`.
+RESIDUAL_NAMES = ("u_min", "u_max", "a_min", "a_max", "gap_min", "v_min", "v_max")
 
 _KIND_UNITS = {"a": "m/s^2", "gap": "m", "v": "m/s"}
 
@@ -74,7 +79,7 @@ class QPResult:
     iterations : int
         Active-set iterations.
     predictions : tuple or None
-        ``(U_h, u, X)`` along ``U_m`` when the solver already computed them, else ``None``.
+        ``(U_h, u, X)`` along ``U_m`` (human commands, fused plan [m/s^2], states [m/s, m]).
     lam_bounds, lam_rows : ndarray
         Multipliers of the simple bounds and of the general rows (positive: upper bound active,
         negative: lower bound active); ``lam_rows`` is empty when the unconstrained minimiser
@@ -106,11 +111,14 @@ class ConstraintMatrices:
     names: tuple
     u_lo: np.ndarray
     u_hi: np.ndarray
-    const_rows: tuple  # (Ap row, lo, hi, name) of rows the machine cannot influence
 
     @classmethod
     def build(cls, cond: CondensedGMPC, cons: Constraints) -> "ConstraintMatrices":
-        """Assemble the constraint rows for one condensed QP."""
+        """Assemble the constraint rows for one condensed QP.
+
+        Rows the machine cannot influence (zero in ``U``) are left out: their violation, if any,
+        is reported by :func:`residuals`.
+        """
         n = cond.n
         blocks = []
         if math.isfinite(cons.a_min) or math.isfinite(cons.a_max):
@@ -120,12 +128,10 @@ class ConstraintMatrices:
         if math.isfinite(cons.v_min) or math.isfinite(cons.v_max):
             blocks.append(("v", cond.V_U[1:], cond.V_p[1:], cons.v_min, cons.v_max, "v"))
         npar = cond.Fp.shape[1]
-        rows_A, rows_p, lo, hi, kinds, names, const = [], [], [], [], [], [], []
+        rows_A, rows_p, lo, hi, kinds, names = [], [], [], [], [], []
         for kind, AU, Ap, lb, ub, label in blocks:
             live = (np.abs(AU) >= 1e-13).any(axis=1)
             if not live.all():
-                for i in np.flatnonzero(~live):
-                    const.append((Ap[i], lb, ub, f"{label}[{i}]"))
                 rows_A.append(AU[live])
                 rows_p.append(Ap[live])
                 keep = np.flatnonzero(live).tolist()
@@ -143,7 +149,7 @@ class ConstraintMatrices:
         return cls(A=cat(rows_A, n).reshape(-1, n), Ap=cat(rows_p, npar).reshape(-1, npar),
                    lo=np.concatenate(lo) if lo else np.zeros(0), hi=np.concatenate(hi) if hi else np.zeros(0),
                    kinds=tuple(kinds), names=tuple(names), u_lo=np.full(n, cons.u_min),
-                   u_hi=np.full(n, cons.u_max), const_rows=tuple(const))
+                   u_hi=np.full(n, cons.u_max))
 
     @property
     def m(self) -> int:
@@ -162,26 +168,41 @@ class ConstraintMatrices:
         np.clip(bl, -DAQP_INF, DAQP_INF, out=bl)
         return bu, bl
 
-    def const_violations(self, p: np.ndarray, tol: float = 1e-7) -> tuple:
-        """Names of the rows the machine cannot influence that ``p`` violates."""
-        out = []
-        for ap, lb, ub, name in self.const_rows:
-            v = ap @ p
-            if v < lb - tol or v > ub + tol:
-                out.append(_bound_name(name, upper=v > ub + tol))
-        return tuple(out)
 
-    def violations(self, U: np.ndarray, p: np.ndarray, tol: float = 1e-7) -> tuple:
-        """Names of the bounds (including the uninfluenceable rows) violated by ``U``.
+def residuals(cons: Constraints, pred: Predictions) -> np.ndarray:
+    """Residuals of the constraints (36)-(37) along a prediction: every feasibility test.
 
-        Named like active constraints: ``a_max[3]``, ``v_min[0]``, ``gap_min[4]``.
-        """
-        out = []
-        if self.m:
-            val = self.A @ U + self.Ap @ p
-            for j in np.flatnonzero((val < self.lo - tol) | (val > self.hi + tol)):
-                out.append(_bound_name(self.names[j], upper=val[j] > self.hi[j] + tol))
-        return tuple(out) + self.const_violations(p, tol)
+    Parameters
+    ----------
+    cons : Constraints
+        The bounds (infinite bounds give ``-inf`` residuals).
+    pred : Predictions
+        Machine sequence, fused plan, states and speeds along it.
+
+    Returns
+    -------
+    ndarray (7, K-1)
+        Row ``j`` is the bound ``RESIDUAL_NAMES[j]``, column ``i`` the paper's control step
+        ``i + 1`` (``u_min``, ``u_max``, ``a_min``, ``a_max``) or state ``i + 2`` (``gap_min``,
+        ``v_min``, ``v_max``): ``lower - value`` or ``value - upper`` [m/s^2, m, m/s], positive
+        where the bound is violated.
+    """
+    n = pred.U_m.size
+    r = np.empty((7, n))
+    np.subtract(cons.u_min, pred.U_m, out=r[0])
+    np.subtract(pred.U_m, cons.u_max, out=r[1])
+    np.subtract(cons.a_min, pred.u, out=r[2])
+    np.subtract(pred.u, cons.a_max, out=r[3])
+    np.subtract(cons.gap_min, pred.X[1:, 1], out=r[4])
+    np.subtract(cons.v_min, pred.v[1:], out=r[5])
+    np.subtract(pred.v[1:], cons.v_max, out=r[6])
+    return r
+
+
+def violated_names(res: np.ndarray, tol: float = VIOLATION_TOL) -> tuple:
+    """Names (``"a_max[3]"``, ``"gap_min[4]"``) of the residuals of :func:`residuals` above ``tol``."""
+    rows, cols = np.nonzero(res > tol)
+    return tuple(f"{RESIDUAL_NAMES[j]}[{i}]" for j, i in zip(rows.tolist(), cols.tolist()))
 
 
 def _bound_name(row_name: str, upper: bool) -> str:
@@ -210,6 +231,9 @@ def _active_names(lam_b, lam_r, cm: ConstraintMatrices) -> tuple:
 class ConstrainedGMPC:
     """Constrained, warm-started solver of the condensed machine QP for one authority sequence.
 
+    Holds the per-controller state (DAQP workspace, working set, explicit unconstrained law);
+    the condensed QP itself is immutable and may be shared.
+
     Parameters
     ----------
     cond : CondensedGMPC
@@ -228,6 +252,8 @@ class ConstrainedGMPC:
         self._warm = warm_sense
         self._sense_arr = None
         self._unconstrained = (not constraints.any)
+        self._solves = 0
+        self._explicit: np.ndarray | None = None
 
     @property
     def cm(self) -> ConstraintMatrices:
@@ -255,27 +281,22 @@ class ConstrainedGMPC:
         """Number of decision variables."""
         return self.cond.n
 
-    def _unconstrained_feasible(self, U: np.ndarray, p: np.ndarray) -> bool:
-        """True if ``U`` satisfies every bound, the rows the machine cannot influence included.
+    def unconstrained(self, p: np.ndarray) -> Predictions:
+        """The unconstrained minimiser and its predictions.
 
-        Evaluated on the condensed predictions, without assembling the constraint rows.
+        The first solve for an authority sequence back-substitutes the Cholesky factor for this
+        ``p`` only; from the second on, the stacked explicit law (one matrix-vector product for
+        the minimiser and all its predictions) is formed and used.
         """
-        c, cons = self.cond, self.constraints
-        if U.min() < cons.u_min or U.max() > cons.u_max:
-            return False
-        if math.isfinite(cons.a_min) or math.isfinite(cons.a_max):
-            fu = c.Uf_U @ U + c.Uf_p @ p
-            if fu.min() < cons.a_min or fu.max() > cons.a_max:
-                return False
-        if math.isfinite(cons.gap_min):
-            gap = c.X_U[1:, 1, :] @ U + c.X_p[1:, 1, :] @ p
-            if gap.min() < cons.gap_min:
-                return False
-        if math.isfinite(cons.v_min) or math.isfinite(cons.v_max):
-            v = c.V_U[1:] @ U + c.V_p[1:] @ p
-            if v.min() < cons.v_min or v.max() > cons.v_max:
-                return False
-        return True
+        cond = self.cond
+        self._solves += 1
+        if self._explicit is None and self._solves >= 2:
+            self._explicit = cond.explicit_law()
+        if self._explicit is not None:
+            y = self._explicit @ p
+            n = cond.n
+            return cond.split(y[:n], y[n:])
+        return cond.predict(cond.solve_unconstrained(p), p)
 
     def shifted_sense(self) -> np.ndarray | None:
         """The current working set shifted by one step, to seed the next horizon (``None``: empty)."""
@@ -296,35 +317,22 @@ class ConstrainedGMPC:
         """Solve the QP for parameter vector ``p`` (see :func:`~hm_controller.gmpc.param_vector`)."""
         cond = self.cond
         n = cond.n
-        if self._unconstrained:
-            U = cond.solve_unconstrained(p)
-            return QPResult(U, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(0))
         # Empty active set first: if the unconstrained minimiser is feasible it is the optimum
         # (KKT with zero multipliers), and no active-set iteration is needed.
-        if cond.warm:
-            # authority reused: the explicit law gives the minimiser and all its predictions
-            U0, Uh, fu, X, v = cond.unconstrained_outputs(p)
-            cons = self.constraints
-            if (U0.min() >= cons.u_min and U0.max() <= cons.u_max and fu.min() >= cons.a_min
-                    and fu.max() <= cons.a_max and X[1:, 1].min() >= cons.gap_min
-                    and v[1:].min() >= cons.v_min and v[1:].max() <= cons.v_max):
-                if self._sense_arr is not None:
-                    self._sense_arr[:] = 0
-                m = self._cm.m if self._cm is not None else 0
-                return QPResult(U0, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(m), (Uh, fu, X))
-        else:
-            U0 = cond.solve_unconstrained(p)
-            if self._unconstrained_feasible(U0, p):
-                if self._sense_arr is not None:
-                    self._sense_arr[:] = 0
-                m = self._cm.m if self._cm is not None else 0
-                return QPResult(U0, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(m))
+        pred = self.unconstrained(p)
+        if self._unconstrained or residuals(self.constraints, pred).max() <= 0.0:
+            if self._sense_arr is not None:
+                self._sense_arr[:] = 0
+            m = self._cm.m if self._cm is not None else 0
+            return QPResult(pred.U_m, STATUS_OPTIMAL, (), (), 0, np.zeros(n), np.zeros(m),
+                            (pred.U_h, pred.u, pred.X))
         cm = self.cm
         f = cond.Fp @ p
         bu, bl = cm.bounds(p)
         if self._model is None:
             self._model = daqp.Model()
-            setup_flag = self._model.setup(cond.H, f, cm.A if cm.m else np.zeros((0, n)), bu, bl,
+            # DAQP keeps and may write the arrays it is set up with: give it its own Hessian
+            setup_flag = self._model.setup(np.array(cond.H), f, cm.A if cm.m else np.zeros((0, n)), bu, bl,
                                            self._sense.copy())[0]
             if setup_flag < 0:      # DAQP detected infeasibility already while setting up
                 flag, x, info = setup_flag, None, None
@@ -337,11 +345,12 @@ class ConstrainedGMPC:
         if flag == 1:
             lam = np.asarray(info["lam"], dtype=float)
             self._sense = np.where(lam > ACTIVE_TOL, 1, np.where(lam < -ACTIVE_TOL, 3, 0)).astype(np.int32)
-            U = np.asarray(x, dtype=float)
+            pred = cond.predict(np.asarray(x, dtype=float), p)
             lam_b, lam_r = lam[:n], lam[n:]
-            viol = cm.const_violations(p)
-            return QPResult(U, STATUS_OPTIMAL, _active_names(lam_b, lam_r, cm), viol,
-                            int(info["iterations"]), lam_b, lam_r)
+            # only the rows the machine cannot influence (left out of the QP) can be violated
+            viol = violated_names(residuals(self.constraints, pred))
+            return QPResult(pred.U_m, STATUS_OPTIMAL, _active_names(lam_b, lam_r, cm), viol,
+                            int(info["iterations"]), lam_b, lam_r, (pred.U_h, pred.u, pred.X))
         log.debug("hard GMPC QP not solved (DAQP exitflag %d); softening", flag)
         self._model = None      # the workspace is in an unknown state: rebuild next time
         self._sense = np.zeros_like(self._sense)
@@ -372,16 +381,17 @@ class ConstrainedGMPC:
         x, _, flag, info = daqp.solve(H, fz, A, bu, bl, np.zeros(n + ns + len(ub), dtype=np.int32),
                                       primal_tol=PRIMAL_TOL)
         if flag == 1 and np.all(np.isfinite(x)):
-            U = np.asarray(x[:n], dtype=float)
+            pred = cond.predict(np.asarray(x[:n], dtype=float), p)
             lam = np.asarray(info["lam"], dtype=float)
-            viol = cm.violations(U, p)
+            viol = violated_names(residuals(self.constraints, pred))
             active = tuple(f"u_max[{i}]" if lam[i] > 0 else f"u_min[{i}]"
                            for i in np.flatnonzero(np.abs(lam[:n]) > ACTIVE_TOL))
             slack = {k: float(x[n + i]) for i, k in enumerate(kinds)}
             log.info("GMPC softened: slacks %s", {k: f"{v:.3g} {_KIND_UNITS[k]}" for k, v in slack.items()})
-            return QPResult(U, STATUS_SOFTENED, active, viol, int(info["iterations"]),
-                            lam[:n], np.zeros(cm.m))
+            return QPResult(pred.U_m, STATUS_SOFTENED, active, viol, int(info["iterations"]),
+                            lam[:n], np.zeros(cm.m), (pred.U_h, pred.u, pred.X))
         log.warning("softened GMPC QP failed (DAQP exitflag %d); full braking", flag)
         brake = self.constraints.u_min if math.isfinite(self.constraints.u_min) else FALLBACK_BRAKE
-        U = np.full(n, brake)
-        return QPResult(U, STATUS_FALLBACK, (), cm.violations(U, p), 0, np.zeros(n), np.zeros(cm.m))
+        pred = cond.predict(np.full(n, brake), p)
+        return QPResult(pred.U_m, STATUS_FALLBACK, (), violated_names(residuals(self.constraints, pred)), 0,
+                        np.zeros(n), np.zeros(cm.m), (pred.U_h, pred.u, pred.X))

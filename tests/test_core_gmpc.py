@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import random_weights
 
-from hm_controller import (CondensedGMPC, ConstrainedGMPC, Constraints, PairModel, param_vector,
-                           theorem2_kkt)
+from hm_controller import CondensedGMPC, ConstrainedGMPC, Constraints, PairModel, param_vector
+from hm_controller.reference import condensed_reference, theorem2_kkt
 
 
 def instance(rng, K, varying=True):
@@ -139,9 +139,9 @@ def test_fast_condensation_equals_reference(rng, K):
     from hm_controller import human_reaction
     react = human_reaction(model, alpha, hw, K)
     fast = CondensedGMPC.from_reaction(model, react, mw)
-    ref = CondensedGMPC.from_reaction(model, react, mw, reference=True)
+    ref = condensed_reference(model, react, mw)
     for name in ("X_U", "X_p", "Uh_U", "Uh_p", "Uf_U", "Uf_p", "V_U", "V_p", "H", "Fp"):
-        a, b = getattr(fast, name), getattr(ref, name)
+        a, b = getattr(fast, name), ref[name]
         assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, np.max(np.abs(b))), name
 
 

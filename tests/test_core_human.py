@@ -5,6 +5,7 @@ import pytest
 from conftest import random_weights
 
 from hm_controller import PairModel, human_reaction
+from hm_controller.reference import human_M, human_reaction_reference
 
 
 def human_qp_direct(model, alpha, w, x1, U_m):
@@ -58,11 +59,12 @@ def test_first_command_with_preview(rng):
 def test_M_vanishes(rng):
     for K in (2, 5, 60):
         react = human_reaction(PairModel(0.1), rng.uniform(0, 1, K - 1), random_weights(rng, "h"), K)
-        assert np.max(np.abs(react.M)) < 1e-12
+        assert np.max(np.abs(human_M(react))) < 1e-12
 
 
 def test_printed_recursion_matches_affine_map(rng):
-    """Eq. (26) as printed (with M) applied to a concrete U_m equals Phi_k U_m + g phi_k."""
+    """Eq. (26) as printed (with M) applied to a concrete U_m gives the S_{h,k} = T_k F_{k+1} of
+    Eq. (22) that the reaction function carries as L U_m - P_h u_m + g ell (Eq. (18))."""
     K, model, w = 12, PairModel(0.1), random_weights(rng, "human")
     alpha = rng.uniform(0, 1, K - 1)
     react = human_reaction(model, alpha, w, K)
@@ -70,13 +72,15 @@ def test_printed_recursion_matches_affine_map(rng):
     xr = np.array([0.0, w.gap_ref])
     F = -w.Q_terminal @ xr
     Fs = [F]
+    M = human_M(react)
     for i in range(K - 2, -1, -1):
         Bm = (1 - alpha[i]) * model.B
-        MN = react.M[i] + react.N[i].T
+        MN = M[i] + react.N[i].T
         F = -w.Q @ xr + MN @ (react.D[i + 1] @ Bm * U_m[i]) + MN @ F
         Fs.append(F)
     Fs = np.array(Fs[::-1])
-    assert np.max(np.abs(Fs - react.F(U_m))) < 1e-10
+    S = np.einsum("ij,ij->i", react.T_h, Fs[1:])
+    assert np.max(np.abs(S - (react.L @ U_m - react.P_h * U_m + w.gap_ref * react.ell))) < 1e-10
 
 
 def test_full_human_authority_ignores_machine(rng):
@@ -95,11 +99,11 @@ def test_zero_human_authority_gives_zero_command(rng):
 @pytest.mark.parametrize("K", [2, 3, 17, 101])
 def test_fast_recursion_equals_reference(rng, K):
     """The scalar/triangular-solve production recursion equals the printed 2x2 form."""
-    from hm_controller.human import human_reaction_reference
     model, w = PairModel(rng.uniform(0.02, 0.4)), random_weights(rng, "human")
     alpha = rng.uniform(0, 1, K - 1)
     fast, ref = human_reaction(model, alpha, w, K), human_reaction_reference(model, alpha, w, K)
-    for name in ("K_h", "P_h", "H_h", "T_h", "D", "N", "M", "Phi", "phi", "L", "ell"):
-        a, b = getattr(fast, name), getattr(ref, name)
+    for name in ("K_h", "P_h", "H_h", "T_h", "D", "N", "M", "L", "ell"):
+        a = human_M(fast) if name == "M" else getattr(fast, name)
+        b = getattr(ref, name)
         assert a.shape == b.shape
         assert np.max(np.abs(a - b), initial=0.0) <= 1e-10 * max(1.0, np.max(np.abs(b), initial=0.0)), name

@@ -4,7 +4,7 @@ For random instances (horizon, interval, authority sequence, weights, state, spe
 a third with active constraints):
 
 * **production**: :func:`hm_controller.controller.solve_gmpc` (condensed QP, DAQP);
-* **literal Theorem 2**: :func:`hm_controller.gmpc.theorem2_kkt`, the KKT system (61) over
+* **literal Theorem 2**: :func:`hm_controller.reference.theorem2_kkt`, the KKT system (61) over
   ``(X, U_m, lambda)`` (only where no constraint is active: it has no inequality constraints);
 * **cvxpy**: the machine's problem (34)-(40) stated over ``(X, U_m, U_h, v)`` *without condensing*:
   dynamics (40) with the preview ``C a^p``, the human reaction (44) as an equality constraint
@@ -31,10 +31,10 @@ import cvxpy as cp
 import numpy as np
 
 from hm_controller.controller import ControllerConfig, solve_gmpc
-from hm_controller.gmpc import theorem2_kkt
 from hm_controller.human import human_reaction
 from hm_controller.params import Constraints, Weights
 from hm_controller.qp import STATUS_OPTIMAL
+from hm_controller.reference import theorem2_kkt
 from hm_controller.validation import check_int_range
 
 __all__ = ["Instance", "random_instance", "cvxpy_machine", "cvxpy_human", "run_crosscheck",
