@@ -21,12 +21,13 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import lapack
 
 from .dynamics import PairModel, fuse
-from .human import HumanReaction, checked_inputs, reaction_of
+from .human import HumanReaction, checked_inputs, gap_integrator, reaction_of
 from .params import Weights
 from .validation import ParameterError, check_array, check_finite, check_int_range
 
@@ -66,8 +67,7 @@ def param_vector(horizon: int, state, gap_ref_h: float, gap_ref_m: float, previe
     return p
 
 
-@dataclass(frozen=True)
-class Predictions:
+class Predictions(NamedTuple):
     """Predicted quantities along one machine sequence ``U_m`` (all affine in ``(U_m, p)``).
 
     Attributes
@@ -98,12 +98,11 @@ class CondensedGMPC:
     ``min_U 0.5 U^T H U + (Fp p)^T U`` with predicted quantities, ``z = [U; p]``,
 
     * human commands ``u_h = Uh z`` (Eq. (44) along the predicted states),
-    * fused accelerations ``u = Uf z`` (Eq. (6)),
     * states ``x_k = X_U[k] U + X_p[k] p`` for ``k = 1 .. K`` (shape (K, 2, n) and (K, 2, 5+n)),
     * own speeds ``v_k = V_U[k] U + V_p[k] p`` for ``k = 1 .. K``,
 
-    stacked as the rows of one matrix ``M`` (``[Uh; Uf; dv_1..dv_K; g_1..g_K; V]``, shape
-    ``(2n + 3K, n + 5 + n)``).
+    stacked as the rows of one matrix ``M`` (``[Uh; dv_1..dv_K; g_1..g_K; V]``, shape
+    ``(n + 3K, n + 5 + n)``); the fused accelerations (Eq. (6)) follow from ``u_h`` and ``U``.
     Immutable: every array is read-only and built in :meth:`build`, so one instance is shared
     through the process-wide cache (:func:`hm_controller.controller.condensed_cached`).
     """
@@ -139,39 +138,37 @@ class CondensedGMPC:
 
     @property
     def Uf_U(self) -> np.ndarray:
-        """``u = Uf_U U + Uf_p p`` (Eq. (6)), shape (n, n)."""
-        n = self.n
-        return self.M[n:2 * n, :n]
+        """``u = Uf_U U + Uf_p p`` (Eq. (6)), shape (n, n); computed on access."""
+        return fuse(self.Uh_U, np.eye(self.n), self.alpha_h[:, None])
 
     @property
     def Uf_p(self) -> np.ndarray:
-        """Shape (n, 5+n)."""
-        n = self.n
-        return self.M[n:2 * n, n:]
+        """Shape (n, 5+n); computed on access."""
+        return fuse(self.Uh_p, 0.0, self.alpha_h[:, None])
 
     @property
     def X_U(self) -> np.ndarray:
         """``x_k = X_U[k] U + X_p[k] p``, shape (K, 2, n)."""
         n = self.n
-        return self.M[2 * n:4 * n + 2, :n].reshape(2, n + 1, n).transpose(1, 0, 2)
+        return self.M[n:3 * n + 2, :n].reshape(2, n + 1, n).transpose(1, 0, 2)
 
     @property
     def X_p(self) -> np.ndarray:
         """Shape (K, 2, 5+n)."""
         n = self.n
-        return self.M[2 * n:4 * n + 2, n:].reshape(2, n + 1, -1).transpose(1, 0, 2)
+        return self.M[n:3 * n + 2, n:].reshape(2, n + 1, -1).transpose(1, 0, 2)
 
     @property
     def V_U(self) -> np.ndarray:
         """``v_k = V_U[k] U + V_p[k] p``, shape (K, n)."""
         n = self.n
-        return self.M[4 * n + 2:, :n]
+        return self.M[3 * n + 2:, :n]
 
     @property
     def V_p(self) -> np.ndarray:
         """Shape (K, 5+n)."""
         n = self.n
-        return self.M[4 * n + 2:, n:]
+        return self.M[3 * n + 2:, n:]
 
     @classmethod
     def build(cls, model: PairModel, alpha_h, human: Weights, machine: Weights,
@@ -211,23 +208,18 @@ class CondensedGMPC:
         tm = _templates(n, float(dt))
         ncol = tm.V0.shape[1]
         T = react.transition                        # dv-response of the human's closed loop
-        bh = alpha * -dt                            # first entries of B_{h,k}, B_{m,k}
-        bm = fuse(0.0, -dt, alpha)
-        # dv-increments of the states per unit of z = [U; p] (rows x_1 .. x_K); the a^p columns
-        # (C = [dt, 0]^T, Eq. (12)) are dt times columns of T
-        R = tm.R0.copy()                            # row 0: x_1 = [dv_1, g_1] from p
+        bh, bm = react.b                            # first entries of B_{h,k}, B_{m,k}
+        # dv-increments of the states per unit of z = [U; p] (rows x_1 .. x_K)
+        R = tm.R0.copy()                            # x_1 from p; C a^p with C = [dt, 0]^T (Eq. (12))
         np.multiply(bh[:, None], react.L, out=R[1:, :n])
         R.flat[tm.sub] += bm                        # B_{m,k} e_k^T
         R[1:, n + P_GAP] = bh * react.K_h[:, 1]     # g_1 enters dv through N_k
         R[1:, n + P_GH] = bh * react.ell
-        M = np.empty((2 * n + 3 * K, ncol))
-        Z = M[2 * n:2 * n + 2 * K]                  # [dv_1..dv_K; g_1..g_K] rows
+        M = np.empty((n + 3 * K, ncol))
+        Z = M[n:n + 2 * K]                          # [dv_1..dv_K; g_1..g_K] rows
         Zdv, Zg = Z[:K], Z[K:]
-        np.matmul(T, R, out=Zdv[:, :n + P_AP])
-        np.multiply(T[:, 1:], dt, out=Zdv[:, n + P_AP:])
-        Zg[0] = 0.0                                 # g_j = g_1 + dt sum_{l<j} dv_l
-        np.cumsum(Zdv[:-1], axis=0, out=Zg[1:])
-        Zg *= dt
+        np.matmul(T, R, out=Zdv)
+        np.matmul(gap_integrator(n, float(dt)), Zdv, out=Zg)   # g_j = g_1 + dt sum_{l<j} dv_l
         Zg[:, n + P_GAP] += 1.0
         # Eq. (44) along the predicted states: u_h = K_h x + L U + g_h ell
         Uh = M[:n]
@@ -235,10 +227,9 @@ class CondensedGMPC:
         Uh += react.K_h[:, 1:2] * Zg[:n]
         Uh[:, :n] += react.L
         Uh[:, n + P_GH] += react.ell
-        M[n:2 * n] = fuse(Uh, tm.E0, alpha[:, None])   # Eq. (6), E0 = [I | 0] selects u_m
         # speeds: v_{k+1} = v_k + dt u_k and dv_{k+1} = dv_k + dt (a^p_k - u_k) (Eq. (12)) give
         # v_k = v_1 + dv_1 - dv_k + dt sum_{j<k} a^p_j
-        np.subtract(tm.V0, Zdv, out=M[2 * n + 2 * K:])
+        np.subtract(tm.V0, Zdv, out=M[n + 2 * K:])
         # Machine cost (34), (38)-(39) on x_2..x_K (x_1 does not depend on U: its rows of Z have
         # zero U-part, so its weight is irrelevant). Q_m is diagonal:
         # 0.5 sum_k (x_k - x_ref)^T Q (x_k - x_ref) = 0.5 |W (X - X_ref)|^2, x_m^ref = [0, g_m^ref]
@@ -272,17 +263,20 @@ class CondensedGMPC:
         return -x
 
     def explicit_law(self) -> np.ndarray:
-        """Stacked explicit law ``E``, ``[U_m; M [U_m; p]] = E @ p`` for the unconstrained minimiser.
+        """Stacked explicit law ``E``: ``[U_m; M [U_m; p]; u] = E @ p`` for the unconstrained
+        minimiser, ``u`` its fused plan (Eq. (6)).
 
-        Shape ``(n + M.shape[0], 5 + n)``; :meth:`split` cuts ``E @ p`` into the predictions.
+        Shape ``(2n + M.shape[0], 5 + n)``; :meth:`split` turns ``E @ p`` into the predictions.
         Computed on each call: the caller keeps it while the authority is unchanged.
         """
         n = self.n
+        m = self.M.shape[0]
         G = self.gain
-        E = np.empty((n + self.M.shape[0], G.shape[1]))
+        E = np.empty((2 * n + m, G.shape[1]))
         E[:n] = G
-        np.matmul(self.M[:, :n], G, out=E[n:])
-        E[n:] += self.M[:, n:]
+        np.matmul(self.M[:, :n], G, out=E[n:n + m])
+        E[n:n + m] += self.M[:, n:]
+        E[n + m:] = fuse(E[n:2 * n], G, self.reaction.alpha_h[:, None])
         return E
 
     def predict(self, U, p) -> Predictions:
@@ -290,11 +284,13 @@ class CondensedGMPC:
         U = np.asarray(U, dtype=float)
         return self.split(U, self.M @ np.concatenate((U, p)))
 
-    def split(self, U: np.ndarray, y: np.ndarray) -> Predictions:
-        """Cut ``y = M [U; p]`` into :class:`Predictions`."""
+    def split(self, U: np.ndarray, y: np.ndarray, u: np.ndarray | None = None) -> Predictions:
+        """:class:`Predictions` from ``U`` and ``y = M [U; p]``; the fused plan ``u`` is formed
+        by Eq. (6) unless given."""
         n = self.n
-        return Predictions(U_m=U, U_h=y[:n], u=y[n:2 * n], X=y[2 * n:4 * n + 2].reshape(2, n + 1).T.copy(),
-                           v=y[4 * n + 2:])
+        U_h = y[:n]
+        return Predictions(U, U_h, fuse(U_h, U, self.reaction.alpha_h) if u is None else u,
+                           y[n:3 * n + 2].reshape(2, n + 1).T, y[3 * n + 2:])
 
     def states(self, U, p) -> np.ndarray:
         """Predicted ``x_1 .. x_K`` [m/s, m], shape (K, 2)."""
@@ -324,22 +320,22 @@ _DPOTRF, _DPOTRS = lapack.dpotrf, lapack.dpotrs
 class _Templates:
     """Constant parts of the condensation for ``n`` controls and interval ``dt`` [s] (read-only).
 
-    ``R0`` (K, 2n+5): row 0 holds ``x_1``'s dv from ``p``; ``V0`` (K, 2n+5): the part of ``v_k``
-    not given by ``-dv_k``; ``E0 = [I | 0]`` (n, 2n+5); ``sub``: flat positions of ``(i + 1, i)``.
+    ``R0`` (K, 2n+5): dv-increments from ``x_1`` (row 0) and from ``a^p`` (``dt``, Eq. (12));
+    ``V0`` (K, 2n+5): the part of ``v_k`` not given by ``-dv_k``; ``sub``: flat positions of
+    ``(i + 1, i)`` in ``R0``.
     """
 
     def __init__(self, n: int, dt: float):
         ncol = 2 * n + P_AP
-        self.R0 = np.zeros((n + 1, n + P_AP))
+        self.R0 = np.zeros((n + 1, ncol))
         self.R0[0, n + P_DV] = 1.0
-        self.sub = np.arange(n) * (n + P_AP + 1) + n + P_AP
+        self.R0[1:, n + P_AP:] = dt * np.eye(n)
+        self.sub = np.arange(n) * (ncol + 1) + ncol
         self.V0 = np.zeros((n + 1, ncol))
         self.V0[:, n + P_V] = 1.0
         self.V0[:, n + P_DV] = 1.0
         self.V0[1:, n + P_AP:] = dt * np.tri(n)
-        self.E0 = np.zeros((n, ncol))
-        self.E0[:, :n] = np.eye(n)
-        for a in (self.R0, self.sub, self.V0, self.E0):
+        for a in (self.R0, self.sub, self.V0):
             a.flags.writeable = False
 
 

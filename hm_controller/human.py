@@ -28,7 +28,7 @@ from .dynamics import PairModel, fuse
 from .params import Weights
 from .validation import ParameterError, check_array, check_int_range, check_range
 
-__all__ = ["HumanReaction", "human_reaction", "alpha_sequence"]
+__all__ = ["HumanReaction", "human_reaction", "alpha_sequence", "gap_integrator"]
 
 
 def alpha_sequence(alpha_h, horizon: int) -> np.ndarray:
@@ -56,6 +56,9 @@ class HumanReaction:
 
     Attributes (``n = K - 1``)
     ----------
+    b : ndarray (2, n)
+        First entries of ``B_{h,k} = alpha_{h,k} B`` and ``B_{m,k} = alpha_{m,k} B`` [s] (the
+        second entries are zero).
     K_h : ndarray (n, 2)
         Feedback gains ``K_{h,k}`` (Eq. (20)) [1/s, 1/s^2].
     P_h : ndarray (n,)
@@ -77,6 +80,7 @@ class HumanReaction:
     model: PairModel
     alpha_h: np.ndarray
     weights: Weights
+    b: np.ndarray
     K_h: np.ndarray
     P_h: np.ndarray
     H_h: np.ndarray
@@ -93,7 +97,7 @@ class HumanReaction:
     @property
     def B_h(self) -> np.ndarray:
         """``B_{h,k} = alpha_{h,k} B`` (Eq. (12) with the fusion (6)), shape (n, 2) [s]."""
-        return np.outer(fuse(1.0, 0.0, self.alpha_h), self.model.B)
+        return np.outer(self.b[0], [1.0, 0.0])
 
     @property
     def D(self) -> np.ndarray:
@@ -192,28 +196,29 @@ def reaction_of(model: PairModel, alpha: np.ndarray, weights: Weights) -> HumanR
     qgK = weights.Q_terminal[1, 1]
     # Riccati recursion (19)-(25) in the form D_k = Q + A^T D A - s w w^T with w = A^T D e_1
     # and s = b_h^2 / (r + b_h^2 d00) (B_{h,k} = [b_h, 0]^T): three scalars per step.
-    bh = alpha * -dt                                   # first entry of B_{h,k}; the second is 0
-    bh2 = (bh * bh).tolist()
+    tm = _templates(n, float(dt))
+    b = fuse(tm.B_h, tm.B_m, alpha)                    # first entries of B_{h,k}, B_{m,k} (Eq. (6))
+    bh, bm = b
+    bh2 = bh * bh
+    bh2l = bh2.tolist()
     d00, d01, d11 = float(weights.Q_terminal[0, 0]), 0.0, float(qgK)
     dl = [0.0] * (3 * K)
     dl[3 * n:] = d00, d01, d11
     for i in range(n - 1, -1, -1):
         w0 = d00 + dt * d01
         t1 = d01 + dt * d11
-        b2 = bh2[i]
+        b2 = bh2l[i]
         s = b2 / (r + b2 * d00)
         d00, d01, d11 = qv + w0 + dt * t1 - s * w0 * w0, t1 - s * w0 * d01, qg + d11 - s * d01 * d01
         dl[3 * i:3 * i + 3] = d00, d01, d11
     d = np.array(dl).reshape(K, 3)
-    tm = _templates(n, float(dt))
     # gains from D_{k+1}, all steps at once
     dn = d[1:]
-    bm = fuse(0.0, -dt, alpha)                         # first entry of B_{m,k}
-    H = 1.0 / (r + bh * bh * dn[:, 0])                 # Eq. (19)
-    hb = H * bh
+    H = 1.0 / (r + bh2 * dn[:, 0])                     # Eq. (19)
+    t = -(H * bh)                                      # T_k = -H_{h,k} B_{h,k}^T = [t, 0] (Eq. (47))
     w = dn @ tm.DA                                     # w = D_{k+1} A e_1 = [d00 + dt d01, d01]
-    K_h = w * -hb[:, None]                             # Eq. (20): K = -H B_h^T D A
-    P = -hb * bm * dn[:, 0]                            # Eq. (21)
+    K_h = w * t[:, None]                               # Eq. (20): K = -H B_h^T D A
+    P = t * bm * dn[:, 0]                              # Eq. (21)
     nk = bh[:, None] * K_h                             # N_k = [[1 + nk0, nk1], [dt, 1]] (Eq. (23))
     c = (nk * dn[:, 0:1] + w) * bm[:, None]            # c_k = N_k^T D_{k+1} B_{m,k} (Eq. (26))
     T = _dv_transition(tm, nk)
@@ -221,16 +226,16 @@ def reaction_of(model: PairModel, alpha: np.ndarray, weights: Weights) -> HumanR
     # Phi_{k+1}[0, j] = T[j, k+1] c0_j + G[j, k+1] c1_j and phi_{k+1}[0] = w^T G[:, k+1] with
     # G = dt L_1 T the gap response (L_1 strictly lower ones) and w = -[q_g, ..., q_g, q_g^K]
     C = np.empty((K, K))
-    np.multiply(c[:, 1:2], tm.dtL[:n], out=C[:n])
+    np.multiply(c[:, 1:2], gap_integrator(n, float(dt))[:n], out=C[:n])
     C.flat[tm.diag_nK] += c[:, 0]
     np.multiply(-qg, tm.cnt, out=C[n])
     C[n] += -qgK * tm.ind
     Y = T[:, 1:].T @ C.T                               # [Phi_{k+1}[0, :] | phi_{k+1}[0]] per step k
-    Y *= -hb[:, None]                                  # T_k = -H_{h,k} B_{h,k}^T (Eq. (47))
+    Y *= t[:, None]                                    # S_{h,k} = T_k F_{k+1} (Eq. (22))
     Y.flat[tm.diag_nK] += P                            # u_h = K x + P u_m + S (Eq. (18))
-    for a in (alpha, K_h, P, H, d, T, Y):
+    for a in (alpha, b, K_h, P, H, d, T, Y):
         a.flags.writeable = False
-    return HumanReaction(model=model, alpha_h=alpha, weights=weights, K_h=K_h, P_h=P, H_h=H, d=d,
+    return HumanReaction(model=model, alpha_h=alpha, weights=weights, b=b, K_h=K_h, P_h=P, H_h=H, d=d,
                          transition=T, L=Y[:, :n], ell=Y[:, n])
 
 
@@ -240,8 +245,9 @@ class _Templates:
     def __init__(self, n: int, dt: float):
         K = n + 1
         self.dt = dt
+        self.B_h = np.array([[-dt], [0.0]])                         # fused with alpha_h: B_{h,k}[0]
+        self.B_m = np.array([[0.0], [-dt]])                         # ... and B_{m,k}[0]
         self.DA = np.array([[1.0, 0.0], [dt, 1.0], [0.0, 0.0]])     # (d00, d01, d11) -> D A e_1
-        self.dtL = dt * np.tri(K, k=-1)                              # g_j = dt sum_{l<j} dv_l
         self.lower2 = np.tri(K, k=-2)[1:]                            # rows 1.., ones for l <= j-2
         self.cnt = np.concatenate([dt * np.arange(n - 1, -1, -1.0), [0.0]])   # dt #{j < n : j > l}
         self.ind = np.concatenate([np.full(n, dt), [0.0]])                   # dt [l < n]
@@ -256,6 +262,18 @@ class _Templates:
 @functools.lru_cache(maxsize=32)
 def _templates(n: int, dt: float) -> _Templates:
     return _Templates(n, dt)
+
+
+@functools.lru_cache(maxsize=32)
+def gap_integrator(n: int, dt: float) -> np.ndarray:
+    """``dt`` times the strictly lower-triangular ones, shape (n+1, n+1) (read-only, cached).
+
+    Maps the speed differences ``dv_1..dv_K`` to the gap changes ``g_j - g_1 = dt sum_{l<j} dv_l``
+    (Eq. (12)).
+    """
+    out = dt * np.tri(n + 1, k=-1)
+    out.flags.writeable = False
+    return out
 
 
 def _dv_transition(tm: _Templates, nk: np.ndarray) -> np.ndarray:

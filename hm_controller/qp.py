@@ -100,7 +100,8 @@ class QPResult:
 class ConstraintMatrices:
     """General constraint rows ``lo - Ap p <= A U <= hi - Ap p`` of the condensed QP.
 
-    ``u_lo``/``u_hi`` are the simple bounds on ``U`` (length ``n``); ``names`` label the rows.
+    ``u_lo``/``u_hi`` are the simple bounds on ``U`` (length ``n``); ``names`` label the rows;
+    ``dropped`` counts the rows left out because the machine cannot influence them.
     """
 
     A: np.ndarray
@@ -111,6 +112,7 @@ class ConstraintMatrices:
     names: tuple
     u_lo: np.ndarray
     u_hi: np.ndarray
+    dropped: int = 0
 
     @classmethod
     def build(cls, cond: CondensedGMPC, cons: Constraints) -> "ConstraintMatrices":
@@ -129,12 +131,14 @@ class ConstraintMatrices:
             blocks.append(("v", cond.V_U[1:], cond.V_p[1:], cons.v_min, cons.v_max, "v"))
         npar = cond.Fp.shape[1]
         rows_A, rows_p, lo, hi, kinds, names = [], [], [], [], [], []
+        dropped = 0
         for kind, AU, Ap, lb, ub, label in blocks:
             live = (np.abs(AU) >= 1e-13).any(axis=1)
             if not live.all():
                 rows_A.append(AU[live])
                 rows_p.append(Ap[live])
                 keep = np.flatnonzero(live).tolist()
+                dropped += n - len(keep)
             else:
                 rows_A.append(AU)
                 rows_p.append(Ap)
@@ -149,7 +153,7 @@ class ConstraintMatrices:
         return cls(A=cat(rows_A, n).reshape(-1, n), Ap=cat(rows_p, npar).reshape(-1, npar),
                    lo=np.concatenate(lo) if lo else np.zeros(0), hi=np.concatenate(hi) if hi else np.zeros(0),
                    kinds=tuple(kinds), names=tuple(names), u_lo=np.full(n, cons.u_min),
-                   u_hi=np.full(n, cons.u_max))
+                   u_hi=np.full(n, cons.u_max), dropped=dropped)
 
     @property
     def m(self) -> int:
@@ -187,16 +191,28 @@ def residuals(cons: Constraints, pred: Predictions) -> np.ndarray:
         ``v_min``, ``v_max``): ``lower - value`` or ``value - upper`` [m/s^2, m, m/s], positive
         where the bound is violated.
     """
-    n = pred.U_m.size
-    r = np.empty((7, n))
-    np.subtract(cons.u_min, pred.U_m, out=r[0])
-    np.subtract(pred.U_m, cons.u_max, out=r[1])
-    np.subtract(cons.a_min, pred.u, out=r[2])
-    np.subtract(pred.u, cons.a_max, out=r[3])
-    np.subtract(cons.gap_min, pred.X[1:, 1], out=r[4])
-    np.subtract(cons.v_min, pred.v[1:], out=r[5])
-    np.subtract(pred.v[1:], cons.v_max, out=r[6])
-    return r
+    return _residuals(_residual_form(cons, pred.U_m.size), pred)
+
+
+def _residuals(form, pred: Predictions) -> np.ndarray:
+    """:func:`residuals` with the bounds in the form of :func:`_residual_form`."""
+    sign, bound = form
+    U, n = pred.U_m, pred.U_m.size
+    g, v = pred.X[1:, 1], pred.v[1:]
+    r = np.concatenate((U, U, pred.u, pred.u, g, v, v))
+    r *= sign
+    r -= bound
+    return r.reshape(7, n)
+
+
+@functools.lru_cache(maxsize=64)
+def _residual_form(cons: Constraints, n: int):
+    """``residuals = sign * values - bound`` for the stacked values of :func:`residuals` (cached)."""
+    sign = np.repeat([-1.0, 1.0, -1.0, 1.0, -1.0, -1.0, 1.0], n)
+    bound = np.repeat([-cons.u_min, cons.u_max, -cons.a_min, cons.a_max, -cons.gap_min, -cons.v_min,
+                       cons.v_max], n)
+    sign.flags.writeable = bound.flags.writeable = False
+    return sign, bound
 
 
 def violated_names(res: np.ndarray, tol: float = VIOLATION_TOL) -> tuple:
@@ -254,6 +270,7 @@ class ConstrainedGMPC:
         self._unconstrained = (not constraints.any)
         self._solves = 0
         self._explicit: np.ndarray | None = None
+        self._form = _residual_form(constraints, cond.n)
 
     @property
     def cm(self) -> ConstraintMatrices:
@@ -295,7 +312,7 @@ class ConstrainedGMPC:
         if self._explicit is not None:
             y = self._explicit @ p
             n = cond.n
-            return cond.split(y[:n], y[n:])
+            return cond.split(y[:n], y[n:-n], y[-n:])
         return cond.predict(cond.solve_unconstrained(p), p)
 
     def shifted_sense(self) -> np.ndarray | None:
@@ -320,7 +337,7 @@ class ConstrainedGMPC:
         # Empty active set first: if the unconstrained minimiser is feasible it is the optimum
         # (KKT with zero multipliers), and no active-set iteration is needed.
         pred = self.unconstrained(p)
-        if self._unconstrained or residuals(self.constraints, pred).max() <= 0.0:
+        if self._unconstrained or _residuals(self._form, pred).max() <= 0.0:
             if self._sense_arr is not None:
                 self._sense_arr[:] = 0
             m = self._cm.m if self._cm is not None else 0
@@ -348,7 +365,7 @@ class ConstrainedGMPC:
             pred = cond.predict(np.asarray(x, dtype=float), p)
             lam_b, lam_r = lam[:n], lam[n:]
             # only the rows the machine cannot influence (left out of the QP) can be violated
-            viol = violated_names(residuals(self.constraints, pred))
+            viol = violated_names(_residuals(self._form, pred)) if cm.dropped else ()
             return QPResult(pred.U_m, STATUS_OPTIMAL, _active_names(lam_b, lam_r, cm), viol,
                             int(info["iterations"]), lam_b, lam_r, (pred.U_h, pred.u, pred.X))
         log.debug("hard GMPC QP not solved (DAQP exitflag %d); softening", flag)
@@ -383,7 +400,7 @@ class ConstrainedGMPC:
         if flag == 1 and np.all(np.isfinite(x)):
             pred = cond.predict(np.asarray(x[:n], dtype=float), p)
             lam = np.asarray(info["lam"], dtype=float)
-            viol = violated_names(residuals(self.constraints, pred))
+            viol = violated_names(_residuals(self._form, pred))
             active = tuple(f"u_max[{i}]" if lam[i] > 0 else f"u_min[{i}]"
                            for i in np.flatnonzero(np.abs(lam[:n]) > ACTIVE_TOL))
             slack = {k: float(x[n + i]) for i, k in enumerate(kinds)}
@@ -393,5 +410,5 @@ class ConstrainedGMPC:
         log.warning("softened GMPC QP failed (DAQP exitflag %d); full braking", flag)
         brake = self.constraints.u_min if math.isfinite(self.constraints.u_min) else FALLBACK_BRAKE
         pred = cond.predict(np.full(n, brake), p)
-        return QPResult(pred.U_m, STATUS_FALLBACK, (), violated_names(residuals(self.constraints, pred)), 0,
+        return QPResult(pred.U_m, STATUS_FALLBACK, (), violated_names(_residuals(self._form, pred)), 0,
                         np.zeros(n), np.zeros(cm.m), (pred.U_h, pred.u, pred.X))
