@@ -243,7 +243,7 @@ class CondensedGMPC:
         chol, info = _DPOTRF(H, lower=1)
         if info != 0:  # pragma: no cover - H = X_U^T Q X_U + r I with r > 0 is positive definite
             raise np.linalg.LinAlgError(f"Cholesky factorisation of the GMPC Hessian failed (info={info})")
-        for a in (M, H, G, chol):
+        for a in (M, H, G, Fp, chol):
             a.flags.writeable = False
         return cls(model=model, reaction=react, machine=machine, M=M, H=H, Fp=Fp, chol=chol)
 

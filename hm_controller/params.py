@@ -1,15 +1,14 @@
 """Parameter sets of the shared controller, as frozen dataclasses validated on construction.
 
-Conventions follow ``shared/MATH.md``: state ``x = [dv, g]`` with ``dv = v_p - v`` [m/s] and
-``g = x_p - x`` [m]; references ``x_h^ref = [0, g_h^ref]`` and ``x_m^ref = [0, g_m^ref]``
-(MATH.md section 5).
+Conventions follow docs/conventions.md: state ``x = [dv, g]`` with ``dv = v_p - v`` [m/s] and
+``g = x_p - x`` [m] (Signs); references ``x_h^ref = [0, g_h^ref]`` and ``x_m^ref = [0, g_m^ref]``
+(References).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 
@@ -58,18 +57,23 @@ class Weights:
             val = getattr(self, key)
             if val is not None:
                 object.__setattr__(self, key, check_nonnegative(f"{n}.{key}", val))
-
-    @cached_property
-    def Q(self) -> np.ndarray:
-        """Running state weight ``diag(q_v, q_g)``."""
-        return np.diag([self.q_v, self.q_g])
-
-    @cached_property
-    def Q_terminal(self) -> np.ndarray:
-        """Terminal state weight ``diag(q_v^K, q_g^K)``."""
+        # the weight matrices, built once and read-only (weights are shared by cached condensations)
         qv = self.q_v if self.q_v_terminal is None else self.q_v_terminal
         qg = self.q_g if self.q_g_terminal is None else self.q_g_terminal
-        return np.diag([qv, qg])
+        for key, diag in (("_Q", (self.q_v, self.q_g)), ("_Q_terminal", (qv, qg))):
+            arr = np.diag(diag)
+            arr.flags.writeable = False
+            object.__setattr__(self, key, arr)
+
+    @property
+    def Q(self) -> np.ndarray:
+        """Running state weight ``diag(q_v, q_g)`` (read-only)."""
+        return self._Q
+
+    @property
+    def Q_terminal(self) -> np.ndarray:
+        """Terminal state weight ``diag(q_v^K, q_g^K)`` (read-only)."""
+        return self._Q_terminal
 
     def with_gap_ref(self, gap_ref: float) -> "Weights":
         """Return a copy with another gap reference [m]."""

@@ -1,4 +1,4 @@
-"""Pair model, Eqs. (1)-(12): the physics and the sign convention of MATH.md section 1."""
+"""Pair model, Eqs. (1)-(12): the physics and the sign convention (docs/conventions.md, Signs)."""
 
 import numpy as np
 import pytest

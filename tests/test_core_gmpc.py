@@ -163,3 +163,52 @@ def test_infeasible_at_setup_is_softened():
     assert res.status == "softened"
     assert np.all(np.isfinite(res.U_m)) and res.violated
     assert all(n.split("[")[0] in {"a_min", "a_max", "gap_min", "v_min", "v_max"} for n in res.violated)
+
+
+def _array_state(obj):
+    """Copies of the array attributes of a dataclass instance, and its attribute names."""
+    return {k: np.array(v) for k, v in vars(obj).items() if isinstance(v, np.ndarray)}, set(vars(obj))
+
+
+def test_cached_condensation_is_immutable_under_solves(rng):
+    """The condensation shared through condensed_cached is read-only, and solving with it (first
+    solve, warm explicit law, DAQP with active constraints, softened) leaves it unchanged."""
+    import dataclasses
+
+    from hm_controller import ControllerConfig, Weights
+    from hm_controller.controller import condensed_cached
+    K = 30
+    hw = Weights(1, 0.2, 1, 25, name="human")
+    mw = Weights(2, 0.02, 0.5, 15, name="machine")
+    cons = Constraints(u_min=-3, u_max=2, a_min=-4, a_max=2, gap_min=5, v_min=0.0, v_max=40.0)
+    cfg = ControllerConfig(dt=0.1, horizon=K, human=hw, machine=mw, constraints=cons)
+    alpha = rng.uniform(0.1, 0.5, K - 1)
+    cond = condensed_cached(cfg, alpha)
+    before = [_array_state(cond), _array_state(cond.reaction), _array_state(cond.machine)]
+    for obj in (cond, cond.reaction):
+        for name, value in vars(obj).items():
+            if isinstance(value, np.ndarray):
+                assert not value.flags.writeable, name
+    ps = [param_vector(K, [0.2, 20.0], hw.gap_ref, mw.gap_ref, rng.normal(scale=0.2, size=K - 1), 20.0),
+          param_vector(K, [-1.0, 10.0], hw.gap_ref, mw.gap_ref,
+                       np.where(np.arange(K - 1) < 15, -2.0, 0.0), 15.0),
+          param_vector(K, [-3.0, 8.0], hw.gap_ref, mw.gap_ref, np.full(K - 1, -8.0), 20.0)]
+    statuses = set()
+    for _ in range(2):
+        solver = ConstrainedGMPC(condensed_cached(cfg, alpha), cons)
+        for p in ps + ps:
+            res = solver.solve(p)
+            statuses.add((res.status, bool(res.active)))
+    assert {("optimal", False), ("optimal", True), ("softened", True)} <= statuses
+    assert condensed_cached(cfg, alpha) is cond
+    after = [_array_state(cond), _array_state(cond.reaction), _array_state(cond.machine)]
+    for (arr_b, names_b), (arr_a, names_a) in zip(before, after):
+        assert names_a == names_b                      # nothing cached on the instance
+        for k in arr_b:
+            assert np.array_equal(arr_a[k], arr_b[k]), k
+    with pytest.raises(ValueError):
+        cond.M[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        cond.reaction.L[0, 0] = 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cond.H = np.eye(K - 1)
