@@ -205,14 +205,14 @@ class CondensedGMPC:
         n = alpha.size
         K = n + 1
         dt = model.dt
-        tm = _templates(n, float(dt))
-        ncol = tm.V0.shape[1]
+        R0, sub, V0 = _templates(n, float(dt))
+        ncol = V0.shape[1]
         T = react.transition                        # dv-response of the human's closed loop
         bh, bm = react.b                            # first entries of B_{h,k}, B_{m,k}
         # dv-increments of the states per unit of z = [U; p] (rows x_1 .. x_K)
-        R = tm.R0.copy()                            # x_1 from p; C a^p with C = [dt, 0]^T (Eq. (12))
+        R = R0.copy()                            # x_1 from p; C a^p with C = [dt, 0]^T (Eq. (12))
         np.multiply(bh[:, None], react.L, out=R[1:, :n])
-        R.flat[tm.sub] += bm                        # B_{m,k} e_k^T
+        R.flat[sub] += bm                        # B_{m,k} e_k^T
         R[1:, n + P_GAP] = bh * react.K_h[:, 1]     # g_1 enters dv through N_k
         R[1:, n + P_GH] = bh * react.ell
         M = np.empty((n + 3 * K, ncol))
@@ -229,7 +229,7 @@ class CondensedGMPC:
         Uh[:, n + P_GH] += react.ell
         # speeds: v_{k+1} = v_k + dt u_k and dv_{k+1} = dv_k + dt (a^p_k - u_k) (Eq. (12)) give
         # v_k = v_1 + dv_1 - dv_k + dt sum_{j<k} a^p_j
-        np.subtract(tm.V0, Zdv, out=M[n + 2 * K:])
+        np.subtract(V0, Zdv, out=M[n + 2 * K:])
         # Machine cost (34), (38)-(39) on x_2..x_K (x_1 does not depend on U: its rows of Z have
         # zero U-part, so its weight is irrelevant). Q_m is diagonal:
         # 0.5 sum_k (x_k - x_ref)^T Q (x_k - x_ref) = 0.5 |W (X - X_ref)|^2, x_m^ref = [0, g_m^ref]
@@ -317,31 +317,26 @@ class CondensedGMPC:
 _DPOTRF, _DPOTRS = lapack.dpotrf, lapack.dpotrs
 
 
-class _Templates:
+@functools.lru_cache(maxsize=32)
+def _templates(n: int, dt: float) -> tuple:
     """Constant parts of the condensation for ``n`` controls and interval ``dt`` [s] (read-only).
 
-    ``R0`` (K, 2n+5): dv-increments from ``x_1`` (row 0) and from ``a^p`` (``dt``, Eq. (12));
-    ``V0`` (K, 2n+5): the part of ``v_k`` not given by ``-dv_k``; ``sub``: flat positions of
-    ``(i + 1, i)`` in ``R0``.
+    Returns ``(R0, sub, V0)``: ``R0`` (K, 2n+5), the dv-increments from ``x_1`` (row 0) and from
+    ``a^p`` (``C = [dt, 0]^T``, Eq. (12)); ``sub``, the flat positions of ``(i + 1, i)`` in
+    ``R0``; ``V0`` (K, 2n+5), the part of ``v_k`` not given by ``-dv_k``.
     """
-
-    def __init__(self, n: int, dt: float):
-        ncol = 2 * n + P_AP
-        self.R0 = np.zeros((n + 1, ncol))
-        self.R0[0, n + P_DV] = 1.0
-        self.R0[1:, n + P_AP:] = dt * np.eye(n)
-        self.sub = np.arange(n) * (ncol + 1) + ncol
-        self.V0 = np.zeros((n + 1, ncol))
-        self.V0[:, n + P_V] = 1.0
-        self.V0[:, n + P_DV] = 1.0
-        self.V0[1:, n + P_AP:] = dt * np.tri(n)
-        for a in (self.R0, self.sub, self.V0):
-            a.flags.writeable = False
-
-
-@functools.lru_cache(maxsize=32)
-def _templates(n: int, dt: float) -> _Templates:
-    return _Templates(n, dt)
+    ncol = 2 * n + P_AP
+    R0 = np.zeros((n + 1, ncol))
+    R0[0, n + P_DV] = 1.0
+    R0[1:, n + P_AP:] = dt * np.eye(n)
+    V0 = np.zeros((n + 1, ncol))
+    V0[:, n + P_V] = 1.0
+    V0[:, n + P_DV] = 1.0
+    V0[1:, n + P_AP:] = dt * np.tri(n)
+    out = (R0, np.arange(n) * (ncol + 1) + ncol, V0)
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 @functools.lru_cache(maxsize=32)
