@@ -52,15 +52,15 @@ def equilibrium_gap(cfg: ControllerConfig, alpha_h: float, speed: float, preview
     if preview is not None:
         p[P_AP:] = preview
     # fused u_1 = (Uf_U G + Uf_p)[0] @ p, linear in the gap entry of p
-    row = cond.Uf_U[0] @ cond.gain + cond.Uf_p[0]
+    G = cond.gain
+    row = cond.Uf_U[0] @ G + cond.Uf_p[0]
     slope = row[P_GAP]
     if abs(slope) < 1e-14:
         raise ParameterError(f"no equilibrium gap: the fused command does not depend on the gap "
                              f"(alpha_h={alpha_h}, human.q_g={cfg.human.q_g}, machine.q_g={cfg.machine.q_g})")
     p[P_GAP] = 0.0
     p[P_GAP] = -(row @ p) / slope
-    U = cond.gain @ p
-    return float(p[P_GAP]), cond.fused(U, p)
+    return float(p[P_GAP]), cond.fused(G @ p, p)
 
 
 def platoon_equilibrium(cfg: ControllerConfig, alpha_h: float, speed: float, n_cav: int,
