@@ -194,10 +194,11 @@ class CondensedGMPC:
         """Condense the GMPC given the human reaction function of Theorem 1.
 
         The shared dynamics (40), ``x_{k+1} - N_k x_k = (B_{h,k} L_k + B_{m,k} e_k^T) U
-        + B_{h,k} ell_k g_h + C a^p_k`` with ``N_k = A + B_{h,k} K_{h,k}`` (Eq. (23)), are solved
-        with the human's forward transition; ``B_{h,k}``, ``B_{m,k}`` and ``C`` have a zero
-        second entry, so only the transition's dv-columns are needed. Equals the step-by-step
-        substitution :func:`hm_controller.reference.condensed_reference` to rounding.
+        + B_{h,k} ell_k g_h + C a^p_k`` with ``N_k = A + B_{h,k} K_{h,k}`` (Eq. (23)): ``B_{h,k}``,
+        ``B_{m,k}`` and ``C`` have a zero second entry, so the right-hand side is a sequence of
+        speed-difference increments, mapped to the speed differences by the human's transition
+        (:attr:`HumanReaction.transition`, one matrix product) and summed to the gaps. Equals the
+        step-by-step substitution :func:`hm_controller.reference.condensed_reference` to rounding.
         """
         if not isinstance(machine, Weights):
             raise ParameterError(f"machine weights must be a Weights instance, got {type(machine).__name__}")
@@ -210,9 +211,9 @@ class CondensedGMPC:
         T = react.transition                        # dv-response of the human's closed loop
         bh, bm = react.b                            # first entries of B_{h,k}, B_{m,k}
         # dv-increments of the states per unit of z = [U; p] (rows x_1 .. x_K)
-        R = R0.copy()                            # x_1 from p; C a^p with C = [dt, 0]^T (Eq. (12))
+        R = R0.copy()                               # x_1 from p; C a^p, C = [dt, 0]^T (Eq. (12))
         np.multiply(bh[:, None], react.L, out=R[1:, :n])
-        R.flat[sub] += bm                        # B_{m,k} e_k^T
+        R.flat[sub] += bm                           # B_{m,k} e_k^T
         R[1:, n + P_GAP] = bh * react.K_h[:, 1]     # g_1 enters dv through N_k
         R[1:, n + P_GH] = bh * react.ell
         M = np.empty((n + 3 * K, ncol))

@@ -12,8 +12,8 @@ Following docs/conventions.md, Theorem 1, ``F_k`` is carried backwards as an aff
 (Eq. (47)). ``M_{h,k}`` of Eq. (24) vanishes identically (the check is
 :func:`hm_controller.reference.human_M`).
 
-Indexing (docs/conventions.md, Indexing): arrays are 0-based, index ``i`` is the paper's step ``k = i + 1``;
-controls ``i = 0 .. K-2``, states ``i = 0 .. K-1``.
+Indexing (docs/conventions.md, Indexing): arrays are 0-based, index ``i`` is the paper's step
+``k = i + 1``; controls ``i = 0 .. K-2``, states ``i = 0 .. K-1``.
 """
 
 from __future__ import annotations
@@ -161,12 +161,14 @@ def checked_inputs(alpha_h, weights, horizon: int) -> np.ndarray:
 def human_reaction(model: PairModel, alpha_h, weights: Weights, horizon: int) -> HumanReaction:
     """Backward recursion of Theorem 1, Eqs. (19)-(26), with ``F_k`` affine in ``U_m``.
 
-    Because the state is 2-D and ``B = [-dt, 0]^T``, the Riccati recursion (19)-(25) is scalar
-    arithmetic; the affine map of ``F_k`` (Eq. (26), ``M = 0``)
-    ``Phi_k = N_k^T (Phi_{k+1} + D_{k+1} B_{m,k} e_k^T)`` is the block upper-bidiagonal system
-    ``Phi_k - N_k^T Phi_{k+1} = N_k^T D_{k+1} B_{m,k} e_k^T``, solved by one triangular inversion.
-    Results equal :func:`hm_controller.reference.human_reaction_reference` (the printed 2x2
-    form) to rounding.
+    Because the state is 2-D and ``B = [-dt, 0]^T``, the Riccati recursion (19)-(25) is three
+    scalars per step, and the gains follow for all steps at once. The affine map of ``F_k``
+    (Eq. (26), ``M = 0``), ``Phi_k = N_k^T (Phi_{k+1} + D_{k+1} B_{m,k} e_k^T)``, enters
+    ``S_{h,k} = T_k F_{k+1}`` only through its speed-difference row, i.e. through the responses
+    of the closed loop ``x_{k+1} = N_k x_k``; with ``g_j = g_i + dt sum_{i<=l<j} dv_l`` these are
+    one unit lower-triangular ``K x K`` system in ``dv`` (one LAPACK inversion), and ``L``,
+    ``ell`` follow from one matrix product. Results equal
+    :func:`hm_controller.reference.human_reaction_reference` (the printed 2x2 form) to rounding.
 
     Parameters
     ----------
@@ -223,8 +225,9 @@ def reaction_of(model: PairModel, alpha: np.ndarray, weights: Weights) -> HumanR
     c = (nk * dn[:, 0:1] + w) * bm[:, None]            # c_k = N_k^T D_{k+1} B_{m,k} (Eq. (26))
     T = _dv_transition(tm, nk)
     # S_{h,k} = T_k F_{k+1} reads the dv-row of F_{k+1} = Phi_{k+1} U_m + g_h^ref phi_{k+1}:
-    # Phi_{k+1}[0, j] = T[j, k+1] c0_j + G[j, k+1] c1_j and phi_{k+1}[0] = w^T G[:, k+1] with
-    # G = dt L_1 T the gap response (L_1 strictly lower ones) and w = -[q_g, ..., q_g, q_g^K]
+    # Phi_{k+1}[0, j] = T[j, k+1] c0_j + G[j, k+1] c1_j and phi_{k+1}[0] = q^T G[:, k+1] with
+    # G = dt L_1 T the gap response (L_1 strictly lower ones) and q = -[q_g, ..., q_g, q_g^K]:
+    # Y = (C T[:, 1:])^T with C = [diag(c0) + diag(c1) dt L_1; q^T dt L_1]
     C = np.empty((K, K))
     np.multiply(c[:, 1:2], gap_integrator(n, float(dt))[:n], out=C[:n])
     C.flat[tm.diag_nK] += c[:, 0]
@@ -286,7 +289,7 @@ def _dv_transition(tm: _Templates, nk: np.ndarray) -> np.ndarray:
     S = tm.eye.copy()
     S[1:] -= (tm.dt * nk[:, 1:2]) * tm.lower2
     S.flat[tm.sub] = -1.0 - nk[:, 0]
-    inv, info = _DTRTRI(S, lower=1, unitdiag=1, overwrite_c=1)
+    inv, info = _DTRTRI(S, lower=1, unitdiag=1)
     if info != 0:  # pragma: no cover - a unit triangular matrix is always invertible
         raise np.linalg.LinAlgError(f"dtrtri failed with info={info}")
     return inv
