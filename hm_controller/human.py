@@ -202,18 +202,18 @@ def reaction_of(model: PairModel, alpha: np.ndarray, weights: Weights) -> HumanR
     b = fuse(tm.B_h, tm.B_m, alpha)                    # first entries of B_{h,k}, B_{m,k} (Eq. (6))
     bh, bm = b
     bh2 = bh * bh
-    bh2l = bh2.tolist()
     d00, d01, d11 = float(weights.Q_terminal[0, 0]), 0.0, float(qgK)
-    dl = [0.0] * (3 * K)
-    dl[3 * n:] = d00, d01, d11
-    for i in range(n - 1, -1, -1):
+    l00, l01, l11 = [d00], [d01], [d11]                # D_K, D_{K-1}, ..., D_1
+    for b2 in bh2.tolist()[::-1]:
         w0 = d00 + dt * d01
         t1 = d01 + dt * d11
-        b2 = bh2l[i]
         s = b2 / (r + b2 * d00)
-        d00, d01, d11 = qv + w0 + dt * t1 - s * w0 * w0, t1 - s * w0 * d01, qg + d11 - s * d01 * d01
-        dl[3 * i:3 * i + 3] = d00, d01, d11
-    d = np.array(dl).reshape(K, 3)
+        sw = s * w0
+        d00, d01, d11 = qv + w0 + dt * t1 - sw * w0, t1 - sw * d01, qg + d11 - s * d01 * d01
+        l00.append(d00)
+        l01.append(d01)
+        l11.append(d11)
+    d = np.array((l00[::-1], l01[::-1], l11[::-1])).T
     # gains from D_{k+1}, all steps at once
     dn = d[1:]
     H = 1.0 / (r + bh2 * dn[:, 0])                     # Eq. (19)
@@ -247,16 +247,14 @@ class _Templates:
 
     def __init__(self, n: int, dt: float):
         K = n + 1
-        self.dt = dt
         self.B_h = np.array([[-dt], [0.0]])                         # fused with alpha_h: B_{h,k}[0]
         self.B_m = np.array([[0.0], [-dt]])                         # ... and B_{m,k}[0]
         self.DA = np.array([[1.0, 0.0], [dt, 1.0], [0.0, 0.0]])     # (d00, d01, d11) -> D A e_1
-        self.lower2 = np.tri(K, k=-2)[1:]                            # rows 1.., ones for l <= j-2
+        self.lower2 = -dt * np.tri(K, k=-2)[1:]                      # rows 1.., -dt for l <= j-2
         self.cnt = np.concatenate([dt * np.arange(n - 1, -1, -1.0), [0.0]])   # dt #{j < n : j > l}
         self.ind = np.concatenate([np.full(n, dt), [0.0]])                   # dt [l < n]
         self.diag_nK = np.arange(n) * (K + 1)                        # (i, i) of an (., K) array
         self.sub = np.arange(n) * (K + 1) + K                        # (i + 1, i) of a (K, K) array
-        self.eye = np.eye(K)
         for a in vars(self).values():
             if isinstance(a, np.ndarray):
                 a.flags.writeable = False
@@ -286,12 +284,15 @@ def _dv_transition(tm: _Templates, nk: np.ndarray) -> np.ndarray:
     system ``dv_{k+1} - (1 + nk0_k) dv_k - nk1_k dt sum_{l<k} dv_l = r_{k+1}`` in ``dv`` alone;
     its inverse (one LAPACK ``dtrtri``) maps the increments ``r`` to the responses.
     """
-    S = tm.eye.copy()
-    S[1:] -= (tm.dt * nk[:, 1:2]) * tm.lower2
+    K = nk.shape[0] + 1
+    S = np.empty((K, K))                           # the unit diagonal is implied (not stored)
+    S[0] = 0.0
+    np.multiply(nk[:, 1:2], tm.lower2, out=S[1:])
     S.flat[tm.sub] = -1.0 - nk[:, 0]
     inv, info = _DTRTRI(S, lower=1, unitdiag=1)
     if info != 0:  # pragma: no cover - a unit triangular matrix is always invertible
         raise np.linalg.LinAlgError(f"dtrtri failed with info={info}")
+    inv.flat[::K + 1] = 1.0
     return inv
 
 
