@@ -217,7 +217,10 @@ def _residual_form(cons: Constraints, n: int):
 
 def violated_names(res: np.ndarray, tol: float = VIOLATION_TOL) -> tuple:
     """Names (``"a_max[3]"``, ``"gap_min[4]"``) of the residuals of :func:`residuals` above ``tol``."""
-    rows, cols = np.nonzero(res > tol)
+    bad = res > tol
+    if not bad.any():
+        return ()
+    rows, cols = np.nonzero(bad)
     return tuple(f"{RESIDUAL_NAMES[j]}[{i}]" for j, i in zip(rows.tolist(), cols.tolist()))
 
 
