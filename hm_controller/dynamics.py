@@ -1,4 +1,4 @@
-"""Vehicle-pair model of the shared controller, Eqs. (1)-(12) (signs: docs/conventions.md, Signs).
+"""Vehicle-pair model of the shared controller, Eqs. (1)-(12) (signs: docs/conventions.md, section 1).
 
 State ``x = [dv, g]`` with ``dv = v_p - v`` [m/s] (predecessor minus ego) and ``g = x_p - x`` [m].
 Continuous model (Eq. (11)): ``dx/dt = A' x + B' u + C' a_p`` with
@@ -6,7 +6,7 @@ Continuous model (Eq. (11)): ``dx/dt = A' x + B' u + C' a_p`` with
 Forward-Euler discretisation (Eq. (12)): ``A = I + A' dt``, ``B = B' dt``, ``C = C' dt``.
 
 The ego acceleration is the fusion of Eq. (6), :func:`fuse`: ``u = alpha_h u_h + alpha_m u_m``
-with ``alpha_m = 1 - alpha_h``.
+with ``alpha_m = 1 - alpha_h`` (docs/conventions.md, section 2.3).
 """
 
 from __future__ import annotations

@@ -6,13 +6,13 @@ machine sequence ``U_m`` announced by the machine (Stackelberg leader). Its opti
 (Eq. (18)) is ``u_{h,k} = K_{h,k} x_k + P_{h,k} u_{m,k} + S_{h,k}``, where ``S_{h,k}`` depends on
 the whole of ``U_m`` through ``F_{k+1}``.
 
-Following docs/conventions.md, Theorem 1, ``F_k`` is carried backwards as an affine map
+Following docs/conventions.md, section 3.2, ``F_k`` is carried backwards as an affine map
 ``F_k = Phi_k U_m + g_h^ref phi_k`` (the reference ``x_h^ref = [0, g_h^ref]`` enters linearly), so
 ``S_{h,k} = T_k (Phi_{k+1} U_m + g_h^ref phi_{k+1})`` with ``T_k = -H_{h,k} B_{h,k}^T``
 (Eq. (47)). ``M_{h,k}`` of Eq. (24) vanishes identically (the check is
 :func:`hm_controller.reference.human_M`).
 
-Indexing (docs/conventions.md, Indexing): arrays are 0-based, index ``i`` is the paper's step
+Indexing (docs/conventions.md, section 2): arrays are 0-based, index ``i`` is the paper's step
 ``k = i + 1``; controls ``i = 0 .. K-2``, states ``i = 0 .. K-1``.
 """
 

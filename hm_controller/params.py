@@ -1,8 +1,8 @@
 """Parameter sets of the shared controller, as frozen dataclasses validated on construction.
 
 Conventions follow docs/conventions.md: state ``x = [dv, g]`` with ``dv = v_p - v`` [m/s] and
-``g = x_p - x`` [m] (Signs); references ``x_h^ref = [0, g_h^ref]`` and ``x_m^ref = [0, g_m^ref]``
-(References).
+``g = x_p - x`` [m] (section 1); references ``x_h^ref = [0, g_h^ref]`` and ``x_m^ref = [0, g_m^ref]``
+(section 5).
 """
 
 from __future__ import annotations

@@ -6,14 +6,14 @@ module computes faster; the tests and :mod:`verification.crosscheck` require bot
 * :func:`human_reaction_reference`: Theorem 1, Eqs. (19)-(26), as printed (production:
   :func:`hm_controller.human.human_reaction`, scalar Riccati and one triangular inversion).
 * :func:`human_M`: ``M_{h,k}`` of Eq. (24) from the gains, identically zero
-  (docs/conventions.md, Theorem 1).
+  (docs/conventions.md, section 3.1).
 * :func:`condensed_reference`: the condensed machine QP by step-by-step forward substitution
   of the shared dynamics (40) and the literal sums of the cost (34) (production:
   :class:`hm_controller.gmpc.CondensedGMPC`).
 * :func:`theorem2_kkt`: the literal Theorem 2, the KKT system (61) over ``(X, U_m, lambda)``
   built from Eqs. (44)-(63).
 
-Indexing (docs/conventions.md, Indexing): index ``i`` is the paper's step ``k = i + 1``.
+Indexing (docs/conventions.md, section 2): index ``i`` is the paper's step ``k = i + 1``.
 """
 
 from __future__ import annotations
@@ -219,7 +219,7 @@ def theorem2_kkt(model: PairModel, alpha_h, human: Weights, machine: Weights, ho
         calK[i, 2 * i:2 * i + 2] = react.K_h[i]
         calT[i, 2 * i:2 * i + 2] = react.T_h[i]
     calP = np.diag(react.P_h)
-    # Eqs. (48)-(49) derived from the recursion (docs/conventions.md, Theorem 1):
+    # Eqs. (48)-(49) derived from the recursion (docs/conventions.md, section 3.2):
     # stacked F_{k+1} = S_h1 U + S_h2
     S_h1 = react.Phi[1:].reshape(2 * n, n)
     S_h2 = (human.gap_ref * react.phi[1:]).reshape(2 * n)

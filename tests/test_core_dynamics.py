@@ -1,4 +1,4 @@
-"""Pair model, Eqs. (1)-(12): the physics and the sign convention (docs/conventions.md, Signs)."""
+"""Pair model, Eqs. (1)-(12): the physics and the sign convention of docs/conventions.md, section 1."""
 
 import numpy as np
 import pytest
