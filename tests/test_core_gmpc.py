@@ -212,3 +212,30 @@ def test_cached_condensation_is_immutable_under_solves(rng):
         cond.reaction.L[0, 0] = 1.0
     with pytest.raises(dataclasses.FrozenInstanceError):
         cond.H = np.eye(K - 1)
+
+
+def test_residuals_agree_with_constraint_rows(rng):
+    """The residuals of the predictions (qp.residuals) equal those of the assembled QP rows."""
+    from hm_controller.qp import RESIDUAL_NAMES, ConstraintMatrices, residuals, violated_names
+    K = 20
+    model, hw, mw, alpha, x1, ap = instance(rng, K)
+    cons = Constraints(u_min=-2.0, u_max=1.0, a_min=-3.0, a_max=1.5, gap_min=x1[1] - 1.0,
+                       v_min=14.0, v_max=16.0)
+    cond = CondensedGMPC.build(model, alpha, hw, mw, K)
+    cm = ConstraintMatrices.build(cond, cons)
+    p = param_vector(K, x1, hw.gap_ref, mw.gap_ref, ap, speed=15.0)
+    U = rng.normal(scale=2.0, size=K - 1)
+    r = residuals(cons, cond.predict(U, p))
+    assert r.shape == (7, K - 1)
+    assert np.allclose(r[0], cons.u_min - U) and np.allclose(r[1], U - cons.u_max)
+    rows = cm.A @ U + cm.Ap @ p
+    lower = {"a": "a_min", "gap_min": "gap_min", "v": "v_min"}
+    upper = {"a": "a_max", "v": "v_max"}
+    for j, name in enumerate(cm.names):
+        label, i = name.split("[")[0], int(name.split("[")[1][:-1])
+        assert r[RESIDUAL_NAMES.index(lower[label]), i] == pytest.approx(cm.lo[j] - rows[j], abs=1e-9)
+        if label in upper:
+            assert r[RESIDUAL_NAMES.index(upper[label]), i] == pytest.approx(rows[j] - cm.hi[j], abs=1e-9)
+    names = violated_names(r)
+    assert names and len(names) == int((r > 1e-7).sum())
+    assert all(r[RESIDUAL_NAMES.index(nm.split("[")[0]), int(nm.split("[")[1][:-1])] > 1e-7 for nm in names)
