@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import random_weights
 
-from hm_controller import (CondensedGMPC, ConstrainedGMPC, Constraints, PairModel, param_vector,
-                           theorem2_kkt)
+from hm_controller import CondensedGMPC, ConstrainedGMPC, Constraints, PairModel, param_vector
+from hm_controller.reference import condensed_reference, theorem2_kkt
 
 
 def instance(rng, K, varying=True):
@@ -139,9 +139,9 @@ def test_fast_condensation_equals_reference(rng, K):
     from hm_controller import human_reaction
     react = human_reaction(model, alpha, hw, K)
     fast = CondensedGMPC.from_reaction(model, react, mw)
-    ref = CondensedGMPC.from_reaction(model, react, mw, reference=True)
+    ref = condensed_reference(model, react, mw)
     for name in ("X_U", "X_p", "Uh_U", "Uh_p", "Uf_U", "Uf_p", "V_U", "V_p", "H", "Fp"):
-        a, b = getattr(fast, name), getattr(ref, name)
+        a, b = getattr(fast, name), ref[name]
         assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, np.max(np.abs(b))), name
 
 
@@ -163,3 +163,79 @@ def test_infeasible_at_setup_is_softened():
     assert res.status == "softened"
     assert np.all(np.isfinite(res.U_m)) and res.violated
     assert all(n.split("[")[0] in {"a_min", "a_max", "gap_min", "v_min", "v_max"} for n in res.violated)
+
+
+def _array_state(obj):
+    """Copies of the array attributes of a dataclass instance, and its attribute names."""
+    return {k: np.array(v) for k, v in vars(obj).items() if isinstance(v, np.ndarray)}, set(vars(obj))
+
+
+def test_cached_condensation_is_immutable_under_solves(rng):
+    """The condensation shared through condensed_cached is read-only, and solving with it (first
+    solve, warm explicit law, DAQP with active constraints, softened) leaves it unchanged."""
+    import dataclasses
+
+    from hm_controller import ControllerConfig, Weights
+    from hm_controller.controller import condensed_cached
+    K = 30
+    hw = Weights(1, 0.2, 1, 25, name="human")
+    mw = Weights(2, 0.02, 0.5, 15, name="machine")
+    cons = Constraints(u_min=-3, u_max=2, a_min=-4, a_max=2, gap_min=5, v_min=0.0, v_max=40.0)
+    cfg = ControllerConfig(dt=0.1, horizon=K, human=hw, machine=mw, constraints=cons)
+    alpha = rng.uniform(0.1, 0.5, K - 1)
+    cond = condensed_cached(cfg, alpha)
+    before = [_array_state(cond), _array_state(cond.reaction), _array_state(cond.machine)]
+    for obj in (cond, cond.reaction):
+        for name, value in vars(obj).items():
+            if isinstance(value, np.ndarray):
+                assert not value.flags.writeable, name
+    ps = [param_vector(K, [0.2, 20.0], hw.gap_ref, mw.gap_ref, rng.normal(scale=0.2, size=K - 1), 20.0),
+          param_vector(K, [-1.0, 10.0], hw.gap_ref, mw.gap_ref,
+                       np.where(np.arange(K - 1) < 15, -2.0, 0.0), 15.0),
+          param_vector(K, [-3.0, 8.0], hw.gap_ref, mw.gap_ref, np.full(K - 1, -8.0), 20.0)]
+    statuses = set()
+    for _ in range(2):
+        solver = ConstrainedGMPC(condensed_cached(cfg, alpha), cons)
+        for p in ps + ps:
+            res = solver.solve(p)
+            statuses.add((res.status, bool(res.active)))
+    assert {("optimal", False), ("optimal", True), ("softened", True)} <= statuses
+    assert condensed_cached(cfg, alpha) is cond
+    after = [_array_state(cond), _array_state(cond.reaction), _array_state(cond.machine)]
+    for (arr_b, names_b), (arr_a, names_a) in zip(before, after):
+        assert names_a == names_b                      # nothing cached on the instance
+        for k in arr_b:
+            assert np.array_equal(arr_a[k], arr_b[k]), k
+    with pytest.raises(ValueError):
+        cond.M[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        cond.reaction.L[0, 0] = 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cond.H = np.eye(K - 1)
+
+
+def test_residuals_agree_with_constraint_rows(rng):
+    """The residuals of the predictions (qp.residuals) equal those of the assembled QP rows."""
+    from hm_controller.qp import RESIDUAL_NAMES, ConstraintMatrices, residuals, violated_names
+    K = 20
+    model, hw, mw, alpha, x1, ap = instance(rng, K)
+    cons = Constraints(u_min=-2.0, u_max=1.0, a_min=-3.0, a_max=1.5, gap_min=x1[1] - 1.0,
+                       v_min=14.0, v_max=16.0)
+    cond = CondensedGMPC.build(model, alpha, hw, mw, K)
+    cm = ConstraintMatrices.build(cond, cons)
+    p = param_vector(K, x1, hw.gap_ref, mw.gap_ref, ap, speed=15.0)
+    U = rng.normal(scale=2.0, size=K - 1)
+    r = residuals(cons, cond.predict(U, p))
+    assert r.shape == (7, K - 1)
+    assert np.allclose(r[0], cons.u_min - U) and np.allclose(r[1], U - cons.u_max)
+    rows = cm.A @ U + cm.Ap @ p
+    lower = {"a": "a_min", "gap_min": "gap_min", "v": "v_min"}
+    upper = {"a": "a_max", "v": "v_max"}
+    for j, name in enumerate(cm.names):
+        label, i = name.split("[")[0], int(name.split("[")[1][:-1])
+        assert r[RESIDUAL_NAMES.index(lower[label]), i] == pytest.approx(cm.lo[j] - rows[j], abs=1e-9)
+        if label in upper:
+            assert r[RESIDUAL_NAMES.index(upper[label]), i] == pytest.approx(rows[j] - cm.hi[j], abs=1e-9)
+    names = violated_names(r)
+    assert names and len(names) == int((r > 1e-7).sum())
+    assert all(r[RESIDUAL_NAMES.index(nm.split("[")[0]), int(nm.split("[")[1][:-1])] > 1e-7 for nm in names)
