@@ -28,7 +28,7 @@ def _cmd(args) -> int:
     from hm_controller.validation import check_int_range
 
     from . import bench_controller
-    check_int_range("--steps", args.steps, 10)
+    check_int_range("--steps", args.steps, 1)
     for k in args.horizon:
         check_int_range("--horizon", k, 2, MAX_HORIZON)
     out = check_file_destination("--json", args.json) if args.json else None

@@ -98,7 +98,7 @@ def test_ctrl_c_exits_130_and_leaves_earlier_results(tmp_path):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["bench", "--steps", "0"], "--steps must be an integer in [10, inf], got 0"),
+    (["bench", "--steps", "0"], "--steps must be an integer in [1, inf], got 0"),
     (["bench", "--horizon", "1"], "--horizon must be an integer in [2,"),
     (["solve", "/nonexistent/problem.json"], "cannot be read"),
     (["solve", "/tmp"], "cannot be read"),
