@@ -15,17 +15,17 @@ from __future__ import annotations
 
 import logging
 from collections import OrderedDict
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import PairModel, fuse
+from .dynamics import fuse
 from .gmpc import CondensedGMPC, param_vector
 from .human import alpha_sequence
-from .params import HUMAN_DEFAULT, MACHINE_DEFAULT, NO_CONSTRAINTS, Constraints, Weights
+from .params import ControllerConfig
 from .qp import ConstrainedGMPC, QPResult
+from .step_result import StepResult
 from .schedules import AuthoritySchedule, ConstantAuthority
-from .validation import ParameterError, check_finite, check_int_range, check_positive
+from .validation import ParameterError, check_finite, check_int_range
 
 __all__ = ["ControllerConfig", "StepResult", "SharedController", "BACKENDS", "shift_plan", "condensed_cached",
            "solve_gmpc"]
@@ -34,43 +34,6 @@ log = logging.getLogger(__name__)
 
 #: Number of condensed QPs kept in the process-wide cache (shared by all controllers).
 CACHE_SIZE = 64
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    """Configuration of one shared controller.
-
-    Parameters
-    ----------
-    dt : float
-        Control interval [s], > 0.
-    horizon : int
-        ``K`` (number of predicted states), >= 2.
-    human, machine : Weights
-        Objectives of the human model (Theorem 1) and of the machine (Eq. (34)).
-    constraints : Constraints
-        Bounds of the machine QP.
-    """
-
-    dt: float = 0.1
-    horizon: int = 30
-    human: Weights = HUMAN_DEFAULT
-    machine: Weights = MACHINE_DEFAULT
-    constraints: Constraints = NO_CONSTRAINTS
-
-    def __post_init__(self):
-        object.__setattr__(self, "dt", check_positive("dt", self.dt))
-        object.__setattr__(self, "horizon", check_int_range("horizon", self.horizon, 2))
-        for nm in ("human", "machine"):
-            if not isinstance(getattr(self, nm), Weights):
-                raise ParameterError(f"{nm} must be a Weights instance, got {type(getattr(self, nm)).__name__}")
-        if not isinstance(self.constraints, Constraints):
-            raise ParameterError(f"constraints must be a Constraints instance, got {type(self.constraints).__name__}")
-
-    @property
-    def model(self) -> PairModel:
-        """The discretised pair model (Eq. (12))."""
-        return PairModel(self.dt)
 
 
 _CACHE: "OrderedDict[tuple, CondensedGMPC]" = OrderedDict()
@@ -124,49 +87,6 @@ def shift_plan(plan, age: int, n: int) -> np.ndarray | None:
     out[:tail.size] = tail
     out[tail.size:] = tail[-1] if tail.size else plan[-1]
     return out
-
-
-@dataclass(frozen=True)
-class StepResult:
-    """Output of one controller step.
-
-    Attributes
-    ----------
-    u_m : float
-        Machine command ``u_{m,1}`` [m/s^2].
-    u_h_pred : float
-        Predicted human reaction ``u_{h,1}`` (Theorem 1) [m/s^2].
-    u_driver : float
-        Driver's command used in the fusion [m/s^2].
-    u : float
-        Fused command ``alpha_h u_driver + alpha_m u_m`` (Eq. (6)) [m/s^2].
-    alpha_h : float
-        Human share at this step [-].
-    plan : ndarray (K-1,)
-        Plan to broadcast: predicted fused accelerations [m/s^2].
-    machine_plan, human_plan : ndarray (K-1,)
-        Predicted ``U_m`` and ``U_h`` [m/s^2].
-    states : ndarray (K, 2)
-        Predicted ``[dv, g]`` [m/s, m].
-    status : str
-        QP status (``optimal``, ``softened``, ``fallback``).
-    active, violated : tuple of str
-        Active / violated constraint names.
-    """
-
-    u_m: float
-    u_h_pred: float
-    u_driver: float
-    u: float
-    alpha_h: float
-    plan: np.ndarray
-    machine_plan: np.ndarray
-    human_plan: np.ndarray
-    states: np.ndarray
-    status: str
-    active: tuple
-    violated: tuple
-    alphas: np.ndarray = field(repr=False, default=None)
 
 
 def _expand(cond: CondensedGMPC, qp: QPResult, p: np.ndarray):

@@ -12,9 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .validation import ParameterError, check_nonnegative, check_positive
+from .dynamics import PairModel
+from .validation import ParameterError, check_int_range, check_nonnegative, check_positive
 
-__all__ = ["Weights", "Constraints", "NO_CONSTRAINTS", "HUMAN_DEFAULT", "MACHINE_DEFAULT"]
+__all__ = ["Weights", "Constraints", "ControllerConfig", "NO_CONSTRAINTS", "HUMAN_DEFAULT", "MACHINE_DEFAULT"]
 
 
 @dataclass(frozen=True)
@@ -178,3 +179,40 @@ NO_CONSTRAINTS = Constraints()
 #: Default weights (the ``paper`` preset overrides them; see hm_controller.sim.presets).
 HUMAN_DEFAULT = Weights(q_v=1.0, q_g=0.1, r=1.0, gap_ref=20.0, name="human")
 MACHINE_DEFAULT = Weights(q_v=1.0, q_g=0.01, r=1.0, gap_ref=20.0, name="machine")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Configuration of one shared controller.
+
+    Parameters
+    ----------
+    dt : float
+        Control interval [s], > 0.
+    horizon : int
+        ``K`` (number of predicted states), >= 2.
+    human, machine : Weights
+        Objectives of the human model (Theorem 1) and of the machine (Eq. (34)).
+    constraints : Constraints
+        Bounds of the machine QP.
+    """
+
+    dt: float = 0.1
+    horizon: int = 30
+    human: Weights = HUMAN_DEFAULT
+    machine: Weights = MACHINE_DEFAULT
+    constraints: Constraints = NO_CONSTRAINTS
+
+    def __post_init__(self):
+        object.__setattr__(self, "dt", check_positive("dt", self.dt))
+        object.__setattr__(self, "horizon", check_int_range("horizon", self.horizon, 2))
+        for nm in ("human", "machine"):
+            if not isinstance(getattr(self, nm), Weights):
+                raise ParameterError(f"{nm} must be a Weights instance, got {type(getattr(self, nm)).__name__}")
+        if not isinstance(self.constraints, Constraints):
+            raise ParameterError(f"constraints must be a Constraints instance, got {type(self.constraints).__name__}")
+
+    @property
+    def model(self) -> PairModel:
+        """The discretised pair model (Eq. (12))."""
+        return PairModel(self.dt)

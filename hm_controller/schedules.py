@@ -20,7 +20,7 @@ import numpy as np
 
 from .validation import ParameterError, check_finite, check_nonnegative, check_range
 
-__all__ = ["AuthoritySchedule", "ConstantAuthority", "DirectTakeover", "LinearGradient",
+__all__ = ["TAKEOVER_TOL", "AuthoritySchedule", "ConstantAuthority", "DirectTakeover", "StepTakeover", "LinearGradient",
            "GapAwareAuthority", "make_schedule", "SCHEDULE_NAMES"]
 
 
@@ -66,6 +66,11 @@ class ConstantAuthority(AuthoritySchedule):
         return f"ConstantAuthority({self.value})"
 
 
+#: A takeover at ``t_takeover`` [s] counts from ``t_takeover - TAKEOVER_TOL`` on, so that a
+#: request on a step's time ``k dt`` acts at that step despite rounding.
+TAKEOVER_TOL = 1e-12
+
+
 class DirectTakeover(AuthoritySchedule):
     """``alpha_h`` jumps from 0 to 1 at the takeover request ``t_takeover`` [s]."""
 
@@ -73,13 +78,35 @@ class DirectTakeover(AuthoritySchedule):
         self.t_takeover = check_finite("t_takeover", t_takeover)
 
     def alpha_h(self, t: float) -> float:
-        return 1.0 if t >= self.t_takeover - 1e-12 else 0.0
+        return 1.0 if t >= self.t_takeover - TAKEOVER_TOL else 0.0
 
     def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
-        return np.where(t + dt * np.arange(n) >= self.t_takeover - 1e-12, 1.0, 0.0)
+        return np.where(t + dt * np.arange(n) >= self.t_takeover - TAKEOVER_TOL, 1.0, 0.0)
 
     def __repr__(self):
         return f"DirectTakeover(t_takeover={self.t_takeover})"
+
+
+class StepTakeover(AuthoritySchedule):
+    """``alpha_h = 0`` before the takeover request ``t_takeover`` [s], ``value`` [-] after.
+
+    Case 1's constant allocation (``value = 0.3``); ``value = 1`` is :class:`DirectTakeover`.
+    """
+
+    def __init__(self, t_takeover: float, value: float):
+        self._direct = DirectTakeover(t_takeover)
+        self.value = check_range("alpha_h", value, 0.0, 1.0)
+
+    @property
+    def t_takeover(self) -> float:
+        """The takeover request [s]."""
+        return self._direct.t_takeover
+
+    def alpha_h(self, t: float) -> float:
+        return self.value * self._direct.alpha_h(t)
+
+    def __repr__(self):
+        return f"StepTakeover(t_takeover={self.t_takeover}, value={self.value})"
 
 
 class LinearGradient(AuthoritySchedule):

@@ -19,7 +19,7 @@ from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, Dir
 from hm_controller import controller as controller_mod
 from hm_controller.schedules import AuthoritySchedule
 from hm_controller.sim.presets import IDMParams
-from hm_controller.sim.scenarios import StepTakeover
+from hm_controller.schedules import StepTakeover
 from hm_controller.validation import ParameterError
 
 if shutil.which("gcc") is None:

@@ -10,7 +10,7 @@
 #include <math.h>
 #include <stdio.h>
 
-/* DirectTakeover's tolerance on the takeover time [s] (schedules.py: t >= t_takeover - 1e-12). */
+/* DirectTakeover's tolerance on the takeover time [s] (TAKEOVER_TOL of schedules.py). */
 #define DIRECT_TIME_TOL 1e-12
 
 static int is_base_kind(int k)

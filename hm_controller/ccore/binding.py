@@ -25,9 +25,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..controller import ControllerConfig, StepResult
-from ..params import Constraints, Weights
+from ..params import Constraints, ControllerConfig, Weights
 from ..schedules import AuthoritySchedule, ConstantAuthority
+from ..step_result import StepResult
 from ..validation import ParameterError, check_array, check_finite
 from .build import MAX_HORIZON, BuildError, build_core_library, header_macros
 from .params import schedule_fields, weight_fields

@@ -21,8 +21,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..params import Weights
-from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
-                         LinearGradient)
+from ..schedules import (TAKEOVER_TOL, AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
+                         LinearGradient, StepTakeover)
 from ..validation import ParameterError
 from .build import FMU_MAX_HORIZON, header_macros
 
@@ -39,8 +39,6 @@ SCHED_GAP_AWARE: int = _MACROS["HMC_SCHED_GAP_AWARE"]
 
 #: Width [s] of the ramp that emulates a step of ``alpha_h`` with the linear schedule.
 _STEP_RAMP = 1e-13
-#: Tolerance of DirectTakeover's comparison ``t >= t_takeover - 1e-12`` [s].
-_DIRECT_TOL = 1e-12
 
 #: ``hmc_schedule_config`` field -> ``HMController`` variable, where the names differ.
 FMU_SCHEDULE_NAMES = {"kind": "schedule", "inner_kind": "schedule_inner", "alpha_h": "alpha_h_const",
@@ -52,7 +50,6 @@ DRIVER_KINDS = {"mpc": 0, "idm": 1}
 
 def _base_fields(sched: AuthoritySchedule, where: str) -> dict:
     """Fields of a constant, direct or linear schedule, or of Case 1's step (a tiny ramp)."""
-    from ..sim.scenarios import StepTakeover
     if isinstance(sched, ConstantAuthority):
         return {"kind": SCHED_CONSTANT, "alpha_h": sched.value}
     if isinstance(sched, DirectTakeover):
@@ -62,8 +59,7 @@ def _base_fields(sched: AuthoritySchedule, where: str) -> dict:
                 "start": sched.start, "end": sched.end}
     if isinstance(sched, StepTakeover):
         # alpha_h = value for t >= t_takeover - 1e-12, else 0: a ramp that ends exactly there
-        t_to = sched._direct.t_takeover
-        return {"kind": SCHED_LINEAR, "t_takeover": t_to - _DIRECT_TOL - _STEP_RAMP, "ramp_time": _STEP_RAMP,
+        return {"kind": SCHED_LINEAR, "t_takeover": sched.t_takeover - TAKEOVER_TOL - _STEP_RAMP, "ramp_time": _STEP_RAMP,
                 "start": 0.0, "end": sched.value}
     raise ParameterError(f"{where} must be ConstantAuthority, DirectTakeover, LinearGradient or Case 1's "
                          f"StepTakeover for the C core (or GapAwareAuthority around one), got {sched!r}")
@@ -76,7 +72,7 @@ def schedule_fields(sched: AuthoritySchedule) -> dict:
     ----------
     sched : AuthoritySchedule
         ``ConstantAuthority``, ``DirectTakeover``, ``LinearGradient``, Case 1's ``StepTakeover``
-        (:mod:`hm_controller.sim.scenarios`; a linear ramp of 1e-13 s ending at the step), or a
+        (:mod:`hm_controller.schedules`; a linear ramp of 1e-13 s ending at the step), or a
         ``GapAwareAuthority`` around one of those.
 
     Returns

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from .presets import Preset
-from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, LinearGradient,
+from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, LinearGradient, StepTakeover,
                          make_schedule)
 from ..validation import ParameterError, check_range
 from .drivers import DriverModel, load_recorded_commands
@@ -27,29 +27,12 @@ from .loop import SimResult, check_run_size, make_engine, run_platoon
 from .spec import PlatoonSpec, initial_conditions
 from .vehicles import VehicleModel
 
-__all__ = ["CASES", "CASE1_STRATEGIES", "VEHICLE_KINDS", "StepTakeover", "Scenario", "case1",
+__all__ = ["CASES", "CASE1_STRATEGIES", "VEHICLE_KINDS", "Scenario", "case1",
            "case2", "case3", "csv_case", "build_spec", "run_scenario", "make_scenario"]
 
 CASES = ("case1", "case2", "case3", "csv")
 CASE1_STRATEGIES = ("linear", "constant", "direct")
 VEHICLE_KINDS = ("limited", "double-integrator")
-
-
-class StepTakeover(AuthoritySchedule):
-    """``alpha_h = 0`` before the takeover request ``t_takeover`` [s], ``value`` [-] after.
-
-    Case 1's constant allocation (``value = 0.3``); ``value = 1`` is the direct takeover.
-    """
-
-    def __init__(self, t_takeover: float, value: float):
-        self._direct = DirectTakeover(t_takeover)
-        self.value = check_range("alpha_h", value, 0.0, 1.0)
-
-    def alpha_h(self, t: float) -> float:
-        return self.value * self._direct.alpha_h(t)
-
-    def __repr__(self):
-        return f"StepTakeover(t_takeover={self._direct.t_takeover}, value={self.value})"
 
 
 @dataclass(frozen=True)
