@@ -33,12 +33,31 @@ def _fmt(value) -> str:
     return str(value)
 
 
+def _brief(value, limit: int = 60) -> str:
+    """``repr(value)``, shortened for a message (a 400-digit integer says nothing more)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _real(value) -> float:
+    """``value`` as a float if it is a real number: ints, floats and numpy numbers, not booleans,
+    strings or anything else ``float()`` would convert (``float(True) == 1.0``, ``float("0.3")``).
+
+    Raises ``TypeError`` for a non-number and ``OverflowError`` for an int beyond the float range.
+    """
+    if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, (int, float, np.number)):
+        if not (isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"):
+            raise TypeError("not a real number")
+    return float(value)
+
+
 def check_finite(name: str, value) -> float:
-    """Return ``value`` as float, raising if it is not a finite real number."""
+    """Return ``value`` as float, raising if it is not a finite real number (booleans and
+    strings are not numbers)."""
     try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a finite real number, got {value!r}") from None
+        x = _real(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be a finite real number, got {_brief(value)}") from None
     if not math.isfinite(x):
         raise ParameterError(f"{name} must be a finite real number, got {_fmt(x)}")
     return x
@@ -46,12 +65,13 @@ def check_finite(name: str, value) -> float:
 
 def check_range(name: str, value, lo: float, hi: float, *, lo_open: bool = False,
                 hi_open: bool = False) -> float:
-    """Return ``value`` as float, raising unless ``lo (<|<=) value (<|<=) hi``."""
+    """Return ``value`` as float, raising unless it is a real number with
+    ``lo (<|<=) value (<|<=) hi``."""
     try:
-        x = float(value)
-    except (TypeError, ValueError):
+        x = _real(value)
+    except (TypeError, ValueError, OverflowError):
         x = math.nan
-        shown = repr(value)
+        shown = _brief(value)
     else:
         shown = _fmt(x)
     bad_lo = x <= lo if lo_open else x < lo
@@ -82,21 +102,27 @@ def check_int_range(name: str, value, lo: int, hi: int | None = None) -> int:
             value = int(value)
         else:
             rng = f"[{lo}, {'inf' if hi is None else hi}]"
-            raise ParameterError(f"{name} must be an integer in {rng}, got {value!r}")
+            raise ParameterError(f"{name} must be an integer in {rng}, got {_brief(value)}")
     v = int(value)
     if v < lo or (hi is not None and v > hi):
         rng = f"[{lo}, {'inf' if hi is None else hi}]"
-        raise ParameterError(f"{name} must be an integer in {rng}, got {v}")
+        raise ParameterError(f"{name} must be an integer in {rng}, got {_brief(v)}")
     return v
 
 
 def check_array(name: str, value: Iterable[float], length: int | None = None, *,
                 lo: float = -math.inf, hi: float = math.inf) -> np.ndarray:
-    """Return ``value`` as a finite 1-D float array of the given length within ``[lo, hi]``."""
+    """Return ``value`` as a finite 1-D float array of the given length within ``[lo, hi]``
+    (booleans and strings are not numbers)."""
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a sequence of real numbers, got {value!r}") from None
+        raw = np.asarray(value)
+        if raw.dtype.kind == "O":
+            raw = np.array([_real(v) for v in raw.reshape(-1)], dtype=float).reshape(raw.shape)
+        elif raw.dtype.kind not in "iuf":
+            raise TypeError("not real numbers")
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be a sequence of real numbers, got {_brief(value)}") from None
     if arr.ndim == 0:
         arr = arr.reshape(1)
     if arr.ndim != 1:
