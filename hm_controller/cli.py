@@ -48,7 +48,7 @@ def _cmd_solve(args) -> int:
     except json.JSONDecodeError as exc:
         raise ParameterError(f"input is not valid JSON: {exc}") from None
     out = solve_problem(data)
-    json.dump(out, sys.stdout, indent=None if args.compact else 2)
+    json.dump(out, sys.stdout, indent=None if args.compact else 2, allow_nan=False)   # strict JSON
     sys.stdout.write("\n")
     return 0
 

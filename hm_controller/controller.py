@@ -25,7 +25,7 @@ from .params import ControllerConfig
 from .qp import ConstrainedGMPC, QPResult
 from .step_result import StepResult
 from .schedules import AuthoritySchedule, ConstantAuthority
-from .validation import ParameterError, check_finite, check_int_range
+from .validation import ParameterError, check_array, check_finite, check_int_range, check_range
 
 __all__ = ["ControllerConfig", "StepResult", "SharedController", "BACKENDS", "shift_plan", "condensed_cached",
            "solve_gmpc"]
@@ -147,6 +147,15 @@ def _c_core(config: ControllerConfig, backend: str | None):
     return None
 
 
+#: Ranges of the measured inputs of :meth:`SharedController.step` (checked before either
+#: backend runs, so both refuse the same inputs): far beyond road traffic, within which the
+#: QP's numbers stay finite. Time [s], speeds [m/s], gap [m], accelerations [m/s^2].
+MAX_TIME = 1e9
+MAX_SPEED = 150.0
+MAX_GAP = 1e4
+MAX_ACCEL = 100.0
+
+
 class SharedController:
     """Human-machine shared controller of one CAV (Section II).
 
@@ -211,25 +220,31 @@ class SharedController:
         Parameters
         ----------
         t : float
-            Time [s].
+            Time [s], ``|t| <=`` :data:`MAX_TIME`.
         speed, pred_speed : float
-            Own and predecessor speeds [m/s].
+            Own and predecessor speeds [m/s], ``|v| <=`` :data:`MAX_SPEED`.
         gap : float
-            Gap to the predecessor [m].
+            Gap to the predecessor [m], ``|gap| <=`` :data:`MAX_GAP`.
         u_driver : float or None
-            Driver's current command [m/s^2]; ``None`` uses the predicted reaction ``u_{h,1}``.
+            Driver's current command [m/s^2], ``|u| <=`` :data:`MAX_ACCEL`; ``None`` uses the
+            predicted reaction ``u_{h,1}``.
         preview : array_like (K-1,) or None
-            Predecessor's plan aligned with this step (see :func:`shift_plan`) [m/s^2].
+            Predecessor's plan aligned with this step (see :func:`shift_plan`) [m/s^2], each
+            ``|a| <=`` :data:`MAX_ACCEL`.
 
         Returns
         -------
         StepResult
         """
         cfg = self.config
-        t = check_finite("t", t)
-        v = check_finite("speed", speed)
-        vp = check_finite("pred_speed", pred_speed)
-        g = check_finite("gap", gap)
+        t = check_range("t", t, -MAX_TIME, MAX_TIME)
+        v = check_range("speed", speed, -MAX_SPEED, MAX_SPEED)
+        vp = check_range("pred_speed", pred_speed, -MAX_SPEED, MAX_SPEED)
+        g = check_range("gap", gap, -MAX_GAP, MAX_GAP)
+        if u_driver is not None:
+            u_driver = check_range("u_driver", u_driver, -MAX_ACCEL, MAX_ACCEL)
+        if preview is not None:
+            preview = check_array("preview", preview, self.n, lo=-MAX_ACCEL, hi=MAX_ACCEL)
         self.schedule.update(t, g)
         alpha = self.schedule.horizon(t, cfg.dt, self.n)
         if self._core is not None:

@@ -13,9 +13,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynamics import PairModel
-from .validation import ParameterError, check_int_range, check_nonnegative, check_positive
+from .validation import ParameterError, check_int_range, check_nonnegative, check_positive, check_range
 
 __all__ = ["Weights", "Constraints", "ControllerConfig", "NO_CONSTRAINTS", "HUMAN_DEFAULT", "MACHINE_DEFAULT"]
+
+
+#: Limits of the parameters, checked on construction (before anything is allocated). They are
+#: far beyond any physical use; beyond them the numbers overflow or the memory runs out.
+#: Largest weight ``q_v``, ``q_g`` (and terminal), ``r`` [-].
+MAX_WEIGHT = 1e6
+#: Smallest command weight ``r`` [-] (the reaction's gains scale with 1/r).
+MIN_R = 1e-6
+#: Largest desired gap [m].
+MAX_GAP_REF = 1e3
+#: Largest control interval [s].
+MAX_DT = 10.0
+#: Largest horizon ``K`` of the Python controller (the C core's is ``HMC_MAX_HORIZON``).
+MAX_HORIZON = 1000
 
 
 @dataclass(frozen=True)
@@ -27,13 +41,14 @@ class Weights:
     Parameters
     ----------
     q_v : float
-        Weight on the speed difference ``dv`` [1/(m/s)^2], >= 0.
+        Weight on the speed difference ``dv`` [1/(m/s)^2], in [0, :data:`MAX_WEIGHT`].
     q_g : float
-        Weight on the gap error ``g - gap_ref`` [1/m^2], >= 0.
+        Weight on the gap error ``g - gap_ref`` [1/m^2], in [0, :data:`MAX_WEIGHT`].
     r : float
-        Weight on the player's own acceleration command [1/(m/s^2)^2], > 0.
+        Weight on the player's own acceleration command [1/(m/s^2)^2], in
+        [:data:`MIN_R`, :data:`MAX_WEIGHT`].
     gap_ref : float
-        Desired gap [m], >= 0.
+        Desired gap [m], in [0, :data:`MAX_GAP_REF`].
     q_v_terminal, q_g_terminal : float or None
         Terminal weights of ``x_K``; ``None`` means equal to the running weight.
     name : str
@@ -50,14 +65,14 @@ class Weights:
 
     def __post_init__(self):
         n = self.name
-        object.__setattr__(self, "q_v", check_nonnegative(f"{n}.q_v", self.q_v))
-        object.__setattr__(self, "q_g", check_nonnegative(f"{n}.q_g", self.q_g))
-        object.__setattr__(self, "r", check_positive(f"{n}.r", self.r))
-        object.__setattr__(self, "gap_ref", check_nonnegative(f"{n}.gap_ref", self.gap_ref))
+        object.__setattr__(self, "q_v", check_range(f"{n}.q_v", self.q_v, 0.0, MAX_WEIGHT))
+        object.__setattr__(self, "q_g", check_range(f"{n}.q_g", self.q_g, 0.0, MAX_WEIGHT))
+        object.__setattr__(self, "r", check_range(f"{n}.r", self.r, MIN_R, MAX_WEIGHT))
+        object.__setattr__(self, "gap_ref", check_range(f"{n}.gap_ref", self.gap_ref, 0.0, MAX_GAP_REF))
         for key in ("q_v_terminal", "q_g_terminal"):
             val = getattr(self, key)
             if val is not None:
-                object.__setattr__(self, key, check_nonnegative(f"{n}.{key}", val))
+                object.__setattr__(self, key, check_range(f"{n}.{key}", val, 0.0, MAX_WEIGHT))
         # the weight matrices, built once and read-only (weights are shared by cached condensations)
         qv = self.q_v if self.q_v_terminal is None else self.q_v_terminal
         qg = self.q_g if self.q_g_terminal is None else self.q_g_terminal
@@ -188,9 +203,9 @@ class ControllerConfig:
     Parameters
     ----------
     dt : float
-        Control interval [s], > 0.
+        Control interval [s], in (0, :data:`MAX_DT`].
     horizon : int
-        ``K`` (number of predicted states), >= 2.
+        ``K`` (number of predicted states), in [2, :data:`MAX_HORIZON`].
     human, machine : Weights
         Objectives of the human model (Theorem 1) and of the machine (Eq. (34)).
     constraints : Constraints
@@ -204,8 +219,8 @@ class ControllerConfig:
     constraints: Constraints = NO_CONSTRAINTS
 
     def __post_init__(self):
-        object.__setattr__(self, "dt", check_positive("dt", self.dt))
-        object.__setattr__(self, "horizon", check_int_range("horizon", self.horizon, 2))
+        object.__setattr__(self, "dt", check_range("dt", self.dt, 0.0, MAX_DT, lo_open=True))
+        object.__setattr__(self, "horizon", check_int_range("horizon", self.horizon, 2, MAX_HORIZON))
         for nm in ("human", "machine"):
             if not isinstance(getattr(self, nm), Weights):
                 raise ParameterError(f"{nm} must be a Weights instance, got {type(getattr(self, nm)).__name__}")

@@ -18,10 +18,15 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from .validation import ParameterError, check_finite, check_nonnegative, check_range
+from .validation import ParameterError, check_finite, check_int_range, check_nonnegative, check_positive, check_range
 
 __all__ = ["TAKEOVER_TOL", "AuthoritySchedule", "ConstantAuthority", "DirectTakeover", "StepTakeover", "LinearGradient",
            "GapAwareAuthority", "make_schedule", "SCHEDULE_NAMES"]
+
+
+def _horizon_args(t, dt, n) -> tuple:
+    """``(t [s], dt [s], n)`` of :meth:`AuthoritySchedule.horizon`, checked."""
+    return check_finite("t", t), check_positive("dt", dt), check_int_range("n", n, 1)
 
 
 class AuthoritySchedule(ABC):
@@ -42,7 +47,9 @@ class AuthoritySchedule(ABC):
         """Return to the initial state."""
 
     def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
-        """``alpha_{h,1..n}`` at times ``t, t + dt, ..., t + (n-1) dt`` [-]."""
+        """``alpha_{h,1..n}`` at times ``t, t + dt, ..., t + (n-1) dt`` [-] (``dt > 0`` [s],
+        ``n >= 1``)."""
+        t, dt, n = _horizon_args(t, dt, n)
         out = np.array([self.alpha_h(t + i * dt) for i in range(n)], dtype=float)
         if np.any(~np.isfinite(out)) or np.any(out < 0.0) or np.any(out > 1.0):
             bad = out[(~np.isfinite(out)) | (out < 0) | (out > 1)][0]
@@ -60,6 +67,7 @@ class ConstantAuthority(AuthoritySchedule):
         return self.value
 
     def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
+        t, dt, n = _horizon_args(t, dt, n)
         return np.full(n, self.value)
 
     def __repr__(self):
@@ -78,9 +86,10 @@ class DirectTakeover(AuthoritySchedule):
         self.t_takeover = check_finite("t_takeover", t_takeover)
 
     def alpha_h(self, t: float) -> float:
-        return 1.0 if t >= self.t_takeover - TAKEOVER_TOL else 0.0
+        return 1.0 if check_finite("t", t) >= self.t_takeover - TAKEOVER_TOL else 0.0
 
     def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
+        t, dt, n = _horizon_args(t, dt, n)
         return np.where(t + dt * np.arange(n) >= self.t_takeover - TAKEOVER_TOL, 1.0, 0.0)
 
     def __repr__(self):
@@ -120,11 +129,12 @@ class LinearGradient(AuthoritySchedule):
         self.end = check_range("end", end, 0.0, 1.0)
 
     def alpha_h(self, t: float) -> float:
-        s = (t - self.t_takeover) / self.ramp_time
+        s = (check_finite("t", t) - self.t_takeover) / self.ramp_time
         s = min(max(s, 0.0), 1.0)
         return self.start + (self.end - self.start) * s
 
     def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
+        t, dt, n = _horizon_args(t, dt, n)
         s = np.clip((t + dt * np.arange(n) - self.t_takeover) / self.ramp_time, 0.0, 1.0)
         return self.start + (self.end - self.start) * s
 
@@ -168,9 +178,10 @@ class GapAwareAuthority(AuthoritySchedule):
         self.inner.reset()
 
     def update(self, t: float, gap: float) -> None:
+        t = check_finite("t", t)
         self.inner.update(t, gap)
         if self.t_release is None and check_finite("gap", gap) >= self.gap_threshold:
-            self.t_release = float(t)
+            self.t_release = t
 
     def current_cap(self, t: float) -> float:
         """Cap on ``alpha_h`` at time ``t`` [s] given the release state."""
@@ -181,7 +192,7 @@ class GapAwareAuthority(AuthoritySchedule):
         return min(1.0, self.cap + (1.0 - self.cap) * max(t - self.t_release, 0.0) / self.release_time)
 
     def alpha_h(self, t: float) -> float:
-        return min(self.inner.alpha_h(t), self.current_cap(t))
+        return min(self.inner.alpha_h(t), self.current_cap(check_finite("t", t)))
 
     def __repr__(self):
         return (f"GapAwareAuthority({self.inner!r}, cap={self.cap}, gap_threshold={self.gap_threshold}, "

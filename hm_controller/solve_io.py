@@ -20,11 +20,11 @@ import math
 
 import numpy as np
 
-from .controller import ControllerConfig, condensed_cached, solve_gmpc
+from .controller import MAX_ACCEL, MAX_GAP, MAX_SPEED, ControllerConfig, condensed_cached, solve_gmpc
 from .gmpc import param_vector
 from .human import alpha_sequence
 from .params import Constraints, Weights
-from .validation import ParameterError, check_finite
+from .validation import ParameterError, check_array, check_range
 
 __all__ = ["parse_problem", "solve_problem"]
 
@@ -44,13 +44,17 @@ def parse_problem(data: dict):
     st = data["state"]
     if not isinstance(st, dict) or set(st) != {"dv", "gap"}:
         raise ParameterError(f"state must be an object with keys dv and gap, got {st!r}")
-    state = (check_finite("state.dv", st["dv"]), check_finite("state.gap", st["gap"]))
+    state = (check_range("state.dv", st["dv"], -2 * MAX_SPEED, 2 * MAX_SPEED),
+             check_range("state.gap", st["gap"], -MAX_GAP, MAX_GAP))
     cfg = ControllerConfig(dt=data["dt"], horizon=data["horizon"],
                            human=Weights.from_dict(data["human"], "human"),
                            machine=Weights.from_dict(data["machine"], "machine"),
                            constraints=Constraints.from_dict(data.get("constraints")))
-    speed = check_finite("speed", data.get("speed", 0.0))
-    return cfg, data["alpha_h"], state, data.get("preview"), speed
+    speed = check_range("speed", data.get("speed", 0.0), -MAX_SPEED, MAX_SPEED)
+    preview = data.get("preview")
+    if preview is not None:
+        preview = check_array("preview", preview, cfg.horizon - 1, lo=-MAX_ACCEL, hi=MAX_ACCEL)
+    return cfg, data["alpha_h"], state, preview, speed
 
 
 def _jsonable(x: float):
@@ -63,6 +67,10 @@ def solve_problem(data: dict) -> dict:
     qp, U_h, plan, X = solve_gmpc(cfg, alpha, state, preview, speed)
     p = param_vector(cfg.horizon, state, cfg.human.gap_ref, cfg.machine.gap_ref, preview, speed)
     cost = condensed_cached(cfg, alpha_sequence(alpha, cfg.horizon)).cost(qp.U_m, p)
+    for name, arr in (("u_m", qp.U_m), ("u_h", U_h), ("u", plan), ("x", X)):
+        if not np.all(np.isfinite(arr)):
+            # the input ranges keep every number finite; reaching this is a defect, not bad input
+            raise FloatingPointError(f"solve produced a non-finite {name}; please report the problem")
     return {"u_m": [float(v) for v in qp.U_m], "u_h": [float(v) for v in U_h],
             "u": [float(v) for v in plan], "x": np.asarray(X).tolist(), "status": qp.status,
             "active": list(qp.active), "violated": list(qp.violated), "cost": _jsonable(cost)}

@@ -115,7 +115,8 @@ def check_array(name: str, value: Iterable[float], length: int | None = None, *,
     """Return ``value`` as a finite 1-D float array of the given length within ``[lo, hi]``
     (booleans and strings are not numbers)."""
     try:
-        raw = np.asarray(value)
+        # a list may mix booleans into numbers ([0.0, True] becomes a float array): look at each
+        raw = np.asarray(value) if isinstance(value, np.ndarray) else np.asarray(value, dtype=object)
         if raw.dtype.kind == "O":
             raw = np.array([_real(v) for v in raw.reshape(-1)], dtype=float).reshape(raw.shape)
         elif raw.dtype.kind not in "iuf":
