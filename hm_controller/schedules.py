@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from functools import lru_cache
 
 import numpy as np
 
@@ -22,6 +23,14 @@ from .validation import ParameterError, check_finite, check_int_range, check_non
 
 __all__ = ["TAKEOVER_TOL", "AuthoritySchedule", "ConstantAuthority", "DirectTakeover", "StepTakeover", "LinearGradient",
            "GapAwareAuthority", "make_schedule", "SCHEDULE_NAMES"]
+
+
+@lru_cache(maxsize=16)
+def _steps(n: int) -> np.ndarray:
+    """``0, 1, .., n-1`` as a read-only float array (built once per horizon length)."""
+    out = np.arange(float(n))
+    out.flags.writeable = False
+    return out
 
 
 def _horizon_args(t, dt, n) -> tuple:
@@ -90,7 +99,7 @@ class DirectTakeover(AuthoritySchedule):
 
     def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
         t, dt, n = _horizon_args(t, dt, n)
-        return np.where(t + dt * np.arange(n) >= self.t_takeover - TAKEOVER_TOL, 1.0, 0.0)
+        return np.where(t + dt * _steps(n) >= self.t_takeover - TAKEOVER_TOL, 1.0, 0.0)
 
     def __repr__(self):
         return f"DirectTakeover(t_takeover={self.t_takeover})"
@@ -135,7 +144,11 @@ class LinearGradient(AuthoritySchedule):
 
     def horizon(self, t: float, dt: float, n: int) -> np.ndarray:
         t, dt, n = _horizon_args(t, dt, n)
-        s = np.clip((t + dt * np.arange(n) - self.t_takeover) / self.ramp_time, 0.0, 1.0)
+        s = t + dt * _steps(n)         # the operations of alpha_h(t + i dt), in its order
+        s -= self.t_takeover
+        s /= self.ramp_time
+        np.minimum(s, 1.0, out=s)      # a clip to [0, 1] (np.clip costs more than these two)
+        np.maximum(s, 0.0, out=s)
         return self.start + (self.end - self.start) * s
 
     def __repr__(self):

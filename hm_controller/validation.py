@@ -45,6 +45,8 @@ def _real(value) -> float:
 
     Raises ``TypeError`` for a non-number and ``OverflowError`` for an int beyond the float range.
     """
+    if type(value) is float:          # the common case, first (this runs several times per step)
+        return value
     if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, (int, float, np.number)):
         if not (isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"):
             raise TypeError("not a real number")
@@ -70,19 +72,17 @@ def check_range(name: str, value, lo: float, hi: float, *, lo_open: bool = False
     try:
         x = _real(value)
     except (TypeError, ValueError, OverflowError):
-        x = math.nan
-        shown = _brief(value)
+        x, shown = math.nan, _brief(value)
     else:
+        if ((lo < x if lo_open else lo <= x) and (x < hi if hi_open else x <= hi)
+                and x - x == 0.0):     # finite (inf - inf and nan - nan are nan)
+            return x
         shown = _fmt(x)
-    bad_lo = x <= lo if lo_open else x < lo
-    bad_hi = x >= hi if hi_open else x > hi
-    if bad_lo or bad_hi or not math.isfinite(x):
-        lb = "(" if lo_open else "["
-        rb = ")" if hi_open else "]"
-        lo_s = "-inf" if lo == -math.inf else _fmt(lo)
-        hi_s = "inf" if hi == math.inf else _fmt(hi)
-        raise ParameterError(f"{name} must lie in {lb}{lo_s}, {hi_s}{rb}, got {shown}")
-    return x
+    lb = "(" if lo_open else "["
+    rb = ")" if hi_open else "]"
+    lo_s = "-inf" if lo == -math.inf else _fmt(lo)
+    hi_s = "inf" if hi == math.inf else _fmt(hi)
+    raise ParameterError(f"{name} must lie in {lb}{lo_s}, {hi_s}{rb}, got {shown}")
 
 
 def check_positive(name: str, value) -> float:
@@ -114,6 +114,15 @@ def check_array(name: str, value: Iterable[float], length: int | None = None, *,
                 lo: float = -math.inf, hi: float = math.inf) -> np.ndarray:
     """Return ``value`` as a finite 1-D float array of the given length within ``[lo, hi]``
     (booleans and strings are not numbers)."""
+    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.ndim == 1:
+        # the per-step path (plans and previews are float arrays): two reductions, NaN-safe
+        if length is not None and value.size != length:
+            raise ParameterError(f"{name} must have length {length}, got length {value.size}")
+        if value.size == 0:
+            return value
+        vmin, vmax = value.min(), value.max()
+        if lo <= vmin and vmax <= hi and math.isfinite(vmin) and math.isfinite(vmax):
+            return value
     try:
         # a list may mix booleans into numbers ([0.0, True] becomes a float array): look at each
         raw = np.asarray(value) if isinstance(value, np.ndarray) else np.asarray(value, dtype=object)
