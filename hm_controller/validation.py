@@ -120,6 +120,8 @@ def check_array(name: str, value: Iterable[float], length: int | None = None, *,
             raise ParameterError(f"{name} must have length {length}, got length {value.size}")
         if value.size == 0:
             return value
+        if lo == -hi and np.abs(value).max() <= hi:
+            return value       # one reduction for symmetric bounds (NaN fails the comparison)
         vmin, vmax = value.min(), value.max()
         if lo <= vmin and vmax <= hi and math.isfinite(vmin) and math.isfinite(vmax):
             return value
