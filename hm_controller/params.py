@@ -96,11 +96,21 @@ class Weights:
         return cls(name=name, **data)
 
 
+#: The bounds of :class:`Constraints`, and those of them that are lower bounds (``-inf``: no
+#: bound; the others are upper bounds, ``inf``: no bound).
+_BOUNDS = ("u_min", "u_max", "a_min", "a_max", "gap_min", "v_min", "v_max")
+_LOWER_BOUNDS = ("u_min", "a_min", "gap_min", "v_min")
+
+
 @dataclass(frozen=True)
 class Constraints:
     """Inequality constraints (36)-(37) of the machine's GMPC, made explicit.
 
-    Every bound may be infinite (``-inf``/``inf``) to switch it off.
+    A bound is switched off by its infinity: ``-inf`` for a lower bound (``u_min``, ``a_min``,
+    ``gap_min``, ``v_min``), ``inf`` for an upper bound (``u_max``, ``a_max``, ``v_max``). The
+    wrong-signed infinities (a lower bound of ``inf``, an upper bound of ``-inf``: no value could
+    meet them) and NaN are a :class:`~hm_controller.validation.ParameterError`, as in the C core's
+    ``hmc_config_check``.
 
     Parameters
     ----------
@@ -127,7 +137,7 @@ class Constraints:
     soft_penalty: float = 1.0e4
 
     def __post_init__(self):
-        for key in ("u_min", "u_max", "a_min", "a_max", "gap_min", "v_min", "v_max"):
+        for key in _BOUNDS:
             val = getattr(self, key)
             try:
                 val = float(val)
@@ -136,6 +146,11 @@ class Constraints:
             if math.isnan(val):
                 raise ParameterError(f"constraints.{key} must be a real number or +-inf, got nan")
             object.__setattr__(self, key, val)
+        for key in _BOUNDS:
+            lower = key in _LOWER_BOUNDS
+            if getattr(self, key) == (math.inf if lower else -math.inf):
+                bound, got, off = ("< inf", "inf", "-inf") if lower else ("> -inf", "-inf", "inf")
+                raise ParameterError(f"constraints.{key} must be {bound}, got {got} ({off} switches the bound off)")
         for lo, hi in (("u_min", "u_max"), ("a_min", "a_max"), ("v_min", "v_max")):
             if getattr(self, lo) > getattr(self, hi):
                 raise ParameterError(
@@ -160,7 +175,7 @@ class Constraints:
 
     @classmethod
     def from_dict(cls, data: dict | None) -> "Constraints":
-        """Build from a mapping; absent keys mean no bound."""
+        """Build from a mapping; absent keys and ``null`` mean no bound (infinities as in the class)."""
         if data is None:
             return cls()
         if not isinstance(data, dict):

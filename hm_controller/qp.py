@@ -13,11 +13,36 @@ once per authority sequence and updated in place while the authority is unchange
 step is warm-started from the previous step's working set; when the authority changes the new
 workspace is seeded with the previous active set shifted by one step (receding horizon).
 
+Rows whose coefficients in ``U_m`` vanish (the machine has no authority over them, e.g.
+``alpha_h = 1`` at that step) are left out of the QP: no ``U_m`` can change them.
+
 If the hard QP is infeasible (for example the predecessor brakes harder than the bounds let the
 ego vehicle follow), the general constraints are softened with an exact L1 penalty on one slack
-per constraint kind (gap [m], speed [m/s], fused acceleration [m/s^2]) and the status says
-``"softened"``. If even that fails, the machine commands full braking (``"fallback"``). The
-result never contains NaN.
+per constraint kind (gap [m], speed [m/s], fused acceleration [m/s^2]). If even that fails, the
+machine commands full braking. The result never contains NaN.
+
+The status is derived from the residuals of the returned prediction (:func:`residuals`,
+:func:`violated_names`; :func:`hard_status`), so a result that violates a bound is never
+``"optimal"``:
+
+``"optimal"``
+    The hard QP was solved and the prediction meets every bound: ``violated`` is empty.
+``"unenforceable"``
+    The hard QP was solved (the plan is optimal over what the machine can influence), but the
+    prediction violates bounds that no ``U_m`` can change (rows left out of the QP, e.g. the
+    fused-acceleration and gap bounds under ``alpha_h = 1`` with a braking preview): ``violated``
+    is non-empty and names only such bounds.
+``"softened"``
+    The hard QP had no solution (or the solver failed): the general rows were relaxed with the
+    slacks. ``violated`` names what the prediction violates -- what the slacks relaxed and any
+    bound the machine cannot influence; it may be empty when the slacks needed are below
+    :data:`VIOLATION_TOL`. The bounds on ``u_m`` (Eq. (37)) still hold.
+``"fallback"``
+    The softened QP failed too: full braking at ``u_min`` (:data:`FALLBACK_BRAKE` when ``u_min``
+    is unbounded); ``violated`` names what that prediction violates.
+
+``active`` names the constraints with a non-zero multiplier in the QP that was solved (empty for
+``"fallback"``; for ``"softened"`` only the bounds on ``u_m``).
 """
 
 from __future__ import annotations
@@ -34,14 +59,18 @@ from .gmpc import CondensedGMPC, Predictions
 from .params import Constraints
 
 __all__ = ["QPResult", "ConstraintMatrices", "ConstrainedGMPC", "STATUS_OPTIMAL",
-           "STATUS_SOFTENED", "STATUS_FALLBACK", "ACTIVE_TOL", "RESIDUAL_NAMES", "residuals",
-           "violated_names"]
+           "STATUS_UNENFORCEABLE", "STATUS_SOFTENED", "STATUS_FALLBACK", "STATUSES", "ACTIVE_TOL",
+           "VIOLATION_TOL", "RESIDUAL_NAMES", "residuals", "violated_names", "hard_status"]
 
 log = logging.getLogger(__name__)
 
 STATUS_OPTIMAL = "optimal"
+STATUS_UNENFORCEABLE = "unenforceable"
 STATUS_SOFTENED = "softened"
 STATUS_FALLBACK = "fallback"
+#: Every status (module docstring); their integer codes are ``HMC_STATUS_*`` of
+#: fmu_src/core/hmc_core.h and :data:`hm_controller.sim.loop.STATUS_CODES`.
+STATUSES = (STATUS_OPTIMAL, STATUS_UNENFORCEABLE, STATUS_SOFTENED, STATUS_FALLBACK)
 
 #: A constraint counts as active when its multiplier exceeds this (DAQP's dual values).
 ACTIVE_TOL = 1e-10
@@ -70,12 +99,14 @@ class QPResult:
     U_m : ndarray (K-1,)
         Machine sequence [m/s^2].
     status : str
-        ``"optimal"``, ``"softened"`` or ``"fallback"``.
+        ``"optimal"``, ``"unenforceable"``, ``"softened"`` or ``"fallback"`` (module docstring).
     active : tuple of str
         Names of the active constraints, e.g. ``"u_min[0]"``, ``"gap_min[4]"`` (index ``i`` is the
         paper's control step ``i + 1`` for ``u`` and state ``i + 2`` for gap and speed).
     violated : tuple of str
-        Constraints violated by the prediction (only when softened or not enforceable).
+        Bounds the prediction violates by more than :data:`VIOLATION_TOL` (:func:`violated_names`
+        of :func:`residuals`); empty exactly when the status is ``"optimal"`` or a
+        ``"softened"``/``"fallback"`` prediction happens to meet every bound.
     iterations : int
         Active-set iterations.
     predictions : tuple or None
@@ -101,7 +132,9 @@ class ConstraintMatrices:
     """General constraint rows ``lo - Ap p <= A U <= hi - Ap p`` of the condensed QP.
 
     ``u_lo``/``u_hi`` are the simple bounds on ``U`` (length ``n``); ``names`` label the rows;
-    ``dropped`` counts the rows left out because the machine cannot influence them.
+    ``dropped`` holds the bound names (``"a_min[3]"``, ``"a_max[3]"``, ``"gap_min[4]"``, as
+    :func:`violated_names`) of the rows left out because the machine cannot influence them (their
+    coefficients in ``U`` vanish).
     """
 
     A: np.ndarray
@@ -112,7 +145,7 @@ class ConstraintMatrices:
     names: tuple
     u_lo: np.ndarray
     u_hi: np.ndarray
-    dropped: int = 0
+    dropped: frozenset = frozenset()
 
     @classmethod
     def build(cls, cond: CondensedGMPC, cons: Constraints) -> "ConstraintMatrices":
@@ -131,14 +164,15 @@ class ConstraintMatrices:
             blocks.append(("v", cond.V_U[1:], cond.V_p[1:], cons.v_min, cons.v_max, "v"))
         npar = cond.Fp.shape[1]
         rows_A, rows_p, lo, hi, kinds, names = [], [], [], [], [], []
-        dropped = 0
+        dropped = set()
         for kind, AU, Ap, lb, ub, label in blocks:
             live = (np.abs(AU) >= 1e-13).any(axis=1)
             if not live.all():
                 rows_A.append(AU[live])
                 rows_p.append(Ap[live])
                 keep = np.flatnonzero(live).tolist()
-                dropped += n - len(keep)
+                for i in np.flatnonzero(~live).tolist():
+                    dropped.update(_bound_names(label, i))
             else:
                 rows_A.append(AU)
                 rows_p.append(Ap)
@@ -153,7 +187,7 @@ class ConstraintMatrices:
         return cls(A=cat(rows_A, n).reshape(-1, n), Ap=cat(rows_p, npar).reshape(-1, npar),
                    lo=np.concatenate(lo) if lo else np.zeros(0), hi=np.concatenate(hi) if hi else np.zeros(0),
                    kinds=tuple(kinds), names=tuple(names), u_lo=np.full(n, cons.u_min),
-                   u_hi=np.full(n, cons.u_max), dropped=dropped)
+                   u_hi=np.full(n, cons.u_max), dropped=frozenset(dropped))
 
     @property
     def m(self) -> int:
@@ -222,6 +256,35 @@ def violated_names(res: np.ndarray, tol: float = VIOLATION_TOL) -> tuple:
         return ()
     rows, cols = np.nonzero(bad)
     return tuple(f"{RESIDUAL_NAMES[j]}[{i}]" for j, i in zip(rows.tolist(), cols.tolist()))
+
+
+def hard_status(violated: tuple, cm: ConstraintMatrices) -> str | None:
+    """Status of a solved hard QP from the violations of its prediction.
+
+    Parameters
+    ----------
+    violated : tuple of str
+        :func:`violated_names` of the prediction's :func:`residuals`.
+    cm : ConstraintMatrices
+        The rows of the QP that was solved.
+
+    Returns
+    -------
+    str or None
+        ``"optimal"`` if nothing is violated, ``"unenforceable"`` if only bounds the machine
+        cannot influence (``cm.dropped``) are, ``None`` if a row of the QP itself is violated:
+        the solve did not meet its constraints and counts as failed (the caller softens).
+    """
+    if not violated:
+        return STATUS_OPTIMAL
+    if cm.dropped.issuperset(violated):
+        return STATUS_UNENFORCEABLE
+    return None
+
+
+def _bound_names(label: str, i: int) -> tuple:
+    """The bound names of row ``i`` of a block: ``("a_min[i]", "a_max[i]")``, ``("gap_min[i]",)``."""
+    return (f"{label}[{i}]",) if label == "gap_min" else (f"{label}_min[{i}]", f"{label}_max[{i}]")
 
 
 def _bound_name(row_name: str, upper: bool) -> str:
@@ -363,15 +426,18 @@ class ConstrainedGMPC:
             self._model.update(f=f, bupper=bu, blower=bl)
             x, _, flag, info = self._model.solve()
         if flag == 1:
-            lam = np.asarray(info["lam"], dtype=float)
-            self._sense = np.where(lam > ACTIVE_TOL, 1, np.where(lam < -ACTIVE_TOL, 3, 0)).astype(np.int32)
             pred = cond.predict(np.asarray(x, dtype=float), p)
-            lam_b, lam_r = lam[:n], lam[n:]
-            # only the rows the machine cannot influence (left out of the QP) can be violated
-            viol = violated_names(_residuals(self._form, pred)) if cm.dropped else ()
-            return QPResult(pred.U_m, STATUS_OPTIMAL, _active_names(lam_b, lam_r, cm), viol,
-                            int(info["iterations"]), lam_b, lam_r, (pred.U_h, pred.u, pred.X))
-        log.debug("hard GMPC QP not solved (DAQP exitflag %d); softening", flag)
+            viol = violated_names(_residuals(self._form, pred))
+            status = hard_status(viol, cm)
+            if status is not None:
+                lam = np.asarray(info["lam"], dtype=float)
+                self._sense = np.where(lam > ACTIVE_TOL, 1, np.where(lam < -ACTIVE_TOL, 3, 0)).astype(np.int32)
+                lam_b, lam_r = lam[:n], lam[n:]
+                return QPResult(pred.U_m, status, _active_names(lam_b, lam_r, cm), viol,
+                                int(info["iterations"]), lam_b, lam_r, (pred.U_h, pred.u, pred.X))
+            log.debug("hard GMPC QP solution violates its own rows %s; softening", viol)
+        else:
+            log.debug("hard GMPC QP not solved (DAQP exitflag %d); softening", flag)
         self._model = None      # the workspace is in an unknown state: rebuild next time
         self._sense = np.zeros_like(self._sense)
         return self._solve_soft(p, f)

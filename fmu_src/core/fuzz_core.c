@@ -7,7 +7,8 @@
  * range), creates a controller, and performs a random sequence of calls (step, step with an
  * explicit alpha, reset, copy, set_takeover, active names, the human functions) with inputs that
  * are normal, extreme (1e300), NaN or infinite. It checks the contract: an error code comes with
- * a non-empty message; HMC_OK results are finite; statuses and counts are in range.
+ * a non-empty message; HMC_OK results are finite; statuses and counts are in range; a result
+ * that is OPTIMAL violates nothing, one that is UNENFORCEABLE violates something.
  * Exit code: number of contract violations (0 = clean). Prints a summary line.
  */
 #include "hmc_core.h"
@@ -97,7 +98,8 @@ static void random_config(hmc_config *c)
     if (pick(4) == 0) {   /* break one parameter */
         double *fields[] = {&c->dt, &c->human.q_v, &c->human.r, &c->machine.q_g, &c->machine.gap_ref,
                             &c->cons.u_min, &c->cons.a_max, &c->cons.soft_penalty, &c->schedule.alpha_h,
-                            &c->schedule.ramp_time, &c->schedule.cap, &c->human.q_g_terminal};
+                            &c->schedule.ramp_time, &c->schedule.cap, &c->human.q_g_terminal,
+                            &c->cons.gap_min, &c->cons.v_min, &c->cons.v_max};
         const int nf = (int)(sizeof fields / sizeof fields[0]);
         const double bad[] = {NAN, INFINITY, -INFINITY, -1.0, 2.0, 1e300, 0.0};
         *fields[pick(nf)] = bad[pick(7)];
@@ -114,7 +116,7 @@ int main(int argc, char **argv)
     hmc_result *res = malloc(sizeof *res);
     hmc_controller *spare = malloc(sizeof *spare);
     if (!res || !spare) return 1;
-    long calls = 0, ok = 0, errors = 0, softened = 0, fallback = 0, bad_cfg = 0;
+    long calls = 0, ok = 0, errors = 0, softened = 0, fallback = 0, unenforceable = 0, bad_cfg = 0;
     char msg[HMC_MSG_LEN];
     for (int it = 0; it < iterations; ++it) {
         hmc_config cfg;
@@ -138,6 +140,8 @@ int main(int argc, char **argv)
             /* fill whole arrays: the human functions are also called with a wrong horizon */
             for (int i = 0; i < HMC_MAX_N; ++i) preview[i] = pick(50) ? unif(-8, 3) : wild(-8, 3);
             for (int i = 0; i < HMC_MAX_N; ++i) alpha[i] = pick(60) ? unif(0, 1) : wild(-0.5, 1.5);
+            if (pick(4) == 0)   /* the machine without authority over part of the horizon */
+                for (int i = pick(HMC_MAX_N); i < HMC_MAX_N; ++i) alpha[i] = 1.0;
             const int action = pick(10);
             int rc = HMC_OK;
             calls++;
@@ -184,11 +188,16 @@ int main(int argc, char **argv)
                     !finite_arr(res->plan, n) || !finite_arr(res->machine_plan, n) ||
                     !finite_arr(res->human_plan, n) || !finite_arr(res->states_gap, n + 1))
                     fail("HMC_OK with a non-finite output", it);
-                if (res->status < 0 || res->status > 2 || res->n_active < 0 || res->n_active > n + 3 ||
-                    res->alpha_h < 0 || res->alpha_h > 1)
+                if (res->status < HMC_STATUS_OPTIMAL || res->status > HMC_STATUS_UNENFORCEABLE ||
+                    res->n_active < 0 || res->n_active > n + 3 || res->alpha_h < 0 || res->alpha_h > 1)
                     fail("result field out of range", it);
+                if ((res->status == HMC_STATUS_OPTIMAL && res->n_violated != 0) ||
+                    (res->status == HMC_STATUS_UNENFORCEABLE && res->n_violated == 0))
+                    fail("optimal with violations, or unenforceable without", it);
+                if (res->n_violated != hmc_violated_count(c)) fail("violation count differs", it);
                 softened += res->status == HMC_STATUS_SOFTENED;
                 fallback += res->status == HMC_STATUS_FALLBACK;
+                unenforceable += res->status == HMC_STATUS_UNENFORCEABLE;
                 /* plant */
                 gap += cfg.dt * (vp - v);
                 v = fmax(v + cfg.dt * res->u, 0.0);
@@ -209,8 +218,8 @@ int main(int argc, char **argv)
     if (hmc_step(spare, 0, 0, 0, 0, 0, 0, NULL, res) != HMC_ERR_STATE) fail("uninitialised controller accepted", -1);
     if (hmc_config_check(NULL, NULL, 0) == HMC_OK) fail("NULL config accepted", -1);
     printf("fuzz_core: %d iterations, %ld calls: %ld ok, %ld errors reported, %ld invalid configs refused, "
-           "%ld softened, %ld fallback, %d contract violations\n",
-           iterations, calls, ok, errors, bad_cfg, softened, fallback, violations);
+           "%ld softened, %ld fallback, %ld unenforceable, %d contract violations\n",
+           iterations, calls, ok, errors, bad_cfg, softened, fallback, unenforceable, violations);
     free(res);
     free(spare);
     return violations;

@@ -3,8 +3,8 @@
  * function), Theorem 2 (condensed game-based MPC), the constrained QP with softening and
  * fallback (hm_controller/qp.py), and the step API (hm_controller/controller.py). hmc_step_alpha
  * is a sequence of static helpers named after their Python counterparts: check_step,
- * alpha_horizon, solver_for (cache_build), param_vector, gradient, solve (solve_soft), expand,
- * violations, fuse, commit.
+ * alpha_horizon, solver_for (cache_build), param_vector, gradient, solve (expand, violations,
+ * hard_status, solve_soft), fuse, commit.
  */
 #include "hmc_core.h"
 #include "hmc_internal.h"
@@ -67,13 +67,21 @@ static int check_weights(const char *who, const hmc_weights *w, char *msg, size_
 static int check_constraints(const hmc_constraints *c, char *msg, size_t len)
 {
     char b1[32], b2[32];
-    const struct { const char *key; double val; } f[] = {
-        {"u_min", c->u_min}, {"u_max", c->u_max}, {"a_min", c->a_min}, {"a_max", c->a_max},
-        {"gap_min", c->gap_min}, {"v_min", c->v_min}, {"v_max", c->v_max}};
+    const struct { const char *key; double val; int lower; } f[] = {
+        {"u_min", c->u_min, 1}, {"u_max", c->u_max, 0}, {"a_min", c->a_min, 1}, {"a_max", c->a_max, 0},
+        {"gap_min", c->gap_min, 1}, {"v_min", c->v_min, 1}, {"v_max", c->v_max, 0}};
     for (size_t i = 0; i < sizeof f / sizeof f[0]; ++i)
         if (isnan(f[i].val))
             return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.%s must be a real number or +-inf, got nan",
                              f[i].key);
+    /* a lower bound is switched off by -inf, an upper bound by +inf; the wrong-signed infinity
+     * could never hold: refuse it (Constraints.__post_init__, same message) */
+    for (size_t i = 0; i < sizeof f / sizeof f[0]; ++i) {
+        const int lower = f[i].lower;
+        if (f[i].val == (lower ? INFINITY : -INFINITY))
+            return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.%s must be %s, got %s (%s switches the bound off)",
+                             f[i].key, lower ? "< inf" : "> -inf", lower ? "inf" : "-inf", lower ? "-inf" : "inf");
+    }
     const struct { const char *lo, *hi; double l, h; } pairs[] = {
         {"u_min", "u_max", c->u_min, c->u_max}, {"a_min", "a_max", c->a_min, c->a_max},
         {"v_min", "v_max", c->v_min, c->v_max}};
@@ -87,13 +95,6 @@ static int check_constraints(const hmc_constraints *c, char *msg, size_t len)
     if (c->a_min > 0 || c->a_max < 0)
         return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.[a_min, a_max] must contain 0, got [%s, %s]",
                          hmc__repr(c->a_min, b1), hmc__repr(c->a_max, b2));
-    /* an infinite lower bound of +inf (or upper of -inf) can never hold: refuse it */
-    if (c->gap_min == INFINITY)
-        return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.gap_min must be < inf, got inf");
-    if (c->v_min == INFINITY)
-        return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.v_min must be < inf, got inf");
-    if (c->v_max == -INFINITY)
-        return hmc__fail(HMC_ERR_PARAM, msg, len, "constraints.v_max must be > -inf, got -inf");
     return hmc__check_range("constraints.soft_penalty", c->soft_penalty, 0.0, INFINITY, 1, 1, msg, len);
 }
 
@@ -720,6 +721,41 @@ static void kind_limits(const hmc_constraints *cn, double lo[3], double hi[3])
     hi[KIND_V] = cn->v_max;
 }
 
+/* controller._expand: along the machine plan out->machine_plan, the predicted human commands
+ * (Theorem 1's law (18) on the predicted states, i.e. Eq. (44) with F_k affine in U_m,
+ * docs/conventions.md, section 3), the states x_1..x_K of the shared dynamics (40) with the
+ * preview, and the fused plan u_1..u_{K-1} of Eq. (6) that the vehicle broadcasts. */
+static void expand(const hmc_controller *c, double gap, const double *preview, hmc_result *out)
+{
+    gains_rollout(&c->g, c->sw.x0d[0], gap, out->machine_plan, c->cfg.human.gap_ref, preview,
+                  out->human_plan, out->states_dv, out->states_gap, out->plan);
+}
+
+/* ConstraintMatrices.violations: the predicted rows (36) -- fused acceleration, gap on
+ * x_2..x_K, speed on x_2..x_K from v_1 = speed -- outside their bounds by more than
+ * VIOLATION_TOL, as semantic codes in row-block order into viol; returns their number. */
+static int violations(const hmc_controller *c, double speed, const hmc_result *out, int *viol)
+{
+    const int n = c->n;
+    const double dt = c->cfg.dt;
+    double klo[3], khi[3];
+    kind_limits(&c->cfg.cons, klo, khi);
+    int n_viol = 0;
+    double v = speed;
+    for (int k = 0; k < 3; ++k) {
+        if (!c->kind_on[k]) continue;
+        v = speed;
+        for (int i = 0; i < n; ++i) {
+            const double fu = out->plan[i];
+            v += dt * fu;
+            const double val = k == KIND_A ? fu : k == KIND_GAP ? out->states_gap[i + 1] : v;
+            if (val < klo[k] - VIOLATION_TOL || val > khi[k] + VIOLATION_TOL)
+                viol[n_viol++] = sem_code(k, i, val > khi[k] + VIOLATION_TOL);
+        }
+    }
+    return n_viol;
+}
+
 /* ConstrainedGMPC._solve_soft: the hard QP P was infeasible (or failed). The general rows are
  * relaxed with one slack per row kind, penalised by soft_penalty (exact L1) plus SLACK_QUAD
  * (quadratic); the bounds (37) on u_m stay hard (docs/conventions.md, section 4). Warm start:
@@ -769,13 +805,32 @@ static void solve_soft(hmc_controller *c, hmc_qp_problem *P, int n_soft, qp_outc
     }
 }
 
+/* qp.hard_status: the status of a solved hard QP from the n_viol violations viol[] of its
+ * prediction -- OPTIMAL if none, UNENFORCEABLE if only bounds of rows left out of the QP (the
+ * machine cannot influence them, cache_build), -1 if a row of the QP itself is violated (the
+ * solve failed: the caller softens). */
+static int hard_status(const hmc_controller *c, const int *viol, int n_viol)
+{
+    if (n_viol == 0) return HMC_STATUS_OPTIMAL;
+    for (int j = 0; j < n_viol; ++j) {
+        int kind, step, side;
+        sem_decode(viol[j], &kind, &step, &side);
+        if (kind == KIND_BOUND || c->row_of[kind][step] >= 0) return -1;
+    }
+    return HMC_STATUS_UNENFORCEABLE;
+}
+
 /* ConstrainedGMPC.solve: the condensed machine QP (Theorem 2, Eqs. (50)-(51) with X eliminated)
  * with the bounds (37) on u_m and the rows (36) -- fused acceleration, minimum gap, speed --
  * that the paper states but Theorem 2 leaves out (docs/conventions.md, section 4). The hard QP
  * is warm-started from the previous active set (warm_sem[0..n_warm-1], or the factorised set
- * kept from the last solve while alpha is unchanged); if it fails, solve_soft; if that fails
- * too, full braking at u_min (FALLBACK_BRAKE when u_min is unbounded). Writes U_m to U[0..n-1]. */
-static void solve(hmc_controller *c, int n_warm, int n_soft, double *U, qp_outcome *o)
+ * kept from the last solve while alpha is unchanged); its status follows from the violations of
+ * its prediction (hard_status). If it fails, solve_soft; if that fails too, full braking at
+ * u_min (FALLBACK_BRAKE when u_min is unbounded). Writes U_m and its predictions (expand) to
+ * out, the violations (state x_1 = [v_p - v, gap], own speed v_1 = speed) to sw->viol, and
+ * returns their number. */
+static int solve(hmc_controller *c, int n_warm, int n_soft, double speed, double gap,
+                 const double *preview, hmc_result *out, qp_outcome *o)
 {
     const hmc_config *cfg = &c->cfg;
     const hmc_constraints *cn = &cfg->cons;
@@ -821,57 +876,31 @@ static void solve(hmc_controller *c, int n_warm, int n_soft, double *U, qp_outco
     P.keep_factor = c->qp_factor_valid;
     hmc_qp_solve(&P, qp, sw->warm_qp, nq);
     c->qp_factor_valid = qp->status == HMC_QP_OPTIMAL;
-    o->status = HMC_STATUS_OPTIMAL;
     o->n_act = 0;
+    o->n_soft = 0;
     o->slack[0] = o->slack[1] = o->slack[2] = 0.0;
+    double *U = out->machine_plan;
     if (qp->status == HMC_QP_OPTIMAL) {
-        for (int j = 0; j < qp->q; ++j)
-            if (qp->u[j] > ACTIVE_TOL) sw->act[o->n_act++] = qp_to_code(c, qp->active[j], 0);
-        o->n_soft = 0;
-    } else {
-        solve_soft(c, &P, n_soft, o);
+        memcpy(U, qp->x, sizeof(double) * (size_t)n);
+        expand(c, gap, preview, out);
+        const int n_viol = violations(c, speed, out, sw->viol);
+        o->status = hard_status(c, sw->viol, n_viol);
+        if (o->status >= 0) {
+            for (int j = 0; j < qp->q; ++j)
+                if (qp->u[j] > ACTIVE_TOL) sw->act[o->n_act++] = qp_to_code(c, qp->active[j], 0);
+            return n_viol;
+        }
+        c->qp_factor_valid = 0;     /* the solution violates its own rows: not a warm start */
     }
+    solve_soft(c, &P, n_soft, o);
     if (o->status == HMC_STATUS_FALLBACK) {
         const double brake = isfinite(cn->u_min) ? cn->u_min : FALLBACK_BRAKE;
         for (int i = 0; i < n; ++i) U[i] = brake;
     } else {
         memcpy(U, qp->x, sizeof(double) * (size_t)n);
     }
-}
-
-/* controller._expand: along the machine plan out->machine_plan, the predicted human commands
- * (Theorem 1's law (18) on the predicted states, i.e. Eq. (44) with F_k affine in U_m,
- * docs/conventions.md, section 3), the states x_1..x_K of the shared dynamics (40) with the
- * preview, and the fused plan u_1..u_{K-1} of Eq. (6) that the vehicle broadcasts. */
-static void expand(const hmc_controller *c, double gap, const double *preview, hmc_result *out)
-{
-    gains_rollout(&c->g, c->sw.x0d[0], gap, out->machine_plan, c->cfg.human.gap_ref, preview,
-                  out->human_plan, out->states_dv, out->states_gap, out->plan);
-}
-
-/* ConstraintMatrices.violations: the predicted rows (36) -- fused acceleration, gap on
- * x_2..x_K, speed on x_2..x_K from v_1 = speed -- outside their bounds by more than
- * VIOLATION_TOL, as semantic codes in row-block order into viol; returns their number. */
-static int violations(const hmc_controller *c, double speed, const hmc_result *out, int *viol)
-{
-    const int n = c->n;
-    const double dt = c->cfg.dt;
-    double klo[3], khi[3];
-    kind_limits(&c->cfg.cons, klo, khi);
-    int n_viol = 0;
-    double v = speed;
-    for (int k = 0; k < 3; ++k) {
-        if (!c->kind_on[k]) continue;
-        v = speed;
-        for (int i = 0; i < n; ++i) {
-            const double fu = out->plan[i];
-            v += dt * fu;
-            const double val = k == KIND_A ? fu : k == KIND_GAP ? out->states_gap[i + 1] : v;
-            if (val < klo[k] - VIOLATION_TOL || val > khi[k] + VIOLATION_TOL)
-                viol[n_viol++] = sem_code(k, i, val > khi[k] + VIOLATION_TOL);
-        }
-    }
-    return n_viol;
+    expand(c, gap, preview, out);
+    return violations(c, speed, out, sw->viol);
 }
 
 /* The command applied now: the fusion of Eq. (6) at k = 1, u = alpha_{h,1} u_driver +
@@ -914,7 +943,7 @@ static void commit(hmc_controller *c, const hmc_schedule *sched, const qp_outcom
     int *act = sw->act;
     qsort(act, (size_t)o->n_act, sizeof(int), cmp_int);
     c->sched = *sched;
-    if (o->status == HMC_STATUS_OPTIMAL) {
+    if (o->status == HMC_STATUS_OPTIMAL || o->status == HMC_STATUS_UNENFORCEABLE) {
         memcpy(c->warm, act, sizeof(int) * (size_t)o->n_act);
         c->n_warm = o->n_act;
     } else {
@@ -953,9 +982,7 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     hmc_result out;
     memset(&out, 0, sizeof out);
     qp_outcome o;
-    solve(c, n_warm, n_soft, out.machine_plan, &o);
-    expand(c, gap, preview, &out);
-    const int n_viol = violations(c, speed, &out, c->sw.viol);
+    const int n_viol = solve(c, n_warm, n_soft, speed, gap, preview, &out, &o);
     fuse(c, alpha, u_driver, have_driver, &o, n_viol, &out);
     if (!result_finite(&out))
         return hmc__fail(HMC_ERR_NUMERIC, c->msg, sizeof c->msg,

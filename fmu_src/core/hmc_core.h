@@ -72,9 +72,16 @@ extern "C" {
 /* Return codes HMC_OK, HMC_ERR_PARAM, HMC_ERR_INPUT, HMC_ERR_NUMERIC, HMC_ERR_STATE: hmc_error.h. */
 
 /* ---- QP status (hmc_result.status), as hm_controller.qp.STATUS_* ----------------------- */
-#define HMC_STATUS_OPTIMAL 0  /* the hard constrained QP was solved */
-#define HMC_STATUS_SOFTENED 1 /* hard QP infeasible: general rows softened (exact L1 penalty) */
+/* Chosen from the predicted violations (hmc_violated_count), as qp.hard_status: a step with
+ * violations is never OPTIMAL. */
+#define HMC_STATUS_OPTIMAL 0  /* the hard constrained QP was solved; no bound is violated */
+#define HMC_STATUS_SOFTENED 1 /* hard QP infeasible: general rows softened (exact L1 penalty); the
+                                 violations (possibly none) are what the slacks relaxed and the
+                                 bounds the machine cannot influence */
 #define HMC_STATUS_FALLBACK 2 /* softened QP failed too: full braking u_m = u_min (or -9 m/s^2) */
+#define HMC_STATUS_UNENFORCEABLE 3 /* the hard QP was solved, but the prediction violates bounds
+                                      that no U_m can change (rows whose coefficients in U_m
+                                      vanish, e.g. alpha_h = 1): the violations name only those */
 
 /* Length of message buffers that always suffice. */
 #define HMC_MSG_LEN 256
@@ -172,7 +179,8 @@ typedef struct {
     int status;                  /* HMC_STATUS_* */
     int n_active;                /* number of active constraints (|multiplier| > 1e-10; when
                                     softened only the bounds on u_m count, as in qp.py) */
-    int n_violated;              /* predicted constraint violations beyond 1e-7 (qp.py violations) */
+    int n_violated;              /* predicted constraint violations beyond 1e-7 (qp.violated_names);
+                                    0 if and only if OPTIMAL, or SOFTENED / FALLBACK meeting every bound */
     int iterations;              /* active-set iterations of the last QP solved */
     double slack_a, slack_gap, slack_v; /* slacks when softened [m/s^2], [m], [m/s]; else 0 */
 } hmc_result;

@@ -26,6 +26,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..params import Constraints, ControllerConfig, Weights
+from ..qp import STATUS_FALLBACK, STATUS_OPTIMAL, STATUS_SOFTENED, STATUS_UNENFORCEABLE
 from ..schedules import AuthoritySchedule, ConstantAuthority
 from ..step_result import StepResult
 from ..validation import ParameterError, check_array, check_finite
@@ -42,8 +43,9 @@ MAX_N = MAX_HORIZON - 1
 
 _MACROS = header_macros()
 #: hmc_result.status (``HMC_STATUS_*``) -> the names of hm_controller.qp.
-STATUS_NAMES = {_MACROS["HMC_STATUS_OPTIMAL"]: "optimal", _MACROS["HMC_STATUS_SOFTENED"]: "softened",
-                _MACROS["HMC_STATUS_FALLBACK"]: "fallback"}
+STATUS_NAMES = {_MACROS["HMC_STATUS_OPTIMAL"]: STATUS_OPTIMAL, _MACROS["HMC_STATUS_SOFTENED"]: STATUS_SOFTENED,
+                _MACROS["HMC_STATUS_FALLBACK"]: STATUS_FALLBACK,
+                _MACROS["HMC_STATUS_UNENFORCEABLE"]: STATUS_UNENFORCEABLE}
 _SOFTENED = _MACROS["HMC_STATUS_SOFTENED"]
 _ERR_NAMES = {_MACROS[k]: k for k in ("HMC_ERR_PARAM", "HMC_ERR_INPUT", "HMC_ERR_NUMERIC", "HMC_ERR_STATE")}
 _BAD_INPUT = (_MACROS["HMC_ERR_PARAM"], _MACROS["HMC_ERR_INPUT"])

@@ -40,7 +40,7 @@ __all__ = ["STATUS_CODES", "Collision", "SimResult", "Preview", "CavStep", "Reco
 log = logging.getLogger(__name__)
 
 #: Integer codes of the controller status stored per step.
-STATUS_CODES = {"optimal": 0, "softened": 1, "fallback": 2}
+STATUS_CODES = {"optimal": 0, "softened": 1, "fallback": 2, "unenforceable": 3}
 
 
 @dataclass(frozen=True)
