@@ -86,6 +86,8 @@ def _closed_loop(rng, K, regime, steps):
     for k in range(steps):
         if k % 3 == 0:
             alpha = np.full(K - 1, rng.uniform())               # constant: cached condensation
+        elif k % 5 == 4:                                        # the human has taken over: no machine
+            alpha = np.ones(K - 1)                              # authority, every row is dropped
         else:
             alpha = rng.uniform(0.0, 1.0, K - 1)                # time-varying sequence
         sched.next = alpha
@@ -104,8 +106,11 @@ def _closed_loop(rng, K, regime, steps):
 
 @pytest.mark.parametrize("K", [2, 3, 30, 100])
 def test_step_matches_python(rng, K):
-    """U_m, u_h, plan, states, status, active set and violations equal Python's to 1e-9."""
-    seen = {"optimal_active": 0, "softened": 0, "free": 0, "rows": set()}
+    """U_m, u_h, plan, states, status, active set and violations equal Python's to 1e-9.
+
+    Including steps where the machine has no authority over the horizon's tail (alpha_h = 1), so
+    that the status ``unenforceable`` occurs."""
+    seen = {"optimal_active": 0, "softened": 0, "unenforceable": 0, "free": 0, "rows": set()}
     trials, steps = (3, 10) if K < 100 else (1, 8)
     for regime in ("free", "active", "rows", "infeasible"):
         for _ in range(trials):
@@ -116,12 +121,14 @@ def test_step_matches_python(rng, K):
                 assert b.alpha_h == a.alpha_h and np.array_equal(b.alphas, alpha)
                 assert _diff(a, b) < TOL
                 seen["softened"] += a.status == "softened"
+                seen["unenforceable"] += a.status == "unenforceable"
                 seen["optimal_active"] += a.status == "optimal" and len(a.active) > 0
                 seen["free"] += regime == "free"
                 if a.status == "optimal":
                     seen["rows"] |= {nm.split("[")[0] for nm in a.active if not nm.startswith("u_")}
     if K > 2:   # every regime really occurred
         assert seen["optimal_active"] > 0 and seen["softened"] > 0 and seen["free"] > 0, seen
+    assert seen["unenforceable"] > 0, seen     # bounds the machine had no authority over were violated
     if K >= 30:  # general rows, not only bounds, were active in hard-optimal solutions
         assert len(seen["rows"]) >= 2, seen
 

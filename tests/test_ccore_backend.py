@@ -127,6 +127,8 @@ def test_backends_agree_over_random_closed_loops(rng, name):
                 seen |= {a.status, "active" if a.active else "inactive"}
                 seen.add("varying" if np.ptp(a.alphas) > 0 else "flat")
     assert {"optimal", "active", "softened"} <= seen, seen
+    if name == "direct":    # alpha_h = 1 after the takeover: violated bounds the machine cannot influence
+        assert "unenforceable" in seen, seen
     if name in ("linear", "user sinusoid"):
         assert "varying" in seen               # time-varying authority over the horizon was exercised
 

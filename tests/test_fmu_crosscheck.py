@@ -26,6 +26,7 @@ from hm_controller.fmu.fmi import Slave
 from hm_controller.ccore.params import controller_params
 from hm_controller.fmu.master import leader_params, vehicle_params
 from hm_controller.params import Constraints, Weights
+from hm_controller.sim.loop import STATUS_CODES
 from hm_controller.sim.presets import get_preset
 from hm_controller.schedules import ConstantAuthority, GapAwareAuthority, LinearGradient, DirectTakeover
 from hm_controller.sim.leader import HardBrake, SinusoidSpeed, TableSpeed
@@ -63,7 +64,7 @@ def test_c_controller_equals_python_controller_step_by_step(name, cfg, sched, ve
     py = SharedController(cfg, sched(), backend="python")   # the independent implementation
     fmu = _ctrl(version, cfg, sched())
     n = cfg.horizon - 1
-    worst, active_steps = 0.0, 0
+    worst, active_steps, statuses = 0.0, 0, set()
     try:
         for k in range(80):
             t = k * cfg.dt
@@ -89,13 +90,16 @@ def test_c_controller_equals_python_controller_step_by_step(name, cfg, sched, ve
                         fmu.get("plan_out")[:n], fmu.get("machine_plan")[:n], fmu.get("alpha_plan")[:n]]
             want = np.r_[res.u, res.u_m, res.u_h_pred, res.alpha_h, res.plan, res.machine_plan, res.alphas]
             worst = max(worst, float(np.max(np.abs(got - want))))
-            assert fmu.get("qp_status") == {"optimal": 0, "softened": 1, "fallback": 2}[res.status]
+            assert fmu.get("qp_status") == STATUS_CODES[res.status]
             active_steps += bool(res.active)
+            statuses.add(res.status)
     finally:
         fmu.free()
     assert worst <= TOL_C, worst
     if name != "unconstrained-const":
         assert active_steps >= 5, f"this configuration is meant to activate constraints ({active_steps} steps)"
+    if name == "box-linear":    # alpha_h reaches 1: the bounds the machine cannot influence are violated
+        assert "unenforceable" in statuses, statuses
 
 
 @pytest.mark.parametrize("version", (2, 3))
