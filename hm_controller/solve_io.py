@@ -10,8 +10,29 @@ Input (one JSON object)::
      "preview": [K-1 numbers] | null,          # predecessor accelerations [m/s^2]
      "constraints": {"u_min", "u_max", "a_min", "a_max", "gap_min", "v_min", "v_max"}}
 
+Constraint bounds may be infinite to switch them off: ``-inf`` (JSON ``-Infinity``) for
+``u_min``, ``a_min``, ``gap_min``, ``v_min`` and ``inf`` for ``u_max``, ``a_max``, ``v_max``, the same
+as leaving the key out or ``null``; the wrong-signed infinities are a ParameterError
+(:class:`~hm_controller.params.Constraints`).
+
 Output: ``{"u_m": [K-1], "u_h": [K-1], "u": [K-1], "x": [[dv, gap] x K], "status": str,
-"active": [names], "violated": [names], "cost": float}``.
+"active": [names], "violated": [names], "cost": float}`` -- machine plan, predicted human
+commands and fused plan [m/s^2], predicted states [m/s, m]. ``status`` is chosen from the
+residuals of that prediction (:func:`hm_controller.qp.residuals`), so a solution that violates a
+bound is never ``"optimal"``:
+
+* ``"optimal"``: the QP over ``U_m`` was solved and every bound holds; ``violated`` is empty.
+* ``"unenforceable"``: the QP was solved, but the prediction violates bounds no ``U_m`` can
+  change (rows with vanishing coefficients in ``U_m``, e.g. ``alpha_h = 1`` with a braking
+  preview); ``violated`` is non-empty and lists only those.
+* ``"softened"``: the hard QP was infeasible; the general rows were relaxed with slacks.
+  ``violated`` lists what the slacks relaxed (and any bound the machine cannot influence); it
+  may be empty. ``active`` holds only bounds on ``u_m``.
+* ``"fallback"``: the softened QP failed too; full braking at ``u_min``. ``active`` is empty.
+
+``active`` names the constraints with a non-zero multiplier in the QP solved and ``violated``
+the bounds violated by more than 1e-7, e.g. ``"u_min[0]"``, ``"gap_min[4]"`` (index ``i`` is the
+control step ``i + 1``, the state ``i + 2``). See :mod:`hm_controller.qp`.
 """
 
 from __future__ import annotations
