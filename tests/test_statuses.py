@@ -57,7 +57,7 @@ def random_problem(rng):
         alpha = a.tolist()
 
     def weights():
-        scale = 10.0 ** rng.uniform(2, 6) if rng.uniform() < 0.2 else 1.0
+        scale = 10.0 ** rng.uniform(2, 5.5) if rng.uniform() < 0.2 else 1.0     # q <= 1e6
         return {"q_v": scale * rng.uniform(0.1, 3), "q_g": scale * rng.uniform(0.01, 1),
                 "r": float(rng.uniform(0.2, 3)), "gap_ref": float(rng.uniform(5, 40))}
 
