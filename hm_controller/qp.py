@@ -13,8 +13,10 @@ once per authority sequence and updated in place while the authority is unchange
 step is warm-started from the previous step's working set; when the authority changes the new
 workspace is seeded with the previous active set shifted by one step (receding horizon).
 
-Rows whose coefficients in ``U_m`` vanish (the machine has no authority over them, e.g.
-``alpha_h = 1`` at that step) are left out of the QP: no ``U_m`` can change them.
+Rows whose coefficients in ``U_m`` vanish are left out of the QP: no ``U_m`` can change them.
+That is the gap of ``x_2`` (fixed by ``x_1``) and, when ``alpha_h = 1`` over the whole horizon,
+every row. ``alpha_h = 1`` at one step is in general not enough: the machine still moves that step's fused
+acceleration through the state, and the human anticipates its later commands (Theorem 1).
 
 If the hard QP is infeasible (for example the predecessor brakes harder than the bounds let the
 ego vehicle follow), the general constraints are softened with an exact L1 penalty on one slack
@@ -30,8 +32,8 @@ The status is derived from the residuals of the returned prediction (:func:`resi
 ``"unenforceable"``
     The hard QP was solved (the plan is optimal over what the machine can influence), but the
     prediction violates bounds that no ``U_m`` can change (rows left out of the QP, e.g. the
-    fused-acceleration and gap bounds under ``alpha_h = 1`` with a braking preview): ``violated``
-    is non-empty and names only such bounds.
+    fused-acceleration and gap bounds under ``alpha_h = 1`` over the horizon with a braking
+    preview): ``violated`` is non-empty and names only such bounds.
 ``"softened"``
     The hard QP had no solution (or the solver failed): the general rows were relaxed with the
     slacks. ``violated`` names what the prediction violates -- what the slacks relaxed and any

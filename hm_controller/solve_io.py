@@ -23,8 +23,8 @@ bound is never ``"optimal"``:
 
 * ``"optimal"``: the QP over ``U_m`` was solved and every bound holds; ``violated`` is empty.
 * ``"unenforceable"``: the QP was solved, but the prediction violates bounds no ``U_m`` can
-  change (rows with vanishing coefficients in ``U_m``, e.g. ``alpha_h = 1`` with a braking
-  preview); ``violated`` is non-empty and lists only those.
+  change (rows with vanishing coefficients in ``U_m``, e.g. ``alpha_h = 1`` over the horizon
+  with a braking preview); ``violated`` is non-empty and lists only those.
 * ``"softened"``: the hard QP was infeasible; the general rows were relaxed with slacks.
   ``violated`` lists what the slacks relaxed (and any bound the machine cannot influence); it
   may be empty. ``active`` holds only bounds on ``u_m``.

@@ -108,8 +108,8 @@ def _closed_loop(rng, K, regime, steps):
 def test_step_matches_python(rng, K):
     """U_m, u_h, plan, states, status, active set and violations equal Python's to 1e-9.
 
-    Including steps where the machine has no authority over the horizon's tail (alpha_h = 1), so
-    that the status ``unenforceable`` occurs."""
+    Including steps where the machine has no authority over the horizon (alpha_h = 1), so that
+    the status ``unenforceable`` occurs."""
     seen = {"optimal_active": 0, "softened": 0, "unenforceable": 0, "free": 0, "rows": set()}
     trials, steps = (3, 10) if K < 100 else (1, 8)
     for regime in ("free", "active", "rows", "infeasible"):

@@ -185,6 +185,28 @@ def test_with_authority_the_same_bounds_are_enforced():
     check_solution(pb, out)
 
 
+def test_hard_status_only_dropped_rows_are_unenforceable():
+    """A solved hard QP is ``unenforceable`` only when the violated bounds are rows left out of it;
+    a violated row of the QP itself (or a bound on u_m) means the solve failed (``None``)."""
+    from hm_controller import ControllerConfig
+    from hm_controller.controller import condensed_cached
+    from hm_controller.qp import ConstraintMatrices, hard_status
+    cfg = ControllerConfig(dt=0.1, horizon=6, constraints=Constraints(u_min=-2, a_min=-1, a_max=1, gap_min=5))
+    n = cfg.horizon - 1
+    cm_none = ConstraintMatrices.build(condensed_cached(cfg, np.ones(n)), cfg.constraints)
+    every = {f"{b}[{i}]" for b in ("a_min", "a_max", "gap_min") for i in range(n)}
+    assert cm_none.dropped == every and cm_none.m == 0          # no authority: no row is left
+    # authority first, none later: the machine still moves the later fused accelerations (through
+    # the state) and the human anticipates its plan (Theorem 1); only the gap of x_2 is fixed by x_1
+    cm = ConstraintMatrices.build(condensed_cached(cfg, np.array([0.2, 0.4, 1.0, 1.0, 1.0])), cfg.constraints)
+    assert cm.dropped == {"gap_min[0]"}
+    assert hard_status((), cm) == "optimal"
+    assert hard_status(("gap_min[0]",), cm) == "unenforceable"
+    assert hard_status(("a_min[2]", "gap_min[0]"), cm_none) == "unenforceable"
+    for live in ("a_min[2]", "gap_min[3]", "u_min[0]"):
+        assert hard_status(("gap_min[0]", live), cm) is None
+
+
 # --- wrong-signed infinities --------------------------------------------------------------------
 
 WRONG = [(k, math.inf if k in LOWER else -math.inf) for k in BOUNDS]

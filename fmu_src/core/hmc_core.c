@@ -20,7 +20,7 @@
 #define ACTIVE_TOL 1e-10      /* a constraint counts as active when its multiplier exceeds this */
 #define SLACK_QUAD 1.0        /* quadratic weight on the slacks of the softened problem */
 #define FALLBACK_BRAKE (-9.0) /* fallback braking when u_min is unbounded [m/s^2] */
-#define VIOLATION_TOL 1e-7    /* tolerance of ConstraintMatrices.violations [row units] */
+#define VIOLATION_TOL 1e-7    /* tolerance of qp.violated_names [row units] */
 #define DROP_TOL 1e-13        /* rows with max |a_j| below this cannot be influenced: dropped */
 
 enum { KIND_A = 0, KIND_GAP = 1, KIND_V = 2, KIND_BOUND = -1 };
@@ -731,9 +731,10 @@ static void expand(const hmc_controller *c, double gap, const double *preview, h
                   out->human_plan, out->states_dv, out->states_gap, out->plan);
 }
 
-/* ConstraintMatrices.violations: the predicted rows (36) -- fused acceleration, gap on
+/* qp.residuals / qp.violated_names: the predicted rows (36) -- fused acceleration, gap on
  * x_2..x_K, speed on x_2..x_K from v_1 = speed -- outside their bounds by more than
- * VIOLATION_TOL, as semantic codes in row-block order into viol; returns their number. */
+ * VIOLATION_TOL, as semantic codes in row-block order into viol; returns their number. The
+ * bounds (37) on u_m hold by construction (hard in every QP, u_min or -9 in the fallback). */
 static int violations(const hmc_controller *c, double speed, const hmc_result *out, int *viol)
 {
     const int n = c->n;

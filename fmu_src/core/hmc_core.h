@@ -81,7 +81,7 @@ extern "C" {
 #define HMC_STATUS_FALLBACK 2 /* softened QP failed too: full braking u_m = u_min (or -9 m/s^2) */
 #define HMC_STATUS_UNENFORCEABLE 3 /* the hard QP was solved, but the prediction violates bounds
                                       that no U_m can change (rows whose coefficients in U_m
-                                      vanish, e.g. alpha_h = 1): the violations name only those */
+                                      vanish, e.g. alpha_h = 1 over the horizon): the violations name only those */
 
 /* Length of message buffers that always suffice. */
 #define HMC_MSG_LEN 256
@@ -301,7 +301,7 @@ const char *hmc_last_error(const hmc_controller *c);
 int hmc_active_count(const hmc_controller *c);
 int hmc_active_name(const hmc_controller *c, int i, char *buf, size_t len);
 /* The same for the predicted violations beyond 1e-7 of the last step, named as
- * ConstraintMatrices.violations ("a_max[0]", "gap_min[4]", "v_min[2]"). */
+ * hm_controller.qp.violated_names ("a_max[0]", "gap_min[4]", "v_min[2]"). */
 int hmc_violated_count(const hmc_controller *c);
 int hmc_violated_name(const hmc_controller *c, int i, char *buf, size_t len);
 
