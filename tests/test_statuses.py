@@ -17,8 +17,10 @@ import sys
 import numpy as np
 import pytest
 
-from hm_controller import Constraints, PairModel, human_reaction
-from hm_controller.qp import STATUSES, VIOLATION_TOL
+from hm_controller import Constraints, ControllerConfig, PairModel, human_reaction
+from hm_controller.controller import condensed_cached
+from hm_controller.human import alpha_sequence
+from hm_controller.qp import STATUSES, VIOLATION_TOL, ConstraintMatrices, hard_status
 from hm_controller.sim.loop import STATUS_CODES
 from hm_controller.solve_io import parse_problem, solve_problem
 from hm_controller.validation import ParameterError
@@ -100,8 +102,8 @@ def own_residuals(cons: Constraints, dt, speed, U_m, u, X) -> dict:
 def assert_consistent(status, violated, active, res: dict, U_m, cons: Constraints):
     """The status and ``violated`` agree with the residuals ``res`` (module docstring)."""
     assert status in STATUSES
+    assert len(violated) == len(set(violated)), violated      # each bound named once
     violated = set(violated)
-    assert len(violated) == len(set(violated))
     assert violated <= set(res), violated - set(res)
     assert all(res[nm] > VIOLATION_TOL - ROUND for nm in violated), {nm: res[nm] for nm in violated}
     assert {nm for nm, r in res.items() if r > VIOLATION_TOL + ROUND} <= violated
@@ -188,9 +190,6 @@ def test_with_authority_the_same_bounds_are_enforced():
 def test_hard_status_only_dropped_rows_are_unenforceable():
     """A solved hard QP is ``unenforceable`` only when the violated bounds are rows left out of it;
     a violated row of the QP itself (or a bound on u_m) means the solve failed (``None``)."""
-    from hm_controller import ControllerConfig
-    from hm_controller.controller import condensed_cached
-    from hm_controller.qp import ConstraintMatrices, hard_status
     cfg = ControllerConfig(dt=0.1, horizon=6, constraints=Constraints(u_min=-2, a_min=-1, a_max=1, gap_min=5))
     n = cfg.horizon - 1
     cm_none = ConstraintMatrices.build(condensed_cached(cfg, np.ones(n)), cfg.constraints)
@@ -285,10 +284,8 @@ def _c_step(pb: dict, qp_max_iter: int = 0):
     """The problem solved by the C core from a cold start (explicit alpha, no driver command)."""
     from hm_controller.ccore import binding as cb
     cfg, alpha, (dv, gap), preview, speed = parse_problem(pb)
-    from hm_controller.human import alpha_sequence
-    alpha = alpha_sequence(alpha, cfg.horizon)
     c = cb.CController(cfg, qp_max_iter=qp_max_iter)
-    return cfg, c.step(0.0, speed, speed + dv, gap, None, preview, alpha=alpha)
+    return cfg, c.step(0.0, speed, speed + dv, gap, None, preview, alpha=alpha_sequence(alpha, cfg.horizon))
 
 
 def _check_c(pb, cfg, r):
