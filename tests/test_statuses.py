@@ -299,6 +299,20 @@ def _check_c(pb, cfg, r):
 
 
 @needs_gcc
+@pytest.mark.parametrize("key,value", WRONG, ids=[k for k, _ in WRONG])
+def test_c_core_refuses_wrong_signed_infinity_alike(key, value):
+    """hmc_config_check refuses the same bounds with the same message as Constraints."""
+    from hm_controller.ccore import binding as cb
+    s = cb.config_struct(ControllerConfig(dt=0.1, horizon=10))
+    setattr(s.cons, key, value)
+    with pytest.raises(ParameterError) as err:
+        cb.check_config(s)
+    assert str(err.value) == _wrong_message(key)
+    setattr(s.cons, key, -value)        # the right-signed infinity: no bound, accepted
+    cb.check_config(s)
+
+
+@needs_gcc
 def test_c_core_no_authority_braking_preview():
     """The C core calls the reported case ``unenforceable`` too, with the same violated bounds."""
     pb = braking_problem()
