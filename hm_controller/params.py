@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynamics import PairModel
-from .validation import ParameterError, check_int_range, check_nonnegative, check_positive, check_range
+from .validation import ParameterError, check_int_range, check_positive, check_range, check_real
 
 __all__ = ["Weights", "Constraints", "ControllerConfig", "NO_CONSTRAINTS", "HUMAN_DEFAULT", "MACHINE_DEFAULT"]
 
@@ -153,14 +153,7 @@ class Constraints:
 
     def __post_init__(self):
         for key in _BOUNDS:
-            val = getattr(self, key)
-            try:
-                val = float(val)
-            except (TypeError, ValueError):
-                raise ParameterError(f"constraints.{key} must be a real number or +-inf, got {val!r}") from None
-            if math.isnan(val):
-                raise ParameterError(f"constraints.{key} must be a real number or +-inf, got nan")
-            object.__setattr__(self, key, val)
+            object.__setattr__(self, key, check_real(f"constraints.{key}", getattr(self, key)))
         for key in _BOUNDS:
             lower = key in _LOWER_BOUNDS
             if getattr(self, key) == (math.inf if lower else -math.inf):

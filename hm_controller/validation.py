@@ -14,6 +14,7 @@ import numpy as np
 
 __all__ = [
     "ParameterError",
+    "check_real",
     "check_finite",
     "check_range",
     "check_positive",
@@ -51,6 +52,18 @@ def _real(value) -> float:
         if not (isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"):
             raise TypeError("not a real number")
     return float(value)
+
+
+def check_real(name: str, value) -> float:
+    """Return ``value`` as float, raising unless it is a real number or +-inf (not NaN, not a
+    boolean or a string): for bounds, where an infinity switches the bound off."""
+    try:
+        x = _real(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be a real number or +-inf, got {_brief(value)}") from None
+    if math.isnan(x):
+        raise ParameterError(f"{name} must be a real number or +-inf, got nan")
+    return x
 
 
 def check_finite(name: str, value) -> float:

@@ -1,7 +1,6 @@
 """Structure of the code base: no import cycle in Python (module-level or deferred imports) or C."""
 
 import ast
-import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
