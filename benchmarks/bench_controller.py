@@ -173,7 +173,7 @@ def run(horizons=(30, 100), steps: int = 300, cvxpy_steps: int = 40, seed: int =
                     alphas.append(res.alphas)
                     ours.append(res.machine_plan)
             step_us = _median_us(times)
-            softened = sum(s != "optimal" for s in statuses)
+            softened = sum(s == "softened" for s in statuses)
             r = {"step_us": step_us, "backend": backend, "steps_with_active": actives, "steps": steps,
                  "steps_softened": softened, "status": max(set(statuses), key=statuses.count),
                  "cvxpy_us": math.nan, "daqp_cold_us": math.nan, "ratio_cvxpy": math.nan, "ratio_daqp": math.nan,

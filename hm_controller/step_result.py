@@ -37,7 +37,8 @@ class StepResult:
     states : ndarray (K, 2)
         Predicted ``[dv, g]`` [m/s, m].
     status : str
-        QP status (``optimal``, ``softened``, ``fallback``).
+        QP status (``optimal``, ``unenforceable``, ``softened``, ``fallback``; their meaning is in
+        :mod:`hm_controller.qp` and the README's table).
     active, violated : tuple of str
         Active / violated constraint names.
     """
