@@ -79,6 +79,9 @@ def test_solve_rejects_clearly_or_returns_finite_numbers(problem):
     K = problem["horizon"]
     assert len(out["u_m"]) == len(out["u_h"]) == len(out["u"]) == K - 1 and len(out["x"]) == K
     assert out["status"] in ("optimal", "softened", "fallback", "unenforceable")
+    # a status never hides a violated bound (tests/test_statuses.py checks the residuals themselves)
+    assert (out["status"] == "optimal") <= (out["violated"] == [])
+    assert (out["status"] == "unenforceable") <= (out["violated"] != [])
 
 
 @st.composite
