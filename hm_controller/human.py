@@ -114,6 +114,25 @@ class HumanReaction:
         """``T_k = -H_{h,k} B_{h,k}^T`` (Eq. (47)), so that ``S_{h,k} = T_k F_{k+1}`` (Eq. (22))."""
         return -self.H_h[:, None] * self.B_h
 
+    def first_command(self, x1, U_m, gap_ref: float | None = None) -> float:
+        """The applied command ``u_{h,1} = K_{h,1} x_1 + L_1 U_m + g_h^ref ell_1`` [m/s^2] (Eqs. (18), (44)).
+
+        The first element of :meth:`rollout`'s ``U_h`` without the rollout (it does not depend on
+        the preview).
+
+        Parameters
+        ----------
+        x1 : array_like (2,)
+            Current state ``[dv, g]`` [m/s, m].
+        U_m : array_like (K-1,)
+            Machine sequence [m/s^2].
+        gap_ref : float, optional
+            Human gap reference [m]; defaults to ``weights.gap_ref``.
+        """
+        g = self.weights.gap_ref if gap_ref is None else gap_ref
+        return float(self.K_h[0] @ np.asarray(x1, dtype=float) + self.L[0] @ np.asarray(U_m, dtype=float)
+                     + g * self.ell[0])
+
     def rollout(self, x1, U_m, gap_ref: float | None = None, a_p=None):
         """Closed-loop states and human commands under Eq. (18).
 
