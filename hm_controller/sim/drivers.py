@@ -3,9 +3,14 @@
 Every driver perceives with a reaction delay of ``r = round(tau_r / dt)`` steps: at step ``k`` it
 acts on what it saw at step ``max(k - r, 0)`` (before step ``r`` it outputs its step-0 value).
 
-* ``mpc``: the paper's human (Theorem 1), the Stackelberg follower: ``u_drv(k) = u_h_pred(k - r)``,
-  the first command of the reaction function the controller evaluated at step ``k - r`` on the
-  state measured then and the machine plan announced then. It has no preview.
+* ``mpc``: the paper's human (Theorem 1), the Stackelberg follower. With its own weights ``None``
+  (default) it *is* the machine's belief: ``u_drv(k) = u_h_pred(k - r)``, the first command of the
+  reaction function the controller evaluated at step ``k - r`` on the state measured then and the
+  machine plan announced then. With its own :class:`~hm_controller.params.Weights` ``W_d`` (the
+  true driver apart from the belief, docs/conventions.md, section 8.1) it commands the first
+  element of *its own* Theorem 1 reaction, with ``W_d``, to the machine plan and authority
+  sequence the controller computed at step ``k - r``, on the state measured then. It has no
+  preview.
 * ``idm``: the Intelligent Driver Model on the delayed own speed, predecessor speed and gap: a
   driver the machine did not plan with.
 * ``recorded``: commands replayed from a CSV (columns ``time`` and ``u``, or ``u1 .. un`` for each
@@ -16,18 +21,88 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from ..params import Weights
 from .presets import IDMParams
 from ..validation import ParameterError
 
-__all__ = ["DRIVER_KINDS", "idm_acceleration", "RecordedCommands", "load_recorded_commands",
-           "DriverModel"]
+__all__ = ["DRIVER_KINDS", "SCALE_KEYS", "idm_acceleration", "RecordedCommands", "load_recorded_commands",
+           "DriverModel", "scale_weights", "parse_scales"]
 
 DRIVER_KINDS = ("mpc", "idm", "recorded")
+
+#: Fields of :class:`~hm_controller.params.Weights` that :func:`scale_weights` multiplies.
+SCALE_KEYS = ("q_v", "q_g", "r", "gap_ref", "q_v_terminal", "q_g_terminal")
+
+
+def scale_weights(weights: Weights, scales: dict | None, what: str = "scale") -> Weights:
+    """``weights`` with some fields multiplied: ``{"q_v": 0.3, "gap_ref": 1.2}`` [-].
+
+    Keys are :data:`SCALE_KEYS`; a terminal weight that is ``None`` ("equal to the running
+    weight") cannot be scaled on its own (scale the running weight). Multipliers must be finite
+    and > 0; the scaled weights are validated by :class:`~hm_controller.params.Weights`.
+
+    Parameters
+    ----------
+    weights : Weights
+        The base (the preset's human weights).
+    scales : dict or None
+        ``{key: multiplier}``; ``None`` or empty returns ``weights`` itself.
+    what : str
+        Name in messages (``"driver_scale"``, ``"model_scale"``).
+    """
+    if not scales:
+        return weights
+    if not isinstance(scales, dict):
+        raise ParameterError(f"{what} must be a mapping of {', '.join(SCALE_KEYS)} to multipliers, "
+                             f"got {type(scales).__name__}")
+    new = {}
+    for key, mult in scales.items():
+        if key not in SCALE_KEYS:
+            raise ParameterError(f"{what}: unknown key {key!r}, expected one of {', '.join(SCALE_KEYS)}")
+        if isinstance(mult, bool) or not isinstance(mult, (int, float, np.integer, np.floating)):
+            raise ParameterError(f"{what}: multiplier of {key} must be a number, got {mult!r}")
+        m = float(mult)
+        if not (math.isfinite(m) and m > 0):
+            raise ParameterError(f"{what}: multiplier of {key} must be finite and > 0, got {mult!r}")
+        base = getattr(weights, key)
+        if base is None:
+            raise ParameterError(f"{what}: {key} is not set in the preset (it equals the running weight); "
+                                 f"scale {key.removesuffix('_terminal')} instead")
+        new[key] = base * m
+    return replace(weights, **new)
+
+
+def parse_scales(text: str, what: str = "--driver-scale") -> dict:
+    """``"q_v=0.3,r=3"`` as ``{"q_v": 0.3, "r": 3.0}``; ``ParameterError`` naming what is wrong.
+
+    Keys must be :data:`SCALE_KEYS`, each at most once; multipliers finite numbers > 0.
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise ParameterError(f"{what} must be KEY=MULTIPLIER[,KEY=MULTIPLIER...] with keys "
+                             f"{', '.join(SCALE_KEYS)}, got {text!r}")
+    out = {}
+    for item in text.split(","):
+        key, sep, val = item.partition("=")
+        key, val = key.strip(), val.strip()
+        if not sep or not key or not val:
+            raise ParameterError(f"{what}: expected KEY=MULTIPLIER, got {item.strip()!r} in {text!r}")
+        if key not in SCALE_KEYS:
+            raise ParameterError(f"{what}: unknown key {key!r}, expected one of {', '.join(SCALE_KEYS)}")
+        if key in out:
+            raise ParameterError(f"{what}: key {key!r} given twice in {text!r}")
+        try:
+            m = float(val)
+        except ValueError:
+            raise ParameterError(f"{what}: multiplier of {key} must be a number, got {val!r}") from None
+        if not (math.isfinite(m) and m > 0):
+            raise ParameterError(f"{what}: multiplier of {key} must be finite and > 0, got {val!r}")
+        out[key] = m
+    return out
 
 
 def idm_acceleration(v, v_pred, gap, idm: IDMParams) -> np.ndarray:
@@ -177,12 +252,18 @@ class DriverModel:
         Parameters of the IDM driver (``kind == "idm"``).
     recorded : RecordedCommands or None
         The table (``kind == "recorded"``).
+    weights : Weights or None
+        The true MPC driver's own Theorem 1 weights and desired gap ``gap_ref`` [m]
+        (``kind == "mpc"`` only); ``None`` (default): the controller's ``human`` weights, the
+        machine's belief, and the driver commands the controller's own prediction
+        (docs/conventions.md, section 8.1).
     """
 
     kind: str = "mpc"
     reaction_delay: float = 0.8
     idm: IDMParams | None = None
     recorded: RecordedCommands | None = None
+    weights: Weights | None = None
 
     def __post_init__(self):
         if self.kind not in DRIVER_KINDS:
@@ -195,6 +276,12 @@ class DriverModel:
             object.__setattr__(self, "idm", IDMParams())
         if self.kind == "recorded" and self.recorded is None:
             raise ParameterError("driver 'recorded' needs a CSV of commands (--driver-csv)")
+        if self.weights is not None:
+            if self.kind != "mpc":
+                raise ParameterError(f"driver weights apply to the mpc driver only, got driver {self.kind!r} "
+                                     "(they would be ignored)")
+            if not isinstance(self.weights, Weights):
+                raise ParameterError(f"driver weights must be a Weights instance, got {type(self.weights).__name__}")
 
     def steps(self, dt: float) -> int:
         """Reaction delay in steps, ``round(tau_r / dt)``."""

@@ -7,9 +7,16 @@ its sampled speeds, each CAV's driver (MPC human, IDM or recorded, with its reac
 and the collision rule are those of :mod:`hm_controller.sim.loop`, which every engine shares.
 
 Drivers perceive with a reaction delay of ``r`` steps: at step ``k`` they act on step
-``max(k - r, 0)`` (the step-0 value before step ``r``). The MPC human commands the controller's
-own prediction ``u_h_pred`` of step ``max(k - r, 0)``; at a step that is its own perception step
-the controller is passed ``u_driver=None`` and uses that prediction directly.
+``max(k - r, 0)`` (the step-0 value before step ``r``). The MPC human that is the machine's
+belief (``DriverModel.weights is None``) commands the controller's own prediction ``u_h_pred`` of
+step ``max(k - r, 0)``; at a step that is its own perception step the controller is passed
+``u_driver=None`` and uses that prediction directly. A true MPC driver with its own weights
+``W_d`` (docs/conventions.md, section 8.1) commands its own Theorem 1 reaction, with ``W_d``, to
+the machine plan and authority sequence of step ``max(k - r, 0)`` on the state measured then:
+the engine keeps the last ``r + 1`` of each controller's ``(machine_plan, alphas)``. At ``k = 0``
+with ``r >= 1`` no plan has reached the driver yet and the controller's prediction stands in (as
+in the ``HumanDriver`` FMU, which receives the plan one step later); with ``r = 0`` the driver
+answers the plan of the same step, and the engine fuses that answer (Eq. (6)).
 """
 
 from __future__ import annotations
@@ -20,6 +27,8 @@ from typing import Callable
 import numpy as np
 
 from ..controller import ControllerConfig, SharedController
+from ..dynamics import fuse
+from ..human import reaction_of
 from ..schedules import AuthoritySchedule
 from ..validation import ParameterError
 from .drivers import DriverModel, idm_acceleration
@@ -70,6 +79,8 @@ class PythonEngine(Engine):
         self.r = spec.driver.steps(dt)
         self.r_up = int(round(spec.upstream_reaction_delay / dt))
         self._drv_k, self._drv_u = -1, None
+        #: the true MPC driver's own weights (``None``: the belief, the controller's prediction)
+        self.w_true = spec.driver.weights if spec.driver.kind == "mpc" else None
 
     @property
     def initial_speed(self) -> float:
@@ -79,6 +90,10 @@ class PythonEngine(Engine):
         self.rec = rec
         spec = self.spec
         self.ctrls = [SharedController(spec.config, spec.schedule(), backend=spec.backend) for _ in range(spec.n_cav)]
+        if self.w_true is not None:
+            # per CAV, (machine_plan, alphas) of the last r + 1 steps, slot k % (r + 1)
+            self._seen = [[None] * (self.r + 1) for _ in range(spec.n_cav)]
+            self._reactions: dict = {}
 
     def leader(self, k: int) -> tuple:
         return float(self.a0[k]), (None if self.lplans is None else self.lplans[k])
@@ -96,16 +111,47 @@ class PythonEngine(Engine):
             self._drv_k = k
         return self._drv_u
 
+    def _true_command(self, i: int, j: int) -> float:
+        """The true driver's first Theorem 1 command (weights ``W_d``) for CAV ``i`` on step ``j``:
+        its reaction to the machine plan and authority sequence computed at ``j``, on the state
+        measured at ``j`` (docs/conventions.md, section 8.1) [m/s^2]."""
+        rec, veh, cfg = self.rec, i + 1, self.spec.config
+        U_m, alphas = self._seen[i][j % (self.r + 1)]
+        x = (rec.v[j, veh - 1] - rec.v[j, veh], rec.gap[j, veh])
+        if self.ctrls[i].backend == "c":
+            from ..ccore.binding import human_first_command
+            return human_first_command(cfg.dt, cfg.horizon, self.w_true, alphas, x, U_m)
+        key = alphas.tobytes()
+        rx = self._reactions.get(key)
+        if rx is None:
+            if len(self._reactions) >= 64:
+                self._reactions.clear()
+            rx = self._reactions[key] = reaction_of(cfg.model, alphas, self.w_true)
+        return rx.first_command(x, U_m)
+
     def cav_step(self, k: int, i: int, preview: Preview) -> CavStep:
         rec, veh = self.rec, i + 1
-        if self.spec.driver.kind == "mpc":
-            kd = k - self.r if k >= self.r else 0
-            ud = None if kd == k else rec.u_h_pred[kd, veh]
-        else:
+        kd = k - self.r if k >= self.r else 0
+        if self.spec.driver.kind != "mpc":
             ud = float(self._driver_commands(k)[i])
+        elif kd == k:
+            ud = None
+        elif self.w_true is None:
+            ud = rec.u_h_pred[kd, veh]
+        else:
+            ud = self._true_command(i, kd)
         res = self.ctrls[i].step(k * self.spec.config.dt, rec.v[k, veh], rec.v[k, veh - 1], rec.gap[k, veh],
                                  ud, preview.aligned)
-        return CavStep(u=res.u, u_driver=res.u_driver, u_m=res.u_m, u_h_pred=res.u_h_pred,
+        u, u_drv = res.u, res.u_driver
+        if self.w_true is not None:
+            self._seen[i][k % (self.r + 1)] = (np.array(res.machine_plan, dtype=float),
+                                               np.array(res.alphas, dtype=float))
+            if self.r == 0:
+                # the driver answers the plan of this very step; the machine's U_m does not depend
+                # on the driver's command, only the fusion does (docs/conventions.md, section 2.3)
+                u_drv = self._true_command(i, k)
+                u = fuse(u_drv, res.u_m, res.alpha_h)
+        return CavStep(u=u, u_driver=u_drv, u_m=res.u_m, u_h_pred=res.u_h_pred,
                        alpha_h=res.alpha_h, status=STATUS_CODES.get(res.status, 2), plan=res.plan,
                        preview=preview.aligned)
 
