@@ -149,13 +149,19 @@ def controller_params(cfg, sched: AuthoritySchedule, vehicle_length: float, plan
     return p
 
 
-def driver_params(kind: str, reaction_delay: float, cfg, vehicle_length: float, idm) -> dict:
-    """``HumanDriver`` parameters (``kind`` ``"mpc"`` or ``"idm"``; ``reaction_delay`` [s], ``L`` [m])."""
+def driver_params(kind: str, reaction_delay: float, cfg, vehicle_length: float, idm,
+                  weights: Weights | None = None) -> dict:
+    """``HumanDriver`` parameters (``kind`` ``"mpc"`` or ``"idm"``; ``reaction_delay`` [s], ``L`` [m]).
+
+    ``weights``: the MPC driver's own Theorem 1 weights and desired gap (the true driver,
+    docs/conventions.md, section 8.1) as its ``human_*`` parameters; ``None``: the controller's
+    ``human`` weights (the machine's belief).
+    """
     if kind not in DRIVER_KINDS:
         raise ParameterError(f"driver kind must be mpc or idm for the HumanDriver FMU, got {kind!r}")
     p = {"dt": cfg.dt, "kind": DRIVER_KINDS[kind], "reaction_delay": reaction_delay,
          "vehicle_length": vehicle_length, "horizon": cfg.horizon,
          "idm_v0": idm.v0, "idm_T": idm.T, "idm_a": idm.a, "idm_b": idm.b, "idm_s0": idm.s0,
          "idm_delta": idm.delta}
-    p.update(_prefixed("human", cfg.human))
+    p.update(_prefixed("human", cfg.human if weights is None else weights))
     return p

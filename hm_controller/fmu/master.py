@@ -111,7 +111,8 @@ def platoon_instances(spec: PlatoonSpec, profile: SpeedProfile, gaps0, plans0) -
     out = [Instance("leader", "Leader", leader_params(profile, dt))]
     for i in range(1, n + 1):
         if spec.driver.kind in ("mpc", "idm"):
-            p = driver_params(spec.driver.kind, spec.driver.reaction_delay, cfg, L, spec.driver.idm or spec.idm)
+            p = driver_params(spec.driver.kind, spec.driver.reaction_delay, cfg, L, spec.driver.idm or spec.idm,
+                              spec.driver.weights)
             out.append(Instance(f"driver{i}", "HumanDriver", {**p, **state(i)}))
         p = controller_params(cfg, spec.schedule(), L, plans0[i - 1])
         p.update(state(i), plan_valid=i >= 2, plan_age=1)
@@ -213,6 +214,11 @@ class FmuEngine(Engine):
             raise ParameterError(f"fmi version must be 2 or 3, got {fmi_version!r}")
         if not isinstance(leader, SpeedProfile):
             raise ParameterError(f"the FMU engine needs a leader SpeedProfile, got {type(leader).__name__}")
+        drv = spec.driver
+        if drv.weights is not None and drv.weights != spec.config.human and drv.steps(spec.config.dt) == 0:
+            raise ParameterError("a true MPC driver apart from the belief needs reaction_delay >= dt/2 on the FMU "
+                                 "engine: the HumanDriver FMU receives the machine plan one step later, so with "
+                                 f"no delay it cannot answer it (got reaction_delay = {drv.reaction_delay} s)")
         if spec.driver.kind == "recorded" and coupling == "jacobi":
             raise ParameterError("the recorded driver needs the sequential coupling (the master plays it)")
         if coupling == "jacobi" and (spec.v2v_delay != 1 or spec.packet_loss > 0):

@@ -14,14 +14,14 @@ Every CAV starts at the equilibrium gap of the authority in use at ``t = 0``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 from .presets import Preset
 from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, LinearGradient, StepTakeover,
                          make_schedule)
 from ..validation import ParameterError, check_range
-from .drivers import DriverModel, load_recorded_commands
+from .drivers import DriverModel, load_recorded_commands, scale_weights
 from .leader import ConstantSpeed, HardBrake, SinusoidSpeed, SpeedProfile, load_speed_profile
 from .loop import SimResult, check_run_size, make_engine, run_platoon
 from .spec import PlatoonSpec, initial_conditions
@@ -127,16 +127,31 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                v2v_delay: int | None = None, packet_loss: float | None = None,
                vehicle: str = "limited", actuator_lag: float | None = None, seed: int | None = 0,
                schedule: Callable[[], AuthoritySchedule] | None = None,
-               backend: str | None = None) -> PlatoonSpec:
-    """A :class:`PlatoonSpec` from a preset, with optional overrides (``None``: the preset's value)."""
+               backend: str | None = None, driver_scale: dict | None = None,
+               model_scale: dict | None = None) -> PlatoonSpec:
+    """A :class:`PlatoonSpec` from a preset, with optional overrides (``None``: the preset's value).
+
+    ``driver_scale`` and ``model_scale`` (docs/conventions.md, section 8.1) are multipliers of
+    the preset's ``human`` weights (keys :data:`~hm_controller.sim.drivers.SCALE_KEYS`, e.g.
+    ``{"q_v": 0.3, "gap_ref": 1.2}``): ``driver_scale`` gives the true MPC driver's own weights
+    (:attr:`DriverModel.weights`; the MPC driver only), ``model_scale`` the machine's belief,
+    i.e. the controller's ``human`` weights. Without ``driver_scale`` the driver is the belief.
+    """
     dt = preset.dt
     if driver_csv is not None and driver != "recorded":
         raise ParameterError(f"driver_csv applies to the recorded driver only, got driver {driver!r}")
+    if driver_scale and driver != "mpc":
+        raise ParameterError(f"driver_scale applies to the mpc driver only, got driver {driver!r} "
+                             "(it would be ignored)")
+    base = preset.controller.human
+    true_w = scale_weights(base, driver_scale, "driver_scale") if driver_scale else None
+    config = (replace(preset.controller, human=scale_weights(base, model_scale, "model_scale"))
+              if model_scale else preset.controller)
     if actuator_lag is not None and vehicle != "limited":
         raise ParameterError(f"actuator_lag applies to the limited vehicle only, got vehicle {vehicle!r}")
     rd = preset.reaction_delay if reaction_delay is None else reaction_delay
     rec = load_recorded_commands(driver_csv) if driver == "recorded" and driver_csv is not None else None
-    drv = DriverModel(kind=driver, reaction_delay=rd, idm=preset.idm, recorded=rec)
+    drv = DriverModel(kind=driver, reaction_delay=rd, idm=preset.idm, recorded=rec, weights=true_w)
     if vehicle == "limited":
         lag = preset.actuator_lag if actuator_lag is None else actuator_lag
         veh = VehicleModel(dt, lag, preset.a_min_veh, preset.a_max_veh)
@@ -144,7 +159,7 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
         veh = VehicleModel.double_integrator(dt)
     else:
         raise ParameterError(f"vehicle must be one of {', '.join(VEHICLE_KINDS)}, got {vehicle!r}")
-    return PlatoonSpec(config=preset.controller,
+    return PlatoonSpec(config=config,
                        n_cav=preset.n_cav if n_cav is None else n_cav,
                        schedule=schedule if schedule is not None else (lambda: ConstantAuthority(0.0)),
                        driver=drv, vehicle=veh, vehicle_length=preset.vehicle_length,
@@ -189,7 +204,9 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
     gaps, plans = initial_conditions(spec, scenario.alpha_init, v0)
     res = run_platoon(spec, eng, n_steps, gaps, plans)
     res.meta.update(scenario=scenario.name, case=scenario.case, preset=preset.name,
-                    cruise_speed=v0, alpha_init=scenario.alpha_init)
+                    cruise_speed=v0, alpha_init=scenario.alpha_init,
+                    driver_scale=dict(overrides.get("driver_scale") or {}),
+                    model_scale=dict(overrides.get("model_scale") or {}))
     return res
 
 
