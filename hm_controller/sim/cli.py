@@ -17,7 +17,7 @@ from pathlib import Path
 from .presets import PRESET_NAMES, get_preset
 from ..schedules import SCHEDULE_NAMES
 from ..validation import ParameterError
-from .drivers import DRIVER_KINDS
+from .drivers import DRIVER_KINDS, SCALE_KEYS, parse_scales
 from .loop import ENGINES
 from .scenarios import CASE1_STRATEGIES, CASES, VEHICLE_KINDS
 
@@ -57,6 +57,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--driver", default="mpc", help=f"driver model of the CAVs: {', '.join(DRIVER_KINDS)}")
     p.add_argument("--driver-csv", default=None, help="recorded commands CSV (columns time,u or u1..un)")
     p.add_argument("--reaction-delay", type=_float, default=None, help="driver reaction delay [s]")
+    p.add_argument("--driver-scale", default=None, metavar="KEY=X[,KEY=X...]",
+                   help=f"mpc driver: the true driver's weights as multipliers of the preset's human "
+                        f"weights (keys {', '.join(SCALE_KEYS)}), e.g. q_v=0.3,gap_ref=1.2 "
+                        "(default: the driver is the machine's belief)")
+    p.add_argument("--model-scale", default=None, metavar="KEY=X[,KEY=X...]",
+                   help="the machine's belief about its driver (the controller's human weights) as "
+                        "multipliers of the preset's human weights, same keys")
     p.add_argument("--v2v-delay", type=int, default=None, help="V2V delay [steps]")
     p.add_argument("--packet-loss", type=_float, default=None, help="packet-loss probability [-]")
     p.add_argument("--vehicle", default="limited", help=f"vehicle model: {', '.join(VEHICLE_KINDS)}")
@@ -121,6 +128,11 @@ def cmd_simulate(args) -> int:
         raise ParameterError("case csv needs a leader profile CSV (--profile)")
     if args.driver == "recorded" and args.driver_csv is None:
         raise ParameterError("driver 'recorded' needs a CSV of commands (--driver-csv)")
+    driver_scale = None if args.driver_scale is None else parse_scales(args.driver_scale, "--driver-scale")
+    model_scale = None if args.model_scale is None else parse_scales(args.model_scale, "--model-scale")
+    if driver_scale is not None and args.driver != "mpc":
+        raise ParameterError(f"--driver-scale applies to --driver mpc only, got --driver {args.driver} "
+                             "(it would be ignored)")
     scen = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h,
                          strategy=args.strategy, profile=args.profile, duration=args.duration,
                          t_takeover=args.t_takeover, ramp_time=args.ramp_time)
@@ -128,7 +140,7 @@ def cmd_simulate(args) -> int:
                        n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv,
                        reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
                        packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
-                       seed=args.seed)
+                       seed=args.seed, driver_scale=driver_scale, model_scale=model_scale)
     window = None
     c2 = preset.case2
     if args.case == "case2" and math.isinf(c2.n_periods) and res.collision is None:
