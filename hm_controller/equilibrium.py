@@ -7,6 +7,11 @@ so the equilibrium gap lies between them and depends on ``alpha_h``. Because the
 finite-horizon plan at that state need not be zero, a follower's equilibrium also depends on the
 plan its predecessor broadcasts: :func:`platoon_equilibrium` chains the computation down the
 platoon (docs/simulation_loop.md).
+
+With a simulated driver apart from the machine's belief (its own weights ``W_d``,
+docs/conventions.md, section 8.1) the applied command is ``alpha_h u_d + (1 - alpha_h) u_{m,1}``
+with ``u_d`` the first command of ``W_d``'s Theorem 1 reaction to the machine plan: the pair
+settles where that is zero (``driver_weights``); the reaction delay does not move a steady state.
 """
 
 from __future__ import annotations
@@ -14,14 +19,16 @@ from __future__ import annotations
 import numpy as np
 
 from .controller import ControllerConfig, condensed_cached, shift_plan
-from .gmpc import P_AP, P_GAP, P_GH, P_GM, P_V
-from .human import alpha_sequence
+from .gmpc import P_AP, P_DV, P_GAP, P_GH, P_GM, P_V
+from .human import alpha_sequence, reaction_of
+from .params import Weights
 from .validation import ParameterError, check_int_range
 
 __all__ = ["equilibrium_gap", "platoon_equilibrium"]
 
 
-def equilibrium_gap(cfg: ControllerConfig, alpha_h: float, speed: float, preview=None):
+def equilibrium_gap(cfg: ControllerConfig, alpha_h: float, speed: float, preview=None,
+                    driver_weights: Weights | None = None):
     """Gap [m] at which the fused command is zero for ``dv = 0``, and the plan broadcast there.
 
     Parameters
@@ -34,6 +41,8 @@ def equilibrium_gap(cfg: ControllerConfig, alpha_h: float, speed: float, preview
         Common speed [m/s] (enters only through speed constraints; kept for completeness).
     preview : array_like (K-1,) or None
         Predecessor's aligned plan [m/s^2].
+    driver_weights : Weights or None
+        The true driver's own weights (``None``: the driver is the belief ``cfg.human``).
 
     Returns
     -------
@@ -53,24 +62,35 @@ def equilibrium_gap(cfg: ControllerConfig, alpha_h: float, speed: float, preview
         p[P_AP:] = preview
     # fused u_1 = (Uf_U G + Uf_p)[0] @ p, linear in the gap entry of p
     G = cond.gain
-    row = cond.Uf_U[0] @ G + cond.Uf_p[0]
+    const = 0.0
+    if driver_weights is None:
+        row = cond.Uf_U[0] @ G + cond.Uf_p[0]
+    else:
+        # u_d = K_d x_1 + L_d U_m + g_d ell_d (Eq. (18)) with U_m = G p and x_1 = p[[P_DV, P_GAP]]
+        rx = reaction_of(cfg.model, alpha, driver_weights)
+        row_d = rx.L[0] @ G
+        row_d[[P_DV, P_GAP]] += rx.K_h[0]
+        row = alpha[0] * row_d + (1.0 - alpha[0]) * G[0]
+        const = alpha[0] * driver_weights.gap_ref * rx.ell[0]
     slope = row[P_GAP]
     if abs(slope) < 1e-14:
         raise ParameterError(f"no equilibrium gap: the fused command does not depend on the gap "
                              f"(alpha_h={alpha_h}, human.q_g={cfg.human.q_g}, machine.q_g={cfg.machine.q_g})")
     p[P_GAP] = 0.0
-    p[P_GAP] = -(row @ p) / slope
+    p[P_GAP] = -(row @ p + const) / slope
     return float(p[P_GAP]), cond.fused(G @ p, p)
 
 
 def platoon_equilibrium(cfg: ControllerConfig, alpha_h: float, speed: float, n_cav: int,
-                        v2v_delay: int = 1):
+                        v2v_delay: int = 1, driver_weights: Weights | None = None):
     """Equilibrium gaps [m] of ``n_cav`` CAVs behind a leader that broadcasts nothing.
 
     Parameters
     ----------
     v2v_delay : int
         Age [steps] of the predecessor's plan when it is used (>= 1).
+    driver_weights : Weights or None
+        The true drivers' own weights (:func:`equilibrium_gap`).
 
     Returns
     -------
@@ -84,7 +104,7 @@ def platoon_equilibrium(cfg: ControllerConfig, alpha_h: float, speed: float, n_c
     gaps, plans = [], []
     preview = None
     for _ in range(n_cav):
-        g, plan = equilibrium_gap(cfg, alpha_h, speed, preview)
+        g, plan = equilibrium_gap(cfg, alpha_h, speed, preview, driver_weights)
         gaps.append(g)
         plans.append(plan)
         preview = shift_plan(plan, d, cfg.horizon - 1)
