@@ -7,7 +7,12 @@ Definitions
 -----------
 * **Θ** (Eq. (67); docs/conventions.md, section 7.1): for CAV ``i = 2 .. n``,
   ``Θ_i = ‖g̃_i‖₂ / ‖g̃_{i−1}‖₂`` over an evaluation window, with ``g̃_i = g_i − g_i^eq`` the gap's
-  deviation from its equilibrium (the run's initial gap). ``Θ_i < 1``: the oscillation shrinks from
+  deviation from its equilibrium ``g_i^eq``: the gap the CAV settles at under the authority of
+  ``t = 0``. That is the run's initial gap when the simulated driver is the machine's belief (the
+  run starts at the machine's equilibrium), and the equilibrium of the true driver/belief pair
+  when the driver has weights of its own (:func:`hm_controller.equilibrium.platoon_equilibrium`
+  with ``driver_weights``; ``SimResult.meta["gap_equilibrium"]``, set by
+  :func:`hm_controller.sim.scenarios.run_scenario`). ``Θ_i < 1``: the oscillation shrinks from
   CAV ``i−1`` to CAV ``i``.
 * **Acceleration range** (perceived safety): ``max_k a_i(k) − min_k a_i(k)`` over the window [m/s²].
 * **Minimum gap** [m] per vehicle; **minimum time-to-collision**: ``TTC_i(k) = g_i(k) / (v_i(k) −
@@ -135,7 +140,7 @@ def eval_window(t, t_end: float, length: float) -> np.ndarray:
 
 def summarize(res, *, window=None, gap_safe: float = 2.0, hard_brake: float = -3.0,
               ttc_threshold: float = 3.0, v_ref: float | None = None,
-              speed_threshold: float = 0.1) -> dict:
+              speed_threshold: float = 0.1, gaps_eq=None) -> dict:
     """All measures of a run as a JSON-ready dict (per-vehicle lists indexed by vehicle).
 
     Parameters
@@ -153,11 +158,18 @@ def summarize(res, *, window=None, gap_safe: float = 2.0, hard_brake: float = -3
     v_ref, speed_threshold : float
         Reference speed [m/s] (default the initial speed) and threshold [m/s] of the traffic
         influence.
+    gaps_eq : array_like (n,), optional
+        Equilibrium gaps of the CAVs [m] for Θ; default ``res.meta["gap_equilibrium"]`` if the run
+        has it, else the initial gaps (see the module docstring).
     """
     n = res.n_cav
     w = np.ones(res.t.size, bool) if window is None else np.asarray(window, bool)
     cav = res.cav
-    eq = res.initial_gaps[:n]
+    if gaps_eq is None:
+        gaps_eq = res.meta.get("gap_equilibrium", res.initial_gaps[:n])
+    eq = np.asarray(gaps_eq, dtype=float)
+    if eq.shape != (n,) or not np.all(np.isfinite(eq)):
+        raise ParameterError(f"gaps_eq must be {n} finite gaps [m], got {gaps_eq!r}")
     th = theta_pairs(res.gap[w, cav], eq) if n >= 2 else np.zeros(0)
     followers = slice(1, res.x.shape[1])
     ttc_all = ttc(res.gap[:, followers], res.v[:, followers], res.v[:, :-1])
@@ -168,6 +180,7 @@ def summarize(res, *, window=None, gap_safe: float = 2.0, hard_brake: float = -3
         "duration": float(res.t[-1]),
         "theta": [float(x) for x in th],
         "theta_max": float(np.max(th)) if th.size else None,
+        "gap_equilibrium": [float(x) for x in eq],
         "string_stable": bool(th.size and np.all(th < 1.0)),
         "accel_range": [float(x) for x in accel_range(res.a[w])],
         "min_accel": [float(x) for x in np.min(res.a, axis=0)],

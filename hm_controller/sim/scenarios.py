@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 from typing import Callable
 
 from .presets import Preset
+from ..equilibrium import platoon_equilibrium
 from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, LinearGradient, StepTakeover,
                          make_schedule)
 from ..validation import ParameterError, check_range
@@ -175,7 +176,11 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
     """Run ``scenario`` with the platoon of ``preset`` on an engine of the platoon loop.
 
     The platoon starts at the equilibrium of ``scenario.alpha_init`` at the leader's initial speed
-    (docs/simulation_loop.md, initial conditions).
+    (docs/simulation_loop.md, initial conditions), the machine's equilibrium. The gaps the CAVs
+    settle at, ``meta["gap_equilibrium"]`` [m] (the deviations of Θ, docs/conventions.md,
+    section 7.1), are those initial gaps when the driver is the belief, and otherwise the
+    equilibrium of the true driver/belief pair at the same authority
+    (:func:`~hm_controller.equilibrium.platoon_equilibrium` with ``driver_weights``).
 
     Parameters
     ----------
@@ -203,10 +208,16 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
         raise ParameterError(f"the leader's initial speed must be below idm.v0 = {spec.idm.v0} m/s, got {v0}")
     gaps, plans = initial_conditions(spec, scenario.alpha_init, v0)
     res = run_platoon(spec, eng, n_steps, gaps, plans)
+    if spec.driver.weights is None:
+        gap_eq = gaps[:spec.n_cav]
+    else:
+        gap_eq, _ = platoon_equilibrium(spec.config, scenario.alpha_init, v0, spec.n_cav, spec.v2v_delay,
+                                        spec.driver.weights)
     res.meta.update(scenario=scenario.name, case=scenario.case, preset=preset.name,
                     cruise_speed=v0, alpha_init=scenario.alpha_init,
                     driver_scale=dict(overrides.get("driver_scale") or {}),
-                    model_scale=dict(overrides.get("model_scale") or {}))
+                    model_scale=dict(overrides.get("model_scale") or {}),
+                    gap_equilibrium=[float(g) for g in gap_eq])
     return res
 
 
