@@ -118,16 +118,7 @@ class HumanReaction:
         """The applied command ``u_{h,1} = K_{h,1} x_1 + L_1 U_m + g_h^ref ell_1`` [m/s^2] (Eqs. (18), (44)).
 
         The first element of :meth:`rollout`'s ``U_h`` without the rollout (it does not depend on
-        the preview).
-
-        Parameters
-        ----------
-        x1 : array_like (2,)
-            Current state ``[dv, g]`` [m/s, m].
-        U_m : array_like (K-1,)
-            Machine sequence [m/s^2].
-        gap_ref : float, optional
-            Human gap reference [m]; defaults to ``weights.gap_ref``.
+        the preview); ``x1`` [m/s, m], ``U_m`` [m/s^2] and ``gap_ref`` [m] as there.
         """
         g = self.weights.gap_ref if gap_ref is None else gap_ref
         return float(self.K_h[0] @ np.asarray(x1, dtype=float) + self.L[0] @ np.asarray(U_m, dtype=float)
