@@ -216,9 +216,10 @@ class FmuEngine(Engine):
             raise ParameterError(f"the FMU engine needs a leader SpeedProfile, got {type(leader).__name__}")
         drv = spec.driver
         if drv.weights is not None and drv.weights != spec.config.human and drv.steps(spec.config.dt) == 0:
-            raise ParameterError("a true MPC driver apart from the belief needs reaction_delay >= dt/2 on the FMU "
-                                 "engine: the HumanDriver FMU receives the machine plan one step later, so with "
-                                 f"no delay it cannot answer it (got reaction_delay = {drv.reaction_delay} s)")
+            raise ParameterError("a true MPC driver apart from the belief needs a reaction delay of at least one "
+                                 "step (round(reaction_delay / dt) >= 1) on the FMU engine: the HumanDriver FMU "
+                                 "receives the machine plan one step later, so with no delay it cannot answer it "
+                                 f"(got reaction_delay = {drv.reaction_delay} s, dt = {spec.config.dt} s)")
         if spec.driver.kind == "recorded" and coupling == "jacobi":
             raise ParameterError("the recorded driver needs the sequential coupling (the master plays it)")
         if coupling == "jacobi" and (spec.v2v_delay != 1 or spec.packet_loss > 0):
