@@ -100,7 +100,9 @@ def platoon_instances(spec: PlatoonSpec, profile: SpeedProfile, gaps0, plans0) -
     Names: ``leader``; per CAV ``i``: ``driver{i}`` (absent for the recorded driver, which the
     master plays), ``controller{i}``, ``vehicle{i}``; per upstream vehicle ``j``: ``driver{j}``
     (IDM) and ``vehicle{j}``. Vehicle ``i`` starts at ``x_i = -sum_{l<=i}(gap_l + L)`` [m] with
-    the leader's initial speed; each controller's ``plan_out`` starts at its initial plan.
+    the leader's initial speed; each controller's ``plan_out`` starts at its initial plan. An MPC
+    driver with weights of its own (``DriverModel.weights``, docs/conventions.md, section 8.1)
+    gets them as its ``human_*`` parameters, the controller keeps the belief.
     """
     cfg, L, n, m = spec.config, spec.vehicle_length, spec.n_cav, spec.n_upstream
     dt = cfg.dt
