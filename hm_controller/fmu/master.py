@@ -100,7 +100,9 @@ def platoon_instances(spec: PlatoonSpec, profile: SpeedProfile, gaps0, plans0) -
     Names: ``leader``; per CAV ``i``: ``driver{i}`` (absent for the recorded driver, which the
     master plays), ``controller{i}``, ``vehicle{i}``; per upstream vehicle ``j``: ``driver{j}``
     (IDM) and ``vehicle{j}``. Vehicle ``i`` starts at ``x_i = -sum_{l<=i}(gap_l + L)`` [m] with
-    the leader's initial speed; each controller's ``plan_out`` starts at its initial plan.
+    the leader's initial speed; each controller's ``plan_out`` starts at its initial plan. An MPC
+    driver with weights of its own (``DriverModel.weights``, docs/conventions.md, section 8.1)
+    gets them as its ``human_*`` parameters, the controller keeps the belief.
     """
     cfg, L, n, m = spec.config, spec.vehicle_length, spec.n_cav, spec.n_upstream
     dt = cfg.dt
@@ -111,7 +113,8 @@ def platoon_instances(spec: PlatoonSpec, profile: SpeedProfile, gaps0, plans0) -
     out = [Instance("leader", "Leader", leader_params(profile, dt))]
     for i in range(1, n + 1):
         if spec.driver.kind in ("mpc", "idm"):
-            p = driver_params(spec.driver.kind, spec.driver.reaction_delay, cfg, L, spec.driver.idm or spec.idm)
+            p = driver_params(spec.driver.kind, spec.driver.reaction_delay, cfg, L, spec.driver.idm or spec.idm,
+                              spec.driver.weights)
             out.append(Instance(f"driver{i}", "HumanDriver", {**p, **state(i)}))
         p = controller_params(cfg, spec.schedule(), L, plans0[i - 1])
         p.update(state(i), plan_valid=i >= 2, plan_age=1)
@@ -213,6 +216,12 @@ class FmuEngine(Engine):
             raise ParameterError(f"fmi version must be 2 or 3, got {fmi_version!r}")
         if not isinstance(leader, SpeedProfile):
             raise ParameterError(f"the FMU engine needs a leader SpeedProfile, got {type(leader).__name__}")
+        drv = spec.driver
+        if drv.weights is not None and drv.weights != spec.config.human and drv.steps(spec.config.dt) == 0:
+            raise ParameterError("a true MPC driver apart from the belief needs a reaction delay of at least one "
+                                 "step (round(reaction_delay / dt) >= 1) on the FMU engine: the HumanDriver FMU "
+                                 "receives the machine plan one step later, so with no delay it cannot answer it "
+                                 f"(got reaction_delay = {drv.reaction_delay} s, dt = {spec.config.dt} s)")
         if spec.driver.kind == "recorded" and coupling == "jacobi":
             raise ParameterError("the recorded driver needs the sequential coupling (the master plays it)")
         if coupling == "jacobi" and (spec.v2v_delay != 1 or spec.packet_loss > 0):
