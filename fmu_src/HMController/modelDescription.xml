@@ -114,17 +114,17 @@
     <Output valueReference="1100" dependencies=""/>
     <Output valueReference="1200" dependencies=""/>
     <Output valueReference="1300" dependencies=""/>
-    <InitialUnknown valueReference="20"/>
-    <InitialUnknown valueReference="21"/>
-    <InitialUnknown valueReference="22"/>
-    <InitialUnknown valueReference="23"/>
-    <InitialUnknown valueReference="24"/>
-    <InitialUnknown valueReference="25"/>
-    <InitialUnknown valueReference="26"/>
-    <InitialUnknown valueReference="27"/>
-    <InitialUnknown valueReference="1100"/>
-    <InitialUnknown valueReference="1200"/>
-    <InitialUnknown valueReference="1300"/>
+    <InitialUnknown valueReference="20" dependencies=""/>
+    <InitialUnknown valueReference="21" dependencies=""/>
+    <InitialUnknown valueReference="22" dependencies=""/>
+    <InitialUnknown valueReference="23" dependencies=""/>
+    <InitialUnknown valueReference="24" dependencies=""/>
+    <InitialUnknown valueReference="25" dependencies="3 4 42"/>
+    <InitialUnknown valueReference="26" dependencies=""/>
+    <InitialUnknown valueReference="27" dependencies=""/>
+    <InitialUnknown valueReference="1100" dependencies="41 1400"/>
+    <InitialUnknown valueReference="1200" dependencies=""/>
+    <InitialUnknown valueReference="1300" dependencies=""/>
   </ModelStructure>
 
 </fmiModelDescription>

@@ -71,9 +71,9 @@
     <Output valueReference="20" dependencies=""/>
     <Output valueReference="21" dependencies=""/>
     <Output valueReference="22" dependencies=""/>
-    <InitialUnknown valueReference="20"/>
-    <InitialUnknown valueReference="21"/>
-    <InitialUnknown valueReference="22"/>
+    <InitialUnknown valueReference="20" dependencies=""/>
+    <InitialUnknown valueReference="21" dependencies=""/>
+    <InitialUnknown valueReference="22" dependencies="3 4 43"/>
   </ModelStructure>
 
 </fmiModelDescription>

@@ -60,9 +60,9 @@
     <Output valueReference="1" dependencies=""/>
     <Output valueReference="2" dependencies=""/>
     <Output valueReference="3" dependencies=""/>
-    <InitialUnknown valueReference="1"/>
-    <InitialUnknown valueReference="2"/>
-    <InitialUnknown valueReference="3"/>
+    <InitialUnknown valueReference="1" dependencies="13"/>
+    <InitialUnknown valueReference="2" dependencies="11 12 14 15 16 17 18 19 20 21 22 100 200"/>
+    <InitialUnknown valueReference="3" dependencies="10 11 12 14 15 16 17 18 19 20 21 22 100 200"/>
   </ModelStructure>
 
 </fmiModelDescription>
