@@ -309,3 +309,65 @@ def test_extreme_inputs_never_give_nan(version):
             assert np.all(np.isfinite(vals))
     finally:
         s.free()
+
+
+# ---- communication steps: multiples of dt, round-off remainders, the stop time ------------------
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("model", ["Vehicle", "Leader", "HumanDriver", "HMController"])
+def test_roundoff_step_is_a_noop_and_near_multiples_are_accepted(model, version):
+    """A step within 1e-9 (relative) of 2 dt does two model steps; |h| < 1e-9 dt does none."""
+    a, b = make(model, version, instance="a"), make(model, version, instance="b")
+    outs = [n for n, r in a.vars.items() if r.causality == "output"]
+    try:
+        a.do_step(0.1)
+        a.do_step(0.1)
+        b.do_step(0.2 * (1.0 + 5e-10))             # a sum of doubles near 2 dt
+        b.do_step(1.95e-14, t=0.2)                 # the remainder of 10.0 - sum of 100 x 0.1
+        b.do_step(-1e-15, t=0.2)                   # round-off either side of zero
+        for n in outs:
+            assert np.array_equal(np.asarray(a.get(n)), np.asarray(b.get(n))), n
+        if version == 3:
+            assert b.get("time") == pytest.approx(0.2, abs=1e-15)   # time unchanged by the no-op
+        b.do_step(0.1, t=0.2)                      # the next step starts where the last ended
+        a.do_step(0.1)
+        for n in outs:
+            assert np.array_equal(np.asarray(a.get(n)), np.asarray(b.get(n))), n
+        for bad in (0.1 * (1.0 + 1e-6), 1e-8, -0.1):   # neither a multiple nor round-off
+            with pytest.raises(FMUError) as exc:
+                a.do_step(bad)
+            assert "positive multiple of dt" in exc.value.fmu_message
+            a.reset()
+            a.initialize()
+    finally:
+        a.free()
+        b.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_step_past_a_defined_stop_time_is_refused(version):
+    s = Slave(ensure_built("Vehicle", version), "stop")
+    try:
+        s.enter_init(stop_time=0.3)
+        s.exit_init()
+        s.do_step(0.2)
+        s.do_step(0.1 * (1.0 + 1e-12))              # ends at the stop time up to round-off
+        assert s.get("x") == pytest.approx(3.0)
+        with pytest.raises(FMUError) as exc:
+            s.do_step(0.1)
+        msg = exc.value.fmu_message
+        assert "after stopTime = 0.29999999999999999 s" in msg or "after stopTime = 0.3" in msg, msg
+        assert "would end at 0.4" in msg, msg
+        # no stop time defined (reset clears it): stepping on is fine
+        s.reset()
+        s.enter_init()
+        s.exit_init()
+        s.do_step(1.0)
+        assert s.get("x") == pytest.approx(10.0)
+        # a stop time before the start time is refused at setup
+        s.reset()
+        with pytest.raises(FMUError) as exc:
+            s.enter_init(start_time=1.0, stop_time=0.5)
+        assert "stopTime must be a finite number >= startTime" in exc.value.fmu_message
+    finally:
+        s.free()

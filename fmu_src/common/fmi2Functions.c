@@ -67,10 +67,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     (void)toleranceDefined;
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     CHECK("fmi2SetupExperiment", ST_INSTANTIATED);
-    return (fmi2Status)hm_setup(COMP, startTime);
+    return (fmi2Status)hm_setup(COMP, startTime, stopTimeDefined != fmi2False, stopTime);
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {

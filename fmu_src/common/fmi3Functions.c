@@ -105,9 +105,9 @@ void fmi3FreeInstance(fmi3Instance instance) { hm_free_instance(COMP); }
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
                                        fmi3Float64 tolerance, fmi3Float64 startTime,
                                        fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
-    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    (void)toleranceDefined; (void)tolerance;
     CHECK("fmi3EnterInitializationMode", ST_INSTANTIATED);
-    if (hm_setup(COMP, startTime) != HM_OK) return fmi3Error;
+    if (hm_setup(COMP, startTime, stopTimeDefined, stopTime) != HM_OK) return fmi3Error;
     return (fmi3Status)hm_enter_init(COMP);
 }
 

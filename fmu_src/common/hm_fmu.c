@@ -11,8 +11,6 @@
 #include <string.h>
 
 #define HM_SNAPSHOT_MAGIC 0x484d4346u /* "HMCF" */
-/* Relative tolerance on communication points and step sizes (they are sums of doubles). */
-#define HM_TIME_RTOL 1e-9
 
 struct HmSnapshot {
     uint32_t magic;
@@ -21,6 +19,8 @@ struct HmSnapshot {
     HmState state;
     int64_t nSteps;
     double t0;
+    bool stopTimeDefined;
+    double stopTime;
     bool dirty;
     ModelData d;
 };
@@ -119,13 +119,20 @@ void hm_free_instance(ModelInstance *comp) {
     free(comp);
 }
 
-HmStatus hm_setup(ModelInstance *comp, double startTime) {
+HmStatus hm_setup(ModelInstance *comp, double startTime, bool stopTimeDefined, double stopTime) {
     if (!isfinite(startTime)) {
         hm_log(comp, HM_ERROR, "logStatusError", "startTime must be a finite number [s], got %g",
                startTime);
         return fail(comp);
     }
+    if (stopTimeDefined && !(isfinite(stopTime) && stopTime >= startTime)) {
+        hm_log(comp, HM_ERROR, "logStatusError",
+               "stopTime must be a finite number >= startTime = %.17g s, got %.17g", startTime, stopTime);
+        return fail(comp);
+    }
     comp->t0 = startTime;
+    comp->stopTimeDefined = stopTimeDefined;
+    comp->stopTime = stopTimeDefined ? stopTime : 0.0;
     return HM_OK;
 }
 
@@ -159,6 +166,11 @@ HmStatus hm_do_step(ModelInstance *comp, double t, double h) {
     double dt = model_dt(&comp->d), tnow = hm_time_at(comp, comp->nSteps);
     long long m, i;
     HmStatus st;
+    if (isfinite(h) && fabs(h) < HM_TIME_RTOL * dt) {
+        /* the round-off remainder of a master's time sum (e.g. 1.95e-14 s as the final step of a
+         * default experiment): no model step, time unchanged, OK */
+        return HM_OK;
+    }
     if (!(isfinite(h) && h > 0.0)) {
         hm_log(comp, HM_ERROR, "logStatusError",
                "communicationStepSize must be a positive multiple of dt = %.17g s, got %.17g", dt, h);
@@ -175,6 +187,15 @@ HmStatus hm_do_step(ModelInstance *comp, double t, double h) {
                "currentCommunicationPoint must be t0 + n*dt = %.17g s (n = %lld), got %.17g", tnow,
                (long long)comp->nSteps, t);
         return fail(comp);
+    }
+    if (comp->stopTimeDefined) {
+        const double tend = hm_time_at(comp, comp->nSteps + m);
+        if (tend > comp->stopTime + HM_TIME_RTOL * fmax(1.0, fabs(comp->stopTime))) {
+            hm_log(comp, HM_ERROR, "logStatusError",
+                   "doStep from %.17g s over %.17g s would end at %.17g s, after stopTime = %.17g s",
+                   tnow, h, tend, comp->stopTime);
+            return fail(comp);
+        }
     }
     for (i = 0; i < m; i++) {
         st = refresh(comp);
@@ -195,6 +216,8 @@ HmStatus hm_terminate(ModelInstance *comp) {
 HmStatus hm_reset(ModelInstance *comp) {
     comp->state = ST_INSTANTIATED;
     comp->t0 = 0.0;
+    comp->stopTimeDefined = false;
+    comp->stopTime = 0.0;
     comp->nSteps = 0;
     comp->dirty = true;
     memset(&comp->d, 0, sizeof comp->d);
@@ -447,6 +470,8 @@ HmStatus hm_get_state(ModelInstance *comp, HmSnapshot **state) {
     s->state = comp->state;
     s->nSteps = comp->nSteps;
     s->t0 = comp->t0;
+    s->stopTimeDefined = comp->stopTimeDefined;
+    s->stopTime = comp->stopTime;
     s->dirty = comp->dirty;
     memcpy(&s->d, &comp->d, sizeof s->d);
     s->checksum = checksum(s);
@@ -472,6 +497,8 @@ HmStatus hm_set_state(ModelInstance *comp, const HmSnapshot *s) {
     comp->state = s->state;
     comp->nSteps = s->nSteps;
     comp->t0 = s->t0;
+    comp->stopTimeDefined = s->stopTimeDefined;
+    comp->stopTime = s->stopTime;
     comp->dirty = s->dirty;
     memcpy(&comp->d, &s->d, sizeof comp->d);
     return HM_OK;

@@ -6,7 +6,8 @@
  * fmi2Functions.c, fmi3Functions.c) implements the FMI 2.0 and FMI 3.0 co-simulation APIs on top:
  * a state mask per API function (an illegal call sequence is logged and refused), generic
  * get/set with range checks from the variable table, time t = t0 + n*dt from an integer step
- * count, and FMU-state copies (ModelData holds no pointers, so a state is a plain copy).
+ * count (a communication step of round-off size is a no-op; none passes a defined stop time, as
+ * FMI 2.0 section 2.1.6 requires), and FMU-state copies (ModelData holds no pointers, so a state is a plain copy).
  *
  * SPDX-License-Identifier: BSD-3-Clause
  */
@@ -19,6 +20,9 @@
 #include <stdint.h>
 
 #include "config.h"
+
+/* Relative tolerance on communication points and step sizes (they are sums of doubles). */
+#define HM_TIME_RTOL 1e-9
 
 /* Status codes: numerically equal to fmi2Status and fmi3Status. */
 typedef enum { HM_OK = 0, HM_WARNING = 1, HM_DISCARD = 2, HM_ERROR = 3, HM_FATAL = 4 } HmStatus;
@@ -71,6 +75,8 @@ typedef struct ModelInstance {
     void *env;               /* importer's environment pointer */
     void *callbacks;         /* FMI 2: copy of fmi2CallbackFunctions */
     double t0;               /* start time [s] */
+    bool stopTimeDefined;    /* the importer defined a stop time: doStep never passes it */
+    double stopTime;         /* stop time [s] (when stopTimeDefined) */
     int64_t nSteps;          /* fixed model steps done since t0 */
     bool dirty;              /* a value was set since the last computation */
     ModelData d;             /* everything else: parameters, inputs, outputs, states */
@@ -104,9 +110,13 @@ bool hm_allowed(ModelInstance *comp, const char *fname, unsigned mask);
 ModelInstance *hm_instantiate(const char *instanceName, const char *token, int fmiVersion,
                               HmEmitFn emit, void *env, void *callbacks, bool loggingOn);
 void hm_free_instance(ModelInstance *comp);
-HmStatus hm_setup(ModelInstance *comp, double startTime);
+/* setupExperiment (FMI 2) / the experiment of enterInitializationMode (FMI 3). */
+HmStatus hm_setup(ModelInstance *comp, double startTime, bool stopTimeDefined, double stopTime);
 HmStatus hm_enter_init(ModelInstance *comp);
 HmStatus hm_exit_init(ModelInstance *comp);
+/* doStep from t over h: h must be within relative HM_TIME_RTOL of a positive multiple m of dt
+ * (m model steps are done); |h| < HM_TIME_RTOL*dt is the round-off remainder of a master's time
+ * sum and a no-op (OK, time unchanged); a step past a defined stopTime is refused. */
 HmStatus hm_do_step(ModelInstance *comp, double t, double h);
 HmStatus hm_terminate(ModelInstance *comp);
 HmStatus hm_reset(ModelInstance *comp);

@@ -259,14 +259,19 @@ class Slave:
             self.set(k, v)
 
     # -- life cycle -----------------------------------------------------------------------------
-    def enter_init(self, start_time: float = 0.0) -> None:
-        """setupExperiment (FMI 2) and enterInitializationMode at ``start_time`` [s]."""
+    def enter_init(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
+        """setupExperiment (FMI 2) and enterInitializationMode at ``start_time`` [s].
+
+        ``stop_time`` [s], when given, is passed as the defined stop time: the FMU then refuses a
+        doStep that would pass it.
+        """
         self.time = float(start_time)
         if self.version == 2:
-            self._call(self.fmu.setupExperiment, "fmi2SetupExperiment", startTime=start_time)
+            self._call(self.fmu.setupExperiment, "fmi2SetupExperiment", startTime=start_time, stopTime=stop_time)
             self._call(self.fmu.enterInitializationMode, "fmi2EnterInitializationMode")
         else:
-            self._call(self.fmu.enterInitializationMode, "fmi3EnterInitializationMode", startTime=start_time)
+            self._call(self.fmu.enterInitializationMode, "fmi3EnterInitializationMode", startTime=start_time,
+                       stopTime=stop_time)
 
     def exit_init(self) -> None:
         """exitInitializationMode."""
