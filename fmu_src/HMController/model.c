@@ -101,13 +101,14 @@ void model_start_values(ModelData *d) {
     d->machine_gap_ref = cfg.machine.gap_ref;
     d->machine_q_v_terminal = -1.0;
     d->machine_q_g_terminal = -1.0;
-    d->u_min = cfg.cons.u_min;
-    d->u_max = cfg.cons.u_max;
-    d->a_min = cfg.cons.a_min;
-    d->a_max = cfg.cons.a_max;
-    d->gap_min = cfg.cons.gap_min;
-    d->v_min = cfg.cons.v_min;
-    d->v_max = cfg.cons.v_max;
+    /* the core's defaults are +-inf (no bound): the finite sentinels of the model description */
+    d->u_min = -HM_NO_BOUND;
+    d->u_max = HM_NO_BOUND;
+    d->a_min = -HM_NO_BOUND;
+    d->a_max = HM_NO_BOUND;
+    d->gap_min = -HM_NO_BOUND;
+    d->v_min = -HM_NO_BOUND;
+    d->v_max = HM_NO_BOUND;
     d->soft_penalty = cfg.cons.soft_penalty;
     d->schedule = HMC_SCHED_CONSTANT;
     d->schedule_inner = HMC_SCHED_DIRECT;
@@ -147,13 +148,13 @@ static void make_config(const ModelData *d, hmc_config *cfg) {
                          d->human_q_g_terminal);
     cfg->machine = weights(d->machine_q_v, d->machine_q_g, d->machine_r, d->machine_gap_ref,
                            d->machine_q_v_terminal, d->machine_q_g_terminal);
-    cfg->cons.u_min = d->u_min;
-    cfg->cons.u_max = d->u_max;
-    cfg->cons.a_min = d->a_min;
-    cfg->cons.a_max = d->a_max;
-    cfg->cons.gap_min = d->gap_min;
-    cfg->cons.v_min = d->v_min;
-    cfg->cons.v_max = d->v_max;
+    cfg->cons.u_min = hm_bound(d->u_min);
+    cfg->cons.u_max = hm_bound(d->u_max);
+    cfg->cons.a_min = hm_bound(d->a_min);
+    cfg->cons.a_max = hm_bound(d->a_max);
+    cfg->cons.gap_min = hm_bound(d->gap_min);
+    cfg->cons.v_min = hm_bound(d->v_min);
+    cfg->cons.v_max = hm_bound(d->v_max);
     cfg->cons.soft_penalty = d->soft_penalty;
     cfg->schedule.kind = d->schedule;
     cfg->schedule.inner_kind = d->schedule_inner;

@@ -67,13 +67,13 @@
     <Float64 name="machine_gap_ref" valueReference="52" causality="parameter" variability="fixed" start="20.0" min="0.0" max="1000000.0" unit="m" description="machine objective (Eq. (34)): desired gap g_m^ref [m]"/>
     <Float64 name="machine_q_v_terminal" valueReference="53" causality="parameter" variability="fixed" start="-1.0" min="-1.0" max="1000000000000.0" unit="s2/m2" description="machine objective (Eq. (34)): terminal weight on dv [s2/m2]; negative: equal to the running weight"/>
     <Float64 name="machine_q_g_terminal" valueReference="54" causality="parameter" variability="fixed" start="-1.0" min="-1.0" max="1000000000000.0" unit="1/m2" description="machine objective (Eq. (34)): terminal weight on the gap error [1/m2]; negative: equal to the running weight"/>
-    <Float64 name="u_min" valueReference="55" causality="parameter" variability="fixed" start="-INF" max="0.0" unit="m/s2" description="lower bound on u_m [m/s2] (-INF: none)"/>
-    <Float64 name="u_max" valueReference="56" causality="parameter" variability="fixed" start="INF" min="0.0" unit="m/s2" description="upper bound on u_m [m/s2] (INF: none)"/>
-    <Float64 name="a_min" valueReference="57" causality="parameter" variability="fixed" start="-INF" max="0.0" unit="m/s2" description="lower bound on the fused acceleration [m/s2]"/>
-    <Float64 name="a_max" valueReference="58" causality="parameter" variability="fixed" start="INF" min="0.0" unit="m/s2" description="upper bound on the fused acceleration [m/s2]"/>
-    <Float64 name="gap_min" valueReference="59" causality="parameter" variability="fixed" start="-INF" max="1000000.0" unit="m" description="minimum predicted gap [m] (-INF: none)"/>
-    <Float64 name="v_min" valueReference="60" causality="parameter" variability="fixed" start="-INF" max="200.0" unit="m/s" description="lower bound on the predicted speed [m/s]"/>
-    <Float64 name="v_max" valueReference="61" causality="parameter" variability="fixed" start="INF" min="-1.0" unit="m/s" description="upper bound on the predicted speed [m/s]"/>
+    <Float64 name="u_min" valueReference="55" causality="parameter" variability="fixed" start="-1e9" max="0.0" unit="m/s2" description="lower bound on u_m [m/s2] (-1e9 or below: none)"/>
+    <Float64 name="u_max" valueReference="56" causality="parameter" variability="fixed" start="1e9" min="0.0" unit="m/s2" description="upper bound on u_m [m/s2] (1e9 or above: none)"/>
+    <Float64 name="a_min" valueReference="57" causality="parameter" variability="fixed" start="-1e9" max="0.0" unit="m/s2" description="lower bound on the fused acceleration [m/s2] (-1e9 or below: none)"/>
+    <Float64 name="a_max" valueReference="58" causality="parameter" variability="fixed" start="1e9" min="0.0" unit="m/s2" description="upper bound on the fused acceleration [m/s2] (1e9 or above: none)"/>
+    <Float64 name="gap_min" valueReference="59" causality="parameter" variability="fixed" start="-1e9" max="1000000.0" unit="m" description="minimum predicted gap [m] (-1e9 or below: none)"/>
+    <Float64 name="v_min" valueReference="60" causality="parameter" variability="fixed" start="-1e9" max="200.0" unit="m/s" description="lower bound on the predicted speed [m/s] (-1e9 or below: none)"/>
+    <Float64 name="v_max" valueReference="61" causality="parameter" variability="fixed" start="1e9" min="-1.0" unit="m/s" description="upper bound on the predicted speed [m/s] (1e9 or above: none)"/>
     <Float64 name="soft_penalty" valueReference="62" causality="parameter" variability="fixed" start="10000.0" min="1e-12" max="1000000000000.0" description="exact-penalty weight of the slacks when softened [-]"/>
     <Int32 name="schedule" valueReference="63" causality="parameter" variability="fixed" start="0" min="0" max="3" description="authority schedule: 0 constant, 1 direct takeover, 2 linear gradient, 3 gap-aware"/>
     <Int32 name="schedule_inner" valueReference="64" causality="parameter" variability="fixed" start="1" min="0" max="2" description="inner schedule of the gap-aware one: 0 constant, 1 direct, 2 linear"/>

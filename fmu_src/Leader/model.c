@@ -40,7 +40,7 @@ void model_start_values(ModelData *d) {
     d->amplitude = 1.0;
     d->period = 10.0;
     d->t_start = 5.0;
-    d->n_periods = INFINITY;
+    d->n_periods = HM_NO_BOUND; /* until the end */
     d->t_brake = 5.0;
     d->decel = -6.0;
     d->v_end = 0.0;
@@ -68,7 +68,7 @@ static double speed_at(const ModelData *d, double t) {
             if (s >= 0.0 && s < half) out = d->v_c - 0.5 * d->amplitude * sin(omega * s);
             s = s - half;
         }
-        if (s >= 0.0 && s < d->n_periods * d->period) return d->v_c + d->amplitude * sin(omega * s);
+        if (s >= 0.0 && s < hm_bound(d->n_periods) * d->period) return d->v_c + d->amplitude * sin(omega * s);
         return out;
     }
     case PROFILE_HARD_BRAKE:

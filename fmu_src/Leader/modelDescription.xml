@@ -42,7 +42,7 @@
     <Float64 name="amplitude" valueReference="14" causality="parameter" variability="fixed" start="1" min="0" max="200" unit="m/s" description="sinusoid: speed amplitude A [m/s], at most v_c"/>
     <Float64 name="period" valueReference="15" causality="parameter" variability="fixed" start="10" min="1e-3" max="1e6" unit="s" description="sinusoid: period T [s]"/>
     <Float64 name="t_start" valueReference="16" causality="parameter" variability="fixed" start="5" min="0" max="1e9" unit="s" description="sinusoid: start of the oscillation [s]"/>
-    <Float64 name="n_periods" valueReference="17" causality="parameter" variability="fixed" start="INF" min="1e-9" description="sinusoid: number of periods [-] (INF: until the end)"/>
+    <Float64 name="n_periods" valueReference="17" causality="parameter" variability="fixed" start="1e9" min="1e-9" description="sinusoid: number of periods [-] (1e9 or above: until the end)"/>
     <Float64 name="t_brake" valueReference="18" causality="parameter" variability="fixed" start="5" min="0" max="1e9" unit="s" description="hard brake: start of braking [s]"/>
     <Float64 name="decel" valueReference="19" causality="parameter" variability="fixed" start="-6" min="-100" max="-1e-9" unit="m/s2" description="hard brake: deceleration [m/s2], negative"/>
     <Float64 name="v_end" valueReference="20" causality="parameter" variability="fixed" start="0" min="0" max="200" unit="m/s" description="hard brake: speed held after braking [m/s], at most v_c"/>

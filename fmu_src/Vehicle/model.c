@@ -35,8 +35,8 @@ void model_start_values(ModelData *d) {
     d->v0 = 10.0;
     d->a0 = 0.0;
     d->tau_a = 0.0;
-    d->a_min = -INFINITY;
-    d->a_max = INFINITY;
+    d->a_min = -HM_NO_BOUND; /* no limit */
+    d->a_max = HM_NO_BOUND;
     d->n_substeps = 1;
     d->c_drag = 0.0;
     d->c_roll = 0.0;
@@ -73,7 +73,7 @@ HmStatus model_outputs(ModelInstance *comp) {
 HmStatus model_step(ModelInstance *comp) {
     ModelData *d = &comp->d;
     const double h = d->dt / d->n_substeps;
-    const double uc = fmin(fmax(d->u, d->a_min), d->a_max);
+    const double uc = fmin(fmax(d->u, hm_bound(d->a_min)), hm_bound(d->a_max));
     int32_t i;
     for (i = 0; i < d->n_substeps; i++) {
         double resist = d->v > 0.0 ? d->c_drag * d->v * d->v + d->c_roll * GRAVITY : 0.0;

@@ -56,6 +56,12 @@ void hm_log(ModelInstance *comp, HmStatus status, const char *category, const ch
     comp->emit(comp, status, category, esc);
 }
 
+double hm_bound(double x) {
+    if (x >= HM_NO_BOUND) return INFINITY;
+    if (x <= -HM_NO_BOUND) return -INFINITY;
+    return x;
+}
+
 double hm_time_at(const ModelInstance *comp, int64_t n) {
     return comp->t0 + (double)n * model_dt(&comp->d);
 }

@@ -51,6 +51,11 @@ typedef enum {
 
 #define VF_ALLOW_INF 1u /* a Float64 parameter that may be +-inf (a bound switched off) */
 
+/* A bound (or count) switched off: |value| >= HM_NO_BOUND means +-inf. The model descriptions
+ * give such parameters the finite start value -HM_NO_BOUND or HM_NO_BOUND, because importers log
+ * or cannot parse infinite start values (libcosim's SSP parser); setting +-inf is accepted too. */
+#define HM_NO_BOUND 1e9
+
 typedef struct {
     unsigned vr;          /* value reference (FMI 2: first element of an array) */
     const char *name;     /* name as in the model description */
@@ -102,6 +107,8 @@ HmStatus model_step(ModelInstance *comp);
 /* --- services of the glue ------------------------------------------------------------------ */
 void hm_log(ModelInstance *comp, HmStatus status, const char *category, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));
+/* x, or +-inf where |x| >= HM_NO_BOUND (a bound switched off). */
+double hm_bound(double x);
 /* Time [s] of step n: t0 + n*dt. */
 double hm_time_at(const ModelInstance *comp, int64_t n);
 /* Checks that a function may be called in the current state; logs and refuses otherwise. */

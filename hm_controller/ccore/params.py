@@ -12,11 +12,18 @@ parameter dicts of the ``HMController`` and ``HumanDriver`` FMUs (:func:`control
 :data:`FMU_SCHEDULE_NAMES`. The FMUs also accept a negative terminal weight for "equal to the
 running weight" (their start value); the dicts here always give the resolved value.
 
+Infinite bounds (switched off, as in :class:`~hm_controller.params.Constraints`) become the finite
+sentinels :data:`FMU_NO_BOUND` of the FMUs (:func:`fmu_bound`), whose model descriptions carry no
+infinite start values; the FMUs map ``|value| >= FMU_NO_BOUND`` back to +-inf, so the C controller
+sees exactly the Python bounds.
+
 The schedule kinds :data:`SCHED_CONSTANT` .. :data:`SCHED_GAP_AWARE` are the ``HMC_SCHED_*``
 macros of ``hmc_core.h``, read from the header.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -27,7 +34,7 @@ from ..validation import ParameterError
 from .build import FMU_MAX_HORIZON, header_macros
 
 __all__ = ["SCHED_CONSTANT", "SCHED_DIRECT", "SCHED_LINEAR", "SCHED_GAP_AWARE", "FMU_SCHEDULE_NAMES",
-           "DRIVER_KINDS", "schedule_fields", "weight_fields", "schedule_params", "controller_params",
+           "DRIVER_KINDS", "FMU_NO_BOUND", "fmu_bound", "schedule_fields", "weight_fields", "schedule_params", "controller_params",
            "driver_params"]
 
 _MACROS = header_macros()
@@ -36,6 +43,9 @@ SCHED_CONSTANT: int = _MACROS["HMC_SCHED_CONSTANT"]
 SCHED_DIRECT: int = _MACROS["HMC_SCHED_DIRECT"]
 SCHED_LINEAR: int = _MACROS["HMC_SCHED_LINEAR"]
 SCHED_GAP_AWARE: int = _MACROS["HMC_SCHED_GAP_AWARE"]
+
+#: ``HM_NO_BOUND`` of ``fmu_src/common/hm_fmu.h``: an FMU bound with ``|value| >= FMU_NO_BOUND`` is off.
+FMU_NO_BOUND = 1e9
 
 #: Width [s] of the ramp that emulates a step of ``alpha_h`` with the linear schedule.
 _STEP_RAMP = 1e-13
@@ -46,6 +56,12 @@ FMU_SCHEDULE_NAMES = {"kind": "schedule", "inner_kind": "schedule_inner", "alpha
 
 #: ``HumanDriver``'s ``kind`` parameter (``fmu_src/HumanDriver/config.h``).
 DRIVER_KINDS = {"mpc": 0, "idm": 1}
+
+
+def fmu_bound(value: float) -> float:
+    """A bound for the FMUs: +-inf (no bound) as +-:data:`FMU_NO_BOUND`, finite values unchanged."""
+    v = float(value)
+    return math.copysign(FMU_NO_BOUND, v) if math.isinf(v) else v
 
 
 def _base_fields(sched: AuthoritySchedule, where: str) -> dict:
@@ -136,9 +152,10 @@ def controller_params(cfg, sched: AuthoritySchedule, vehicle_length: float, plan
     if cfg.horizon > FMU_MAX_HORIZON:
         raise ParameterError(f"horizon must be at most {FMU_MAX_HORIZON} for the FMUs, got {cfg.horizon}")
     c = cfg.constraints
+    bounds = {"u_min": c.u_min, "u_max": c.u_max, "a_min": c.a_min, "a_max": c.a_max, "gap_min": c.gap_min,
+              "v_min": c.v_min, "v_max": c.v_max}
     p = {"dt": cfg.dt, "horizon": cfg.horizon, "vehicle_length": vehicle_length,
-         "u_min": c.u_min, "u_max": c.u_max, "a_min": c.a_min, "a_max": c.a_max, "gap_min": c.gap_min,
-         "v_min": c.v_min, "v_max": c.v_max, "soft_penalty": c.soft_penalty}
+         **{k: fmu_bound(v) for k, v in bounds.items()}, "soft_penalty": c.soft_penalty}
     p.update(_prefixed("human", cfg.human))
     p.update(_prefixed("machine", cfg.machine))
     p.update(schedule_params(sched))

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..sim.platoon import PlatoonSpec
 from ..validation import ParameterError
+from ..ccore.params import fmu_bound
 from .build import ensure_built
 from .fmi import Slave
 from .master import platoon_connections, platoon_instances
@@ -54,10 +55,7 @@ def _fmt(ty: str, value) -> str:
         return "true" if value else "false"
     if ty == "Int32":
         return str(int(value))
-    v = float(value)
-    if math.isinf(v):
-        return "INF" if v > 0 else "-INF"
-    return repr(v)
+    return repr(float(value))
 
 
 def _scalars(ref, value):
@@ -135,11 +133,10 @@ def export_ssp(spec: PlatoonSpec, profile, initial_gaps, initial_plans, path, du
             ref = vars_[vname]
             starts = _scalars(ref, _start_values(ref))
             for (sname, ty, val), (_, _, start) in zip(_scalars(ref, value), starts):
+                if ty == "Float64":
+                    val = fmu_bound(val)  # a bound switched off: the FMUs' finite sentinel
                 if ty == "Float64" and float(val) == float(start):
-                    continue  # libcosim cannot parse "INF": write only what differs from the start value
-                if ty == "Float64" and math.isinf(float(val)):
-                    raise ParameterError(f"{inst.name}.{sname} = {val} cannot be written to an SSP for libcosim "
-                                         "(it does not parse infinite values) and differs from the start value")
+                    continue  # write only what differs from the start value
                 lines.append(f'                  <ssv:Parameter name={quoteattr(sname)}><ssv:{_SSC[ty]} '
                              f'value="{_fmt(ty, val)}"/></ssv:Parameter>')
         lines += ["                </ssv:Parameters>", "              </ssv:ParameterSet>",
