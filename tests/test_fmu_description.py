@@ -83,3 +83,20 @@ def test_sentinel_bounds_act_as_infinite_bounds(version):
             for x in (s, v, ld):
                 x.free()
     assert np.array_equal(runs[0], runs[1])
+
+
+def test_version_and_internal_step_are_filled_in_at_build_time(fmu):
+    import hm_controller
+    name, version, path = fmu
+    root = description(path)
+    assert root.get("version") == hm_controller.__version__
+    starts = {n: el.get("start") for n, el in variables(root)}
+    if version == 3:
+        assert float(root.find("CoSimulation").get("fixedInternalStepSize")) == float(starts["dt"])
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("model", ["Vehicle", "Leader"])
+def test_speed_outputs_are_declared_non_negative(model, version):
+    els = dict(variables(description(ensure_built(model, version))))
+    assert els["v"].get("min") == "0"

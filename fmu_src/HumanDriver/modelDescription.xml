@@ -1,6 +1,7 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- HumanDriver (FMI 3.0). The FMI 2.0 description is derived from this file by
-     hm_controller.fmu.build (arrays become scalars name[i], value references vr + i - 1). -->
+     hm_controller.fmu.build (arrays become scalars name[i], value references vr + i - 1); the
+     build adds version (the package version) and fixedInternalStepSize (the start value of dt). -->
 <fmiModelDescription
   fmiVersion="3.0"
   modelName="HumanDriver"
@@ -13,7 +14,6 @@
   <CoSimulation
     modelIdentifier="HumanDriver"
     canHandleVariableCommunicationStepSize="false"
-    fixedInternalStepSize="0.1"
     canGetAndSetFMUState="true"
     canSerializeFMUState="true"/>
 

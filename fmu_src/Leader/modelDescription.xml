@@ -1,6 +1,7 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- Leader (FMI 3.0). The FMI 2.0 description is derived from this file by
-     hm_controller.fmu.build (arrays become scalars name[i], value references vr + i - 1). -->
+     hm_controller.fmu.build (arrays become scalars name[i], value references vr + i - 1); the
+     build adds version (the package version) and fixedInternalStepSize (the start value of dt). -->
 <fmiModelDescription
   fmiVersion="3.0"
   modelName="Leader"
@@ -13,7 +14,6 @@
   <CoSimulation
     modelIdentifier="Leader"
     canHandleVariableCommunicationStepSize="false"
-    fixedInternalStepSize="0.1"
     canGetAndSetFMUState="true"
     canSerializeFMUState="true"/>
 
@@ -33,7 +33,7 @@
   <ModelVariables>
     <Float64 name="time" valueReference="0" causality="independent" variability="continuous" unit="s" description="simulation time [s]"/>
     <Float64 name="x" valueReference="1" causality="output" variability="continuous" initial="calculated" unit="m" description="leader position x_0 [m]"/>
-    <Float64 name="v" valueReference="2" causality="output" variability="continuous" initial="calculated" unit="m/s" description="leader speed v_0 [m/s]"/>
+    <Float64 name="v" valueReference="2" causality="output" variability="continuous" initial="calculated" min="0" unit="m/s" description="leader speed v_0 [m/s]"/>
     <Float64 name="a" valueReference="3" causality="output" variability="continuous" initial="calculated" unit="m/s2" description="leader acceleration a_0(k) = (v_0(k+1) - v_0(k))/dt [m/s2]"/>
     <Float64 name="dt" valueReference="10" causality="parameter" variability="fixed" start="0.1" min="1e-6" max="10" unit="s" description="step dt [s]; the communication step must be a multiple of it"/>
     <Int32 name="profile" valueReference="11" causality="parameter" variability="fixed" start="0" min="0" max="3" description="speed profile: 0 constant (Case 1), 1 sinusoid (Case 2), 2 hard brake (Case 3), 3 table"/>

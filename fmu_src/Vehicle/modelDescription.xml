@@ -1,6 +1,7 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- Vehicle (FMI 3.0). The FMI 2.0 description is derived from this file by
-     hm_controller.fmu.build (arrays become scalars name[i], value references vr + i - 1). -->
+     hm_controller.fmu.build (arrays become scalars name[i], value references vr + i - 1); the
+     build adds version (the package version) and fixedInternalStepSize (the start value of dt). -->
 <fmiModelDescription
   fmiVersion="3.0"
   modelName="Vehicle"
@@ -13,7 +14,6 @@
   <CoSimulation
     modelIdentifier="Vehicle"
     canHandleVariableCommunicationStepSize="false"
-    fixedInternalStepSize="0.1"
     canGetAndSetFMUState="true"
     canSerializeFMUState="true"/>
 
@@ -35,7 +35,7 @@
     <Float64 name="time" valueReference="0" causality="independent" variability="continuous" unit="s" description="simulation time [s]"/>
     <Float64 name="u" valueReference="1" causality="input" variability="continuous" start="0" min="-1000" max="1000" unit="m/s2" description="commanded acceleration u [m/s2]"/>
     <Float64 name="x" valueReference="2" causality="output" variability="continuous" initial="calculated" unit="m" description="position x [m]"/>
-    <Float64 name="v" valueReference="3" causality="output" variability="continuous" initial="calculated" unit="m/s" description="speed v [m/s], never negative"/>
+    <Float64 name="v" valueReference="3" causality="output" variability="continuous" initial="calculated" min="0" unit="m/s" description="speed v [m/s], never negative"/>
     <Float64 name="a" valueReference="4" causality="output" variability="continuous" initial="calculated" unit="m/s2" description="acceleration a [m/s2] (actuator state)"/>
     <Float64 name="dt" valueReference="10" causality="parameter" variability="fixed" start="0.1" min="1e-6" max="10" unit="s" description="step dt [s]; the communication step must be a multiple of it"/>
     <Float64 name="x0" valueReference="11" causality="parameter" variability="fixed" start="0" min="-1e9" max="1e9" unit="m" description="initial position [m]"/>

@@ -33,7 +33,7 @@ from ..ccore.build import FMU_FLAGS, FMU_LIB_FLAGS, FMU_MAX_HORIZON, BuildError,
 from ..resources import core_dir, fmu_src_dir
 from ..validation import ParameterError
 
-__all__ = ["MODELS", "FMU_SRC", "BuildError", "fmi_headers_dir", "fmi2_description", "model_sources",
+__all__ = ["MODELS", "FMU_SRC", "BuildError", "fmi_headers_dir", "stamp_description", "fmi2_description", "model_sources",
            "compile_library", "build_fmu", "build_all", "default_build_dir", "ensure_built"]
 
 log = logging.getLogger(__name__)
@@ -132,6 +132,33 @@ def compile_library(sources, includes, output: Path, fmi_version: int, extra_fla
                      shared=not executable)
 
 
+# ---- build-time attributes of the FMI 3 model description --------------------------------------
+
+def stamp_description(fmi3_xml: str) -> str:
+    """The FMI 3 model description with the attributes that the build fills in.
+
+    * ``version``: the package version (``hm_controller.__version__``), so that an importer can
+      tell builds apart;
+    * ``fixedInternalStepSize`` of ``<CoSimulation>``: the start value of the parameter ``dt`` [s]
+      (the step the FMU takes; a communication step must be a multiple of the ``dt`` set).
+
+    The source files carry neither attribute (one place for each value).
+    """
+    import hm_controller
+    root = ET.fromstring(fmi3_xml)
+    name, cs = root.get("modelName"), root.find("CoSimulation")
+    if cs is None:
+        raise BuildError(f"{name}: the model description has no <CoSimulation> element")
+    for key, el in (("version", root), ("fixedInternalStepSize", cs)):
+        if el.get(key) is not None:
+            raise BuildError(f"{name}: the source description must not set {key} (the build fills it in)")
+    dt = next((v.get("start") for v in root.find("ModelVariables") if v.get("name") == "dt"), None)
+    if dt is None:
+        raise BuildError(f"{name}: no parameter dt with a start value")
+    out = fmi3_xml.replace('fmiVersion="3.0"', f'fmiVersion="3.0"\n  version="{hm_controller.__version__}"', 1)
+    return out.replace("<CoSimulation", f'<CoSimulation\n    fixedInternalStepSize="{float(dt)!r}"', 1)
+
+
 # ---- FMI 3 -> FMI 2 model description ----------------------------------------------------------
 
 _TYPE2 = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
@@ -180,7 +207,7 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
         raise BuildError("the model description must be FMI 3.0")
     root2 = ET.Element("fmiModelDescription")
     root2.set("fmiVersion", "2.0")
-    for key in ("modelName", "description", "author", "license", "generationTool"):
+    for key in ("modelName", "description", "author", "version", "license", "generationTool"):
         if root3.get(key) is not None:
             root2.set(key, root3.get(key))
     root2.set("guid", root3.get("instantiationToken"))
@@ -301,7 +328,7 @@ def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extr
         rel_c = [s.name for s in src_files]
         if len(set(rel_c)) != len(rel_c):
             raise BuildError(f"{name}: two source files share a name: {rel_c}")
-        xml3 = ms.description.read_text(encoding="utf-8")
+        xml3 = stamp_description(ms.description.read_text(encoding="utf-8"))
         xml = xml3 if fmi_version == 3 else fmi2_description(xml3, rel_c)
         fmu = dest / f"{name}.fmu"
         part = dest / f".{name}.fmu.{os.getpid()}.part"
