@@ -50,6 +50,17 @@ def test_ssp_archive_is_well_formed(tmp_path):
         assert (c.get("startElement"), c.get("startConnector")) in declared
         assert (c.get("endElement"), c.get("endConnector")) in declared
     assert len(conns) >= len(platoon_connections(spec))
+    # OMSimulator loads an SSD only with its fixed-step master annotated on the system
+    oms = {"ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+           "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"}
+    system = root.find("ssd:System", ns)
+    ann = system.find("ssd:Annotations/ssc:Annotation", {**ns, **oms})
+    assert ann is not None and ann.get("type") == "org.openmodelica"
+    master = ann.find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", oms)
+    assert master is not None and master.get("description") == "oms-ma"
+    assert float(master.get("stepSize")) == spec.config.dt
+    assert float(master.get("absoluteTolerance")) > 0 and float(master.get("relativeTolerance")) > 0
+    assert list(system)[-1] is system.find("ssd:Annotations", ns)   # SSP 1.0: annotations come last
 
 
 def test_ssp_refuses_what_a_direct_connection_cannot_express(tmp_path):

@@ -11,6 +11,10 @@ its fixed-step algorithm steps every FMU in parallel and only then transfers out
 runs the ``jacobi`` coupling of the fmpy master, not the simulator's ``sequential`` semantics. It
 also has no master-side V2V channel: plans are direct connections (delay 1 step, no loss), and the
 recorded driver (played by the fmpy master) cannot be expressed.
+
+The system carries OpenModelica's annotation (``ssc:Annotation type="org.openmodelica"`` with an
+``oms:FixedStepMaster`` of step ``dt``), without which OMSimulator does not load the SSD; libcosim
+ignores it.
 """
 
 from __future__ import annotations
@@ -37,7 +41,28 @@ log = logging.getLogger(__name__)
 
 _NS = ('xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
        'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
-       'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"')
+       'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+       'xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"')
+
+#: Tolerances written into the OMSimulator annotation (its fixed-step master does not use them for
+#: these fixed-step FMUs, but its SSD reader expects the attributes).
+OMS_TOLERANCE = 1e-4
+
+
+def _oms_annotation(dt: float, indent: str) -> list:
+    """The system annotation OpenModelica's OMSimulator needs to load the SSD: its fixed-step
+    master ("oms-ma") with the communication step ``dt`` [s]. Other importers ignore it (SSP 1.0
+    annotations of a foreign ``type``)."""
+    return [f"{indent}<ssd:Annotations>",
+            f'{indent}  <ssc:Annotation type="org.openmodelica">',
+            f"{indent}    <oms:Annotations>",
+            f"{indent}      <oms:SimulationInformation>",
+            f'{indent}        <oms:FixedStepMaster description="oms-ma" stepSize="{float(dt)!r}" '
+            f'absoluteTolerance="{OMS_TOLERANCE!r}" relativeTolerance="{OMS_TOLERANCE!r}"/>',
+            f"{indent}      </oms:SimulationInformation>",
+            f"{indent}    </oms:Annotations>",
+            f"{indent}  </ssc:Annotation>",
+            f"{indent}</ssd:Annotations>"]
 _SSC = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
 
 
@@ -148,7 +173,9 @@ def export_ssp(spec: PlatoonSpec, profile, initial_gaps, initial_plans, path, du
         for (sa, _, _), (sb, _, _) in zip(_scalars(ra, np.zeros(ra.count)), _scalars(rb, np.zeros(rb.count))):
             lines.append(f'      <ssd:Connection startElement="{a}" startConnector={quoteattr(sa)} '
                          f'endElement="{b}" endConnector={quoteattr(sb)}/>')
-    lines += ["    </ssd:Connections>", "  </ssd:System>",
+    lines.append("    </ssd:Connections>")
+    lines += _oms_annotation(spec.config.dt, "    ")
+    lines += ["  </ssd:System>",
               f'  <ssd:DefaultExperiment startTime="0" stopTime="{float(duration)!r}"/>',
               "</ssd:SystemStructureDescription>", ""]
     ssd = "\n".join(lines)
