@@ -3,7 +3,10 @@
 Invariants checked on every built FMU (FMI 2 and 3): no start value is infinite (importers log
 ``getReal returned +/-inf`` and libcosim's SSP parser cannot read them); a bound switched off is the
 finite sentinel ``FMU_NO_BOUND`` of :mod:`hm_controller.ccore.params`, which the binary treats
-exactly as +-inf (same outputs as a bound set to +-inf).
+exactly as +-inf (same outputs as a bound set to +-inf); ``version`` is the package version and
+``fixedInternalStepSize`` the start value of ``dt``; speeds are declared non-negative; the mode
+codes are FMI 3 enumerations whose items are the C codes (FMI 2: Integers over the same range),
+accessed through Int64 in FMI 3.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import numpy as np
 import pytest
 
 from hm_controller.ccore.params import FMU_NO_BOUND, fmu_bound
-from hm_controller.fmu.build import MODELS, ensure_built
+from hm_controller.fmu.build import FMU_SRC, MODELS, ensure_built
 from hm_controller.fmu.fmi import Slave
 
 VERSIONS = (2, 3)
@@ -100,3 +103,63 @@ def test_version_and_internal_step_are_filled_in_at_build_time(fmu):
 def test_speed_outputs_are_declared_non_negative(model, version):
     els = dict(variables(description(ensure_built(model, version))))
     assert els["v"].get("min") == "0"
+
+
+def _codes():
+    """(model, variable, enumeration type, {item name: C code}) of every mode code."""
+    from hm_controller.ccore.build import header_macros
+    from hm_controller.ccore.params import DRIVER_KINDS
+    m = header_macros()
+    sched = {n: m[f"HMC_SCHED_{n.upper()}"] for n in ("constant", "direct", "linear", "gap_aware")}
+    status = {n: m[f"HMC_STATUS_{n.upper()}"] for n in ("optimal", "softened", "fallback", "unenforceable")}
+    leader = {}
+    for line in (FMU_SRC / "Leader" / "config.h").read_text().splitlines():
+        if line.startswith("#define PROFILE_"):
+            _, key, val = line.split()[:3]
+            leader[key[len("PROFILE_"):].lower()] = int(val)
+    return [("HMController", "schedule", "Schedule", sched), ("HMController", "schedule_inner", "Schedule", sched),
+            ("HMController", "qp_status", "QPStatus", status), ("HumanDriver", "kind", "DriverKind", DRIVER_KINDS),
+            ("Leader", "profile", "Profile", leader)]
+
+
+@pytest.mark.parametrize("model,var,type_name,codes", _codes(), ids=lambda x: x if isinstance(x, str) else "")
+def test_mode_codes_are_enumerations_whose_items_are_the_c_codes(model, var, type_name, codes):
+    root3 = description(ensure_built(model, 3))
+    el = dict(variables(root3))[var]
+    assert el.tag == "Enumeration" and el.get("declaredType") == type_name
+    items = {i.get("name"): int(i.get("value"))
+             for t in root3.findall("TypeDefinitions/EnumerationType") if t.get("name") == type_name
+             for i in t.findall("Item")}
+    assert items == codes
+    # FMI 2: an Integer over the items' range (libcosim ignores FMI 2 enumerations)
+    el2 = dict(variables(description(ensure_built(model, 2))))[var]
+    assert el2.tag == "Integer" and el2.get("declaredType") is None
+    assert int(el2.get("min")) == min(codes.values())
+    assert int(el2.get("max")) == int(el.get("max", max(codes.values())))
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_enumerations_are_accessed_as_int64_in_fmi3_and_integer_in_fmi2(version):
+    from hm_controller.fmu.fmi import FMUError
+    s = Slave(ensure_built("Leader", version), "enum")
+    try:
+        s.enter_init()
+        assert s.ref("profile").type == ("Enumeration" if version == 3 else "Int32")
+        s.set("profile", 2)
+        assert s.get("profile") == 2
+        with pytest.raises(FMUError) as exc:
+            s.set("profile", 1 << 40 if version == 3 else 4)   # an Int64 beyond every code
+        assert "profile must be an integer in [0, 3] (an enumeration code)" in exc.value.fmu_message
+        if version == 3:  # the Int32 functions do not address an enumeration
+            s.reset()
+            s.enter_init()
+            with pytest.raises(Exception):
+                s.fmu.getInt32([s.ref("profile").vrs[0]])
+            assert "is of type Enumeration" in s.last_message()
+        # the batched accessor reads an enumeration as an integer code
+        s.reset()
+        s.enter_init()
+        s.set("profile", 3)
+        assert s.channel(["profile"], "Int32").read() == [3]
+    finally:
+        s.free()

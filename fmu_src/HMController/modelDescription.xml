@@ -27,6 +27,21 @@
     <Unit name="s4/m2"><BaseUnit m="-2" s="4"/></Unit>
   </UnitDefinitions>
 
+  <TypeDefinitions>
+    <EnumerationType name="Schedule" description="authority schedule (HMC_SCHED_* of hmc_core.h)">
+      <Item name="constant" value="0" description="constant alpha_h"/>
+      <Item name="direct" value="1" description="direct takeover"/>
+      <Item name="linear" value="2" description="linear gradient"/>
+      <Item name="gap_aware" value="3" description="gap-aware cap around an inner schedule"/>
+    </EnumerationType>
+    <EnumerationType name="QPStatus" description="QP status (HMC_STATUS_* of hmc_core.h)">
+      <Item name="optimal" value="0" description="optimal, no bound violated"/>
+      <Item name="softened" value="1" description="hard QP infeasible, slacks used"/>
+      <Item name="fallback" value="2" description="fallback: full braking"/>
+      <Item name="unenforceable" value="3" description="QP solved, but a bound the machine cannot influence is violated (e.g. alpha_h = 1 over the horizon)"/>
+    </EnumerationType>
+  </TypeDefinitions>
+
   <LogCategories>
     <Category name="logStatusError" description="errors: refused calls, invalid values, failed steps"/>
   </LogCategories>
@@ -50,7 +65,7 @@
     <Float64 name="u_driver_used" valueReference="23" causality="output" variability="continuous" initial="calculated" unit="m/s2" description="driver command used in the fusion [m/s2]"/>
     <Float64 name="alpha_h" valueReference="24" causality="output" variability="continuous" initial="calculated" description="human authority share alpha_h at this step [-]"/>
     <Float64 name="gap" valueReference="25" causality="output" variability="continuous" initial="calculated" unit="m" description="measured gap [m]"/>
-    <Int32 name="qp_status" valueReference="26" causality="output" variability="discrete" initial="calculated" min="0" max="3" description="QP status (HMC_STATUS_* of hmc_core.h): 0 optimal (no bound violated), 1 softened (hard QP infeasible, slacks used), 2 fallback (full braking), 3 unenforceable (QP solved, but a bound the machine cannot influence is violated, e.g. alpha_h = 1 over the horizon)"/>
+    <Enumeration name="qp_status" valueReference="26" causality="output" variability="discrete" initial="calculated" declaredType="QPStatus" description="QP status: optimal, softened (slacks used), fallback (full braking) or unenforceable (a bound the machine cannot influence is violated)"/>
     <Int32 name="n_active" valueReference="27" causality="output" variability="discrete" initial="calculated" description="number of active constraints"/>
     <Float64 name="dt" valueReference="40" causality="parameter" variability="fixed" start="0.1" min="1e-06" max="10.0" unit="s" description="control interval dt [s]"/>
     <Int32 name="horizon" valueReference="41" causality="parameter" variability="fixed" start="30" min="2" max="64" description="horizon K (number of predicted states), at most 64; arrays use their first K-1 entries"/>
@@ -75,8 +90,8 @@
     <Float64 name="v_min" valueReference="60" causality="parameter" variability="fixed" start="-1e9" max="200.0" unit="m/s" description="lower bound on the predicted speed [m/s] (-1e9 or below: none)"/>
     <Float64 name="v_max" valueReference="61" causality="parameter" variability="fixed" start="1e9" min="-1.0" unit="m/s" description="upper bound on the predicted speed [m/s] (1e9 or above: none)"/>
     <Float64 name="soft_penalty" valueReference="62" causality="parameter" variability="fixed" start="10000.0" min="1e-12" max="1000000000000.0" description="exact-penalty weight of the slacks when softened [-]"/>
-    <Int32 name="schedule" valueReference="63" causality="parameter" variability="fixed" start="0" min="0" max="3" description="authority schedule: 0 constant, 1 direct takeover, 2 linear gradient, 3 gap-aware"/>
-    <Int32 name="schedule_inner" valueReference="64" causality="parameter" variability="fixed" start="1" min="0" max="2" description="inner schedule of the gap-aware one: 0 constant, 1 direct, 2 linear"/>
+    <Enumeration name="schedule" valueReference="63" causality="parameter" variability="fixed" declaredType="Schedule" start="0" description="authority schedule: 0 constant, 1 direct takeover, 2 linear gradient, 3 gap-aware"/>
+    <Enumeration name="schedule_inner" valueReference="64" causality="parameter" variability="fixed" declaredType="Schedule" start="1" max="2" description="inner schedule of the gap-aware one: 0 constant, 1 direct, 2 linear"/>
     <Float64 name="alpha_h_const" valueReference="65" causality="parameter" variability="fixed" start="0.0" min="0.0" max="1.0" description="constant schedule: alpha_h [-]"/>
     <Float64 name="t_takeover" valueReference="66" causality="parameter" variability="fixed" start="0.0" min="-1000000000.0" max="1000000000.0" unit="s" description="takeover time [s] (direct, linear)"/>
     <Float64 name="ramp_time" valueReference="67" causality="parameter" variability="fixed" start="10.0" min="1e-15" max="1000000000.0" unit="s" description="linear gradient: ramp duration [s]"/>

@@ -20,7 +20,7 @@ const HmVar MODEL_VARS[] = {
     {vr_u_valid, "u_valid", VT_BOOL, VK_OUTPUT, HM_FIELD(u_valid), 1, 0, 1, 0},
     {vr_gap, "gap", VT_FLOAT64, VK_OUTPUT, HM_FIELD(gap), 1, -INFINITY, INFINITY, 0},
     {vr_dt, "dt", VT_FLOAT64, VK_PARAM, HM_FIELD(dt), 1, 1e-6, 10.0, 0},
-    {vr_kind, "kind", VT_INT32, VK_PARAM, HM_FIELD(kind), 1, 0, 1, 0},
+    {vr_kind, "kind", VT_ENUM, VK_PARAM, HM_FIELD(kind), 1, 0, 1, 0},
     {vr_reaction_delay, "reaction_delay", VT_FLOAT64, VK_PARAM, HM_FIELD(reaction_delay), 1, 0.0, 100.0, 0},
     {vr_vehicle_length, "vehicle_length", VT_FLOAT64, VK_PARAM, HM_FIELD(vehicle_length), 1, 0.0, 100.0, 0},
     {vr_horizon, "horizon", VT_INT32, VK_PARAM, HM_FIELD(horizon), 1, 2, HMC_MAX_HORIZON, 0},

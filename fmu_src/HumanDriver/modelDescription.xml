@@ -27,6 +27,13 @@
     <Unit name="s4/m2"><BaseUnit m="-2" s="4"/></Unit>
   </UnitDefinitions>
 
+  <TypeDefinitions>
+    <EnumerationType name="DriverKind" description="driver model">
+      <Item name="mpc" value="0" description="MPC human (Theorem 1)"/>
+      <Item name="idm" value="1" description="intelligent driver model"/>
+    </EnumerationType>
+  </TypeDefinitions>
+
   <LogCategories>
     <Category name="logStatusError" description="errors: refused calls, invalid values, failed steps"/>
   </LogCategories>
@@ -43,7 +50,7 @@
     <Boolean name="u_valid" valueReference="21" causality="output" variability="discrete" initial="calculated" description="false while the MPC human has no command yet (the controller then uses its own predicted reaction)"/>
     <Float64 name="gap" valueReference="22" causality="output" variability="continuous" initial="calculated" unit="m" description="gap perceived at this step [m]"/>
     <Float64 name="dt" valueReference="40" causality="parameter" variability="fixed" start="0.1" min="1e-06" max="10.0" unit="s" description="step dt [s]"/>
-    <Int32 name="kind" valueReference="41" causality="parameter" variability="fixed" start="0" min="0" max="1" description="driver model: 0 MPC human (Theorem 1), 1 IDM"/>
+    <Enumeration name="kind" valueReference="41" causality="parameter" variability="fixed" declaredType="DriverKind" start="0" description="driver model: 0 MPC human (Theorem 1), 1 IDM"/>
     <Float64 name="reaction_delay" valueReference="42" causality="parameter" variability="fixed" start="0.8" min="0.0" max="100.0" unit="s" description="reaction delay tau_r [s]; r = round(tau_r/dt) steps (half to even), at most 254"/>
     <Float64 name="vehicle_length" valueReference="43" causality="parameter" variability="fixed" start="5.0" min="0.0" max="100.0" unit="m" description="vehicle length L [m]"/>
     <Int32 name="horizon" valueReference="44" causality="parameter" variability="fixed" start="30" min="2" max="64" description="horizon K of the machine plan answered (MPC human), at most 64"/>

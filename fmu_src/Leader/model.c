@@ -14,7 +14,7 @@ const HmVar MODEL_VARS[] = {
     {vr_v, "v", VT_FLOAT64, VK_OUTPUT, HM_FIELD(v), 1, -INFINITY, INFINITY, 0},
     {vr_a, "a", VT_FLOAT64, VK_OUTPUT, HM_FIELD(a), 1, -INFINITY, INFINITY, 0},
     {vr_dt, "dt", VT_FLOAT64, VK_PARAM, HM_FIELD(dt), 1, 1e-6, 10.0, 0},
-    {vr_profile, "profile", VT_INT32, VK_PARAM, HM_FIELD(profile), 1, 0, 3, 0},
+    {vr_profile, "profile", VT_ENUM, VK_PARAM, HM_FIELD(profile), 1, 0, 3, 0},
     {vr_v_c, "v_c", VT_FLOAT64, VK_PARAM, HM_FIELD(v_c), 1, 0.0, 200.0, 0},
     {vr_x0, "x0", VT_FLOAT64, VK_PARAM, HM_FIELD(x0), 1, -1e9, 1e9, 0},
     {vr_amplitude, "amplitude", VT_FLOAT64, VK_PARAM, HM_FIELD(amplitude), 1, 0.0, 200.0, 0},

@@ -24,6 +24,15 @@
     <Unit name="m/s2"><BaseUnit m="1" s="-2"/></Unit>
   </UnitDefinitions>
 
+  <TypeDefinitions>
+    <EnumerationType name="Profile" description="leader speed profile">
+      <Item name="constant" value="0" description="constant speed (Case 1)"/>
+      <Item name="sinusoid" value="1" description="sinusoid (Case 2)"/>
+      <Item name="hard_brake" value="2" description="hard brake (Case 3)"/>
+      <Item name="table" value="3" description="table, linear interpolation"/>
+    </EnumerationType>
+  </TypeDefinitions>
+
   <LogCategories>
     <Category name="logStatusError" description="errors: refused calls, invalid values"/>
   </LogCategories>
@@ -36,7 +45,7 @@
     <Float64 name="v" valueReference="2" causality="output" variability="continuous" initial="calculated" min="0" unit="m/s" description="leader speed v_0 [m/s]"/>
     <Float64 name="a" valueReference="3" causality="output" variability="continuous" initial="calculated" unit="m/s2" description="leader acceleration a_0(k) = (v_0(k+1) - v_0(k))/dt [m/s2]"/>
     <Float64 name="dt" valueReference="10" causality="parameter" variability="fixed" start="0.1" min="1e-6" max="10" unit="s" description="step dt [s]; the communication step must be a multiple of it"/>
-    <Int32 name="profile" valueReference="11" causality="parameter" variability="fixed" start="0" min="0" max="3" description="speed profile: 0 constant (Case 1), 1 sinusoid (Case 2), 2 hard brake (Case 3), 3 table"/>
+    <Enumeration name="profile" valueReference="11" causality="parameter" variability="fixed" declaredType="Profile" start="0" description="speed profile: 0 constant (Case 1), 1 sinusoid (Case 2), 2 hard brake (Case 3), 3 table"/>
     <Float64 name="v_c" valueReference="12" causality="parameter" variability="fixed" start="10" min="0" max="200" unit="m/s" description="cruise (initial) speed v_c [m/s]"/>
     <Float64 name="x0" valueReference="13" causality="parameter" variability="fixed" start="0" min="-1e9" max="1e9" unit="m" description="initial position [m]"/>
     <Float64 name="amplitude" valueReference="14" causality="parameter" variability="fixed" start="1" min="0" max="200" unit="m/s" description="sinusoid: speed amplitude A [m/s], at most v_c"/>

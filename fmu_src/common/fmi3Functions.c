@@ -139,6 +139,12 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
     CHECK("fmi3GetInt32", MASK_GET);
     return (fmi3Status)hm_get(COMP, "fmi3GetInt32", VT_INT32, valueReferences, nValueReferences, values, nValues);
 }
+/* Int64: the enumerations (FMI 3.0: Enumeration variables are accessed with fmi3Get/SetInt64). */
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, fmi3Int64 values[], size_t nValues) {
+    CHECK("fmi3GetInt64", MASK_GET);
+    return (fmi3Status)hm_get(COMP, "fmi3GetInt64", VT_ENUM, valueReferences, nValueReferences, values, nValues);
+}
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Boolean values[], size_t nValues) {
     CHECK("fmi3GetBoolean", MASK_GET);
@@ -153,6 +159,11 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
                         size_t nValueReferences, const fmi3Int32 values[], size_t nValues) {
     CHECK("fmi3SetInt32", MASK_SET);
     return (fmi3Status)hm_set(COMP, "fmi3SetInt32", VT_INT32, valueReferences, nValueReferences, values, nValues);
+}
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, const fmi3Int64 values[], size_t nValues) {
+    CHECK("fmi3SetInt64", MASK_SET);
+    return (fmi3Status)hm_set(COMP, "fmi3SetInt64", VT_ENUM, valueReferences, nValueReferences, values, nValues);
 }
 fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, const fmi3Boolean values[], size_t nValues) {
@@ -177,7 +188,6 @@ NO_VARIABLES(fmi3GetUInt8, fmi3UInt8, MASK_GET)
 NO_VARIABLES(fmi3GetInt16, fmi3Int16, MASK_GET)
 NO_VARIABLES(fmi3GetUInt16, fmi3UInt16, MASK_GET)
 NO_VARIABLES(fmi3GetUInt32, fmi3UInt32, MASK_GET)
-NO_VARIABLES(fmi3GetInt64, fmi3Int64, MASK_GET)
 NO_VARIABLES(fmi3GetUInt64, fmi3UInt64, MASK_GET)
 NO_VARIABLES(fmi3GetString, fmi3String, MASK_GET)
 NO_VARIABLES(fmi3SetFloat32, const fmi3Float32, MASK_SET)
@@ -186,7 +196,6 @@ NO_VARIABLES(fmi3SetUInt8, const fmi3UInt8, MASK_SET)
 NO_VARIABLES(fmi3SetInt16, const fmi3Int16, MASK_SET)
 NO_VARIABLES(fmi3SetUInt16, const fmi3UInt16, MASK_SET)
 NO_VARIABLES(fmi3SetUInt32, const fmi3UInt32, MASK_SET)
-NO_VARIABLES(fmi3SetInt64, const fmi3Int64, MASK_SET)
 NO_VARIABLES(fmi3SetUInt64, const fmi3UInt64, MASK_SET)
 NO_VARIABLES(fmi3SetString, const fmi3String, MASK_SET)
 

@@ -238,12 +238,19 @@ static size_t elem_size(const ModelInstance *comp, HmVarType type, bool api) {
     case VT_FLOAT64: return sizeof(double);
     case VT_INT32: return sizeof(int32_t);
     case VT_BOOL: return api ? (comp->fmiVersion == 2 ? sizeof(int) : sizeof(bool)) : sizeof(bool);
+    case VT_ENUM: return (api && comp->fmiVersion == 3) ? sizeof(int64_t) : sizeof(int32_t);
     }
     return 1;
 }
 
 static const char *type_name(HmVarType t) {
-    return t == VT_FLOAT64 ? "Float64/Real" : t == VT_INT32 ? "Int32/Integer" : "Boolean";
+    switch (t) {
+    case VT_FLOAT64: return "Float64/Real";
+    case VT_INT32: return "Int32/Integer";
+    case VT_BOOL: return "Boolean";
+    case VT_ENUM: return "Enumeration (Int64/Integer)";
+    }
+    return "unknown";
 }
 
 /* Finds the variable addressed by vr; *first is the first element addressed, *n the count.
@@ -290,7 +297,8 @@ static HmStatus resolve(ModelInstance *comp, const char *fname, HmVarType type, 
             hm_log(comp, HM_ERROR, "logStatusError", "%s: unknown value reference %u", fname, vr[k]);
             return HM_ERROR;
         }
-        if (v->type != type) {
+        /* FMI 2 accesses an enumeration as Integer */
+        if (v->type != type && !(comp->fmiVersion == 2 && v->type == VT_ENUM && type == VT_INT32)) {
             hm_log(comp, HM_ERROR, "logStatusError", "%s: variable %s (vr %u) is of type %s, not %s",
                    fname, v->name, vr[k], type_name(v->type), type_name(type));
             return HM_ERROR;
@@ -324,6 +332,12 @@ HmStatus hm_get(ModelInstance *comp, const char *fname, HmVarType type, const un
             if (v->kind == VK_TIME) {
                 double t = hm_time_at(comp, comp->nSteps);
                 memcpy(dst, &t, sizeof t);
+            } else if (v->type == VT_ENUM && comp->fmiVersion == 3) {
+                int32_t x;
+                int64_t y;
+                memcpy(&x, slot(comp, v, i), sizeof x);
+                y = x;
+                memcpy(dst, &y, sizeof y);
             } else if (type == VT_BOOL) {
                 bool b = *(bool *)slot(comp, v, i);
                 if (comp->fmiVersion == 2) {
@@ -385,6 +399,22 @@ static bool value_ok(ModelInstance *comp, const char *fname, const HmVar *v, siz
                    label, v->min, v->max, x);
             return false;
         }
+    } else if (v->type == VT_ENUM) {
+        int64_t x;
+        if (comp->fmiVersion == 3) {
+            memcpy(&x, src, sizeof x);
+        } else {
+            int32_t y;
+            memcpy(&y, src, sizeof y);
+            x = y;
+        }
+        if ((double)x < v->min || (double)x > v->max) {
+            label_of(v, i, label, sizeof label);
+            hm_log(comp, HM_ERROR, "logStatusError",
+                   "%s: %s must be an integer in [%g, %g] (an enumeration code), got %lld", fname, label, v->min,
+                   v->max, (long long)x);
+            return false;
+        }
     } else if (v->type == VT_INT32) {
         int32_t x;
         memcpy(&x, src, sizeof x);
@@ -429,6 +459,12 @@ HmStatus hm_set(ModelInstance *comp, const char *fname, HmVarType type, const un
                     b = c != 0;
                 }
                 *(bool *)slot(comp, v, i) = b;
+            } else if (v->type == VT_ENUM && comp->fmiVersion == 3) {
+                int64_t x;
+                int32_t y;
+                memcpy(&x, src, sizeof x);
+                y = (int32_t)x; /* range-checked above (the table's bounds are int32) */
+                memcpy(slot(comp, v, i), &y, sizeof y);
             } else {
                 memcpy(slot(comp, v, i), src, es);
             }

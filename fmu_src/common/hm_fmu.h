@@ -40,8 +40,10 @@ typedef enum {
 
 #define ST_ANY (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_MODE | ST_TERMINATED | ST_ERROR)
 
-/* Variable types and kinds of the variable table. */
-typedef enum { VT_FLOAT64, VT_INT32, VT_BOOL } HmVarType;
+/* Variable types and kinds of the variable table. VT_ENUM (a mode code declared as an
+ * enumeration type in the model description) is stored as int32_t and accessed as FMI 2 Integer
+ * (fmi2Get/SetInteger) or FMI 3 Int64 (fmi3Get/SetInt64, as FMI 3.0 prescribes for enumerations). */
+typedef enum { VT_FLOAT64, VT_INT32, VT_BOOL, VT_ENUM } HmVarType;
 typedef enum {
     VK_TIME,      /* the independent variable (read only) */
     VK_PARAM,     /* fixed parameter: set before exitInitializationMode */

@@ -161,11 +161,24 @@ def stamp_description(fmi3_xml: str) -> str:
 
 # ---- FMI 3 -> FMI 2 model description ----------------------------------------------------------
 
-_TYPE2 = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
+# FMI 3 enumerations become FMI 2 Integers with the items' range: libcosim (the FMI Library) ignores
+# FMI 2 Enumeration variables ("variable type not supported"), so that an SSP could not set them.
+_TYPE2 = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "Enumeration": "Integer"}
 _TYPE_ATTRS2 = {"Real": ("declaredType", "quantity", "unit", "displayUnit", "relativeQuantity", "min",
                          "max", "nominal", "unbounded", "start"),
                 "Integer": ("declaredType", "quantity", "min", "max", "start"),
                 "Boolean": ("declaredType", "start")}
+
+
+def _enumeration_ranges(root3: ET.Element) -> dict:
+    """``(min, max)`` of the item values of each FMI 3 ``<EnumerationType>``, by name."""
+    out = {}
+    for t in root3.findall("TypeDefinitions/EnumerationType"):
+        values = [int(item.get("value")) for item in t.findall("Item")]
+        if not values:
+            raise BuildError(f"enumeration type {t.get('name')} has no items")
+        out[t.get("name")] = (min(values), max(values))
+    return out
 
 
 def _expand(fmi3_root: ET.Element):
@@ -192,7 +205,8 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
     """Derive the FMI 2.0 co-simulation model description from an FMI 3.0 one.
 
     Arrays (one ``<Dimension start="n"/>``) become scalars ``name[1] .. name[n]`` with value
-    references ``vr .. vr + n - 1``; ``instantiationToken`` becomes the ``guid``; the
+    references ``vr .. vr + n - 1``; ``instantiationToken`` becomes the ``guid``; enumeration types
+    become Integers with the range of their items (libcosim ignores FMI 2 enumerations); the
     ``ModelStructure`` is re-indexed.
 
     Parameters
@@ -228,6 +242,7 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
         el = root3.find(tag)
         if el is not None:
             root2.append(el)
+    enum_ranges = _enumeration_ranges(root3)
     mv = ET.SubElement(root2, "ModelVariables")
     scalars = _expand(root3)
     index_of_vr = {}
@@ -249,6 +264,10 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
         te = ET.SubElement(sv, t2)
         for key in _TYPE_ATTRS2[t2]:
             val = var.get(key)
+            if var.tag == "Enumeration" and key in ("declaredType", "min", "max"):
+                if key == "declaredType":
+                    continue  # an Integer: the range of the items instead of the type
+                val = val if val is not None else str(enum_ranges[var.get("declaredType")][key == "max"])
             if val is None:
                 continue
             if key == "start" and i is not None:

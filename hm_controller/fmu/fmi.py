@@ -71,7 +71,7 @@ class VarRef:
     """A variable of the model description, by name: type, value references, element count."""
 
     name: str
-    type: str          # "Float64", "Int32" or "Boolean"
+    type: str          # "Float64", "Int32", "Boolean" or "Enumeration" (an integer code)
     vrs: tuple         # FMI 2: one per element; FMI 3: the array's single reference
     count: int
     causality: str
@@ -197,11 +197,15 @@ class Slave:
     def _bind(self):
         f = self.fmu
         if self.version == 2:
-            get = {"Float64": f.getReal, "Int32": f.getInteger, "Boolean": f.getBoolean}
-            put = {"Float64": f.setReal, "Int32": f.setInteger, "Boolean": f.setBoolean}
-        else:
-            get = {"Float64": f.getFloat64, "Int32": f.getInt32, "Boolean": f.getBoolean}
-            put = {"Float64": f.setFloat64, "Int32": f.setInt32, "Boolean": f.setBoolean}
+            get = {"Float64": f.getReal, "Int32": f.getInteger, "Boolean": f.getBoolean,
+                   "Enumeration": f.getInteger}
+            put = {"Float64": f.setReal, "Int32": f.setInteger, "Boolean": f.setBoolean,
+                   "Enumeration": f.setInteger}
+        else:  # FMI 3 enumerations are accessed as Int64
+            get = {"Float64": f.getFloat64, "Int32": f.getInt32, "Boolean": f.getBoolean,
+                   "Enumeration": f.getInt64}
+            put = {"Float64": f.setFloat64, "Int32": f.setInt32, "Boolean": f.setBoolean,
+                   "Enumeration": f.setInt64}
         return get, put
 
     def ref(self, name: str) -> VarRef:
@@ -233,7 +237,7 @@ class Slave:
             vals = [value]
         if r.type == "Boolean":
             vals = [bool(v) for v in vals]
-        elif r.type == "Int32":
+        elif r.type in ("Int32", "Enumeration"):
             vals = [int(v) for v in vals]
         else:
             vals = [float(v) for v in vals]
@@ -247,7 +251,8 @@ class Slave:
         names : sequence of str
             Variables (arrays count all their elements), in this order.
         kind : str
-            ``"Float64"``, ``"Int32"`` or ``"Boolean"``.
+            ``"Float64"``, ``"Int32"`` or ``"Boolean"``; ``"Int32"`` also reads and writes
+            enumerations (integer codes; FMI 3 accesses them as Int64).
         write : bool
             A setter (``Channel.write(values)``) instead of a getter (``Channel.read()``).
         """
@@ -344,7 +349,9 @@ class Channel:
     """Pre-built ctypes buffers for one batched get or set (see :meth:`Slave.channel`)."""
 
     def __init__(self, slave: Slave, refs, kind: str, write: bool):
-        from ctypes import c_bool, c_double, c_int, c_int32, c_uint
+        from ctypes import c_bool, c_double, c_int, c_int32, c_int64, c_uint
+        if kind == "Int32" and refs and all(r.type == "Enumeration" for r in refs):
+            kind = "Enumeration"  # integer codes too, through their own FMI functions
         for r in refs:
             if r.type != kind:
                 raise TypeError(f"{r.name} is {r.type}, not {kind}")
@@ -359,6 +366,7 @@ class Channel:
             self.slices[r.name] = slice(pos, pos + r.count)
             pos += r.count
         ctype = {"Float64": c_double, "Int32": c_int32 if slave.version == 3 else c_int,
+                 "Enumeration": c_int64 if slave.version == 3 else c_int,
                  "Boolean": c_bool if slave.version == 3 else c_int}[kind]
         self._vr = (c_uint * len(vrs))(*vrs)
         self._nvr = len(vrs)
@@ -370,11 +378,13 @@ class Channel:
         if slave.version == 2:
             self._fn = {("Float64", False): f.fmi2GetReal, ("Float64", True): f.fmi2SetReal,
                         ("Int32", False): f.fmi2GetInteger, ("Int32", True): f.fmi2SetInteger,
+                        ("Enumeration", False): f.fmi2GetInteger, ("Enumeration", True): f.fmi2SetInteger,
                         ("Boolean", False): f.fmi2GetBoolean, ("Boolean", True): f.fmi2SetBoolean}[(kind, write)]
             self._args = (f.component, self._vr, self._nvr, self._buf)
         else:
             self._fn = {("Float64", False): f.fmi3GetFloat64, ("Float64", True): f.fmi3SetFloat64,
                         ("Int32", False): f.fmi3GetInt32, ("Int32", True): f.fmi3SetInt32,
+                        ("Enumeration", False): f.fmi3GetInt64, ("Enumeration", True): f.fmi3SetInt64,
                         ("Boolean", False): f.fmi3GetBoolean, ("Boolean", True): f.fmi3SetBoolean}[(kind, write)]
             self._args = (f.component, self._vr, self._nvr, self._buf, self.n_values)
         # the raw ctypes symbol that fmpy bound (argtypes set): no per-call Python wrapper

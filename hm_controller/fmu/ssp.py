@@ -63,7 +63,8 @@ def _oms_annotation(dt: float, indent: str) -> list:
             f"{indent}    </oms:Annotations>",
             f"{indent}  </ssc:Annotation>",
             f"{indent}</ssd:Annotations>"]
-_SSC = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
+#: SSP type of each variable type; an enumeration's value is written as its integer code.
+_SSC = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "Enumeration": "Integer"}
 
 
 def libcosim_available() -> bool:
@@ -78,7 +79,7 @@ def libcosim_available() -> bool:
 def _fmt(ty: str, value) -> str:
     if ty == "Boolean":
         return "true" if value else "false"
-    if ty == "Int32":
+    if ty in ("Int32", "Enumeration"):
         return str(int(value))
     return repr(float(value))
 

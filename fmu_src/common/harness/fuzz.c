@@ -153,6 +153,7 @@ static void fuzz_instance(int version, int ops) {
             unsigned vrs[4];
             double dv[MAXV];
             int32_t iv[MAXV];
+            int64_t lv[MAXV];
             int bv2[MAXV];
             bool bv3[MAXV];
             size_t nvr = 1 + (size_t)pick(3), total = 0, i, j, bad_at = (size_t)-1;
@@ -167,6 +168,7 @@ static void fuzz_instance(int version, int ops) {
                     double x = v ? value_for(v, total == bad_at) : unif();
                     dv[total] = x;
                     iv[total] = (int32_t)(isfinite(x) && fabs(x) < 2e9 ? x : (double)pick(100) - 50);
+                    lv[total] = pick(8) == 0 ? (int64_t)1 << 40 : (int64_t)iv[total];
                     bv2[total] = pick(2);
                     bv3[total] = pick(2) != 0;
                 }
@@ -174,11 +176,12 @@ static void fuzz_instance(int version, int ops) {
             if (pick(10) == 0 && total > 0) total--; /* wrong nValues */
             if (version == 2) {
                 if (type == VT_FLOAT64) fmi2SetReal(c, vrs, nvr, dv);
-                else if (type == VT_INT32) fmi2SetInteger(c, vrs, nvr, iv);
+                else if (type == VT_INT32 || type == VT_ENUM) fmi2SetInteger(c, vrs, nvr, iv);
                 else fmi2SetBoolean(c, vrs, nvr, bv2);
             } else {
                 if (type == VT_FLOAT64) fmi3SetFloat64(c, vrs, nvr, dv, total);
                 else if (type == VT_INT32) fmi3SetInt32(c, vrs, nvr, iv, total);
+                else if (type == VT_ENUM) fmi3SetInt64(c, vrs, nvr, lv, total);
                 else fmi3SetBoolean(c, vrs, nvr, bv3, total);
             }
             break;
@@ -190,17 +193,19 @@ static void fuzz_instance(int version, int ops) {
             unsigned vr = random_vr(version, &v, &cnt);
             double dv[MAXV];
             int32_t iv[MAXV];
+            int64_t lv[MAXV];
             int bv2[MAXV];
             bool bv3[MAXV];
-            HmVarType type = v ? v->type : (HmVarType)pick(3);
+            HmVarType type = v ? v->type : (HmVarType)pick(4);
             if (version == 2) {
                 if (type == VT_FLOAT64) fmi2GetReal(c, &vr, 1, dv);
-                else if (type == VT_INT32) fmi2GetInteger(c, &vr, 1, iv);
+                else if (type == VT_INT32 || type == VT_ENUM) fmi2GetInteger(c, &vr, 1, iv);
                 else fmi2GetBoolean(c, &vr, 1, bv2);
             } else {
                 size_t n = cnt < MAXV ? cnt : MAXV;
                 if (type == VT_FLOAT64) fmi3GetFloat64(c, &vr, 1, dv, n);
                 else if (type == VT_INT32) fmi3GetInt32(c, &vr, 1, iv, n);
+                else if (type == VT_ENUM) fmi3GetInt64(c, &vr, 1, lv, n);
                 else fmi3GetBoolean(c, &vr, 1, bv3, n);
             }
             break;
