@@ -65,7 +65,7 @@
     <Float64 name="u_driver_used" valueReference="23" causality="output" variability="continuous" initial="calculated" unit="m/s2" description="driver command used in the fusion [m/s2]"/>
     <Float64 name="alpha_h" valueReference="24" causality="output" variability="continuous" initial="calculated" description="human authority share alpha_h at this step [-]"/>
     <Float64 name="gap" valueReference="25" causality="output" variability="continuous" initial="calculated" unit="m" description="measured gap [m]"/>
-    <Enumeration name="qp_status" valueReference="26" causality="output" variability="discrete" initial="calculated" declaredType="QPStatus" description="QP status: optimal, softened (slacks used), fallback (full braking) or unenforceable (a bound the machine cannot influence is violated)"/>
+    <Enumeration name="qp_status" valueReference="26" causality="output" variability="discrete" initial="calculated" declaredType="QPStatus" min="0" max="3" description="QP status: optimal, softened (slacks used), fallback (full braking) or unenforceable (a bound the machine cannot influence is violated)"/>
     <Int32 name="n_active" valueReference="27" causality="output" variability="discrete" initial="calculated" description="number of active constraints"/>
     <Float64 name="dt" valueReference="40" causality="parameter" variability="fixed" start="0.1" min="1e-06" max="10.0" unit="s" description="control interval dt [s]"/>
     <Int32 name="horizon" valueReference="41" causality="parameter" variability="fixed" start="30" min="2" max="64" description="horizon K (number of predicted states), at most 64; arrays use their first K-1 entries"/>
