@@ -8,7 +8,8 @@ Reference-FMUs):
 * one folder per model with ``config.h``, ``model.c`` and ``modelDescription.xml`` (FMI 3.0).
   The FMI 2.0 model description is derived from it by :func:`fmi2_description` (arrays become
   scalar variables ``name[i]`` with value references ``vr + i - 1``), so the two versions cannot
-  drift apart.
+  drift apart. The build fills in ``version`` and ``fixedInternalStepSize``
+  (:func:`stamp_description`).
 
 Compilation: :func:`hm_controller.ccore.build.compile_c` (the project's flags, plus
 ``-D_POSIX_C_SOURCE=200809L -fvisibility=hidden`` for the FMUs and ``-DHMC_MAX_HORIZON`` = ``HMC_FMU_MAX_HORIZON`` of
