@@ -31,7 +31,7 @@ const HmVar MODEL_VARS[] = {
     OUT(u_driver_used, VT_FLOAT64),
     OUT(alpha_h, VT_FLOAT64),
     OUT(gap, VT_FLOAT64),
-    OUT(qp_status, VT_INT32),
+    OUT(qp_status, VT_ENUM),
     OUT(n_active, VT_INT32),
     P(dt, 1e-6, 10.0, 0),
     {vr_horizon, "horizon", VT_INT32, VK_PARAM, HM_FIELD(horizon), 1, 2, HMC_MAX_HORIZON, 0},
@@ -56,8 +56,8 @@ const HmVar MODEL_VARS[] = {
     P(v_min, -INFINITY, 200.0, VF_ALLOW_INF),
     P(v_max, -1.0, INFINITY, VF_ALLOW_INF),
     P(soft_penalty, 1e-12, BIG, 0),
-    {vr_schedule, "schedule", VT_INT32, VK_PARAM, HM_FIELD(schedule), 1, 0, 3, 0},
-    {vr_schedule_inner, "schedule_inner", VT_INT32, VK_PARAM, HM_FIELD(schedule_inner), 1, 0, 2, 0},
+    {vr_schedule, "schedule", VT_ENUM, VK_PARAM, HM_FIELD(schedule), 1, 0, 3, 0},
+    {vr_schedule_inner, "schedule_inner", VT_ENUM, VK_PARAM, HM_FIELD(schedule_inner), 1, 0, 2, 0},
     P(alpha_h_const, 0.0, 1.0, 0),
     P(t_takeover, -1e9, 1e9, 0),
     P(ramp_time, 1e-15, 1e9, 0),
@@ -101,13 +101,14 @@ void model_start_values(ModelData *d) {
     d->machine_gap_ref = cfg.machine.gap_ref;
     d->machine_q_v_terminal = -1.0;
     d->machine_q_g_terminal = -1.0;
-    d->u_min = cfg.cons.u_min;
-    d->u_max = cfg.cons.u_max;
-    d->a_min = cfg.cons.a_min;
-    d->a_max = cfg.cons.a_max;
-    d->gap_min = cfg.cons.gap_min;
-    d->v_min = cfg.cons.v_min;
-    d->v_max = cfg.cons.v_max;
+    /* the core's defaults are +-inf (no bound): the finite sentinels of the model description */
+    d->u_min = -HM_NO_BOUND;
+    d->u_max = HM_NO_BOUND;
+    d->a_min = -HM_NO_BOUND;
+    d->a_max = HM_NO_BOUND;
+    d->gap_min = -HM_NO_BOUND;
+    d->v_min = -HM_NO_BOUND;
+    d->v_max = HM_NO_BOUND;
     d->soft_penalty = cfg.cons.soft_penalty;
     d->schedule = HMC_SCHED_CONSTANT;
     d->schedule_inner = HMC_SCHED_DIRECT;
@@ -147,13 +148,13 @@ static void make_config(const ModelData *d, hmc_config *cfg) {
                          d->human_q_g_terminal);
     cfg->machine = weights(d->machine_q_v, d->machine_q_g, d->machine_r, d->machine_gap_ref,
                            d->machine_q_v_terminal, d->machine_q_g_terminal);
-    cfg->cons.u_min = d->u_min;
-    cfg->cons.u_max = d->u_max;
-    cfg->cons.a_min = d->a_min;
-    cfg->cons.a_max = d->a_max;
-    cfg->cons.gap_min = d->gap_min;
-    cfg->cons.v_min = d->v_min;
-    cfg->cons.v_max = d->v_max;
+    cfg->cons.u_min = hm_bound(d->u_min);
+    cfg->cons.u_max = hm_bound(d->u_max);
+    cfg->cons.a_min = hm_bound(d->a_min);
+    cfg->cons.a_max = hm_bound(d->a_max);
+    cfg->cons.gap_min = hm_bound(d->gap_min);
+    cfg->cons.v_min = hm_bound(d->v_min);
+    cfg->cons.v_max = hm_bound(d->v_max);
     cfg->cons.soft_penalty = d->soft_penalty;
     cfg->schedule.kind = d->schedule;
     cfg->schedule.inner_kind = d->schedule_inner;

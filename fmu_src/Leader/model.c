@@ -14,7 +14,7 @@ const HmVar MODEL_VARS[] = {
     {vr_v, "v", VT_FLOAT64, VK_OUTPUT, HM_FIELD(v), 1, -INFINITY, INFINITY, 0},
     {vr_a, "a", VT_FLOAT64, VK_OUTPUT, HM_FIELD(a), 1, -INFINITY, INFINITY, 0},
     {vr_dt, "dt", VT_FLOAT64, VK_PARAM, HM_FIELD(dt), 1, 1e-6, 10.0, 0},
-    {vr_profile, "profile", VT_INT32, VK_PARAM, HM_FIELD(profile), 1, 0, 3, 0},
+    {vr_profile, "profile", VT_ENUM, VK_PARAM, HM_FIELD(profile), 1, 0, 3, 0},
     {vr_v_c, "v_c", VT_FLOAT64, VK_PARAM, HM_FIELD(v_c), 1, 0.0, 200.0, 0},
     {vr_x0, "x0", VT_FLOAT64, VK_PARAM, HM_FIELD(x0), 1, -1e9, 1e9, 0},
     {vr_amplitude, "amplitude", VT_FLOAT64, VK_PARAM, HM_FIELD(amplitude), 1, 0.0, 200.0, 0},
@@ -40,7 +40,7 @@ void model_start_values(ModelData *d) {
     d->amplitude = 1.0;
     d->period = 10.0;
     d->t_start = 5.0;
-    d->n_periods = INFINITY;
+    d->n_periods = HM_NO_BOUND; /* until the end */
     d->t_brake = 5.0;
     d->decel = -6.0;
     d->v_end = 0.0;
@@ -68,7 +68,7 @@ static double speed_at(const ModelData *d, double t) {
             if (s >= 0.0 && s < half) out = d->v_c - 0.5 * d->amplitude * sin(omega * s);
             s = s - half;
         }
-        if (s >= 0.0 && s < d->n_periods * d->period) return d->v_c + d->amplitude * sin(omega * s);
+        if (s >= 0.0 && s < hm_bound(d->n_periods) * d->period) return d->v_c + d->amplitude * sin(omega * s);
         return out;
     }
     case PROFILE_HARD_BRAKE:

@@ -1,6 +1,7 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- Leader (FMI 3.0). The FMI 2.0 description is derived from this file by
-     hm_controller.fmu.build (arrays become scalars name[i], value references vr + i - 1). -->
+     hm_controller.fmu.build (arrays become scalars name[i], value references vr + i - 1); the
+     build adds version (the package version) and fixedInternalStepSize (the start value of dt). -->
 <fmiModelDescription
   fmiVersion="3.0"
   modelName="Leader"
@@ -13,7 +14,6 @@
   <CoSimulation
     modelIdentifier="Leader"
     canHandleVariableCommunicationStepSize="false"
-    fixedInternalStepSize="0.1"
     canGetAndSetFMUState="true"
     canSerializeFMUState="true"/>
 
@@ -24,6 +24,15 @@
     <Unit name="m/s2"><BaseUnit m="1" s="-2"/></Unit>
   </UnitDefinitions>
 
+  <TypeDefinitions>
+    <EnumerationType name="Profile" description="leader speed profile">
+      <Item name="constant" value="0" description="constant speed (Case 1)"/>
+      <Item name="sinusoid" value="1" description="sinusoid (Case 2)"/>
+      <Item name="hard_brake" value="2" description="hard brake (Case 3)"/>
+      <Item name="table" value="3" description="table, linear interpolation"/>
+    </EnumerationType>
+  </TypeDefinitions>
+
   <LogCategories>
     <Category name="logStatusError" description="errors: refused calls, invalid values"/>
   </LogCategories>
@@ -33,16 +42,16 @@
   <ModelVariables>
     <Float64 name="time" valueReference="0" causality="independent" variability="continuous" unit="s" description="simulation time [s]"/>
     <Float64 name="x" valueReference="1" causality="output" variability="continuous" initial="calculated" unit="m" description="leader position x_0 [m]"/>
-    <Float64 name="v" valueReference="2" causality="output" variability="continuous" initial="calculated" unit="m/s" description="leader speed v_0 [m/s]"/>
+    <Float64 name="v" valueReference="2" causality="output" variability="continuous" initial="calculated" min="0" unit="m/s" description="leader speed v_0 [m/s]"/>
     <Float64 name="a" valueReference="3" causality="output" variability="continuous" initial="calculated" unit="m/s2" description="leader acceleration a_0(k) = (v_0(k+1) - v_0(k))/dt [m/s2]"/>
     <Float64 name="dt" valueReference="10" causality="parameter" variability="fixed" start="0.1" min="1e-6" max="10" unit="s" description="step dt [s]; the communication step must be a multiple of it"/>
-    <Int32 name="profile" valueReference="11" causality="parameter" variability="fixed" start="0" min="0" max="3" description="speed profile: 0 constant (Case 1), 1 sinusoid (Case 2), 2 hard brake (Case 3), 3 table"/>
+    <Enumeration name="profile" valueReference="11" causality="parameter" variability="fixed" declaredType="Profile" start="0" description="speed profile: 0 constant (Case 1), 1 sinusoid (Case 2), 2 hard brake (Case 3), 3 table"/>
     <Float64 name="v_c" valueReference="12" causality="parameter" variability="fixed" start="10" min="0" max="200" unit="m/s" description="cruise (initial) speed v_c [m/s]"/>
     <Float64 name="x0" valueReference="13" causality="parameter" variability="fixed" start="0" min="-1e9" max="1e9" unit="m" description="initial position [m]"/>
     <Float64 name="amplitude" valueReference="14" causality="parameter" variability="fixed" start="1" min="0" max="200" unit="m/s" description="sinusoid: speed amplitude A [m/s], at most v_c"/>
     <Float64 name="period" valueReference="15" causality="parameter" variability="fixed" start="10" min="1e-3" max="1e6" unit="s" description="sinusoid: period T [s]"/>
     <Float64 name="t_start" valueReference="16" causality="parameter" variability="fixed" start="5" min="0" max="1e9" unit="s" description="sinusoid: start of the oscillation [s]"/>
-    <Float64 name="n_periods" valueReference="17" causality="parameter" variability="fixed" start="INF" min="1e-9" description="sinusoid: number of periods [-] (INF: until the end)"/>
+    <Float64 name="n_periods" valueReference="17" causality="parameter" variability="fixed" start="1e9" min="1e-9" description="sinusoid: number of periods [-] (1e9 or above: until the end)"/>
     <Float64 name="t_brake" valueReference="18" causality="parameter" variability="fixed" start="5" min="0" max="1e9" unit="s" description="hard brake: start of braking [s]"/>
     <Float64 name="decel" valueReference="19" causality="parameter" variability="fixed" start="-6" min="-100" max="-1e-9" unit="m/s2" description="hard brake: deceleration [m/s2], negative"/>
     <Float64 name="v_end" valueReference="20" causality="parameter" variability="fixed" start="0" min="0" max="200" unit="m/s" description="hard brake: speed held after braking [m/s], at most v_c"/>
@@ -60,9 +69,9 @@
     <Output valueReference="1" dependencies=""/>
     <Output valueReference="2" dependencies=""/>
     <Output valueReference="3" dependencies=""/>
-    <InitialUnknown valueReference="1"/>
-    <InitialUnknown valueReference="2"/>
-    <InitialUnknown valueReference="3"/>
+    <InitialUnknown valueReference="1" dependencies="13"/>
+    <InitialUnknown valueReference="2" dependencies="11 12 14 15 16 17 18 19 20 21 22 100 200"/>
+    <InitialUnknown valueReference="3" dependencies="10 11 12 14 15 16 17 18 19 20 21 22 100 200"/>
   </ModelStructure>
 
 </fmiModelDescription>

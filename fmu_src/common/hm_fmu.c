@@ -11,8 +11,6 @@
 #include <string.h>
 
 #define HM_SNAPSHOT_MAGIC 0x484d4346u /* "HMCF" */
-/* Relative tolerance on communication points and step sizes (they are sums of doubles). */
-#define HM_TIME_RTOL 1e-9
 
 struct HmSnapshot {
     uint32_t magic;
@@ -21,6 +19,8 @@ struct HmSnapshot {
     HmState state;
     int64_t nSteps;
     double t0;
+    bool stopTimeDefined;
+    double stopTime;
     bool dirty;
     ModelData d;
 };
@@ -54,6 +54,12 @@ void hm_log(ModelInstance *comp, HmStatus status, const char *category, const ch
     }
     esc[j] = '\0';
     comp->emit(comp, status, category, esc);
+}
+
+double hm_bound(double x) {
+    if (x >= HM_NO_BOUND) return INFINITY;
+    if (x <= -HM_NO_BOUND) return -INFINITY;
+    return x;
 }
 
 double hm_time_at(const ModelInstance *comp, int64_t n) {
@@ -119,13 +125,20 @@ void hm_free_instance(ModelInstance *comp) {
     free(comp);
 }
 
-HmStatus hm_setup(ModelInstance *comp, double startTime) {
+HmStatus hm_setup(ModelInstance *comp, double startTime, bool stopTimeDefined, double stopTime) {
     if (!isfinite(startTime)) {
         hm_log(comp, HM_ERROR, "logStatusError", "startTime must be a finite number [s], got %g",
                startTime);
         return fail(comp);
     }
+    if (stopTimeDefined && !(isfinite(stopTime) && stopTime >= startTime)) {
+        hm_log(comp, HM_ERROR, "logStatusError",
+               "stopTime must be a finite number >= startTime = %.17g s, got %.17g", startTime, stopTime);
+        return fail(comp);
+    }
     comp->t0 = startTime;
+    comp->stopTimeDefined = stopTimeDefined;
+    comp->stopTime = stopTimeDefined ? stopTime : 0.0;
     return HM_OK;
 }
 
@@ -159,6 +172,11 @@ HmStatus hm_do_step(ModelInstance *comp, double t, double h) {
     double dt = model_dt(&comp->d), tnow = hm_time_at(comp, comp->nSteps);
     long long m, i;
     HmStatus st;
+    if (isfinite(h) && fabs(h) < HM_TIME_RTOL * dt) {
+        /* the round-off remainder of a master's time sum (e.g. 1.95e-14 s as the final step of a
+         * default experiment): no model step, time unchanged, OK */
+        return HM_OK;
+    }
     if (!(isfinite(h) && h > 0.0)) {
         hm_log(comp, HM_ERROR, "logStatusError",
                "communicationStepSize must be a positive multiple of dt = %.17g s, got %.17g", dt, h);
@@ -175,6 +193,15 @@ HmStatus hm_do_step(ModelInstance *comp, double t, double h) {
                "currentCommunicationPoint must be t0 + n*dt = %.17g s (n = %lld), got %.17g", tnow,
                (long long)comp->nSteps, t);
         return fail(comp);
+    }
+    if (comp->stopTimeDefined) {
+        const double tend = hm_time_at(comp, comp->nSteps + m);
+        if (tend > comp->stopTime + HM_TIME_RTOL * fmax(1.0, fabs(comp->stopTime))) {
+            hm_log(comp, HM_ERROR, "logStatusError",
+                   "doStep from %.17g s over %.17g s would end at %.17g s, after stopTime = %.17g s",
+                   tnow, h, tend, comp->stopTime);
+            return fail(comp);
+        }
     }
     for (i = 0; i < m; i++) {
         st = refresh(comp);
@@ -195,6 +222,8 @@ HmStatus hm_terminate(ModelInstance *comp) {
 HmStatus hm_reset(ModelInstance *comp) {
     comp->state = ST_INSTANTIATED;
     comp->t0 = 0.0;
+    comp->stopTimeDefined = false;
+    comp->stopTime = 0.0;
     comp->nSteps = 0;
     comp->dirty = true;
     memset(&comp->d, 0, sizeof comp->d);
@@ -209,12 +238,19 @@ static size_t elem_size(const ModelInstance *comp, HmVarType type, bool api) {
     case VT_FLOAT64: return sizeof(double);
     case VT_INT32: return sizeof(int32_t);
     case VT_BOOL: return api ? (comp->fmiVersion == 2 ? sizeof(int) : sizeof(bool)) : sizeof(bool);
+    case VT_ENUM: return (api && comp->fmiVersion == 3) ? sizeof(int64_t) : sizeof(int32_t);
     }
     return 1;
 }
 
 static const char *type_name(HmVarType t) {
-    return t == VT_FLOAT64 ? "Float64/Real" : t == VT_INT32 ? "Int32/Integer" : "Boolean";
+    switch (t) {
+    case VT_FLOAT64: return "Float64/Real";
+    case VT_INT32: return "Int32/Integer";
+    case VT_BOOL: return "Boolean";
+    case VT_ENUM: return "Enumeration (Int64/Integer)";
+    }
+    return "unknown";
 }
 
 /* Finds the variable addressed by vr; *first is the first element addressed, *n the count.
@@ -261,7 +297,8 @@ static HmStatus resolve(ModelInstance *comp, const char *fname, HmVarType type, 
             hm_log(comp, HM_ERROR, "logStatusError", "%s: unknown value reference %u", fname, vr[k]);
             return HM_ERROR;
         }
-        if (v->type != type) {
+        /* FMI 2 accesses an enumeration as Integer */
+        if (v->type != type && !(comp->fmiVersion == 2 && v->type == VT_ENUM && type == VT_INT32)) {
             hm_log(comp, HM_ERROR, "logStatusError", "%s: variable %s (vr %u) is of type %s, not %s",
                    fname, v->name, vr[k], type_name(v->type), type_name(type));
             return HM_ERROR;
@@ -295,6 +332,12 @@ HmStatus hm_get(ModelInstance *comp, const char *fname, HmVarType type, const un
             if (v->kind == VK_TIME) {
                 double t = hm_time_at(comp, comp->nSteps);
                 memcpy(dst, &t, sizeof t);
+            } else if (v->type == VT_ENUM && comp->fmiVersion == 3) {
+                int32_t x;
+                int64_t y;
+                memcpy(&x, slot(comp, v, i), sizeof x);
+                y = x;
+                memcpy(dst, &y, sizeof y);
             } else if (type == VT_BOOL) {
                 bool b = *(bool *)slot(comp, v, i);
                 if (comp->fmiVersion == 2) {
@@ -356,6 +399,22 @@ static bool value_ok(ModelInstance *comp, const char *fname, const HmVar *v, siz
                    label, v->min, v->max, x);
             return false;
         }
+    } else if (v->type == VT_ENUM) {
+        int64_t x;
+        if (comp->fmiVersion == 3) {
+            memcpy(&x, src, sizeof x);
+        } else {
+            int32_t y;
+            memcpy(&y, src, sizeof y);
+            x = y;
+        }
+        if ((double)x < v->min || (double)x > v->max) {
+            label_of(v, i, label, sizeof label);
+            hm_log(comp, HM_ERROR, "logStatusError",
+                   "%s: %s must be an integer in [%g, %g] (an enumeration code), got %lld", fname, label, v->min,
+                   v->max, (long long)x);
+            return false;
+        }
     } else if (v->type == VT_INT32) {
         int32_t x;
         memcpy(&x, src, sizeof x);
@@ -400,6 +459,12 @@ HmStatus hm_set(ModelInstance *comp, const char *fname, HmVarType type, const un
                     b = c != 0;
                 }
                 *(bool *)slot(comp, v, i) = b;
+            } else if (v->type == VT_ENUM && comp->fmiVersion == 3) {
+                int64_t x;
+                int32_t y;
+                memcpy(&x, src, sizeof x);
+                y = (int32_t)x; /* range-checked above (the table's bounds are int32) */
+                memcpy(slot(comp, v, i), &y, sizeof y);
             } else {
                 memcpy(slot(comp, v, i), src, es);
             }
@@ -447,6 +512,8 @@ HmStatus hm_get_state(ModelInstance *comp, HmSnapshot **state) {
     s->state = comp->state;
     s->nSteps = comp->nSteps;
     s->t0 = comp->t0;
+    s->stopTimeDefined = comp->stopTimeDefined;
+    s->stopTime = comp->stopTime;
     s->dirty = comp->dirty;
     memcpy(&s->d, &comp->d, sizeof s->d);
     s->checksum = checksum(s);
@@ -472,6 +539,8 @@ HmStatus hm_set_state(ModelInstance *comp, const HmSnapshot *s) {
     comp->state = s->state;
     comp->nSteps = s->nSteps;
     comp->t0 = s->t0;
+    comp->stopTimeDefined = s->stopTimeDefined;
+    comp->stopTime = s->stopTime;
     comp->dirty = s->dirty;
     memcpy(&comp->d, &s->d, sizeof comp->d);
     return HM_OK;

@@ -6,7 +6,8 @@
  * fmi2Functions.c, fmi3Functions.c) implements the FMI 2.0 and FMI 3.0 co-simulation APIs on top:
  * a state mask per API function (an illegal call sequence is logged and refused), generic
  * get/set with range checks from the variable table, time t = t0 + n*dt from an integer step
- * count, and FMU-state copies (ModelData holds no pointers, so a state is a plain copy).
+ * count (a communication step of round-off size is a no-op; none passes a defined stop time, as
+ * FMI 2.0 section 2.1.6 requires), and FMU-state copies (ModelData holds no pointers, so a state is a plain copy).
  *
  * SPDX-License-Identifier: BSD-3-Clause
  */
@@ -19,6 +20,9 @@
 #include <stdint.h>
 
 #include "config.h"
+
+/* Relative tolerance on communication points and step sizes (they are sums of doubles). */
+#define HM_TIME_RTOL 1e-9
 
 /* Status codes: numerically equal to fmi2Status and fmi3Status. */
 typedef enum { HM_OK = 0, HM_WARNING = 1, HM_DISCARD = 2, HM_ERROR = 3, HM_FATAL = 4 } HmStatus;
@@ -36,8 +40,10 @@ typedef enum {
 
 #define ST_ANY (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_MODE | ST_TERMINATED | ST_ERROR)
 
-/* Variable types and kinds of the variable table. */
-typedef enum { VT_FLOAT64, VT_INT32, VT_BOOL } HmVarType;
+/* Variable types and kinds of the variable table. VT_ENUM (a mode code declared as an
+ * enumeration type in the model description) is stored as int32_t and accessed as FMI 2 Integer
+ * (fmi2Get/SetInteger) or FMI 3 Int64 (fmi3Get/SetInt64, as FMI 3.0 prescribes for enumerations). */
+typedef enum { VT_FLOAT64, VT_INT32, VT_BOOL, VT_ENUM } HmVarType;
 typedef enum {
     VK_TIME,      /* the independent variable (read only) */
     VK_PARAM,     /* fixed parameter: set before exitInitializationMode */
@@ -46,6 +52,11 @@ typedef enum {
 } HmVarKind;
 
 #define VF_ALLOW_INF 1u /* a Float64 parameter that may be +-inf (a bound switched off) */
+
+/* A bound (or count) switched off: |value| >= HM_NO_BOUND means +-inf. The model descriptions
+ * give such parameters the finite start value -HM_NO_BOUND or HM_NO_BOUND, because importers log
+ * or cannot parse infinite start values (libcosim's SSP parser); setting +-inf is accepted too. */
+#define HM_NO_BOUND 1e9
 
 typedef struct {
     unsigned vr;          /* value reference (FMI 2: first element of an array) */
@@ -71,6 +82,8 @@ typedef struct ModelInstance {
     void *env;               /* importer's environment pointer */
     void *callbacks;         /* FMI 2: copy of fmi2CallbackFunctions */
     double t0;               /* start time [s] */
+    bool stopTimeDefined;    /* the importer defined a stop time: doStep never passes it */
+    double stopTime;         /* stop time [s] (when stopTimeDefined) */
     int64_t nSteps;          /* fixed model steps done since t0 */
     bool dirty;              /* a value was set since the last computation */
     ModelData d;             /* everything else: parameters, inputs, outputs, states */
@@ -96,6 +109,8 @@ HmStatus model_step(ModelInstance *comp);
 /* --- services of the glue ------------------------------------------------------------------ */
 void hm_log(ModelInstance *comp, HmStatus status, const char *category, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));
+/* x, or +-inf where |x| >= HM_NO_BOUND (a bound switched off). */
+double hm_bound(double x);
 /* Time [s] of step n: t0 + n*dt. */
 double hm_time_at(const ModelInstance *comp, int64_t n);
 /* Checks that a function may be called in the current state; logs and refuses otherwise. */
@@ -104,9 +119,13 @@ bool hm_allowed(ModelInstance *comp, const char *fname, unsigned mask);
 ModelInstance *hm_instantiate(const char *instanceName, const char *token, int fmiVersion,
                               HmEmitFn emit, void *env, void *callbacks, bool loggingOn);
 void hm_free_instance(ModelInstance *comp);
-HmStatus hm_setup(ModelInstance *comp, double startTime);
+/* setupExperiment (FMI 2) / the experiment of enterInitializationMode (FMI 3). */
+HmStatus hm_setup(ModelInstance *comp, double startTime, bool stopTimeDefined, double stopTime);
 HmStatus hm_enter_init(ModelInstance *comp);
 HmStatus hm_exit_init(ModelInstance *comp);
+/* doStep from t over h: h must be within relative HM_TIME_RTOL of a positive multiple m of dt
+ * (m model steps are done); |h| < HM_TIME_RTOL*dt is the round-off remainder of a master's time
+ * sum and a no-op (OK, time unchanged); a step past a defined stopTime is refused. */
 HmStatus hm_do_step(ModelInstance *comp, double t, double h);
 HmStatus hm_terminate(ModelInstance *comp);
 HmStatus hm_reset(ModelInstance *comp);

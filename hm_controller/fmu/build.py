@@ -8,7 +8,8 @@ Reference-FMUs):
 * one folder per model with ``config.h``, ``model.c`` and ``modelDescription.xml`` (FMI 3.0).
   The FMI 2.0 model description is derived from it by :func:`fmi2_description` (arrays become
   scalar variables ``name[i]`` with value references ``vr + i - 1``), so the two versions cannot
-  drift apart.
+  drift apart. The build fills in ``version`` and ``fixedInternalStepSize``
+  (:func:`stamp_description`).
 
 Compilation: :func:`hm_controller.ccore.build.compile_c` (the project's flags, plus
 ``-D_POSIX_C_SOURCE=200809L -fvisibility=hidden`` for the FMUs and ``-DHMC_MAX_HORIZON`` = ``HMC_FMU_MAX_HORIZON`` of
@@ -33,7 +34,7 @@ from ..ccore.build import FMU_FLAGS, FMU_LIB_FLAGS, FMU_MAX_HORIZON, BuildError,
 from ..resources import core_dir, fmu_src_dir
 from ..validation import ParameterError
 
-__all__ = ["MODELS", "FMU_SRC", "BuildError", "fmi_headers_dir", "fmi2_description", "model_sources",
+__all__ = ["MODELS", "FMU_SRC", "BuildError", "fmi_headers_dir", "stamp_description", "fmi2_description", "model_sources",
            "compile_library", "build_fmu", "build_all", "default_build_dir", "ensure_built"]
 
 log = logging.getLogger(__name__)
@@ -132,13 +133,53 @@ def compile_library(sources, includes, output: Path, fmi_version: int, extra_fla
                      shared=not executable)
 
 
+# ---- build-time attributes of the FMI 3 model description --------------------------------------
+
+def stamp_description(fmi3_xml: str) -> str:
+    """The FMI 3 model description with the attributes that the build fills in.
+
+    * ``version``: the package version (``hm_controller.__version__``), so that an importer can
+      tell builds apart;
+    * ``fixedInternalStepSize`` of ``<CoSimulation>``: the start value of the parameter ``dt`` [s]
+      (the step the FMU takes; a communication step must be a multiple of the ``dt`` set).
+
+    The source files carry neither attribute (one place for each value).
+    """
+    import hm_controller
+    root = ET.fromstring(fmi3_xml)
+    name, cs = root.get("modelName"), root.find("CoSimulation")
+    if cs is None:
+        raise BuildError(f"{name}: the model description has no <CoSimulation> element")
+    for key, el in (("version", root), ("fixedInternalStepSize", cs)):
+        if el.get(key) is not None:
+            raise BuildError(f"{name}: the source description must not set {key} (the build fills it in)")
+    dt = next((v.get("start") for v in root.find("ModelVariables") if v.get("name") == "dt"), None)
+    if dt is None:
+        raise BuildError(f"{name}: no parameter dt with a start value")
+    out = fmi3_xml.replace('fmiVersion="3.0"', f'fmiVersion="3.0"\n  version="{hm_controller.__version__}"', 1)
+    return out.replace("<CoSimulation", f'<CoSimulation\n    fixedInternalStepSize="{float(dt)!r}"', 1)
+
+
 # ---- FMI 3 -> FMI 2 model description ----------------------------------------------------------
 
-_TYPE2 = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
+# FMI 3 enumerations become FMI 2 Integers with the items' range: libcosim (the FMI Library) ignores
+# FMI 2 Enumeration variables ("variable type not supported"), so that an SSP could not set them.
+_TYPE2 = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "Enumeration": "Integer"}
 _TYPE_ATTRS2 = {"Real": ("declaredType", "quantity", "unit", "displayUnit", "relativeQuantity", "min",
                          "max", "nominal", "unbounded", "start"),
                 "Integer": ("declaredType", "quantity", "min", "max", "start"),
                 "Boolean": ("declaredType", "start")}
+
+
+def _enumeration_ranges(root3: ET.Element) -> dict:
+    """``(min, max)`` of the item values of each FMI 3 ``<EnumerationType>``, by name."""
+    out = {}
+    for t in root3.findall("TypeDefinitions/EnumerationType"):
+        values = [int(item.get("value")) for item in t.findall("Item")]
+        if not values:
+            raise BuildError(f"enumeration type {t.get('name')} has no items")
+        out[t.get("name")] = (min(values), max(values))
+    return out
 
 
 def _expand(fmi3_root: ET.Element):
@@ -165,7 +206,8 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
     """Derive the FMI 2.0 co-simulation model description from an FMI 3.0 one.
 
     Arrays (one ``<Dimension start="n"/>``) become scalars ``name[1] .. name[n]`` with value
-    references ``vr .. vr + n - 1``; ``instantiationToken`` becomes the ``guid``; the
+    references ``vr .. vr + n - 1``; ``instantiationToken`` becomes the ``guid``; enumeration types
+    become Integers with the range of their items (libcosim ignores FMI 2 enumerations); the
     ``ModelStructure`` is re-indexed.
 
     Parameters
@@ -180,7 +222,7 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
         raise BuildError("the model description must be FMI 3.0")
     root2 = ET.Element("fmiModelDescription")
     root2.set("fmiVersion", "2.0")
-    for key in ("modelName", "description", "author", "license", "generationTool"):
+    for key in ("modelName", "description", "author", "version", "license", "generationTool"):
         if root3.get(key) is not None:
             root2.set(key, root3.get(key))
     root2.set("guid", root3.get("instantiationToken"))
@@ -201,6 +243,7 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
         el = root3.find(tag)
         if el is not None:
             root2.append(el)
+    enum_ranges = _enumeration_ranges(root3)
     mv = ET.SubElement(root2, "ModelVariables")
     scalars = _expand(root3)
     index_of_vr = {}
@@ -222,6 +265,10 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
         te = ET.SubElement(sv, t2)
         for key in _TYPE_ATTRS2[t2]:
             val = var.get(key)
+            if var.tag == "Enumeration" and key in ("declaredType", "min", "max"):
+                if key == "declaredType":
+                    continue  # an Integer: the range of the items instead of the type
+                val = val if val is not None else str(enum_ranges[var.get("declaredType")][key == "max"])
             if val is None:
                 continue
             if key == "start" and i is not None:
@@ -301,7 +348,7 @@ def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extr
         rel_c = [s.name for s in src_files]
         if len(set(rel_c)) != len(rel_c):
             raise BuildError(f"{name}: two source files share a name: {rel_c}")
-        xml3 = ms.description.read_text(encoding="utf-8")
+        xml3 = stamp_description(ms.description.read_text(encoding="utf-8"))
         xml = xml3 if fmi_version == 3 else fmi2_description(xml3, rel_c)
         fmu = dest / f"{name}.fmu"
         part = dest / f".{name}.fmu.{os.getpid()}.part"
