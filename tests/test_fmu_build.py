@@ -18,17 +18,9 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from hm_controller.fmu.build import MAX_HORIZON, MODELS, ensure_built, fmi2_description, FMU_SRC
+from hm_controller.fmu.build import MAX_HORIZON, MODELS, fmi2_description, FMU_SRC
 from hm_controller.fmu.fmi import Slave
 
-VERSIONS = (2, 3)
-CASES = [(m, v) for v in VERSIONS for m in MODELS]
-
-
-@pytest.fixture(scope="module", params=CASES, ids=[f"{m}-fmi{v}" for m, v in CASES])
-def fmu(request):
-    name, version = request.param
-    return name, version, ensure_built(name, version)
 
 
 def test_fmpy_validate_reports_no_problem(fmu):

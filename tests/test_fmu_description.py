@@ -19,11 +19,10 @@ import numpy as np
 import pytest
 
 from hm_controller.ccore.params import FMU_NO_BOUND, fmu_bound
-from hm_controller.fmu.build import FMU_SRC, MODELS, ensure_built
+from hm_controller.fmu.build import FMU_SRC, ensure_built
 from hm_controller.fmu.fmi import Slave
 
 VERSIONS = (2, 3)
-CASES = [(m, v) for v in VERSIONS for m in MODELS]
 
 
 def description(path) -> ET.Element:
@@ -36,12 +35,6 @@ def variables(root):
     if root.get("fmiVersion") == "2.0":
         return [(sv.get("name"), sv[0]) for sv in root.find("ModelVariables")]
     return [(v.get("name"), v) for v in root.find("ModelVariables")]
-
-
-@pytest.fixture(scope="module", params=CASES, ids=[f"{m}-fmi{v}" for m, v in CASES])
-def fmu(request):
-    name, version = request.param
-    return name, version, ensure_built(name, version)
 
 
 def test_no_start_value_is_infinite(fmu):

@@ -22,11 +22,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from hm_controller.fmu.build import MODELS, ensure_built
+from hm_controller.fmu.build import ensure_built
 from hm_controller.fmu.fmi import Slave
 
 VERSIONS = (2, 3)
-CASES = [(m, v) for v in VERSIONS for m in MODELS]
 
 
 def _base(name: str) -> str:
@@ -88,12 +87,6 @@ def perturbed(value, lo, hi):
 
 def read_all(s, names):
     return {n: np.array(s.get(n), dtype=float) for n in names}
-
-
-@pytest.fixture(scope="module", params=CASES, ids=[f"{m}-fmi{v}" for m, v in CASES])
-def fmu(request):
-    name, version = request.param
-    return name, version, ensure_built(name, version)
 
 
 def test_every_unknown_declares_its_dependencies(fmu):
