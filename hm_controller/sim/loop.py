@@ -162,6 +162,13 @@ class SimResult:
         return slice(1 + self.n_cav, 1 + self.n_cav + self.n_upstream)
 
     @property
+    def gap_equilibrium(self) -> np.ndarray:
+        """Gaps the CAVs settle at [m] (``meta["gap_equilibrium"]`` when the run computed it for
+        a true driver apart from the belief, else the initial gaps): what Θ and the gap
+        deviations are measured from (docs/conventions.md, section 7.1)."""
+        return np.asarray(self.meta.get("gap_equilibrium", self.initial_gaps[:self.n_cav]), dtype=float)
+
+    @property
     def kinds(self) -> list:
         """Kind of each vehicle: ``leader``, ``cav``, ``idm``."""
         return ["leader"] + ["cav"] * self.n_cav + ["idm"] * self.n_upstream

@@ -166,7 +166,7 @@ def summarize(res, *, window=None, gap_safe: float = 2.0, hard_brake: float = -3
     w = np.ones(res.t.size, bool) if window is None else np.asarray(window, bool)
     cav = res.cav
     if gaps_eq is None:
-        gaps_eq = res.meta.get("gap_equilibrium", res.initial_gaps[:n])
+        gaps_eq = res.gap_equilibrium
     eq = np.asarray(gaps_eq, dtype=float)
     if eq.shape != (n,) or not np.all(np.isfinite(eq)):
         raise ParameterError(f"gaps_eq must be {n} finite gaps [m], got {gaps_eq!r}")

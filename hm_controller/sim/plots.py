@@ -101,7 +101,7 @@ def fig_gaps_alpha(ev) -> bytes:
     for ax, a in zip(axes, alphas):
         p = ev.case2[a]
         r = p.result
-        _cav_lines(ax, r.t, r.gap[:, r.cav] - r.initial_gaps[:r.n_cav], r.n_cav)
+        _cav_lines(ax, r.t, r.gap[:, r.cav] - r.gap_equilibrium, r.n_cav)
         ax.set_title(f"α_h = {a:g}  (Θ_max = {np.max(p.theta):.2f})")
         ax.set_xlabel("time [s]")
     axes[0].set_ylabel("gap − equilibrium [m]")

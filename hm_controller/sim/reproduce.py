@@ -142,7 +142,7 @@ def case2_point(preset: Preset, alpha_h: float) -> Case2Point:
                           np.full(n, np.nan))
     w = eval_window(res.t, res.t[-1], c.eval_periods * c.period)
     gw = res.gap[w, res.cav]
-    return Case2Point(alpha_h, res, theta_pairs(gw, res.initial_gaps[:n]) if n >= 2 else np.zeros(0),
+    return Case2Point(alpha_h, res, theta_pairs(gw, res.gap_equilibrium) if n >= 2 else np.zeros(0),
                       accel_range(res.a[w, :n + 1]), gw.max(axis=0) - gw.min(axis=0))
 
 
