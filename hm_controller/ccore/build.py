@@ -5,7 +5,9 @@ Everything that compiles C goes through :func:`compile_c`: the ctypes library of
 valgrind harnesses (:mod:`hm_controller.fmu.checks`, :func:`build_core_program`) and the
 benchmarks. The flags are the project's C standard, :data:`CFLAGS`
 (``-std=c99 -Wall -Wextra -Werror -O2 -fPIC``); the FMUs' sources add :data:`FMU_FLAGS` and their
-shared libraries :data:`FMU_LIB_FLAGS`.
+shared libraries :data:`FMU_LIB_FLAGS`. The host compiler is ``$CC`` or gcc; a ``target`` triple
+cross-compiles with ``zig cc`` (PyPI ``ziglang``, :func:`zig_command`) for the FMUs' other
+platforms (:data:`hm_controller.fmu.build.PLATFORMS`).
 
 The limits are defined once, in ``fmu_src/core/hmc_core.h``, and parsed from there
 (:func:`header_macros`): :data:`MAX_HORIZON` (``HMC_MAX_HORIZON``, the ctypes library) and
@@ -20,11 +22,13 @@ Where the sources are: :func:`hm_controller.resources.core_dir` and
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import logging
 import os
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 from functools import lru_cache
 from pathlib import Path
@@ -32,7 +36,7 @@ from pathlib import Path
 from ..resources import core_dir
 
 __all__ = ["BuildError", "CFLAGS", "FMU_FLAGS", "FMU_LIB_FLAGS", "SANITIZE_FLAGS", "CORE_SOURCES", "CORE_HEADERS", "MAX_HORIZON",
-           "FMU_MAX_HORIZON", "header_macros", "horizon_define", "compiler", "compile_c", "cache_dir",
+           "FMU_MAX_HORIZON", "header_macros", "horizon_define", "compiler", "zig_command", "compile_c", "cache_dir",
            "build_core_library", "build_core_program"]
 
 log = logging.getLogger(__name__)
@@ -114,7 +118,27 @@ def compiler() -> str:
     return path
 
 
-def compile_c(sources, output: Path, *, includes=(), flags=(), shared: bool = True, libs=("m",)) -> Path:
+def zig_command(target: str) -> list:
+    """The ``zig cc -target <target>`` command of a cross build (PyPI package ``ziglang``).
+
+    Parameters
+    ----------
+    target : str
+        Zig target triple, e.g. ``x86_64-linux-gnu.2.17`` (glibc 2.17), ``x86_64-windows-gnu``,
+        ``aarch64-macos``.
+
+    Raises
+    ------
+    BuildError
+        If ``ziglang`` is not installed.
+    """
+    if importlib.util.find_spec("ziglang") is None:
+        raise BuildError(f"cross compilation for {target} needs zig: pip install ziglang")
+    return [sys.executable, "-m", "ziglang", "cc", "-target", target]
+
+
+def compile_c(sources, output: Path, *, includes=(), flags=(), shared: bool = True, libs=("m",),
+              target: str | None = None) -> Path:
     """Compile ``sources`` with :data:`CFLAGS` into a shared library (or an executable).
 
     Parameters
@@ -131,6 +155,9 @@ def compile_c(sources, output: Path, *, includes=(), flags=(), shared: bool = Tr
         Link with ``-shared`` (else an executable).
     libs : iterable of str
         Libraries to link (``-l``), after the sources.
+    target : str or None
+        None: the host compiler (:func:`compiler`). Else a zig target triple (:func:`zig_command`):
+        the same flags, without ``-fPIC`` for Windows (PE code is position independent).
 
     Raises
     ------
@@ -138,7 +165,11 @@ def compile_c(sources, output: Path, *, includes=(), flags=(), shared: bool = Tr
         If there is no compiler or the compilation fails.
     """
     output = Path(output)
-    cmd = [compiler(), *CFLAGS, *flags, *(["-shared"] if shared else [])]
+    if target is None:
+        cmd = [compiler(), *CFLAGS]
+    else:
+        cmd = [*zig_command(target), *(f for f in CFLAGS if not (f == "-fPIC" and "windows" in target))]
+    cmd += [*flags, *(["-shared"] if shared else [])]
     cmd += [f"-I{p}" for p in includes] + [str(s) for s in sources]
     cmd += ["-o", str(output)] + [f"-l{lib}" for lib in libs]
     output.parent.mkdir(parents=True, exist_ok=True)
