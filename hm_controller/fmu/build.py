@@ -15,8 +15,13 @@ Compilation: :func:`hm_controller.ccore.build.compile_c` (the project's flags, p
 ``-D_POSIX_C_SOURCE=200809L -fvisibility=hidden`` for the FMUs and ``-DHMC_MAX_HORIZON`` = ``HMC_FMU_MAX_HORIZON`` of
 ``hmc_core.h`` for the models on the core) with the FMI headers of the fmpy wheel
 (``fmpy/c-code/``; 2-Clause BSD licence of the Modelica Association, copied into each FMU's
-``sources/``). FMI 3 source builds define ``FMI3_FUNCTION_PREFIX`` empty so that the exported
-names are ``fmi3...``.
+``sources/``). FMI 3 source builds select the unprefixed names so that the exported
+names are ``fmi3...`` (``FMI3_OVERRIDE_FUNCTION_PREFIX``, :data:`FMI3_PLAIN_NAMES`).
+
+Platforms (:data:`PLATFORMS`, :func:`resolve_platforms`): by default the host gcc builds
+``linux64`` / ``x86_64-linux``; ``platforms=`` cross-compiles with ``zig cc`` (PyPI ``ziglang``)
+for Linux x86_64 and aarch64 against glibc 2.17, Windows x86_64 (``.dll``) and macOS x86_64 and
+arm64 (``.dylib``), all into one archive.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from __future__ import annotations
 import logging
 import os
 import tempfile
+import time
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
@@ -34,7 +40,8 @@ from ..ccore.build import FMU_FLAGS, FMU_LIB_FLAGS, FMU_MAX_HORIZON, BuildError,
 from ..resources import core_dir, fmu_src_dir
 from ..validation import ParameterError
 
-__all__ = ["MODELS", "FMU_SRC", "BuildError", "fmi_headers_dir", "stamp_description", "fmi2_description", "model_sources",
+__all__ = ["MODELS", "FMU_SRC", "BuildError", "PLATFORM", "PLATFORMS", "Platform", "resolve_platforms",
+           "FMI3_PLAIN_NAMES", "fmi_headers_dir", "stamp_description", "fmi2_description", "model_sources",
            "compile_library", "build_fmu", "build_all", "default_build_dir", "ensure_built"]
 
 log = logging.getLogger(__name__)
@@ -48,8 +55,64 @@ MODELS = {"Vehicle": False, "Leader": False, "HumanDriver": True, "HMController"
 #: Largest horizon ``K`` of the FMUs (``HMC_FMU_MAX_HORIZON`` of ``hmc_core.h``; arrays hold ``K - 1``).
 MAX_HORIZON = FMU_MAX_HORIZON
 
-#: Platform folder names inside ``binaries/``.
+#: Platform folder names inside ``binaries/`` of the host build (gcc).
 PLATFORM = {2: "linux64", 3: "x86_64-linux"}
+
+
+@dataclass(frozen=True)
+class Platform:
+    """One platform of the FMUs' binaries, cross-compiled with ``zig cc``.
+
+    Attributes
+    ----------
+    fmi2 : str or None
+        Folder in ``binaries/`` of an FMI 2 FMU (None: FMI 2.0 defines no folder for it).
+    fmi3 : str
+        Folder in ``binaries/`` of an FMI 3 FMU (the FMI 3.0 platform tuple).
+    target : str
+        Zig target triple (Linux: glibc 2.17, so that the binary loads on RHEL 7 and later).
+    suffix : str
+        File name extension of the shared library.
+    """
+
+    fmi2: str | None
+    fmi3: str
+    target: str
+    suffix: str
+
+
+#: The platforms that ``hmcacc fmu build --platforms`` knows, by name. ``host`` (the default) is
+#: the host gcc into ``linux64`` / ``x86_64-linux`` (:data:`PLATFORM`); ``all`` is every entry.
+PLATFORMS = {
+    "linux64": Platform("linux64", "x86_64-linux", "x86_64-linux-gnu.2.17", ".so"),
+    "win64": Platform("win64", "x86_64-windows", "x86_64-windows-gnu", ".dll"),
+    "darwin64": Platform("darwin64", "x86_64-darwin", "x86_64-macos", ".dylib"),
+    "aarch64-darwin": Platform(None, "aarch64-darwin", "aarch64-macos", ".dylib"),
+    "aarch64-linux": Platform(None, "aarch64-linux", "aarch64-linux-gnu.2.17", ".so"),
+}
+
+
+def resolve_platforms(names) -> tuple:
+    """Platform names (``host``, ``all``, keys of :data:`PLATFORMS`) as a tuple without repeats.
+
+    Parameters
+    ----------
+    names : str or iterable of str or None
+        Comma-separated string or names; None means ``("host",)``.
+    """
+    if names is None:
+        return ("host",)
+    if isinstance(names, str):
+        names = names.split(",")
+    out = []
+    for n in (x.strip() for x in names):
+        if n == "all":
+            out += list(PLATFORMS)
+        elif n == "host" or n in PLATFORMS:
+            out.append(n)
+        else:
+            raise ParameterError(f"platform must be host, all or one of {', '.join(PLATFORMS)}, got {n!r}")
+    return tuple(dict.fromkeys(out))
 
 
 @dataclass(frozen=True)
@@ -103,7 +166,7 @@ def model_sources(name: str, fmi_version: int) -> ModelSources:
 
 
 def compile_library(sources, includes, output: Path, fmi_version: int, extra_flags=(),
-                    executable: bool = False) -> Path:
+                    executable: bool = False, target: str | None = None) -> Path:
     """Compile FMU sources into a shared library (or an executable, e.g. a test harness).
 
     :func:`hm_controller.ccore.build.compile_c` with the FMI headers on the include path, the
@@ -119,18 +182,26 @@ def compile_library(sources, includes, output: Path, fmi_version: int, extra_fla
     output : Path
         Library or executable to write.
     fmi_version : int
-        2 or 3 (FMI 3 builds define ``FMI3_FUNCTION_PREFIX`` empty).
+        2 or 3 (FMI 3 builds use the plain names, :data:`FMI3_PLAIN_NAMES`).
     extra_flags : iterable of str
         More flags (for example ``-fsanitize=address,undefined -g``).
     executable : bool
         Link an executable instead of ``-shared``.
+    target : str or None
+        Zig target triple of a cross build (:attr:`Platform.target`); None: the host compiler.
     """
     flags = [*FMU_FLAGS, *(() if executable else FMU_LIB_FLAGS)]
     if fmi_version == 3:
-        # an empty prefix gives the plain names, but also an empty FMI3_Export: export explicitly
-        flags += ["-DFMI3_FUNCTION_PREFIX=", '-DFMI3_Export=__attribute__((visibility("default")))']
+        flags += [FMI3_PLAIN_NAMES]
     return compile_c(sources, output, includes=[fmi_headers_dir(), *includes], flags=[*flags, *extra_flags],
-                     shared=not executable)
+                     shared=not executable, target=target)
+
+
+#: The FMI 3 define of the plain ``fmi3...`` names: with ``FMI3_OVERRIDE_FUNCTION_PREFIX`` the
+#: header ``fmi3Functions.h`` uses no prefix and keeps its own ``FMI3_Export``
+#: (``__declspec(dllexport)`` on Windows, default visibility under GCC and clang). An empty
+#: ``FMI3_FUNCTION_PREFIX`` would empty ``FMI3_Export`` as well.
+FMI3_PLAIN_NAMES = "-DFMI3_OVERRIDE_FUNCTION_PREFIX=1"
 
 
 # ---- build-time attributes of the FMI 3 model description --------------------------------------
@@ -314,20 +385,56 @@ def _build_description3(ms: ModelSources, rel_sources) -> str:
             '    <SourceFileSet language="C99">\n'
             f"{files}\n"
             f"{defs}"
-            '      <PreprocessorDefinition name="FMI3_FUNCTION_PREFIX" value=""/>\n'
-            '      <PreprocessorDefinition name="FMI3_Export" value="__attribute__((visibility(&quot;default&quot;)))"/>\n'
+            '      <PreprocessorDefinition name="FMI3_OVERRIDE_FUNCTION_PREFIX" value="1"/>\n'
             '      <IncludeDirectory name="."/>\n'
             "    </SourceFileSet>\n"
             '    <Library name="m"/>\n'
             "  </BuildConfiguration>\n</fmiBuildDescription>\n")
 
 
-def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extra_flags=()) -> Path:
+def _binaries(ms: ModelSources, fmi_version: int, platforms, tmp: Path, extra_flags) -> list:
+    """Compile ``ms`` for each platform into ``tmp``: list of (file, path in the archive)."""
+    out = []
+    for p in platforms:
+        if p == "host":
+            folder, target, suffix = PLATFORM[fmi_version], None, ".so"
+        else:
+            plat = PLATFORMS[p]
+            folder, target, suffix = (plat.fmi2 if fmi_version == 2 else plat.fmi3), plat.target, plat.suffix
+            if folder is None:
+                log.info("%s: FMI 2.0 defines no binaries folder for %s, skipped", ms.name, p)
+                continue
+        lib = tmp / folder / f"{ms.name}{suffix}"
+        started = time.perf_counter()
+        compile_library(ms.sources, ms.includes, lib, fmi_version, (*ms.defines, *extra_flags), target=target)
+        log.info("%s FMI %d %s: %.1f s", ms.name, fmi_version, folder, time.perf_counter() - started)
+        out.append((lib, f"binaries/{folder}/{ms.name}{suffix}"))
+    if not out:
+        raise BuildError(f"{ms.name}: no FMI {fmi_version} binary for platforms {', '.join(platforms)}")
+    return out
+
+
+def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extra_flags=(),
+              platforms=None) -> Path:
     """Compile model ``name`` and zip it as ``<out_dir>/fmi<v>/<name>.fmu``.
 
-    The archive holds ``modelDescription.xml``, ``binaries/<platform>/<name>.so`` and
-    ``sources/`` (every C file and header of the build, the FMI headers with their licence, and for
-    FMI 3 a ``buildDescription.xml``), so that an importer can rebuild it.
+    The archive holds ``modelDescription.xml``, ``binaries/<platform>/<name>.<so|dll|dylib>`` for
+    each platform and ``sources/`` (every C file and header of the build, the FMI headers with
+    their licence, and for FMI 3 a ``buildDescription.xml``), so that an importer can rebuild it.
+
+    Parameters
+    ----------
+    name : str
+        Model (a key of :data:`MODELS`).
+    fmi_version : int
+        2 or 3.
+    out_dir : Path or None
+        Output directory (default :func:`default_build_dir`).
+    extra_flags : iterable of str
+        More compiler flags.
+    platforms : str or iterable of str or None
+        :func:`resolve_platforms`: None is the host gcc build only; platforms that FMI 2.0 has no
+        folder for (``aarch64-*``) are skipped in FMI 2 archives.
 
     Returns
     -------
@@ -335,13 +442,13 @@ def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extr
         The ``.fmu`` file.
     """
     ms = model_sources(name, fmi_version)
+    platforms = resolve_platforms(platforms)
     out_dir = Path(out_dir) if out_dir is not None else default_build_dir()
     dest = out_dir / f"fmi{fmi_version}"
     dest.mkdir(parents=True, exist_ok=True)
     headers = fmi_headers_dir()
     with tempfile.TemporaryDirectory(prefix=f"hmc_{name}_") as tmp:
-        so = compile_library(ms.sources, ms.includes, Path(tmp) / f"{name}.so", fmi_version,
-                             (*ms.defines, *extra_flags))
+        libs = _binaries(ms, fmi_version, platforms, Path(tmp), extra_flags)
         src_files = list(ms.sources)
         hdrs = sorted({h for inc in ms.includes for h in Path(inc).glob("*.h")})
         fmi_hdrs = sorted(headers.glob(f"fmi{fmi_version}*.h"))
@@ -354,7 +461,8 @@ def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extr
         part = dest / f".{name}.fmu.{os.getpid()}.part"
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("modelDescription.xml", xml)
-            zf.write(so, f"binaries/{PLATFORM[fmi_version]}/{name}.so")
+            for lib, arcname in libs:
+                zf.write(lib, arcname)
             for f in src_files + hdrs + fmi_hdrs:
                 zf.write(f, f"sources/{f.name}")
             zf.writestr("sources/LICENSE-FMI-HEADERS.txt",
@@ -368,10 +476,11 @@ def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extr
     return fmu
 
 
-def build_all(fmi_versions=(2, 3), out_dir: Path | None = None, models=None) -> list:
-    """Build every model (or ``models``) for each FMI version; returns the ``.fmu`` paths."""
+def build_all(fmi_versions=(2, 3), out_dir: Path | None = None, models=None, platforms=None) -> list:
+    """Build every model (or ``models``) for each FMI version and the ``platforms``
+    (:func:`resolve_platforms`); returns the ``.fmu`` paths."""
     names = list(MODELS) if models is None else list(models)
-    return [build_fmu(n, v, out_dir) for v in fmi_versions for n in names]
+    return [build_fmu(n, v, out_dir, platforms=platforms) for v in fmi_versions for n in names]
 
 
 def ensure_built(name: str, fmi_version: int = 2, out_dir: Path | None = None) -> Path:

@@ -1,7 +1,9 @@
 """Subcommands ``hmcacc fmu build`` and ``hmcacc cosim``.
 
-``hmcacc fmu build [--fmi 2|3] [--out DIR]`` compiles the four FMUs from ``fmu_src/`` (both FMI
-versions by default) into ``DIR/fmi2/*.fmu`` and ``DIR/fmi3/*.fmu`` (default ``build/fmu``).
+``hmcacc fmu build [--fmi 2|3] [--out DIR] [--platforms host|all|linux64,win64,...]`` compiles the
+four FMUs from ``fmu_src/`` (both FMI versions by default) into ``DIR/fmi2/*.fmu`` and
+``DIR/fmi3/*.fmu`` (default ``build/fmu``); the binaries of every platform go into one archive
+(:data:`.build.PLATFORMS`; default the host gcc build only).
 
 ``hmcacc cosim`` is an alias of ``hmcacc simulate --engine fmu``: the same parser and command,
 with the FMU engine (:class:`.master.FmuEngine`) as default.
@@ -38,6 +40,10 @@ def add_parser(subparsers) -> None:
     b.add_argument("--out", default=None, help="output directory (default build/fmu)")
     b.add_argument("--model", action="append", default=None,
                    help="build only this model (repeatable): Vehicle, Leader, HumanDriver, HMController")
+    b.add_argument("--platforms", default=None,
+                   help="comma-separated binaries to build: host (default, gcc), all, or of "
+                        "linux64, win64, darwin64, aarch64-linux, aarch64-darwin (zig cc, PyPI ziglang; "
+                        "Linux against glibc 2.17)")
     b.set_defaults(func=cmd_fmu_build)
 
     parent = _simulate_parser()
@@ -51,12 +57,13 @@ def add_parser(subparsers) -> None:
 
 def cmd_fmu_build(args) -> int:
     """``hmcacc fmu build``."""
-    from .build import MODELS, build_all
+    from .build import MODELS, build_all, resolve_platforms
     from ..validation import ParameterError
     for m in args.model or ():
         if m not in MODELS:
             raise ParameterError(f"--model must be one of {', '.join(MODELS)}, got {m!r}")
+    platforms = resolve_platforms(args.platforms)
     versions = (2, 3) if args.fmi is None else (args.fmi,)
-    for path in build_all(versions, Path(args.out) if args.out else None, args.model):
+    for path in build_all(versions, Path(args.out) if args.out else None, args.model, platforms):
         sys.stdout.write(f"{path}\n")
     return 0
