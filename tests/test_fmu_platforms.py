@@ -6,15 +6,23 @@ newer than 2.17; the Windows DLL's export table and the Mach-O external symbols 
 FMI entry points that the FMI headers declare. The zig-built x86_64 Linux binary loads in fmpy and
 gives the same trajectories as the host gcc build (two compilers, one source).
 
+Where Wine is installed (Debian ``wine64``), the C platoon co-simulation
+``fmu_src/common/harness/cosim_main.c``, built for Windows, runs the four win64 DLLs and must
+print the speeds of the same program built with gcc on the linux64 binaries.
+
 The PE and Mach-O readers are minimal on purpose (export directory, ``LC_SYMTAB``): GNU binutils
 here cannot read Mach-O, and zig ships no ``nm``.
 """
 
 from __future__ import annotations
 
+import os
 import re
+import shutil
 import struct
+import subprocess
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,7 +31,9 @@ pytest.importorskip("ziglang", reason="cross builds need zig (pip install ziglan
 
 from fmpy import simulate_fmu  # noqa: E402
 
-from hm_controller.fmu.build import PLATFORMS, build_fmu, fmi_headers_dir  # noqa: E402
+from fmpy import read_model_description  # noqa: E402
+
+from hm_controller.fmu.build import FMU_SRC, PLATFORMS, build_fmu, compile_library, fmi_headers_dir  # noqa: E402
 
 MODELS = ("HMController", "Vehicle")
 GLIBC_MAX = (2, 17)
@@ -168,3 +178,51 @@ def test_zig_linux_binary_runs_in_fmpy_like_the_gcc_one(archives, name, version)
         np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12, err_msg=col)
         moving += col != "time" and np.ptp(a) > 0
     assert moving >= 1  # the comparison covers a trajectory that moves
+
+
+#: ``dlfcn.h`` for a Windows build of ``cosim_main.c``: its three calls on the Win32 loader.
+DLFCN_SHIM = """#include <stdint.h>
+#include <windows.h>
+#define RTLD_NOW 0
+#define RTLD_LOCAL 0
+static void *dlopen(const char *file, int mode) { (void)mode; return (void *)LoadLibraryA(file); }
+static void *dlsym(void *lib, const char *name) { return (void *)(uintptr_t)GetProcAddress((HMODULE)lib, name); }
+static int dlclose(void *lib) { return FreeLibrary((HMODULE)lib) ? 0 : -1; }
+static const char *dlerror(void) { return "LoadLibrary failed"; }
+"""
+
+
+def _wine():
+    return shutil.which("wine64") or shutil.which("wine") or (
+        "/usr/lib/wine/wine64" if os.access("/usr/lib/wine/wine64", os.X_OK) else None)
+
+
+def _speeds(stdout: str) -> list:
+    m = re.search(r"last speeds ([-\d.]+) ([-\d.]+) ([-\d.]+), failures 0", stdout)
+    assert m, stdout
+    return [float(x) for x in m.groups()]
+
+
+@pytest.mark.skipif(_wine() is None, reason="Wine is not installed (Debian wine64)")
+def test_win64_dlls_run_a_platoon_under_wine_like_the_linux_binaries(tmp_path):
+    harness = [FMU_SRC / "common" / "harness" / "cosim_main.c"]
+    (tmp_path / "shim").mkdir()
+    (tmp_path / "shim" / "dlfcn.h").write_text(DLFCN_SHIM, encoding="utf-8")
+    exe_win = compile_library(harness, [tmp_path / "shim"], tmp_path / "cosim_main.exe", 2, executable=True,
+                              target=PLATFORMS["win64"].target)
+    exe_linux = compile_library(harness, [], tmp_path / "cosim_main", 2, ("-ldl",), executable=True)
+    args_win, args_linux = [], []
+    for name in ("Leader", "Vehicle", "HumanDriver", "HMController"):
+        fmu = build_fmu(name, 2, tmp_path / "fmu", platforms="host,win64")
+        zipfile.ZipFile(fmu).extractall(tmp_path / name)
+        guid = read_model_description(str(fmu)).guid
+        args_win += ["Z:" + str(tmp_path / name / "binaries" / "win64" / f"{name}.dll").replace("/", "\\"), guid]
+        args_linux += [str(tmp_path / name / "binaries" / "linux64" / f"{name}.so"), guid]
+    env = {**os.environ, "WINEDEBUG": "-all", "WINEPREFIX": str(tmp_path / "wineprefix")}
+    win = subprocess.run([_wine(), str(exe_win), "100", *args_win], capture_output=True, text=True, env=env,
+                         timeout=300)
+    linux = subprocess.run([str(exe_linux), "100", *args_linux], capture_output=True, text=True, timeout=300)
+    assert linux.returncode == 0, linux.stderr
+    assert win.returncode == 0, win.stdout + win.stderr
+    # cosim_main prints 6 decimals [m/s]: the two builds agree to that resolution
+    np.testing.assert_allclose(_speeds(win.stdout), _speeds(linux.stdout), rtol=0, atol=1.5e-6)
