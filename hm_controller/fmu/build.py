@@ -42,7 +42,7 @@ from ..validation import ParameterError
 
 __all__ = ["MODELS", "FMU_SRC", "BuildError", "PLATFORM", "PLATFORMS", "Platform", "resolve_platforms",
            "FMI3_PLAIN_NAMES", "fmi_headers_dir", "stamp_description", "fmi2_description", "model_sources",
-           "compile_library", "build_fmu", "build_all", "default_build_dir", "ensure_built"]
+           "compile_library", "build_fmu", "build_all", "default_build_dir", "ensure_built", "EXAMPLES"]
 
 log = logging.getLogger(__name__)
 
@@ -51,6 +51,11 @@ FMU_SRC = fmu_src_dir()
 
 #: The models, and whether each needs the C core (``fmu_src/core``).
 MODELS = {"Vehicle": False, "Leader": False, "HumanDriver": True, "HMController": True}
+
+#: Example models in ``fmu_src/examples/`` (not part of the platoon): a user's own FMUs that the
+#: FMU engine drives through a variable map (:mod:`hm_controller.fmu.foreign`), with the name of
+#: each one's step parameter (the FMU's fixed internal step).
+EXAMPLES = {"NonlinearVehicle": "step_size"}
 
 #: Largest horizon ``K`` of the FMUs (``HMC_FMU_MAX_HORIZON`` of ``hmc_core.h``; arrays hold ``K - 1``).
 MAX_HORIZON = FMU_MAX_HORIZON
@@ -124,6 +129,7 @@ class ModelSources:
     includes: tuple
     description: Path
     defines: tuple = ()
+    step_parameter: str = "dt"
 
 
 def fmi_headers_dir() -> Path:
@@ -146,12 +152,17 @@ def default_build_dir() -> Path:
 
 
 def model_sources(name: str, fmi_version: int) -> ModelSources:
-    """C sources and includes of model ``name`` for FMI ``fmi_version`` (2 or 3)."""
-    if name not in MODELS:
-        raise ParameterError(f"model must be one of {', '.join(MODELS)}, got {name!r}")
+    """C sources and includes of model ``name`` (a key of :data:`MODELS` or :data:`EXAMPLES`)
+    for FMI ``fmi_version`` (2 or 3)."""
+    if name not in MODELS and name not in EXAMPLES:
+        raise ParameterError(f"model must be one of {', '.join([*MODELS, *EXAMPLES])}, got {name!r}")
     if fmi_version not in (2, 3):
         raise ParameterError(f"fmi version must be 2 or 3, got {fmi_version!r}")
     common = FMU_SRC / "common"
+    if name in EXAMPLES:
+        folder = FMU_SRC / "examples" / name
+        return ModelSources(name, (common / "hm_fmu.c", common / f"fmi{fmi_version}Functions.c", folder / "model.c"),
+                            (folder, common), folder / "modelDescription.xml", (), EXAMPLES[name])
     folder = FMU_SRC / name
     srcs = [common / "hm_fmu.c", common / f"fmi{fmi_version}Functions.c", folder / "model.c"]
     incs = [folder, common]
@@ -206,13 +217,14 @@ FMI3_PLAIN_NAMES = "-DFMI3_OVERRIDE_FUNCTION_PREFIX=1"
 
 # ---- build-time attributes of the FMI 3 model description --------------------------------------
 
-def stamp_description(fmi3_xml: str) -> str:
+def stamp_description(fmi3_xml: str, step_parameter: str = "dt") -> str:
     """The FMI 3 model description with the attributes that the build fills in.
 
     * ``version``: the package version (``hm_controller.__version__``), so that an importer can
       tell builds apart;
-    * ``fixedInternalStepSize`` of ``<CoSimulation>``: the start value of the parameter ``dt`` [s]
-      (the step the FMU takes; a communication step must be a multiple of the ``dt`` set).
+    * ``fixedInternalStepSize`` of ``<CoSimulation>``: the start value of the parameter
+      ``step_parameter`` (``dt``) [s] (the step the FMU takes; a communication step must be a
+      multiple of the value set).
 
     The source files carry neither attribute (one place for each value).
     """
@@ -224,9 +236,9 @@ def stamp_description(fmi3_xml: str) -> str:
     for key, el in (("version", root), ("fixedInternalStepSize", cs)):
         if el.get(key) is not None:
             raise BuildError(f"{name}: the source description must not set {key} (the build fills it in)")
-    dt = next((v.get("start") for v in root.find("ModelVariables") if v.get("name") == "dt"), None)
+    dt = next((v.get("start") for v in root.find("ModelVariables") if v.get("name") == step_parameter), None)
     if dt is None:
-        raise BuildError(f"{name}: no parameter dt with a start value")
+        raise BuildError(f"{name}: no parameter {step_parameter} with a start value")
     out = fmi3_xml.replace('fmiVersion="3.0"', f'fmiVersion="3.0"\n  version="{hm_controller.__version__}"', 1)
     return out.replace("<CoSimulation", f'<CoSimulation\n    fixedInternalStepSize="{float(dt)!r}"', 1)
 
@@ -425,7 +437,7 @@ def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extr
     Parameters
     ----------
     name : str
-        Model (a key of :data:`MODELS`).
+        Model (a key of :data:`MODELS` or :data:`EXAMPLES`).
     fmi_version : int
         2 or 3.
     out_dir : Path or None
@@ -455,7 +467,7 @@ def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extr
         rel_c = [s.name for s in src_files]
         if len(set(rel_c)) != len(rel_c):
             raise BuildError(f"{name}: two source files share a name: {rel_c}")
-        xml3 = stamp_description(ms.description.read_text(encoding="utf-8"))
+        xml3 = stamp_description(ms.description.read_text(encoding="utf-8"), ms.step_parameter)
         xml = xml3 if fmi_version == 3 else fmi2_description(xml3, rel_c)
         fmu = dest / f"{name}.fmu"
         part = dest / f".{name}.fmu.{os.getpid()}.part"

@@ -47,6 +47,7 @@ from ..sim.vehicles import VehicleModel
 from ..validation import ParameterError
 from .build import MAX_HORIZON, ensure_built
 from .fmi import Channel, Slave
+from .foreign import ForeignAgent
 
 __all__ = ["COUPLINGS", "Instance", "platoon_instances", "platoon_connections", "vehicle_params", "leader_params",
            "FmuEngine", "cosimulate_platoon"]
@@ -160,6 +161,14 @@ def platoon_connections(spec: PlatoonSpec) -> list:
     return out
 
 
+class _Active:
+    """The ``u_valid`` of a foreign driver: its command is always active."""
+
+    @staticmethod
+    def read():
+        return [True]
+
+
 @dataclass
 class _Agent:
     """The FMU instances of one vehicle and their pre-built channels (``None`` where absent)."""
@@ -204,12 +213,17 @@ class FmuEngine(Engine):
     fmu_dir : Path, optional
         Where the FMUs are (built there if missing or stale); default
         :func:`~hm_controller.fmu.build.default_build_dir`.
+    foreign : dict, optional
+        A user's own FMUs: role (``vehicle``, ``driver``, ``leader``) -> a
+        :class:`~hm_controller.fmu.foreign.Binding` (:func:`~hm_controller.fmu.foreign.bind_all`);
+        they replace hmcacc's FMU of that role (:mod:`hm_controller.fmu.foreign`). Sequential
+        coupling only.
     """
 
     name = "fmu"
 
     def __init__(self, spec: PlatoonSpec, leader: SpeedProfile, n_steps: int, fmi_version: int = 2,
-                 coupling: str = "sequential", fmu_dir: Path | None = None):
+                 coupling: str = "sequential", fmu_dir: Path | None = None, foreign: dict | None = None):
         if coupling not in COUPLINGS:
             raise ParameterError(f"coupling must be one of {', '.join(COUPLINGS)}, got {coupling!r}")
         if fmi_version not in (2, 3):
@@ -227,28 +241,69 @@ class FmuEngine(Engine):
         if coupling == "jacobi" and (spec.v2v_delay != 1 or spec.packet_loss > 0):
             raise ParameterError("the jacobi coupling connects plans directly: v2v_delay must be 1 and "
                                  f"packet_loss 0, got {spec.v2v_delay} and {spec.packet_loss}")
+        self.foreign = dict(foreign or {})
+        if self.foreign:
+            if coupling != "sequential":
+                raise ParameterError(f"foreign FMUs need the sequential coupling, got {coupling!r}")
+            if "driver" in self.foreign and spec.driver.kind == "recorded":
+                raise ParameterError("a driver FMU replaces the CAVs' drivers: it cannot be combined with the "
+                                     "recorded driver")
+            for role, b in self.foreign.items():
+                if b.map.role != role:
+                    raise ParameterError(f"the {role} FMU is bound to the map's [{b.map.role}] table")
         self.spec, self.profile, self.coupling, self.version = spec, leader, coupling, fmi_version
         self.fmu_dir = fmu_dir
         self.n_p = spec.config.horizon - 1
         self._slaves: list = []
+        self._foreign_leader = None
+
+    def _leader_agent(self) -> ForeignAgent:
+        """The foreign leader, instantiated and initialised once (its speed at ``t = 0`` is the
+        platoon's initial speed)."""
+        if self._foreign_leader is None:
+            self._foreign_leader = ForeignAgent(self.foreign["leader"], "leader",
+                                                outputs=("position", "speed", "acceleration"), x0=0.0)
+            self._slaves.append(self._foreign_leader)
+        return self._foreign_leader
 
     @property
     def initial_speed(self) -> float:
+        if "leader" in self.foreign:
+            return float(self._leader_agent().read()[1])
         return float(self.profile.speed(np.array([0.0]))[0])
 
     def start(self, rec: Recorder, initial_plans: np.ndarray) -> None:
         spec, n, m = self.spec, self.spec.n_cav, self.spec.n_upstream
         self.rec = rec
+        foreign = self.foreign
+        insts = platoon_instances(spec, self.profile, rec.initial_gaps, initial_plans)
+        cav_drivers = {f"driver{i}" for i in range(1, n + 1)}
+        replaced = lambda inst: ((inst.model == "Vehicle" and "vehicle" in foreign)  # noqa: E731
+                                 or (inst.name in cav_drivers and "driver" in foreign)
+                                 or (inst.model == "Leader" and "leader" in foreign))
         paths = {name: ensure_built(name, self.version, self.fmu_dir)
-                 for name in ("Leader", "Vehicle", "HumanDriver", "HMController")}
+                 for name in sorted({inst.model for inst in insts if not replaced(inst)})}
         slaves = {}
-        for inst in platoon_instances(spec, self.profile, rec.initial_gaps, initial_plans):
-            s = Slave(paths[inst.model], inst.name)
-            self._slaves.append(s)
-            s.initialize(inst.params)
+        v0 = rec.v[0, 0]
+        for inst in insts:
+            if replaced(inst):
+                if inst.model == "Vehicle":
+                    s = ForeignAgent(foreign["vehicle"], inst.name, inputs=("u",),
+                                     outputs=("position", "speed", "acceleration"), x0=inst.params["x0"], v0=v0)
+                elif inst.model == "Leader":
+                    slaves[inst.name] = self._leader_agent()
+                    continue
+                else:
+                    s = ForeignAgent(foreign["driver"], inst.name,
+                                     inputs=(*_STATE_IN, "gap"), outputs=("u",))
+                self._slaves.append(s)
+            else:
+                s = Slave(paths[inst.model], inst.name)
+                self._slaves.append(s)
+                s.initialize(inst.params)
             slaves[inst.name] = s
         self.leader_fmu = slaves["leader"]
-        self.l_out = self.leader_fmu.channel(["x", "v", "a"])
+        self.l_out = (self.leader_fmu if "leader" in foreign else self.leader_fmu.channel(["x", "v", "a"]))
         self.cavs = [self._channels(_Agent(slaves.get(f"driver{i}"), slaves[f"controller{i}"], slaves[f"vehicle{i}"]))
                      for i in range(1, n + 1)]
         self.ups = [self._channels(_Agent(slaves[f"driver{j}"], None, slaves[f"vehicle{j}"]))
@@ -261,7 +316,9 @@ class FmuEngine(Engine):
 
     @staticmethod
     def _channels(c: _Agent) -> _Agent:
-        if c.driver is not None:
+        if isinstance(c.driver, ForeignAgent):
+            c.drv_in, c.drv_out, c.drv_valid = c.driver, c.driver, _Active()
+        elif c.driver is not None:
             c.drv_in = c.driver.channel(_STATE_IN, write=True)
             c.drv_plan_in = c.driver.channel(["machine_plan", "alpha_plan"], write=True)
             c.drv_out = c.driver.channel(["u"])
@@ -272,17 +329,24 @@ class FmuEngine(Engine):
             c.c_in_i = c.ctrl.channel(["plan_age"], "Int32", write=True)
             c.c_out = c.ctrl.channel(_CTRL_OUT)
             c.c_status = c.ctrl.channel(["qp_status"], "Int32")
-        c.v_in = c.veh.channel(["u"], write=True)
-        c.v_out = c.veh.channel(["x", "v", "a"])
+        if isinstance(c.veh, ForeignAgent):
+            c.v_in = c.v_out = c.veh
+        else:
+            c.v_in = c.veh.channel(["u"], write=True)
+            c.v_out = c.veh.channel(["x", "v", "a"])
         return c
 
     def close(self) -> None:
         for s in self._slaves:
             s.free()
         self._slaves = []
+        self._foreign_leader = None
 
     def meta(self) -> dict:
-        return {"engine": self.name, "fmi_version": self.version, "coupling": self.coupling, "master": "fmpy"}
+        out = {"engine": self.name, "fmi_version": self.version, "coupling": self.coupling, "master": "fmpy"}
+        if self.foreign:
+            out["foreign_fmus"] = {role: str(b.path) for role, b in self.foreign.items()}
+        return out
 
     def leader(self, k: int) -> tuple:
         return float(self.l_out.read()[2]), None
@@ -309,7 +373,11 @@ class FmuEngine(Engine):
                 prev = shift_plan(self.cavs[i - 1].c_out.read()[sl][:self.n_p], 1, self.n_p)
             return self._step_of(c, c.c_out.read(), prev)
         t, st = k * self.spec.config.dt, self._states(k, i + 1)
-        if c.driver is not None:
+        if isinstance(c.driver, ForeignAgent):
+            c.driver.write((*st, st[3] - st[2] - self.spec.vehicle_length))
+            c.driver.do_step(self.spec.config.dt, t)
+            ud, active = float(c.driver.read()[0]), True
+        elif c.driver is not None:
             c.drv_in.write(st)
             if self.spec.driver.kind == "mpc":
                 lo, sl = self.last_out[i], c.c_out.slices
@@ -367,7 +435,7 @@ class FmuEngine(Engine):
 
 def cosimulate_platoon(spec: PlatoonSpec, profile: SpeedProfile, n_steps: int, initial_gaps,
                        initial_plans=None, fmi_version: int = 2, coupling: str = "sequential",
-                       fmu_dir: Path | None = None) -> SimResult:
+                       fmu_dir: Path | None = None, foreign: dict | None = None) -> SimResult:
     """The platoon loop (:func:`~hm_controller.sim.loop.run_platoon`) with the FMU engine."""
-    engine = FmuEngine(spec, profile, n_steps, fmi_version, coupling, fmu_dir)
+    engine = FmuEngine(spec, profile, n_steps, fmi_version, coupling, fmu_dir, foreign)
     return run_platoon(spec, engine, n_steps, initial_gaps, initial_plans)
