@@ -39,7 +39,8 @@ def add_parser(subparsers) -> None:
     b.add_argument("--fmi", type=int, choices=(2, 3), default=None, help="FMI version (default: both)")
     b.add_argument("--out", default=None, help="output directory (default build/fmu)")
     b.add_argument("--model", action="append", default=None,
-                   help="build only this model (repeatable): Vehicle, Leader, HumanDriver, HMController")
+                   help="build only this model (repeatable): Vehicle, Leader, HumanDriver, HMController, or "
+                        "the example NonlinearVehicle (a vehicle of your own, driven by a variable map)")
     b.add_argument("--platforms", default=None,
                    help="comma-separated binaries to build: host (default, gcc), all, or of "
                         "linux64, win64, darwin64, aarch64-linux, aarch64-darwin (zig cc, PyPI ziglang; "
@@ -57,11 +58,11 @@ def add_parser(subparsers) -> None:
 
 def cmd_fmu_build(args) -> int:
     """``hmcacc fmu build``."""
-    from .build import MODELS, build_all, resolve_platforms
+    from .build import EXAMPLES, MODELS, build_all, resolve_platforms
     from ..validation import ParameterError
     for m in args.model or ():
-        if m not in MODELS:
-            raise ParameterError(f"--model must be one of {', '.join(MODELS)}, got {m!r}")
+        if m not in MODELS and m not in EXAMPLES:
+            raise ParameterError(f"--model must be one of {', '.join([*MODELS, *EXAMPLES])}, got {m!r}")
     platforms = resolve_platforms(args.platforms)
     versions = (2, 3) if args.fmi is None else (args.fmi,)
     for path in build_all(versions, Path(args.out) if args.out else None, args.model, platforms):

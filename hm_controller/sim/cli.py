@@ -77,6 +77,15 @@ def add_parser(subparsers) -> None:
     p.add_argument("--coupling", default=None, choices=("sequential", "jacobi"),
                    help="fmu engine: master algorithm (default sequential: the simulator's semantics)")
     p.add_argument("--fmu-dir", default=None, help="fmu engine: directory of the FMUs (built there if stale)")
+    for role in ("vehicle", "driver", "leader"):
+        p.add_argument(f"--{role}-fmu", default=None, metavar=f"{role.upper()}.fmu",
+                       help=f"fmu engine: your own {role} FMU (FMI 2/3 co-simulation) in place of hmcacc's, "
+                            f"its variables named by the [{role}] table of --fmu-map")
+    p.add_argument("--fmu-map", default=None, metavar="MAP.toml",
+                   help="fmu engine: the variable map of the --*-fmu FMUs (TOML, one table per role; README)")
+    p.add_argument("--ssp", default=None, metavar="SYSTEM.ssp",
+                   help="fmu engine: run a platoon SSP (the structure 'hmcacc fmu ssp' writes, with your own "
+                        "FMUs substituted)")
     p.add_argument("--csv", default="trajectories.csv", help="trajectory CSV to write")
     p.add_argument("--json", default="measures.json", help="measures JSON to write")
     p.set_defaults(func=cmd_simulate)
@@ -94,10 +103,14 @@ def engine_options(args) -> dict:
     """The ``--engine`` and its options from the parsed arguments; options of another engine are
     refused (they would be ignored silently)."""
     fmu_opts = {"fmi_version": args.fmi, "coupling": args.coupling, "fmu_dir": args.fmu_dir}
+    foreign_args = {"vehicle_fmu": getattr(args, "vehicle_fmu", None), "driver_fmu": getattr(args, "driver_fmu", None),
+                    "leader_fmu": getattr(args, "leader_fmu", None), "fmu_map": getattr(args, "fmu_map", None),
+                    "ssp": getattr(args, "ssp", None)}
+    fmu_opts.update({k: v for k, v in foreign_args.items() if v is not None})
     given = {k: v for k, v in fmu_opts.items() if v is not None}
     if args.engine != "fmu":
         if given:
-            flags = ", ".join("--" + {"fmi_version": "fmi", "fmu_dir": "fmu-dir"}.get(k, k) for k in given)
+            flags = ", ".join("--" + {"fmi_version": "fmi"}.get(k, k.replace("_", "-")) for k in given)
             raise ParameterError(f"{flags} apply to --engine fmu only, got --engine {args.engine}")
         return {}
     if "fmu_dir" in given:
@@ -106,6 +119,34 @@ def engine_options(args) -> dict:
             raise ParameterError(f"--fmu-dir must be a directory, got the file {str(d)!r}")
         given["fmu_dir"] = d
     return given
+
+
+def foreign_bindings(opts: dict, dt: float) -> dict:
+    """Replace the foreign-FMU options (``--vehicle-fmu``, ``--driver-fmu``, ``--leader-fmu``,
+    ``--fmu-map``, ``--ssp``) of :func:`engine_options` by the engine's ``foreign`` bindings,
+    checked against the FMUs (:func:`hm_controller.fmu.foreign.bind_all`) before the run; with
+    ``--ssp`` also the platoon's size (``n_cav``, ``n_upstream``) from the SSP, returned as
+    overrides."""
+    fmus = {r: opts.pop(f"{r}_fmu", None) for r in ("vehicle", "driver", "leader")}
+    map_path, ssp = opts.pop("fmu_map", None), opts.pop("ssp", None)
+    overrides = {}
+    if ssp is not None:
+        if map_path is not None or any(fmus.values()):
+            raise ParameterError("--ssp names its own FMUs and connections: it cannot be combined with "
+                                 "--vehicle-fmu, --driver-fmu, --leader-fmu or --fmu-map")
+        from ..fmu.ssp_import import import_ssp
+        imp = import_ssp(ssp, dt)
+        opts["foreign"] = imp.bindings
+        overrides.update(n_cav=imp.n_cav, n_upstream=imp.n_upstream)
+        return overrides
+    if map_path is None and not any(fmus.values()):
+        return overrides
+    if map_path is None:
+        given = ", ".join(f"--{r}-fmu" for r, p in fmus.items() if p)
+        raise ParameterError(f"{given} need{'s' if ',' not in given else ''} a variable map (--fmu-map MAP.toml)")
+    from ..fmu.foreign import bind_all, load_map
+    opts["foreign"] = bind_all(fmus, load_map(map_path), dt)
+    return overrides
 
 
 def cmd_simulate(args) -> int:
@@ -122,6 +163,11 @@ def cmd_simulate(args) -> int:
         raise ParameterError(f"--csv and --json must be different files, got {args.csv!r} and {args.json!r}")
     opts = engine_options(args)
     preset = get_preset(args.preset)
+    sizes = foreign_bindings(opts, preset.dt)
+    for key, value in sizes.items():
+        given = getattr(args, key)
+        if given is not None and given != value:
+            raise ParameterError(f"--{key.replace('_', '-')} {given} differs from the SSP's {value}")
     if args.case not in CASES:
         raise ParameterError(f"case must be one of {', '.join(CASES)}, got {args.case!r}")
     if args.case == "csv" and args.profile is None:
@@ -136,8 +182,9 @@ def cmd_simulate(args) -> int:
     scen = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h,
                          strategy=args.strategy, profile=args.profile, duration=args.duration,
                          t_takeover=args.t_takeover, ramp_time=args.ramp_time)
-    res = run_scenario(preset, scen, engine=args.engine, engine_options=opts, n_cav=args.n_cav,
-                       n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv,
+    res = run_scenario(preset, scen, engine=args.engine, engine_options=opts,
+                       n_cav=sizes.get("n_cav", args.n_cav), n_upstream=sizes.get("n_upstream", args.n_upstream),
+                       driver=args.driver, driver_csv=args.driver_csv,
                        reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
                        packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
                        seed=args.seed, driver_scale=driver_scale, model_scale=model_scale)
