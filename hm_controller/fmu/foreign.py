@@ -392,7 +392,7 @@ class ForeignAgent:
                 how = ("" if binding.var("speed_start") else
                        "; map speed_start to the FMU's initial-speed parameter, or set it in the start table")
                 raise ParameterError(f"[{binding.role}] speed = {binding.var('speed')!r}: the FMU starts at "
-                                     f"{v_fmu!r} m/s, the loop at {v0!r} m/s{how}")
+                                     f"{float(v_fmu)!r} m/s, the loop at {float(v0)!r} m/s{how}")
 
     def _raw(self) -> np.ndarray:
         return self._out_f * self._out.read() + self._out_o
