@@ -36,7 +36,8 @@ from ..validation import ParameterError, check_range
 from .build import ensure_built
 from .foreign import bind, load_map
 
-__all__ = ["Variant", "default_variants", "mismatch_table", "table_markdown", "EXAMPLE_MAP"]
+__all__ = ["Variant", "default_variants", "mismatch_table", "table_markdown", "mismatch_markdown", "json_rows",
+           "EXAMPLE_MAP", "RUNS_PER_VARIANT"]
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +46,9 @@ EXAMPLE_MAP = fmu_src_dir() / "examples" / "NonlinearVehicle" / "map.toml"
 
 #: Human authority of the Case 2 and Case 3 columns [-].
 ALPHA_H = 0.3
+
+#: Runs per row of the table (Case 1 direct and linear, Case 2, Case 3).
+RUNS_PER_VARIANT = 4
 
 
 @dataclass(frozen=True)
@@ -164,3 +168,21 @@ def table_markdown(rows) -> str:
         out.append(f"| {r['variant']}{col} | {r['case1_min_accel_direct']:.2f} | {r['case1_min_accel_linear']:.2f} | "
                    f"{r['case2_theta_max']:.3f} | {r['case2_gap_offset']:.2f} | {r['case3_min_gap']:.2f} |")
     return "\n".join(out) + "\n"
+
+
+def json_rows(rows) -> list:
+    """The rows with non-finite numbers as None (strict JSON)."""
+    fix = lambda v: None if isinstance(v, float) and not math.isfinite(v) else v  # noqa: E731
+    return [{k: fix(v) for k, v in r.items()} for r in rows]
+
+
+def mismatch_markdown(rows, level: int = 1) -> str:
+    """A Markdown section with the study's table and what its rows are (``vehicle_mismatch.md``)."""
+    start = load_map(EXAMPLE_MAP)["vehicle"].start
+    desc = ", ".join(f"{k} = {v:g}" for k, v in start.items() if k not in ("grade", "tau_pt"))
+    return ("#" * level + " Vehicle mismatch: the controller's model against a nonlinear vehicle\n\n"
+            "Every CAV is the NonlinearVehicle example FMU (powertrain/brake lag tau_pt, traction, power and "
+            f"brake limits, drag, rolling resistance, grade; {desc}), driven by the FMU engine through its "
+            "variable map; the controller plans with its own model. Case 2 Θ from each gap's mean over the "
+            "evaluation window; the gap offset is the largest distance of that mean from the controller's "
+            "equilibrium gap.\n\n" + table_markdown(rows))

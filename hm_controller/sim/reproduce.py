@@ -8,7 +8,9 @@
 5. Traffic influence (Case 2 burst): duration of the oscillation in the upstream IDM traffic.
 
 :func:`evaluate` computes everything into an :class:`Evaluation`; :func:`reproduce` also writes
-the CSVs, figures (:mod:`.plots`), ``summary.json`` and ``REPORT.md`` (:mod:`.report`).
+the CSVs, figures (:mod:`.plots`), ``summary.json`` and ``REPORT.md`` (:mod:`.report`), and,
+beyond the paper, the vehicle-mismatch study (:mod:`hm_controller.fmu.mismatch`:
+``vehicle_mismatch.md``, a section of ``REPORT.md`` and ``summary.json``).
 """
 
 from __future__ import annotations
@@ -72,6 +74,9 @@ class EvaluationPlan:
         Resolution of ``alpha_star_simulated`` [-], > 0.
     fig5_alphas, fig7_alphas, fig8_alphas, fig9_alphas : tuple of float
         The runs shown in Figs. 5, 7, 8 and 9 (those that were run).
+    vehicle_mismatch : bool
+        Also run the vehicle-mismatch study (:mod:`hm_controller.fmu.mismatch`; it builds the
+        ``NonlinearVehicle`` example FMU with gcc in a temporary directory).
     """
 
     alpha_grid: tuple = tuple(round(0.1 * i, 1) for i in range(11))
@@ -82,6 +87,7 @@ class EvaluationPlan:
     fig7_alphas: tuple = (0.0, 0.3, 0.7, 1.0)
     fig8_alphas: tuple = (0.0, 0.3, 0.6, 1.0)
     fig9_alphas: tuple = (0.0, 0.3, 1.0)
+    vehicle_mismatch: bool = True
 
     def __post_init__(self):
         object.__setattr__(self, "alpha_grid", _grid("alpha_grid", self.alpha_grid, (0.3, 1.0)))
@@ -172,8 +178,12 @@ def expected_runs(plan: EvaluationPlan, plots: bool = True) -> int:
     spacing of the Case 2 grid)."""
     spacing = max(np.diff(plan.alpha_grid), default=1.0)
     n_bis = max(int(np.ceil(np.log2(spacing / plan.bisection_tol))), 0)
+    mismatch = 0
+    if plan.vehicle_mismatch:
+        from ..fmu.mismatch import RUNS_PER_VARIANT, default_variants
+        mismatch = RUNS_PER_VARIANT * len(default_variants())
     return (len(CASE1_STRATEGIES) + len(plan.alpha_grid) + n_bis + len(plan.case3_grid)
-            + len(plan.traffic_alphas) + (1 if plots else 0))
+            + len(plan.traffic_alphas) + mismatch + (1 if plots else 0))
 
 
 def _notify(progress, label):
@@ -371,8 +381,18 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
     """
     from .report import report_markdown
     t0 = time.perf_counter()
+    plan = EvaluationPlan() if plan is None else plan
     ev = evaluate(preset, plan, progress)
     files = {Path(out) / name: text for name, text in tables(ev).items()}
+    mismatch = None
+    if plan.vehicle_mismatch:
+        import tempfile
+        from ..fmu.mismatch import mismatch_markdown, mismatch_table
+        t1 = time.perf_counter()
+        with tempfile.TemporaryDirectory(prefix="hmc_mismatch_") as tmp:
+            mismatch = mismatch_table(preset, fmu_dir=Path(tmp), progress=progress)
+        ev.timings["vehicle_mismatch"] = time.perf_counter() - t1
+        files[Path(out) / "vehicle_mismatch.md"] = mismatch_markdown(mismatch)
     if plots:
         from .plots import render_all
         _notify(progress, "figures")
@@ -380,7 +400,12 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
             files[Path(out) / name] = png
     ev.runtime_s = time.perf_counter() - t0
     summ = summary(ev)
+    report = report_markdown(ev, figures=plots)
+    if mismatch is not None:
+        from ..fmu.mismatch import json_rows, mismatch_markdown
+        summ["vehicle_mismatch"] = json_rows(mismatch)
+        report += "\n" + mismatch_markdown(mismatch, level=2)
     files[Path(out) / "summary.json"] = json_text(summ)
-    files[Path(out) / "REPORT.md"] = report_markdown(ev, figures=plots)
+    files[Path(out) / "REPORT.md"] = report
     commit_files(files)
     return summ
