@@ -36,6 +36,7 @@ def pyfmus(tmp_path_factory):
     from pythonfmu.builder import FmuBuilder
     out = tmp_path_factory.mktemp("pyfmu")
     return {name: FmuBuilder.build_FMU(FIXTURES / f"pyfmu_{name}.py", dest=out,
+                                       project_files=[FIXTURES / "pyfmu_units.py"],
                                        canHandleVariableCommunicationStepSize=False)
             for name in ("vehicle", "driver")}
 
