@@ -328,3 +328,41 @@ def test_ssp_missing_connection_is_refused(tmp_path, pyfmus):
                           ssd.read_text()))
     with pytest.raises(ParameterError, match="no connection gives the vehicle signal u"):
         import_ssp(d, PRESET.dt)
+
+
+def _with_units(src: Path, dst: Path) -> Path:
+    """A copy of the NonlinearVehicle FMU whose description declares ``acc_long`` in g and ``s`` in
+    a length unit with an offset of 100 m (the binary is unchanged)."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                xml = data.decode()
+                xml = xml.replace("<UnitDefinitions>", '<UnitDefinitions>\n    <Unit name="g_n"><BaseUnit m="1" s="-2" '
+                                  'factor="9.80665"/></Unit>\n    <Unit name="m_from_100"><BaseUnit m="1" offset="100"/>'
+                                  "</Unit>", 1)
+                for var, old, new in (("acc_long", "m/s2", "g_n"), ("s", "m", "m_from_100"),
+                                      ("s_init", "m", "m_from_100")):
+                    # FMI 3: the unit on the variable's element; FMI 2: on its <Real> child
+                    for pat in (rf'(name="{var}"[^>]*?)unit="{old}"', rf'(name="{var}"[^>]*>\s*<Real\b[^>]*?)unit="{old}"'):
+                        xml = re.sub(pat, rf'\1unit="{new}"', xml)
+                data = xml.encode()
+            zout.writestr(item, data)
+    return dst
+
+
+def test_factor_and_offset_of_the_declared_units_are_applied(tmp_path, nonlinear):
+    """acc_long declared in g: the recorded acceleration is 9.80665 times the binary's value; the
+    position with an offset of 100 m: the start value and the output convert back, same run."""
+    version, fmu = nonlinear
+    edited = _with_units(fmu, tmp_path / "NonlinearVehicle.fmu")
+    sc = make_scenario(PRESET, "case3", alpha_h=0.3, duration=6.0)
+    runs = []
+    for path in (fmu, edited):
+        b = {"vehicle": bind("vehicle", path, _nonlinear_map(0.3, cd_area=0.7, c_rr=0.01), PRESET.dt)}
+        runs.append(run_scenario(PRESET, sc, n_upstream=0, engine="fmu",
+                                 engine_options={"foreign": b, "fmi_version": version}))
+    assert b["vehicle"].conversions["position"].offset == 100.0
+    ref, res = runs
+    assert np.max(np.abs(res.x - ref.x)) <= TOL and np.max(np.abs(res.v - ref.v)) <= TOL
+    assert np.max(np.abs(res.a[:, res.cav] - G * ref.a[:, res.cav])) <= TOL
