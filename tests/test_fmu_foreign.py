@@ -130,6 +130,13 @@ def test_a_coarser_fmu_steps_every_other_interval(nonlinear):
     odd = np.arange(1, res.t.size - 2, 2)
     assert np.array_equal(res.x[odd, cav], res.x[odd + 1, cav])      # held between its steps
     assert np.all(res.x[odd + 2, cav] > res.x[odd + 1, cav])         # and moving at each
+    # without an acceleration signal: the change of speed over the FMU's own step of 2 dt
+    rm = replace(rm, signals={k: v for k, v in rm.signals.items() if k != "acceleration"})
+    b = {"vehicle": bind("vehicle", fmu, rm, PRESET.dt)}
+    res2 = run_scenario(PRESET, sc, n_upstream=0, engine="fmu", engine_options={"foreign": b, "fmi_version": version})
+    assert np.array_equal(res2.v, res.v)
+    fd = (res.v[odd, cav] - res.v[odd - 1, cav]) / (2 * PRESET.dt)
+    assert np.max(np.abs(res2.a[odd, cav] - fd)) <= 1e-12 and np.array_equal(res2.a[odd + 1, cav], res2.a[odd, cav])
 
 
 def test_pythonfmu_vehicle_as_the_leader_is_a_constant_speed_leader(pyfmus):
@@ -193,6 +200,18 @@ def test_bad_map_exits_2_naming_the_variable(tmp_path, capsys, toml, message):
     assert rc == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "t.csv").exists()
+
+
+def test_console_script_exits_2_on_a_bad_map(tmp_path):
+    import subprocess
+    import sys
+    (tmp_path / "map.toml").write_text(_vehicle_toml(speed="s"))
+    proc = subprocess.run([sys.executable, "-m", "hm_controller.cli", "simulate", "--engine", "fmu", "--case", "case3",
+                           "--vehicle-fmu", str(ensure_built("NonlinearVehicle", 3)),
+                           "--fmu-map", str(tmp_path / "map.toml"), "--csv", str(tmp_path / "t.csv"),
+                           "--json", str(tmp_path / "m.json")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "[vehicle] speed = 's': unit 'm' is not a speed [m/s]" in proc.stderr
 
 
 def test_an_integer_variable_is_refused_as_a_signal(tmp_path, capsys):

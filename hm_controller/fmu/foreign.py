@@ -34,8 +34,8 @@ command is always active; ``leader`` replaces the ``Leader`` FMU (the scenario's
 then not used: the FMU defines the leader's motion). Without ``position_start`` the master shifts
 the FMU's positions to the loop's frame (the leader at ``x = 0``, docs/simulation_loop.md,
 initial conditions); without ``speed_start`` the FMU's initial speed must be the loop's.
-Without ``acceleration`` the recorded acceleration is the change of speed over the interval
-divided by ``dt``.
+Without ``acceleration`` the recorded acceleration is the change of speed over the FMU's last
+step divided by that step.
 """
 
 from __future__ import annotations
@@ -333,8 +333,8 @@ class ForeignAgent:
 
     ``write(values)`` sets the inputs (``inputs`` order, SI), ``do_step(dt, t)`` advances one
     control interval (sub-steps or multi-rate, :class:`Binding`), ``read()`` returns the outputs
-    (``outputs`` order, SI; positions shifted to the loop's frame; a missing acceleration from
-    the change of speed). The names mirror :class:`~hm_controller.fmu.fmi.Slave` and
+    (``outputs`` order, SI; positions shifted to the loop's frame; a missing acceleration is the
+    change of speed over the FMU's last step divided by its length). The names mirror :class:`~hm_controller.fmu.fmi.Slave` and
     :class:`~hm_controller.fmu.fmi.Channel`, so that the engine drives both alike.
 
     Parameters
@@ -358,8 +358,7 @@ class ForeignAgent:
         self._in_pos = [i for i, s in enumerate(inputs) if binding.var(s) is not None]
         self._outputs = list(outputs)
         self._offset = 0.0
-        self._v_prev = None
-        self._dt = None
+        self._a_fd = 0.0   # the change of speed over the FMU's last step / its length
         self._k = 0
         conv = binding.conversions
         s = self.slave
@@ -406,18 +405,20 @@ class ForeignAgent:
     def do_step(self, dt: float, t: float) -> None:
         """Advance the control interval ``[t, t + dt]`` [s]."""
         b = self.binding
-        if "speed" in self._out_idx:
-            self._v_prev = self._cache[self._out_idx["speed"]]
         k, self._k = self._k, self._k + 1
         if b.every > 1:
-            if k % b.every == 0:
-                self.slave.do_step(b.every * dt, t)
+            if k % b.every:
+                return            # between the FMU's steps its outputs are held
+            self.slave.do_step(b.every * dt, t)
         else:
             h = dt / b.substeps
             for j in range(b.substeps):
                 self.slave.do_step(h, t + j * h)
-        self._dt = dt
-        self._cache = self._raw()
+        new = self._raw()
+        if "speed" in self._out_idx:
+            i = self._out_idx["speed"]
+            self._a_fd = (new[i] - self._cache[i]) / (b.every * dt)
+        self._cache = new
 
     def read(self) -> np.ndarray:
         """The outputs (SI, in the order of ``outputs``)."""
@@ -427,8 +428,7 @@ class ForeignAgent:
             if i is not None:
                 out[j] = self._cache[i] + (self._offset if sig == "position" else 0.0)
             elif sig == "acceleration":
-                sp = self._cache[self._out_idx["speed"]]
-                out[j] = 0.0 if self._v_prev is None else (sp - self._v_prev) / self._dt
+                out[j] = self._a_fd
             else:
                 out[j] = 0.0
         return out
