@@ -385,3 +385,35 @@ def test_factor_and_offset_of_the_declared_units_are_applied(tmp_path, nonlinear
     ref, res = runs
     assert np.max(np.abs(res.x - ref.x)) <= TOL and np.max(np.abs(res.v - ref.v)) <= TOL
     assert np.max(np.abs(res.a[:, res.cav] - G * ref.a[:, res.cav])) <= TOL
+
+
+def test_ssp_with_a_foreign_driver(tmp_path, pyfmus):
+    """The drivers of an exported (IDM) platoon replaced by the pythonfmu driver: its map comes
+    from the connections, its commands follow its law (clearance unconnected: its start value)."""
+    from hm_controller.fmu.ssp import export_ssp
+    from hm_controller.fmu.ssp_import import import_ssp
+    sc = make_scenario(PRESET, "case1", strategy="direct", duration=10.0)
+    spec = build_spec(PRESET, schedule=sc.schedule, n_cav=2, n_upstream=0, driver="idm")
+    gaps, plans = initial_conditions(spec, sc.alpha_init, PRESET.cruise_speed)
+    d = export_ssp(spec, sc.leader, gaps, plans, tmp_path / "ssp", duration=sc.duration)
+    fmu = Path(pyfmus["driver"])
+    (d / "resources" / fmu.name).write_bytes(fmu.read_bytes())
+    ssd = (d / "SystemStructure.ssd").read_text()
+    ssd = re.sub(r'(<ssd:Component name="driver\d+" source=")resources/HumanDriver.fmu', rf"\1resources/{fmu.name}", ssd)
+    rename = {"speed": "own_speed", "pred_speed": "lead_speed", "u": "accel"}
+    ssd = re.sub(r'<ssd:Connection [^>]*endElement="driver\d+" endConnector="(position|pred_position)"/>', "", ssd)
+    ssd = re.sub(r'<ssd:Connection startElement="driver\d+" startConnector="u_valid"[^>]*/>', "", ssd)
+    ssd = re.sub(r'(endElement="driver\d+" endConnector=")(speed|pred_speed)"', lambda m: m[1] + rename[m[2]] + '"',
+                 ssd)
+    ssd = re.sub(r'(startElement="driver\d+" startConnector=")u"', r'\1accel"', ssd)
+    # the driver components' parameter sets are the HumanDriver's: none of them exists in PyDriver
+    ssd = re.sub(r'(<ssd:Component name="driver\d+".*?<ssv:Parameters>).*?(</ssv:Parameters>)', r"\1\2", ssd,
+                 flags=re.S)
+    (d / "SystemStructure.ssd").write_text(ssd)
+    imp = import_ssp(d, PRESET.dt)
+    assert imp.bindings["driver"].map.signals == {"u": "accel", "speed": "own_speed", "pred_speed": "lead_speed"}
+    res = run_scenario(PRESET, sc, n_cav=2, n_upstream=0, driver="idm", engine="fmu",
+                       engine_options={"foreign": imp.bindings})
+    n = res.n_cav
+    law = 0.2 * (10.0 - 5.0 - res.v[:, 1:n + 1]) + 0.5 * (res.v[:, :n] - res.v[:, 1:n + 1])
+    assert np.max(np.abs(res.u_driver[:, 1:n + 1] - law[:res.u.shape[0]])) <= 1e-9
