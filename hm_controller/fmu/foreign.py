@@ -334,8 +334,9 @@ class ForeignAgent:
     ``write(values)`` sets the inputs (``inputs`` order, SI), ``do_step(dt, t)`` advances one
     control interval (sub-steps or multi-rate, :class:`Binding`), ``read()`` returns the outputs
     (``outputs`` order, SI; positions shifted to the loop's frame; a missing acceleration is the
-    change of speed over the FMU's last step divided by its length). The names mirror :class:`~hm_controller.fmu.fmi.Slave` and
-    :class:`~hm_controller.fmu.fmi.Channel`, so that the engine drives both alike.
+    change of speed over the FMU's last step divided by its length). The names mirror
+    :class:`~hm_controller.fmu.fmi.Slave` and :class:`~hm_controller.fmu.fmi.Channel`, so that
+    the engine drives both alike.
 
     Parameters
     ----------
