@@ -18,14 +18,14 @@ def random_weights(rng, name):
                    q_g_terminal=rng.uniform(0.01, 2.0), name=name)
 
 
-#: Every FMU of the project: (model, FMI version).
-FMU_CASES = [(m, v) for v in (2, 3) for m in ("Vehicle", "Leader", "HumanDriver", "HMController")]
+#: Every FMU of the project: (model, FMI version); the example model too (fmu_src/examples).
+FMU_CASES = [(m, v) for v in (2, 3) for m in ("Vehicle", "Leader", "HumanDriver", "HMController", "NonlinearVehicle")]
 
 
 @pytest.fixture(scope="module", params=FMU_CASES, ids=[f"{m}-fmi{v}" for m, v in FMU_CASES])
 def fmu(request):
     """``(model, FMI version, path)`` of each FMU, built if stale."""
-    from hm_controller.fmu.build import MODELS, ensure_built
+    from hm_controller.fmu.build import EXAMPLES, MODELS, ensure_built
     name, version = request.param
-    assert set(MODELS) == {m for m, _ in FMU_CASES}
+    assert set(MODELS) | set(EXAMPLES) == {m for m, _ in FMU_CASES}
     return name, version, ensure_built(name, version)

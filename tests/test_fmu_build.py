@@ -47,7 +47,7 @@ def test_archive_carries_sources_and_binary(fmu):
     for f in ("sources/model.c", "sources/config.h", "sources/hm_fmu.c", f"sources/fmi{version}Functions.c",
               "sources/LICENSE-FMI-HEADERS.txt", f"sources/fmi{version}Functions.h"):
         assert f in names
-    if MODELS[name]:
+    if MODELS.get(name):  # the example models (EXAMPLES) do not use the C core
         assert "sources/hmc_core.c" in names
     if version == 3:
         assert "sources/buildDescription.xml" in names

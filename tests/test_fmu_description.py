@@ -88,7 +88,9 @@ def test_version_and_internal_step_are_filled_in_at_build_time(fmu):
     assert root.get("version") == hm_controller.__version__
     starts = {n: el.get("start") for n, el in variables(root)}
     if version == 3:
-        assert float(root.find("CoSimulation").get("fixedInternalStepSize")) == float(starts["dt"])
+        from hm_controller.fmu.build import EXAMPLES
+        step = EXAMPLES.get(name, "dt")   # the parameter of the FMU's fixed step
+        assert float(root.find("CoSimulation").get("fixedInternalStepSize")) == float(starts[step])
 
 
 @pytest.mark.parametrize("version", VERSIONS)
