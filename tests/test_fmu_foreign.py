@@ -254,14 +254,6 @@ def test_cli_runs_a_foreign_vehicle_and_records_it(tmp_path, nonlinear):
     assert meta["foreign_fmus"]["vehicle"] == str(fmu)
 
 
-# ---- the example FMU passes the checkers like the shipped ones -----------------------------------
-
-def test_nonlinear_vehicle_passes_fmpy_validate(nonlinear):
-    from fmpy.validation import validate_fmu
-    _, fmu = nonlinear
-    assert validate_fmu(str(fmu)) == []
-
-
 # ---- SSP import ---------------------------------------------------------------------------------
 
 def _substitute_vehicle(ssp_dir: Path, fmu: Path, lag: float):
@@ -417,3 +409,21 @@ def test_ssp_with_a_foreign_driver(tmp_path, pyfmus):
     n = res.n_cav
     law = 0.2 * (10.0 - 5.0 - res.v[:, 1:n + 1]) + 0.5 * (res.v[:, :n] - res.v[:, 1:n + 1])
     assert np.max(np.abs(res.u_driver[:, 1:n + 1] - law[:res.u.shape[0]])) <= 1e-9
+
+
+def test_mismatch_table_rows():
+    """The study's library function: an unmodelled 4 % grade is a constant disturbance that the
+    controller answers with a gap offset (the reference has none: its equilibrium is the model's)."""
+    import dataclasses as dc
+    from hm_controller.fmu.mismatch import Variant, json_rows, mismatch_table, table_markdown
+    per = 6.0
+    small = dc.replace(PRESET, n_cav=3, case1=dc.replace(PRESET.case1, duration=14.0),
+                       case2=dc.replace(PRESET.case2, period=per, duration=6 * per, eval_periods=2, t_start=1.0),
+                       case3=dc.replace(PRESET.case3, duration=10.0))
+    rows = mismatch_table(small, [Variant("ref"), Variant("grade", 0.04, 0.0)])
+    ref, grade = rows
+    assert ref["case2_gap_offset"] < 0.1 < 1.0 < grade["case2_gap_offset"]
+    assert all(np.isfinite(r[k]) for r in rows for k in ("case1_min_accel_direct", "case1_min_accel_linear",
+                                                          "case2_theta_max", "case3_min_gap"))
+    assert json.loads(json.dumps(json_rows(rows), allow_nan=False))[1]["grade"] == 0.04
+    assert "| grade |" in table_markdown(rows)

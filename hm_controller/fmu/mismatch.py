@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..ccore.build import cache_dir
 from ..resources import fmu_src_dir
 from ..sim.measures import eval_window, min_gap, theta_pairs
 from ..sim.presets import Preset
@@ -37,7 +38,7 @@ from .build import ensure_built
 from .foreign import bind, load_map
 
 __all__ = ["Variant", "default_variants", "mismatch_table", "table_markdown", "mismatch_markdown", "json_rows",
-           "EXAMPLE_MAP", "RUNS_PER_VARIANT"]
+           "study_fmu_dir", "EXAMPLE_MAP", "RUNS_PER_VARIANT"]
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +50,13 @@ ALPHA_H = 0.3
 
 #: Runs per row of the table (Case 1 direct and linear, Case 2, Case 3).
 RUNS_PER_VARIANT = 4
+
+
+def study_fmu_dir() -> Path:
+    """Where the study's FMUs are built by default: ``fmu/`` in the cache of the compiled core
+    (``$HMCACC_CACHE_DIR`` or ``~/.cache/hmcacc``), so that ``reproduce`` writes nothing beside
+    its output directory and compiles the FMUs once, not per run."""
+    return cache_dir() / "fmu"
 
 
 @dataclass(frozen=True)
@@ -115,7 +123,7 @@ def mismatch_table(preset: Preset, variants=None, fmi_version: int = 2, fmu_dir:
     fmi_version : int
         FMI version of the nonlinear vehicle FMU (2 or 3).
     fmu_dir : Path, optional
-        Where the FMUs are built (default ``build/fmu``).
+        Where the FMUs are built (default :func:`study_fmu_dir`).
     progress : callable, optional
         Called with a label after each run.
 
@@ -129,6 +137,7 @@ def mismatch_table(preset: Preset, variants=None, fmi_version: int = 2, fmu_dir:
     if fmi_version not in (2, 3):
         raise ParameterError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
     variants = default_variants() if variants is None else tuple(variants)
+    fmu_dir = study_fmu_dir() if fmu_dir is None else Path(fmu_dir)
     rows = []
     c2 = preset.case2
     for var in variants:
@@ -179,7 +188,10 @@ def json_rows(rows) -> list:
 def mismatch_markdown(rows, level: int = 1) -> str:
     """A Markdown section with the study's table and what its rows are (``vehicle_mismatch.md``)."""
     start = load_map(EXAMPLE_MAP)["vehicle"].start
-    desc = ", ".join(f"{k} = {v:g}" for k, v in start.items() if k not in ("grade", "tau_pt"))
+    units = {"mass": "kg", "cd_area": "m²", "air_density": "kg/m³", "a_brake_max": "m/s²",
+             "a_trac_max": "m/s²", "power_max": "W", "step_size": "s"}
+    desc = ", ".join(f"{k} = {v:g} {units.get(k, '')}".rstrip() for k, v in start.items()
+                     if k not in ("grade", "tau_pt"))
     return ("#" * level + " Vehicle mismatch: the controller's model against a nonlinear vehicle\n\n"
             "Every CAV is the NonlinearVehicle example FMU (powertrain/brake lag tau_pt, traction, power and "
             f"brake limits, drag, rolling resistance, grade; {desc}), driven by the FMU engine through its "

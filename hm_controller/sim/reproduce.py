@@ -75,8 +75,8 @@ class EvaluationPlan:
     fig5_alphas, fig7_alphas, fig8_alphas, fig9_alphas : tuple of float
         The runs shown in Figs. 5, 7, 8 and 9 (those that were run).
     vehicle_mismatch : bool
-        Also run the vehicle-mismatch study (:mod:`hm_controller.fmu.mismatch`; it builds the
-        ``NonlinearVehicle`` example FMU with gcc in a temporary directory).
+        Also run the vehicle-mismatch study (:mod:`hm_controller.fmu.mismatch`; its FMUs are
+        built with gcc into the cache, :func:`~hm_controller.fmu.mismatch.study_fmu_dir`).
     """
 
     alpha_grid: tuple = tuple(round(0.1 * i, 1) for i in range(11))
@@ -386,11 +386,9 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
     files = {Path(out) / name: text for name, text in tables(ev).items()}
     mismatch = None
     if plan.vehicle_mismatch:
-        import tempfile
         from ..fmu.mismatch import mismatch_markdown, mismatch_table
         t1 = time.perf_counter()
-        with tempfile.TemporaryDirectory(prefix="hmc_mismatch_") as tmp:
-            mismatch = mismatch_table(preset, fmu_dir=Path(tmp), progress=progress)
+        mismatch = mismatch_table(preset, progress=progress)
         ev.timings["vehicle_mismatch"] = time.perf_counter() - t1
         files[Path(out) / "vehicle_mismatch.md"] = mismatch_markdown(mismatch)
     if plots:
