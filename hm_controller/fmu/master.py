@@ -216,6 +216,10 @@ class FmuEngine(Engine):
             raise ParameterError(f"fmi version must be 2 or 3, got {fmi_version!r}")
         if not isinstance(leader, SpeedProfile):
             raise ParameterError(f"the FMU engine needs a leader SpeedProfile, got {type(leader).__name__}")
+        if spec.vehicle.position_update != "euler":
+            raise ParameterError("the Vehicle and Leader FMUs move with x(k+1) = x(k) + dt v(k) only: "
+                                 f"position_update must be 'euler' on the FMU engine, got "
+                                 f"{spec.vehicle.position_update!r}")
         drv = spec.driver
         if drv.weights is not None and drv.weights != spec.config.human and drv.steps(spec.config.dt) == 0:
             raise ParameterError("a true MPC driver apart from the belief needs a reaction delay of at least one "

@@ -109,7 +109,9 @@ def idm_acceleration(v, v_pred, gap, idm: IDMParams) -> np.ndarray:
     """IDM acceleration [m/s^2] (Treiber et al. 2000), vectorised.
 
     ``a = a_max (1 - (v / v0)^delta - (s* / s)^2)`` with
-    ``s* = s0 + max(0, v T + v (v - v_pred) / (2 sqrt(a_max b)))``.
+    ``s* = s0 + max(0, v T + v (v - v_pred) / (2 sqrt(a_max b)))``, evaluated in the order of
+    SUMO's ``MSCFModel_IDM`` (``s*^2 / s^2``), so that SUMO's IDM with one iteration per step
+    gives the same floating-point values (docs/sumo.md).
 
     Parameters
     ----------
@@ -125,7 +127,7 @@ def idm_acceleration(v, v_pred, gap, idm: IDMParams) -> np.ndarray:
     dv = v - np.asarray(v_pred, dtype=float)
     s = np.maximum(np.asarray(gap, dtype=float), 1e-3)
     s_star = idm.s0 + np.maximum(0.0, v * idm.T + v * dv / (2.0 * math.sqrt(idm.a * idm.b)))
-    return idm.a * (1.0 - (np.maximum(v, 0.0) / idm.v0) ** idm.delta - (s_star / s) ** 2)
+    return idm.a * (1.0 - (np.maximum(v, 0.0) / idm.v0) ** idm.delta - (s_star * s_star) / (s * s))
 
 
 @dataclass(frozen=True)

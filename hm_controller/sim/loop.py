@@ -443,7 +443,8 @@ def check_run_size(spec: PlatoonSpec, n_steps) -> int:
 #: Engines of the loop: name -> ``"module:class"`` (imported on use, so that the Python engine
 #: does not import fmpy).
 ENGINES = {"python": "hm_controller.sim.platoon:PythonEngine",
-           "fmu": "hm_controller.fmu.master:FmuEngine"}
+           "fmu": "hm_controller.fmu.master:FmuEngine",
+           "sumo": "hm_controller.sumo.engine:SumoEngine"}
 
 
 def make_engine(name: str, spec: PlatoonSpec, leader, n_steps: int, **options) -> Engine:

@@ -162,9 +162,9 @@ class PythonEngine(Engine):
         return idm_acceleration(rec.v[kd, up], rec.v[kd, n:nv - 1], rec.gap[kd, up], self.spec.idm)
 
     def advance(self, k: int, u: np.ndarray) -> tuple:
-        rec, dt = self.rec, self.spec.config.dt
+        rec = self.rec
         x, v, a = np.empty_like(rec.x[k]), np.empty_like(rec.v[k]), np.zeros_like(rec.a[k])
-        x[0] = rec.x[k, 0] + dt * self.v0[k]
+        x[0] = rec.x[k, 0] + self.spec.vehicle.displacement(self.v0[k], self.v0[k + 1])
         v[0] = self.v0[k + 1]
         x[1:], v[1:], a[1:] = self.spec.vehicle.step(rec.x[k, 1:], rec.v[k, 1:], rec.a[k, 1:], u[1:])
         return x, v, a

@@ -129,7 +129,7 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                vehicle: str = "limited", actuator_lag: float | None = None, seed: int | None = 0,
                schedule: Callable[[], AuthoritySchedule] | None = None,
                backend: str | None = None, driver_scale: dict | None = None,
-               model_scale: dict | None = None) -> PlatoonSpec:
+               model_scale: dict | None = None, position_update: str = "euler") -> PlatoonSpec:
     """A :class:`PlatoonSpec` from a preset, with optional overrides (``None``: the preset's value).
 
     ``driver_scale`` and ``model_scale`` (docs/conventions.md, section 8.1) are multipliers of
@@ -137,6 +137,8 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
     ``{"q_v": 0.3, "gap_ref": 1.2}``): ``driver_scale`` gives the true MPC driver's own weights
     (:attr:`DriverModel.weights`; the MPC driver only), ``model_scale`` the machine's belief,
     i.e. the controller's ``human`` weights. Without ``driver_scale`` the driver is the belief.
+    ``position_update`` is that of the vehicles and the leader
+    (:data:`~hm_controller.sim.vehicles.POSITION_UPDATES`; ``euler`` is Eq. (12)).
     """
     dt = preset.dt
     if driver_csv is not None and driver != "recorded":
@@ -155,9 +157,9 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
     drv = DriverModel(kind=driver, reaction_delay=rd, idm=preset.idm, recorded=rec, weights=true_w)
     if vehicle == "limited":
         lag = preset.actuator_lag if actuator_lag is None else actuator_lag
-        veh = VehicleModel(dt, lag, preset.a_min_veh, preset.a_max_veh)
+        veh = VehicleModel(dt, lag, preset.a_min_veh, preset.a_max_veh, position_update)
     elif vehicle == "double-integrator":
-        veh = VehicleModel.double_integrator(dt)
+        veh = VehicleModel.double_integrator(dt, position_update)
     else:
         raise ParameterError(f"vehicle must be one of {', '.join(VEHICLE_KINDS)}, got {vehicle!r}")
     return PlatoonSpec(config=config,

@@ -1,0 +1,184 @@
+"""SUMO on this machine, its networks and the platoon's route (docs/sumo.md).
+
+* :func:`require_sumo`: the SUMO Python modules (``libsumo``, or ``traci`` with the ``sumo``
+  binary), or a :class:`~hm_controller.validation.ParameterError` saying how to install them
+  (``pip install 'hmcacc[sumo]'``).
+* :func:`straight_road`: a generated single-lane straight road, written by ``netconvert`` from
+  plain XML nodes and edges in a directory.
+* :func:`platoon_route`: a user's network (``--sumo-net``) and the route of the platoon
+  (``--sumo-route``), checked: every edge exists, has the platoon's lane, and that lane continues
+  into the next edge; the first edge holds the platoon at departure.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import subprocess
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..validation import ParameterError
+
+__all__ = ["SUMO_VERSION", "require_sumo", "sumo_binary", "straight_road", "PlatoonRoute", "platoon_route",
+           "read_route_edges"]
+
+log = logging.getLogger(__name__)
+
+#: The SUMO version hmcacc is tested with (the ``[sumo]`` extra pins it).
+SUMO_VERSION = "1.28.0"
+
+INSTALL_HINT = f"pip install 'hmcacc[sumo]' (eclipse-sumo, libsumo, traci, sumolib {SUMO_VERSION})"
+
+
+def require_sumo(traci: bool = False):
+    """The SUMO control module: ``libsumo`` (in process), or ``traci`` with ``traci=True``.
+
+    Raises
+    ------
+    ParameterError
+        If it (or ``sumolib``) is not installed.
+    """
+    name = "traci" if traci else "libsumo"
+    try:
+        import sumolib  # noqa: F401
+        mod = __import__(name)
+    except ImportError as exc:
+        raise ParameterError(f"SUMO is not installed (cannot import {exc.name or name}): {INSTALL_HINT}") from None
+    return mod
+
+
+def sumo_binary(name: str) -> str:
+    """Path of the SUMO program ``name`` (``sumo``, ``sumo-gui``, ``netconvert``) of the installation."""
+    require_sumo()
+    import sumolib
+    path = sumolib.checkBinary(name)
+    if not Path(path).is_file():
+        raise ParameterError(f"the SUMO program {name!r} was not found (looked for {path!r}): {INSTALL_HINT}")
+    return path
+
+
+def straight_road(directory: Path, length: float, speed: float, edge: str = "road") -> Path:
+    """Write a straight single-lane road ``edge`` of ``length`` [m] and speed limit ``speed`` [m/s]
+    into ``directory`` with ``netconvert``; returns the ``.net.xml``."""
+    d = Path(directory)
+    (d / "road.nod.xml").write_text(
+        f'<nodes>\n  <node id="start" x="0" y="0"/>\n  <node id="end" x="{length:.3f}" y="0"/>\n</nodes>\n')
+    (d / "road.edg.xml").write_text(
+        f'<edges>\n  <edge id="{edge}" from="start" to="end" numLanes="1" speed="{speed:.3f}"/>\n</edges>\n')
+    net = d / "road.net.xml"
+    proc = subprocess.run([sumo_binary("netconvert"), "--node-files", str(d / "road.nod.xml"),
+                           "--edge-files", str(d / "road.edg.xml"), "--output-file", str(net),
+                           "--no-turnarounds", "true", "--no-warnings", "true"],
+                          capture_output=True, text=True, check=False)
+    if proc.returncode != 0 or not net.is_file():
+        raise RuntimeError(f"netconvert failed to write the road network: {proc.stderr.strip()}")
+    return net
+
+
+@dataclass(frozen=True)
+class PlatoonRoute:
+    """A checked route of the platoon on a network.
+
+    Attributes
+    ----------
+    net : Path
+        The ``.net.xml``.
+    edges : tuple of str
+        Edge ids of the route, in driving order.
+    lane : int
+        Lane index the platoon drives on, on every edge.
+    length : float
+        Driving length of the route from the start of its first edge to the end of its last
+        (internal junction lanes included) [m].
+    first_edge_length : float
+        Length of the first edge's lane [m] (the platoon departs on it).
+    speed_limit : float
+        Lowest speed limit of the route's lanes [m/s].
+    """
+
+    net: Path
+    edges: tuple
+    lane: int
+    length: float
+    first_edge_length: float
+    speed_limit: float
+
+
+def read_route_edges(route: str) -> tuple:
+    """Edge ids of ``route``: a ``.rou.xml`` file (its first ``<route edges=...>``, also inside a
+    ``<vehicle>``) or the ids separated by spaces or commas."""
+    if not isinstance(route, str) or not route.strip():
+        raise ParameterError(f"--sumo-route must be edge ids or a .rou.xml file, got {route!r}")
+    p = Path(route)
+    if route.endswith(".xml") or p.is_file():
+        if not p.is_file():
+            raise ParameterError(f"--sumo-route file {route!r} does not exist")
+        try:
+            root = ET.parse(p).getroot()
+        except (ET.ParseError, OSError) as exc:
+            raise ParameterError(f"--sumo-route file {route!r} is not readable XML: {exc}") from None
+        node = root.find(".//route")
+        if node is None or not node.get("edges", "").split():
+            raise ParameterError(f"--sumo-route file {route!r} holds no <route edges=...>")
+        return tuple(node.get("edges").split())
+    return tuple(e for e in route.replace(",", " ").split() if e)
+
+
+def platoon_route(net_file, route: str, lane: int = 0) -> PlatoonRoute:
+    """Check a user's network and the platoon's route on it.
+
+    Parameters
+    ----------
+    net_file : str or Path
+        SUMO network ``.net.xml``.
+    route : str
+        The route (:func:`read_route_edges`).
+    lane : int
+        Lane index of the platoon, >= 0.
+
+    Raises
+    ------
+    ParameterError
+        Naming the network file that cannot be read, an edge it lacks, an edge without the lane,
+        or two consecutive edges that the lane does not connect.
+    """
+    require_sumo()
+    import sumolib
+    path = Path(net_file)
+    if not path.is_file():
+        raise ParameterError(f"--sumo-net {str(path)!r} does not exist or is not a file")
+    if isinstance(lane, bool) or not isinstance(lane, int) or lane < 0:
+        raise ParameterError(f"--sumo-lane must be an integer >= 0, got {lane!r}")
+    try:
+        net = sumolib.net.readNet(str(path), withInternal=True)
+    except Exception as exc:   # sumolib raises whatever its XML parser raises
+        raise ParameterError(f"--sumo-net {str(path)!r} is not a readable SUMO network: {exc}") from None
+    edges = read_route_edges(route)
+    length, speed = 0.0, math.inf
+    for j, eid in enumerate(edges):
+        if not net.hasEdge(eid):
+            raise ParameterError(f"--sumo-route: edge {eid!r} is not in the network {str(path)!r}")
+        e = net.getEdge(eid)
+        if lane >= e.getLaneNumber():
+            raise ParameterError(f"--sumo-route: edge {eid!r} has {e.getLaneNumber()} lane(s), "
+                                 f"not the platoon's lane {lane}")
+        ln = e.getLane(lane)
+        if not ln.allows("passenger"):
+            raise ParameterError(f"--sumo-route: lane {ln.getID()!r} (the platoon's lane) does not allow passenger cars")
+        length += ln.getLength()
+        speed = min(speed, ln.getSpeed())
+        if j + 1 < len(edges):
+            nxt = edges[j + 1]
+            conns = [c for c in ln.getOutgoing() if c.getToLane().getEdge().getID() == nxt
+                     and c.getToLane().getIndex() == lane]
+            if not conns:
+                raise ParameterError(f"--sumo-route: the platoon's lane {lane} of edge {eid!r} does not lead to "
+                                     f"lane {lane} of edge {nxt!r}")
+            via = conns[0].getViaLaneID()
+            if via:
+                length += net.getLane(via).getLength()
+    first = net.getEdge(edges[0]).getLane(lane).getLength()
+    return PlatoonRoute(net=path, edges=edges, lane=lane, length=length, first_edge_length=first,
+                        speed_limit=speed)
