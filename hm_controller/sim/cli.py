@@ -19,6 +19,7 @@ from ..schedules import SCHEDULE_NAMES
 from ..validation import ParameterError
 from .drivers import DRIVER_KINDS, SCALE_KEYS, parse_scales
 from .loop import ENGINES
+from .vehicles import POSITION_UPDATES
 from .scenarios import CASE1_STRATEGIES, CASES, VEHICLE_KINDS
 
 __all__ = ["add_parser", "cmd_simulate", "cmd_reproduce"]
@@ -71,12 +72,25 @@ def add_parser(subparsers) -> None:
     p.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
     p.add_argument("--seed", type=int, default=0, help="seed of the packet-loss generator")
     p.add_argument("--engine", default="python", choices=ENGINE_NAMES,
-                   help="engine of the platoon loop: python (default) or fmu (the FMUs, fmpy master)")
+                   help="engine of the platoon loop: python (default), fmu (the FMUs, fmpy master) or "
+                        "sumo (SUMO moves the vehicles; needs the [sumo] extra)")
+    p.add_argument("--position-update", default=None, choices=POSITION_UPDATES,
+                   help="x(k+1) = x(k) + dt v(k) (euler, Eq. (12)), + dt v(k+1) (semi-implicit, SUMO's "
+                        "default) or ballistic (default: semi-implicit on the sumo engine, else euler)")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=None,
                    help="fmu engine: FMI version of the FMUs (default 2)")
     p.add_argument("--coupling", default=None, choices=("sequential", "jacobi"),
                    help="fmu engine: master algorithm (default sequential: the simulator's semantics)")
     p.add_argument("--fmu-dir", default=None, help="fmu engine: directory of the FMUs (built there if stale)")
+    p.add_argument("--sumo-upstream", default=None, choices=("idm", "krauss"),
+                   help="sumo engine: SUMO car-following model of the upstream vehicles (default idm)")
+    p.add_argument("--sumo-net", default=None, metavar="FILE.net.xml",
+                   help="sumo engine: a SUMO network to drive on (default: a generated single-lane road)")
+    p.add_argument("--sumo-route", default=None, metavar="EDGES|FILE.rou.xml",
+                   help="sumo engine: the platoon's route on --sumo-net (edge ids, or a file with a <route>)")
+    p.add_argument("--sumo-lane", type=int, default=None, help="sumo engine: lane index of the platoon (default 0)")
+    p.add_argument("--sumo-traci", action="store_true", help="sumo engine: drive SUMO through TraCI, not libsumo")
+    p.add_argument("--sumo-gui", action="store_true", help="sumo engine: show the run in sumo-gui (TraCI)")
     p.add_argument("--csv", default="trajectories.csv", help="trajectory CSV to write")
     p.add_argument("--json", default="measures.json", help="measures JSON to write")
     p.set_defaults(func=cmd_simulate)
@@ -93,6 +107,19 @@ def add_parser(subparsers) -> None:
 def engine_options(args) -> dict:
     """The ``--engine`` and its options from the parsed arguments; options of another engine are
     refused (they would be ignored silently)."""
+    sumo_opts = {"upstream_model": getattr(args, "sumo_upstream", None), "net": getattr(args, "sumo_net", None),
+                 "route": getattr(args, "sumo_route", None), "lane": getattr(args, "sumo_lane", None),
+                 "traci": getattr(args, "sumo_traci", False) or None, "gui": getattr(args, "sumo_gui", False) or None}
+    sumo_given = {k: v for k, v in sumo_opts.items() if v is not None}
+    if args.engine == "sumo":
+        fmu_given = [k for k in ("fmi", "coupling", "fmu_dir") if getattr(args, k) is not None]
+        if fmu_given:
+            raise ParameterError(f"{', '.join('--' + k.replace('_', '-') for k in fmu_given)} apply to --engine fmu "
+                                 "only, got --engine sumo")
+        return sumo_given
+    if sumo_given:
+        flags = ", ".join("--sumo-" + {"upstream_model": "upstream"}.get(k, k) for k in sumo_given)
+        raise ParameterError(f"{flags} apply to --engine sumo only, got --engine {args.engine}")
     fmu_opts = {"fmi_version": args.fmi, "coupling": args.coupling, "fmu_dir": args.fmu_dir}
     given = {k: v for k, v in fmu_opts.items() if v is not None}
     if args.engine != "fmu":
@@ -106,6 +133,14 @@ def engine_options(args) -> dict:
             raise ParameterError(f"--fmu-dir must be a directory, got the file {str(d)!r}")
         given["fmu_dir"] = d
     return given
+
+
+def position_update(args) -> str:
+    """``--position-update``, by default the engine's own (SUMO's semi-implicit Euler on ``sumo``)."""
+    pu = getattr(args, "position_update", None)
+    if pu is None:
+        return "semi-implicit" if args.engine == "sumo" else "euler"
+    return pu
 
 
 def cmd_simulate(args) -> int:
@@ -140,7 +175,8 @@ def cmd_simulate(args) -> int:
                        n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv,
                        reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
                        packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
-                       seed=args.seed, driver_scale=driver_scale, model_scale=model_scale)
+                       seed=args.seed, driver_scale=driver_scale, model_scale=model_scale,
+                       position_update=position_update(args))
     window = None
     c2 = preset.case2
     if args.case == "case2" and math.isinf(c2.n_periods) and res.collision is None:

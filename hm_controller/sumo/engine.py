@@ -35,7 +35,7 @@ import numpy as np
 from ..sim.platoon import PythonEngine
 from ..sim.spec import PlatoonSpec
 from ..validation import ParameterError
-from .network import SUMO_VERSION, platoon_route, require_sumo, straight_road, sumo_binary
+from .network import SUMO_VERSION, cached_straight_road, platoon_route, require_sumo, sumo_binary
 
 __all__ = ["SumoEngine", "UPSTREAM_MODELS", "sumo_command"]
 
@@ -167,9 +167,8 @@ class SumoEngine(PythonEngine):
         travel = float(np.sum(self.v0[:-1])) * spec.config.dt         # the leader's distance [m]
         if self.route is None:
             lead_pos = span + ROAD_MARGIN
-            self._tmp = Path(tempfile.mkdtemp(prefix="hmcacc-sumo-"))
-            speed = 1.5 * max(spec.idm.v0, float(np.max(self.v0))) + 10.0
-            net = straight_road(self._tmp, lead_pos + travel + 2 * ROAD_MARGIN, speed)
+            speed = 10.0 * np.ceil((1.5 * max(spec.idm.v0, float(np.max(self.v0))) + 10.0) / 10.0)
+            net = cached_straight_road(lead_pos + travel + 2 * ROAD_MARGIN, speed)
             edges, lane = ("road",), 0
         else:
             r = self.route
@@ -181,8 +180,8 @@ class SumoEngine(PythonEngine):
                 raise ParameterError(f"--sumo-route is {r.length:.1f} m long; the leader needs "
                                      f"{lead_pos + travel + ROAD_MARGIN:.1f} m for the run: give a longer route "
                                      "or a shorter duration")
-            self._tmp = Path(tempfile.mkdtemp(prefix="hmcacc-sumo-"))
             net, edges, lane = r.net, r.edges, r.lane
+        self._tmp = Path(tempfile.mkdtemp(prefix="hmcacc-sumo-"))
         depart = lead_pos + rec.x[0]
         routes = self._tmp / "platoon.rou.xml"
         routes.write_text(self._routes_xml(edges, lane, depart, float(rec.v[0, 0])))

@@ -12,17 +12,20 @@
 
 from __future__ import annotations
 
+import atexit
 import logging
 import math
+import shutil
 import subprocess
+import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..validation import ParameterError
 
-__all__ = ["SUMO_VERSION", "require_sumo", "sumo_binary", "straight_road", "PlatoonRoute", "platoon_route",
-           "read_route_edges"]
+__all__ = ["SUMO_VERSION", "require_sumo", "sumo_binary", "straight_road", "cached_straight_road",
+           "PlatoonRoute", "platoon_route", "read_route_edges"]
 
 log = logging.getLogger(__name__)
 
@@ -74,6 +77,35 @@ def straight_road(directory: Path, length: float, speed: float, edge: str = "roa
                           capture_output=True, text=True, check=False)
     if proc.returncode != 0 or not net.is_file():
         raise RuntimeError(f"netconvert failed to write the road network: {proc.stderr.strip()}")
+    return net
+
+
+#: Lengths of the cached generated roads are multiples of this [m].
+ROAD_LENGTH_QUANTUM = 2000.0
+
+_road_cache: dict = {}
+_road_dir: list = []
+
+
+def _cleanup_roads() -> None:
+    for d in _road_dir:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def cached_straight_road(length: float, speed: float) -> Path:
+    """A :func:`straight_road` at least ``length`` [m] long (rounded up to a multiple of
+    :data:`ROAD_LENGTH_QUANTUM`), built once per process in a temporary directory that is removed
+    at exit: ``netconvert`` takes longer than a whole Case 1 run."""
+    n = max(1, math.ceil(length / ROAD_LENGTH_QUANTUM))
+    key = (n, round(float(speed), 3))
+    net = _road_cache.get(key)
+    if net is None or not net.is_file():
+        if not _road_dir:
+            _road_dir.append(Path(tempfile.mkdtemp(prefix="hmcacc-sumo-roads-")))
+            atexit.register(_cleanup_roads)
+        d = _road_dir[0] / f"road_{n}_{key[1]:g}"
+        d.mkdir(exist_ok=True)
+        net = _road_cache[key] = straight_road(d, n * ROAD_LENGTH_QUANTUM, speed)
     return net
 
 
