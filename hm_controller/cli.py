@@ -29,6 +29,7 @@ SUBCOMMAND_MODULES = (
     "hm_controller.fmu.cli",
     "hm_controller.verification.cli",
     "hm_controller.benchmarks.cli",
+    "hm_controller.sumo.cli",
 )
 
 

@@ -172,8 +172,9 @@ def expected_runs(plan: EvaluationPlan, plots: bool = True) -> int:
     spacing of the Case 2 grid)."""
     spacing = max(np.diff(plan.alpha_grid), default=1.0)
     n_bis = max(int(np.ceil(np.log2(spacing / plan.bisection_tol))), 0)
+    from ..sumo.toc import sumo_available
     return (len(CASE1_STRATEGIES) + len(plan.alpha_grid) + n_bis + len(plan.case3_grid)
-            + len(plan.traffic_alphas) + (1 if plots else 0))
+            + len(plan.traffic_alphas) + (1 if plots else 0) + (1 if sumo_available() else 0))
 
 
 def _notify(progress, label):
@@ -373,6 +374,12 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
     t0 = time.perf_counter()
     ev = evaluate(preset, plan, progress)
     files = {Path(out) / name: text for name, text in tables(ev).items()}
+    # SUMO's CACC + ToC beside hmcacc's strategies, when SUMO is installed (docs/sumo.md)
+    from ..sumo.toc import reproduce_section, sumo_available
+    if sumo_available():
+        _notify(progress, "sumo-toc baseline")
+    base_files, base_md, base = reproduce_section(preset)
+    files.update({Path(out) / name: text for name, text in base_files.items()})
     if plots:
         from .plots import render_all
         _notify(progress, "figures")
@@ -380,7 +387,9 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
             files[Path(out) / name] = png
     ev.runtime_s = time.perf_counter() - t0
     summ = summary(ev)
+    if base is not None:
+        summ["sumo_toc_baseline"] = base
     files[Path(out) / "summary.json"] = json_text(summ)
-    files[Path(out) / "REPORT.md"] = report_markdown(ev, figures=plots)
+    files[Path(out) / "REPORT.md"] = report_markdown(ev, figures=plots) + ("\n" + base_md + "\n" if base_md else "")
     commit_files(files)
     return summ

@@ -125,9 +125,10 @@ def _hmcacc_scenario(preset: Preset, case: str, strategy: str) -> Scenario:
     return Scenario(f"case3 {strategy}", "case3", base.leader, base.duration, sch)
 
 
-#: Cruise before the recorded run [s]: SUMO's CACC settles its internal state (its first steps
-#: brake at up to 1.6 m/s^2 at the CACC gap) before step 0.
-WARM_UP = 10.0
+#: Cruise before the recorded run [s]: inserted at the CACC gap, SUMO's CACC first brakes (up to
+#: 1.6 m/s^2) and its ACC behind the human leader settles at about 9 m; after 60 s every speed is
+#: within 5 mm/s of the cruise speed, so the upstream oscillation measures the takeover only.
+WARM_UP = 60.0
 
 
 def run_toc(preset: Preset, case: str, toc: TocParams | None = None, n_upstream: int | None = None,
@@ -312,3 +313,22 @@ def baseline_csv(result: dict) -> str:
                                       "" if r["oscillation_duration"] is None else repr(r["oscillation_duration"]),
                                       "" if r["collision"] is None else repr(r["collision"]["time"])]))
     return "\n".join(rows) + "\n"
+
+
+def sumo_available() -> bool:
+    """Whether libsumo and sumolib can be imported (without importing them)."""
+    from importlib.util import find_spec
+    return find_spec("libsumo") is not None and find_spec("sumolib") is not None
+
+
+def reproduce_section(preset: Preset) -> tuple:
+    """For ``hmcacc reproduce``: ``({file name: text}, Markdown section, JSON summary)`` of the
+    baseline with the default :class:`TocParams`, or ``({}, "", None)`` without SUMO."""
+    import json
+    if not sumo_available():
+        log.info("SUMO is not installed: the sumo-toc baseline is left out of the report")
+        return {}, "", None
+    res = baseline(preset, TocParams(response_time=preset.reaction_delay))
+    md = baseline_markdown(res, preset)
+    return ({"sumo_toc.md": md + "\n", "sumo_toc.csv": baseline_csv(res),
+             "sumo_toc.json": json.dumps(res, indent=2, allow_nan=False) + "\n"}, md, res)
