@@ -195,8 +195,11 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
     engine_options : dict, optional
         Keyword options of that engine (for ``fmu``: ``fmi_version``, ``coupling``, ``fmu_dir``).
     **overrides
-        Platoon overrides, as in :func:`build_spec`.
+        Platoon overrides, as in :func:`build_spec` (on the ``sumo`` engine ``position_update``
+        defaults to SUMO's ``semi-implicit``).
     """
+    if engine == "sumo":
+        overrides.setdefault("position_update", "semi-implicit")
     spec = build_spec(preset, schedule=scenario.schedule, **overrides)
     n_steps = int(round(scenario.duration / preset.dt))
     if n_steps < 2:

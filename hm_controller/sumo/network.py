@@ -6,8 +6,8 @@
 * :func:`straight_road`: a generated single-lane straight road, written by ``netconvert`` from
   plain XML nodes and edges in a directory.
 * :func:`platoon_route`: a user's network (``--sumo-net``) and the route of the platoon
-  (``--sumo-route``), checked: every edge exists, has the platoon's lane, and that lane continues
-  into the next edge; the first edge holds the platoon at departure.
+  (``--sumo-route``), checked: every edge exists, the first has the platoon's lane, and that lane
+  continues into each next edge by a connection (lane changes are off for the platoon).
 """
 
 from __future__ import annotations
@@ -128,6 +128,8 @@ class PlatoonRoute:
         Length of the first edge's lane [m] (the platoon departs on it).
     speed_limit : float
         Lowest speed limit of the route's lanes [m/s].
+    lanes : tuple of int
+        Lane index of the platoon on each edge (its lane's connections decide it).
     """
 
     net: Path
@@ -136,6 +138,7 @@ class PlatoonRoute:
     length: float
     first_edge_length: float
     speed_limit: float
+    lanes: tuple = ()
 
 
 def read_route_edges(route: str) -> tuple:
@@ -188,29 +191,37 @@ def platoon_route(net_file, route: str, lane: int = 0) -> PlatoonRoute:
     except Exception as exc:   # sumolib raises whatever its XML parser raises
         raise ParameterError(f"--sumo-net {str(path)!r} is not a readable SUMO network: {exc}") from None
     edges = read_route_edges(route)
-    length, speed = 0.0, math.inf
-    for j, eid in enumerate(edges):
+    for eid in edges:
         if not net.hasEdge(eid):
             raise ParameterError(f"--sumo-route: edge {eid!r} is not in the network {str(path)!r}")
+    length, speed, lanes = 0.0, math.inf, []
+    cur = lane
+    for j, eid in enumerate(edges):
         e = net.getEdge(eid)
-        if lane >= e.getLaneNumber():
+        if cur >= e.getLaneNumber():
             raise ParameterError(f"--sumo-route: edge {eid!r} has {e.getLaneNumber()} lane(s), "
-                                 f"not the platoon's lane {lane}")
-        ln = e.getLane(lane)
+                                 f"not the platoon's lane {cur}")
+        ln = e.getLane(cur)
         if not ln.allows("passenger"):
             raise ParameterError(f"--sumo-route: lane {ln.getID()!r} (the platoon's lane) does not allow passenger cars")
+        lanes.append(cur)
         length += ln.getLength()
         speed = min(speed, ln.getSpeed())
         if j + 1 < len(edges):
             nxt = edges[j + 1]
-            conns = [c for c in ln.getOutgoing() if c.getToLane().getEdge().getID() == nxt
-                     and c.getToLane().getIndex() == lane]
+            conns = [c for c in ln.getOutgoing() if c.getToLane().getEdge().getID() == nxt]
             if not conns:
-                raise ParameterError(f"--sumo-route: the platoon's lane {lane} of edge {eid!r} does not lead to "
-                                     f"lane {lane} of edge {nxt!r}")
-            via = conns[0].getViaLaneID()
-            if via:
-                length += net.getLane(via).getLength()
+                raise ParameterError(f"--sumo-route: the platoon's lane {ln.getID()!r} of edge {eid!r} does not "
+                                     f"lead to edge {nxt!r} (lane changes are off for the platoon)")
+            # the connection the platoon follows: onto the same lane index if there is one
+            conn = min(conns, key=lambda c: abs(c.getToLane().getIndex() - cur))
+            via = conn.getViaLaneID()
+            while via:
+                vl = net.getLane(via)
+                length += vl.getLength()
+                nxt_via = [c.getViaLaneID() for c in vl.getOutgoing() if c.getViaLaneID()]
+                via = nxt_via[0] if nxt_via else ""
+            cur = conn.getToLane().getIndex()
     first = net.getEdge(edges[0]).getLane(lane).getLength()
     return PlatoonRoute(net=path, edges=edges, lane=lane, length=length, first_edge_length=first,
-                        speed_limit=speed)
+                        speed_limit=speed, lanes=tuple(lanes))
