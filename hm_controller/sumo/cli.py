@@ -6,20 +6,14 @@ installed the command exits with code 2 naming the missing package.
 
 from __future__ import annotations
 
-import argparse
 import sys
+
+from ..sim.cli import _float
 
 __all__ = ["add_parser", "cmd_sumo_toc", "BASELINE_FILES"]
 
 #: Files written into ``--out``.
 BASELINE_FILES = ("sumo_toc.md", "sumo_toc.csv", "sumo_toc.json")
-
-
-def _float(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
 
 
 def add_parser(subparsers) -> None:

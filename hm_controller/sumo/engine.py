@@ -71,6 +71,29 @@ def vtype_xml(tid: str, model: str, length: float, *, accel: float, decel: float
             f'tau="{tau!r}" speedFactor="1" speedDev="0"{sigma}{extra}/>\n')
 
 
+def traci_connect(traci, cmd: list):
+    """Start ``cmd`` as a SUMO process serving TraCI on a free port and connect to it (polling every
+    50 ms; traci's own messages about retries go to the debug log, not to stdout)."""
+    import contextlib
+    import io
+    import subprocess
+
+    import sumolib
+    port = sumolib.miscutils.getFreeSocketPort()
+    proc = subprocess.Popen(cmd + ["--remote-port", str(port)], stdout=subprocess.DEVNULL)
+    buf = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(buf):
+            return traci.connect(port, numRetries=600, proc=proc, waitBetweenRetries=0.05,
+                                 label=f"hmcacc-{next(_labels)}")
+    except Exception:
+        proc.kill()
+        raise
+    finally:
+        if buf.getvalue():
+            log.debug("traci: %s", buf.getvalue().strip())
+
+
 class SumoEngine(PythonEngine):
     """SUMO moves the vehicles; the CAVs' drivers and controllers are the Python engine's.
 
@@ -189,9 +212,7 @@ class SumoEngine(PythonEngine):
                            spec.vehicle.position_update == "ballistic", self.gui)
         log.info("starting SUMO: %s", " ".join(cmd))
         if self.traci:
-            label = f"hmcacc-{next(_labels)}"
-            self.api.start(cmd, label=label)
-            self._conn = self.api.getConnection(label)
+            self._conn = traci_connect(self.api, cmd)
         else:
             self.api.start(cmd)
             self._conn = self.api
