@@ -42,6 +42,17 @@ def test_python_and_sumo_engines_agree(sumo, make, pu):
     assert b.meta["engine"] == "sumo" and b.meta["position_update"] == pu
 
 
+def test_a_collision_ends_both_engines_at_the_same_step(sumo):
+    # hmcacc's direct takeover at the leader's hard brake: CAV 1 hits the leader
+    from hm_controller.sumo.toc import _hmcacc_scenario
+    sc = _hmcacc_scenario(P, "case3", "direct")
+    a = run_scenario(P, sc, n_upstream=0, position_update="semi-implicit")
+    b = run_scenario(P, sc, n_upstream=0, engine="sumo")
+    assert a.collision is not None and b.collision is not None
+    assert (a.collision.step, a.collision.follower) == (b.collision.step, b.collision.follower)
+    assert abs(a.collision.gap - b.collision.gap) < 1e-9 and np.max(np.abs(a.x - b.x)) < 1e-9
+
+
 def test_the_parity_needs_the_same_update(sumo):
     # with the paper's update the Python engine differs from SUMO by dt v per step: visibly
     sc = case1(P, "direct")
@@ -123,6 +134,8 @@ def test_bad_network_exits_2_naming_it(sumo, tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
     assert _sim(tmp_path, "--engine", "sumo", "--sumo-route", "a") == 2
     assert "go together" in capsys.readouterr().err
+    assert _sim(tmp_path, "--engine", "sumo", "--sumo-lane", "1") == 2
+    assert "--sumo-lane applies to a user's network" in capsys.readouterr().err
 
 
 def test_sumo_options_need_the_sumo_engine(tmp_path, capsys):

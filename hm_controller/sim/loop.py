@@ -6,8 +6,8 @@ ageing (:class:`V2VLink`), the collision rule (:class:`Collision`) and the resul
 (:class:`SimResult`). An :class:`Engine` supplies the agents: the leader's motion, each CAV's
 driver and shared controller, the upstream drivers, and the move of all vehicles to the next
 step. :class:`hm_controller.sim.platoon.PythonEngine` computes them in Python,
-:class:`hm_controller.fmu.master.FmuEngine` with FMUs; :data:`ENGINES` names them for
-:func:`make_engine`.
+:class:`hm_controller.fmu.master.FmuEngine` with FMUs, :class:`hm_controller.sumo.engine.SumoEngine`
+lets SUMO move the vehicles (docs/sumo.md); :data:`ENGINES` names them for :func:`make_engine`.
 
 Per step ``k`` (``t_k = k dt``):
 

@@ -191,9 +191,10 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
     scenario : Scenario
         Leader, duration and schedule.
     engine : str
-        A name of :data:`hm_controller.sim.loop.ENGINES` (``python``, ``fmu``).
+        A name of :data:`hm_controller.sim.loop.ENGINES` (``python``, ``fmu``, ``sumo``).
     engine_options : dict, optional
-        Keyword options of that engine (for ``fmu``: ``fmi_version``, ``coupling``, ``fmu_dir``).
+        Keyword options of that engine (for ``fmu``: ``fmi_version``, ``coupling``, ``fmu_dir``; for
+        ``sumo``: ``upstream_model``, ``net``, ``route``, ``lane``, ``traci``, ``gui``).
     **overrides
         Platoon overrides, as in :func:`build_spec` (on the ``sumo`` engine ``position_update``
         defaults to SUMO's ``semi-implicit``).

@@ -121,6 +121,11 @@ class SumoEngine(PythonEngine):
         Run ``sumo-gui`` (through TraCI).
     leader_plans : array_like (N, K-1), optional
         As for the Python engine.
+
+    Notes
+    -----
+    libsumo runs one simulation per process: two runs on libsumo cannot be interleaved (TraCI
+    runs can, each in its own ``sumo`` process).
     """
 
     name = "sumo"
@@ -143,7 +148,14 @@ class SumoEngine(PythonEngine):
         if (net is None) != (route is None):
             raise ParameterError("--sumo-net and --sumo-route go together (a network and the platoon's route "
                                  f"on it), got net={net!r}, route={route!r}")
+        if net is None and lane != 0:
+            raise ParameterError(f"--sumo-lane applies to a user's network (--sumo-net) only, got lane {lane!r} "
+                                 "on the generated single-lane road")
         super().__init__(spec, leader, n_steps, leader_plans)
+        if spec.n_upstream and (spec.vehicle.tau_a > 0.0 or spec.vehicle.a_max < spec.idm.a):
+            log.warning("SUMO's upstream vehicles have no actuator lag and no acceleration limit below idm.a: "
+                        "they differ from the Python engine's (tau_a = %g s, a_max = %g m/s^2)",
+                        spec.vehicle.tau_a, spec.vehicle.a_max)
         self.traci = bool(traci or gui)
         self.gui = bool(gui)
         self.api = require_sumo(self.traci)
@@ -211,11 +223,17 @@ class SumoEngine(PythonEngine):
         cmd = sumo_command(self.binary, net, routes, spec.config.dt,
                            spec.vehicle.position_update == "ballistic", self.gui)
         log.info("starting SUMO: %s", " ".join(cmd))
-        if self.traci:
-            self._conn = traci_connect(self.api, cmd)
-        else:
-            self.api.start(cmd)
-            self._conn = self.api
+        try:
+            if self.traci:
+                self._conn = traci_connect(self.api, cmd)
+            else:
+                self.api.start(cmd)
+                self._conn = self.api
+        except Exception as exc:     # libsumo/traci raise their own TraCIException
+            if self.route is not None:
+                raise ParameterError(f"SUMO cannot load --sumo-net {str(net)!r} with the platoon's route: "
+                                     f"{str(exc).strip()}") from None
+            raise RuntimeError(f"SUMO did not start: {exc}") from None
         c = self._conn
         c.simulationStep()                      # inserts every vehicle (depart 0): hmcacc's step 0
         present = set(c.vehicle.getIDList())
