@@ -133,9 +133,10 @@ def test_every_module_and_c_source_is_installed(installed):
 
 
 def test_cli_lists_every_subcommand(installed):
-    usage = installed.run(installed.hmcacc, "--help").stdout.splitlines()[0]
-    commands = set(re.search(r"\{([a-z,]+)\}", usage).group(1).split(","))
-    assert {"solve", "simulate", "reproduce", "fmu", "cosim", "verify", "bench"} <= commands
+    # the usage paragraph (argparse wraps it onto a second line once the subcommands are many)
+    usage = " ".join(installed.run(installed.hmcacc, "--help").stdout.split("\n\n")[0].split())
+    commands = set(re.search(r"\{([a-z,-]+)\}", usage).group(1).split(","))
+    assert {"solve", "simulate", "reproduce", "fmu", "cosim", "verify", "bench", "baseline"} <= commands
     assert "hm_controller.verification.bench" in installed.run(
         installed.python, "-m", "hm_controller.verification.bench", "--help").stdout
 
