@@ -40,6 +40,7 @@ def test_python_and_sumo_engines_agree(sumo, make, pu):
     assert np.max(np.abs(a.a[:, cav] - b.a[:, cav])) < 1e-9
     assert np.max(np.abs(a.u[:, cav] - b.u[:, cav])) < 1e-9
     assert b.meta["engine"] == "sumo" and b.meta["position_update"] == pu
+    assert b.meta["sumo_cav_speed_error_max"] == 0.0          # SUMO realises the commanded speeds
 
 
 def test_a_collision_ends_both_engines_at_the_same_step(sumo):
@@ -143,6 +144,14 @@ def test_sumo_options_need_the_sumo_engine(tmp_path, capsys):
     assert "--sumo-upstream apply to --engine sumo only" in capsys.readouterr().err
     assert _sim(tmp_path, "--engine", "sumo", "--fmi", "3") == 2
     assert "apply to --engine fmu only" in capsys.readouterr().err
+
+
+def test_gui_without_a_display_exits_2(sumo, tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    assert _sim(tmp_path, "--engine", "sumo", "--sumo-gui", "--duration", "2") == 2
+    assert "--sumo-gui needs a display" in capsys.readouterr().err
 
 
 def test_missing_sumo_exits_2_naming_it(tmp_path, capsys, monkeypatch):

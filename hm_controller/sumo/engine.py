@@ -25,7 +25,9 @@ for every vehicle of the platoon.
 from __future__ import annotations
 
 import logging
+import os
 import shutil
+import sys
 import tempfile
 from itertools import count
 from pathlib import Path
@@ -156,6 +158,9 @@ class SumoEngine(PythonEngine):
             log.warning("SUMO's upstream vehicles have no actuator lag and no acceleration limit below idm.a: "
                         "they differ from the Python engine's (tau_a = %g s, a_max = %g m/s^2)",
                         spec.vehicle.tau_a, spec.vehicle.a_max)
+        if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise ParameterError("--sumo-gui needs a display (DISPLAY or WAYLAND_DISPLAY is not set); "
+                                 "run without it (--sumo-traci drives the headless sumo the same way)")
         self.traci = bool(traci or gui)
         self.gui = bool(gui)
         self.api = require_sumo(self.traci)
@@ -244,6 +249,7 @@ class SumoEngine(PythonEngine):
             c.vehicle.setLaneChangeMode(vid, 0)
             if j <= n:
                 c.vehicle.setSpeedMode(vid, 0)
+        self._speed_error = 0.0       # largest |SUMO's CAV speed - the commanded one| [m/s]
         self._x0 = rec.x[0].copy()
         self._odo0 = np.array([c.vehicle.getDistance(vid) for vid in self.ids])
 
@@ -270,6 +276,7 @@ class SumoEngine(PythonEngine):
             raise RuntimeError(f"SUMO lost a vehicle of the platoon at step {k + 1} (it left the route or "
                                f"was removed): {exc}") from None
         self._x, self._v, self._a = self._x0 + (odo - self._odo0), v, a
+        self._speed_error = max(self._speed_error, float(np.max(np.abs(v[cav] - v1), initial=0.0)))
         self._k_done = k
 
     def upstream_commands(self, k: int) -> np.ndarray:
@@ -298,5 +305,6 @@ class SumoEngine(PythonEngine):
         return {"engine": self.name, "sumo_version": SUMO_VERSION, "sumo_control": "traci" if self.traci else "libsumo",
                 "sumo_upstream_model": self.upstream_model,
                 "position_update": self.spec.vehicle.position_update,
+                "sumo_cav_speed_error_max": getattr(self, "_speed_error", 0.0),
                 "sumo_network": "generated straight road" if self.route is None else str(self.route.net),
                 "sumo_route": None if self.route is None else list(self.route.edges)}
