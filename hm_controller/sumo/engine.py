@@ -177,11 +177,15 @@ class SumoEngine(PythonEngine):
         spec, L = self.spec, self.spec.vehicle_length
         idm = spec.idm
         veh = spec.vehicle
-        big = 1e4                  # accel/decel bounds of commanded vehicles (speed mode 0 ignores them)
-        emergency = max(-veh.a_min if np.isfinite(veh.a_min) else big, idm.b)
+        # commanded vehicles (leader, CAVs): speed mode 0 ignores their bounds, but a Krauss follower
+        # assumes its leader can brake at the leader's decel: the vehicle model's limit
+        emergency = max(-veh.a_min if np.isfinite(veh.a_min) else 1e4, idm.b)
+        accel = veh.a_max if np.isfinite(veh.a_max) else 1e4
         xml = ['<routes>\n',
-               vtype_xml("leader", "Krauss", L, accel=big, decel=big, emergency=big, min_gap=0.0, max_speed=1e3),
-               vtype_xml("cav", "Krauss", L, accel=big, decel=big, emergency=big, min_gap=0.0, max_speed=1e3)]
+               vtype_xml("leader", "Krauss", L, accel=accel, decel=emergency, emergency=emergency, min_gap=0.0,
+                         max_speed=1e3),
+               vtype_xml("cav", "Krauss", L, accel=accel, decel=emergency, emergency=emergency, min_gap=0.0,
+                         max_speed=1e3)]
         if self.upstream_model == "idm":
             xml.append(vtype_xml("upstream", "IDM", L, accel=idm.a, decel=idm.b, emergency=emergency,
                                  min_gap=idm.s0, max_speed=idm.v0, tau=idm.T,
