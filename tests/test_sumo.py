@@ -45,8 +45,8 @@ def test_python_and_sumo_engines_agree(sumo, make, pu):
 
 def test_a_collision_ends_both_engines_at_the_same_step(sumo):
     # hmcacc's direct takeover at the leader's hard brake: CAV 1 hits the leader
-    from hm_controller.sumo.toc import _hmcacc_scenario
-    sc = _hmcacc_scenario(P, "case3", "direct")
+    from hm_controller.sumo.toc import strategy_scenario
+    sc = strategy_scenario(P, "case3", "direct")
     a = run_scenario(P, sc, n_upstream=0, position_update="semi-implicit")
     b = run_scenario(P, sc, n_upstream=0, engine="sumo")
     assert a.collision is not None and b.collision is not None
@@ -187,8 +187,8 @@ def test_baseline_command_writes_the_side_by_side_table(sumo, tmp_path, capsys):
         for r in rows.values():
             assert len(r["min_accel"]) == P.n_cav and r["hard_braking_total"] == sum(r["hard_braking_events"])
     # hmcacc's rows are the sumo engine's runs of its strategies
-    from hm_controller.sumo.toc import _hmcacc_scenario
-    res = run_scenario(P, _hmcacc_scenario(P, "case1", "linear"), engine="sumo", position_update="semi-implicit")
+    from hm_controller.sumo.toc import strategy_scenario
+    res = run_scenario(P, strategy_scenario(P, "case1", "linear"), engine="sumo", position_update="semi-implicit")
     assert data["cases"]["case1"]["hmcacc linear"]["min_accel"] == pytest.approx(res.a[:, res.cav].min(axis=0))
     md = (out / "sumo_toc.md").read_text()
     assert "| sumo-toc |" in md and "### Case 3" in md

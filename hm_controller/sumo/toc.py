@@ -36,7 +36,8 @@ from ..validation import ParameterError, check_nonnegative, check_positive, chec
 from .engine import ROAD_MARGIN, sumo_command, vtype_xml
 from .network import cached_straight_road, require_sumo, sumo_binary
 
-__all__ = ["TocParams", "BASELINE_CASES", "run_toc", "baseline", "baseline_markdown", "baseline_csv"]
+__all__ = ["TocParams", "BASELINE_CASES", "WARM_UP", "run_toc", "strategy_scenario", "baseline", "baseline_markdown",
+           "baseline_csv", "sumo_available", "reproduce_section"]
 
 log = logging.getLogger(__name__)
 
@@ -116,7 +117,7 @@ def _scenario(preset: Preset, case: str) -> tuple:
     raise ParameterError(f"baseline case must be one of {', '.join(BASELINE_CASES)}, got {case!r}")
 
 
-def _hmcacc_scenario(preset: Preset, case: str, strategy: str) -> Scenario:
+def strategy_scenario(preset: Preset, case: str, strategy: str) -> Scenario:
     """hmcacc's takeover ``strategy`` on a baseline case (on Case 3 requested at the brake)."""
     if case == "case1":
         return case1(preset, strategy)
@@ -263,7 +264,7 @@ def baseline(preset: Preset, toc: TocParams | None = None, cases=BASELINE_CASES)
         _scenario(preset, case)
         rows = {"sumo-toc": _measures(preset, run_toc(preset, case, toc))}
         for s in CASE1_STRATEGIES[::-1]:
-            res = run_scenario(preset, _hmcacc_scenario(preset, case, s), engine="sumo",
+            res = run_scenario(preset, strategy_scenario(preset, case, s), engine="sumo",
                                position_update="semi-implicit")
             rows[f"hmcacc {s}"] = _measures(preset, res)
         out[case] = rows
