@@ -182,8 +182,9 @@ def expected_runs(plan: EvaluationPlan, plots: bool = True) -> int:
     if plan.vehicle_mismatch:
         from ..fmu.mismatch import RUNS_PER_VARIANT, default_variants
         mismatch = RUNS_PER_VARIANT * len(default_variants())
+    from ..sumo.toc import sumo_available
     return (len(CASE1_STRATEGIES) + len(plan.alpha_grid) + n_bis + len(plan.case3_grid)
-            + len(plan.traffic_alphas) + mismatch + (1 if plots else 0))
+            + len(plan.traffic_alphas) + mismatch + (1 if plots else 0) + (1 if sumo_available() else 0))
 
 
 def _notify(progress, label):
@@ -391,6 +392,12 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
         mismatch = mismatch_table(preset, progress=progress)
         ev.timings["vehicle_mismatch"] = time.perf_counter() - t1
         files[Path(out) / "vehicle_mismatch.md"] = mismatch_markdown(mismatch)
+    # SUMO's CACC + ToC beside hmcacc's strategies, when SUMO is installed (docs/sumo.md)
+    from ..sumo.toc import reproduce_section, sumo_available
+    if sumo_available():
+        _notify(progress, "sumo-toc baseline")
+    base_files, base_md, base = reproduce_section(preset)
+    files.update({Path(out) / name: text for name, text in base_files.items()})
     if plots:
         from .plots import render_all
         _notify(progress, "figures")
@@ -403,7 +410,9 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
         from ..fmu.mismatch import json_rows, mismatch_markdown
         summ["vehicle_mismatch"] = json_rows(mismatch)
         report += "\n" + mismatch_markdown(mismatch, level=2)
+    if base is not None:
+        summ["sumo_toc_baseline"] = base
     files[Path(out) / "summary.json"] = json_text(summ)
-    files[Path(out) / "REPORT.md"] = report
+    files[Path(out) / "REPORT.md"] = report + ("\n" + base_md + "\n" if base_md else "")
     commit_files(files)
     return summ
