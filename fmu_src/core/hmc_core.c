@@ -459,13 +459,22 @@ static int cache_build(hmc_controller *c, const double *alpha)
     /* H = R_m I + W^T V (upper triangle; W upper triangular), then H = R^T R */
     double *H = c->Lh;
     for (size_t k = 0; k < (size_t)n * n; ++k) H[k] = 0.0;
-    for (int i = 0; i < n; ++i) {
-        const double *wi = W + (size_t)i * n, *vi = V + (size_t)i * n;
-        for (int mcol = i; mcol < n; ++mcol) {
-            const double wv = wi[mcol];
-            if (wv == 0.0) continue;
-            double *hm = H + (size_t)mcol * n;
-            hmc__axpy(hm + mcol, wv, vi + mcol, n - mcol);
+    for (int mcol = 0; mcol < n; ++mcol) {
+        /* row mcol of H: sum over i <= mcol of W[i][mcol] V[i][mcol..] in increasing i, four
+         * terms per pass over the row (hmc__axpy4, the same sums as one term at a time) */
+        double *hm = H + (size_t)mcol * n + mcol;
+        const double *vm = V + mcol;
+        int i = 0;
+        for (; i + 4 <= mcol + 1; i += 4) {
+            const double a[4] = {W[(size_t)i * n + mcol], W[(size_t)(i + 1) * n + mcol],
+                                 W[(size_t)(i + 2) * n + mcol], W[(size_t)(i + 3) * n + mcol]};
+            if (a[0] == 0.0 || a[1] == 0.0 || a[2] == 0.0 || a[3] == 0.0) break;
+            hmc__axpy4(hm, a, vm + (size_t)i * n, vm + (size_t)(i + 1) * n, vm + (size_t)(i + 2) * n,
+                       vm + (size_t)(i + 3) * n, n - mcol);
+        }
+        for (; i <= mcol; ++i) {
+            const double wv = W[(size_t)i * n + mcol];
+            if (wv != 0.0) hmc__axpy(hm, wv, vm + (size_t)i * n, n - mcol);
         }
     }
     for (int mcol = 0; mcol < n; ++mcol) H[(size_t)mcol * n + mcol] += mw->r;
@@ -483,14 +492,18 @@ static int cache_build(hmc_controller *c, const double *alpha)
             c->row_of[k][i] = -1;
             if (!c->kind_on[k]) continue;
             const double *a = row_ptr(c, k, i);
-            double amax = 0.0, ss = 0.0;
-            for (int j = 0; j < n; ++j) {
-                const double aj = fabs(a[j]);
-                if (aj > amax) amax = aj;
-            }
-            ss = hmc__dot(a, a, n);
+            const double ss = hmc__dot(a, a, n);
             if (!isfinite(ss)) return -1;
-            if (amax < DROP_TOL) continue;
+            /* max |a_j| < DROP_TOL is possible only if |a|^2 < n DROP_TOL^2 (factor 4 for the
+             * rounding of ss): only then is the maximum needed */
+            if (!(ss > 4.0 * n * DROP_TOL * DROP_TOL)) {
+                double amax = 0.0;
+                for (int j = 0; j < n; ++j) {
+                    const double aj = fabs(a[j]);
+                    if (aj > amax) amax = aj;
+                }
+                if (amax < DROP_TOL) continue;
+            }
             c->row_of[k][i] = c->m;
             c->row_kind[c->m] = k;
             c->row_step[c->m] = i;

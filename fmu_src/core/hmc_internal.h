@@ -106,4 +106,21 @@ static inline void hmc__axpy(double *y, double a, const double *x, int n)
     for (; i < n; ++i) y[i] += a * x[i];
 }
 
+/* y += a0 x0 + a1 x1 + a2 x2 + a3 x3, evaluated per element as (((y + a0 x0) + a1 x1) + a2 x2)
+ * + a3 x3: bit for bit four hmc__axpy calls in that order, with y loaded and stored once
+ * instead of four times (the register blocking of the rank-k updates of a Cholesky
+ * factorisation or a matrix product). */
+static inline void hmc__axpy4(double *restrict y, const double a[4], const double *restrict x0,
+                              const double *restrict x1, const double *restrict x2,
+                              const double *restrict x3, int n)
+{
+    const double a0 = a[0], a1 = a[1], a2 = a[2], a3 = a[3];
+    int i = 0;
+    for (; i + 2 <= n; i += 2) {
+        y[i] = (((y[i] + a0 * x0[i]) + a1 * x1[i]) + a2 * x2[i]) + a3 * x3[i];
+        y[i + 1] = (((y[i + 1] + a0 * x0[i + 1]) + a1 * x1[i + 1]) + a2 * x2[i + 1]) + a3 * x3[i + 1];
+    }
+    for (; i < n; ++i) y[i] = (((y[i] + a0 * x0[i]) + a1 * x1[i]) + a2 * x2[i]) + a3 * x3[i];
+}
+
 #endif /* HMC_INTERNAL_H */

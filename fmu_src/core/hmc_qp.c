@@ -12,16 +12,37 @@
 
 int hmc_cholesky_upper(double *A, int n, int lda)
 {
-    /* right-looking: row j of R, then the trailing rows i > j lose R[j][i] R[j][i..] */
-    for (int j = 0; j < n; ++j) {
-        double *rj = A + (size_t)j * lda;
-        const double d = rj[j];
-        if (!(d > 0.0) || !isfinite(d)) return -1;
-        const double rjj = sqrt(d), inv = 1.0 / rjj;
-        rj[j] = rjj;
-        for (int k = j + 1; k < n; ++k) rj[k] *= inv;
-        for (int i = j + 1; i < n; ++i) hmc__axpy(A + (size_t)i * lda + i, -rj[i], rj + i, n - i);
-        for (int k = 0; k < j; ++k) rj[k] = 0.0;
+    /* right-looking: row j of R, then the trailing rows i > j lose R[j][i] R[j][i..]. Blocked
+     * by panels of four rows: a panel row first takes the updates of the panel rows above it,
+     * then the rows below the panel take the four updates at once (hmc__axpy4). Every element
+     * sees the same operations in the same order as one row at a time (bit for bit the same
+     * factor), with the trailing rows loaded and stored once per panel instead of four times. */
+    for (int j = 0; j < n;) {
+        const int b = n - j >= 4 ? 4 : n - j;
+        for (int r = j; r < j + b; ++r) {
+            double *rr = A + (size_t)r * lda;
+            for (int s = j; s < r; ++s) {
+                const double *rs = A + (size_t)s * lda;
+                hmc__axpy(rr + r, -rs[r], rs + r, n - r);
+            }
+            const double d = rr[r];
+            if (!(d > 0.0) || !isfinite(d)) return -1;
+            const double rjj = sqrt(d), inv = 1.0 / rjj;
+            rr[r] = rjj;
+            for (int k = r + 1; k < n; ++k) rr[k] *= inv;
+            for (int k = 0; k < r; ++k) rr[k] = 0.0;
+        }
+        const double *r0 = A + (size_t)j * lda;
+        for (int i = j + b; i < n; ++i) {
+            double *ai = A + (size_t)i * lda + i;
+            if (b == 4) {
+                const double a[4] = {-r0[i], -r0[lda + i], -r0[2 * lda + i], -r0[3 * lda + i]};
+                hmc__axpy4(ai, a, r0 + i, r0 + lda + i, r0 + 2 * lda + i, r0 + 3 * lda + i, n - i);
+            } else {
+                for (int s = 0; s < b; ++s) hmc__axpy(ai, -r0[s * lda + i], r0 + s * lda + i, n - i);
+            }
+        }
+        j += b;
     }
     return 0;
 }
