@@ -93,6 +93,31 @@ static inline double hmc__dot(const double *a, const double *b, int n)
     return (s0 + s1) + (s2 + s3);
 }
 
+/* out[r] = hmc__dot(a_r, b, n) for r = 0..3, bit for bit (the same partial sums), with b loaded
+ * once for the four products. */
+static inline void hmc__dot4(const double *a0, const double *a1, const double *a2, const double *a3,
+                             const double *b, int n, double out[4])
+{
+    double s[4][4] = {{0.0}};
+    int i = 0;
+    for (; i + 4 <= n; i += 4) {
+        for (int p = 0; p < 4; ++p) {
+            const double bp = b[i + p];
+            s[0][p] += a0[i + p] * bp;
+            s[1][p] += a1[i + p] * bp;
+            s[2][p] += a2[i + p] * bp;
+            s[3][p] += a3[i + p] * bp;
+        }
+    }
+    for (; i < n; ++i) {
+        s[0][0] += a0[i] * b[i];
+        s[1][0] += a1[i] * b[i];
+        s[2][0] += a2[i] * b[i];
+        s[3][0] += a3[i] * b[i];
+    }
+    for (int r = 0; r < 4; ++r) out[r] = (s[r][0] + s[r][1]) + (s[r][2] + s[r][3]);
+}
+
 /* y += a x, unrolled by four (vectorised by the SLP pass at -O2). */
 static inline void hmc__axpy(double *y, double a, const double *x, int n)
 {

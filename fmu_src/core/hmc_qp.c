@@ -133,6 +133,50 @@ static void con_solve(const hmc_qp_problem *P, int code, double *v)
     fwd_solve(P, v, first);
 }
 
+/* Columns c = 0..cnt-1 of the row-major nv x cnt matrix X := L^{-1} [n_0 ... n_{cnt-1}] for the
+ * constraints codes[0..cnt-1]: con_solve for all of them in one pass over L, with the same
+ * operations on every element in the same order (X_i += (-R_ki) X_k instead of
+ * v_i += (-x_k) R_ki, an exact reordering of one product; updates by x_k = 0, which con_solve
+ * skips, add zeros), so each column equals con_solve's result. */
+static void con_solve_batch(const hmc_qp_problem *P, const int *codes, int cnt, double *X)
+{
+    const int nv = nvars(P), nb = P->nb;
+    int first = nb;
+    memset(X, 0, sizeof(double) * (size_t)nv * (size_t)cnt);
+    for (int c = 0; c < cnt; ++c) {
+        const int k = codes[c] >> 1, sg = (codes[c] & 1) ? -1 : 1;
+        if (k < nv) {
+            X[(size_t)k * cnt + c] = sg;
+            if (k < first) first = k;
+            continue;
+        }
+        const int j = k - nv;
+        const double *a = P->rows[j];
+        for (int i = 0; i < nb; ++i) X[(size_t)i * cnt + c] = sg * a[i];
+        for (int i = 0; i < first && i < nb; ++i)
+            if (a[i] != 0.0) { first = i; break; }
+        if (P->row_slack) X[(size_t)(nb + P->row_slack[j]) * cnt + c] = 1.0;
+    }
+    /* row i of X takes the updates of the rows k < i in increasing k (the order of con_solve),
+     * four at a time (hmc__axpy4), then the division by R_ii */
+    const double *R = P->R;
+    const size_t ld = (size_t)P->ldr;
+    for (int i = first; i < nb; ++i) {
+        double *xi = X + (size_t)i * cnt;
+        int k = first;
+        for (; k + 4 <= i; k += 4) {
+            const double a[4] = {-R[k * ld + i], -R[(k + 1) * ld + i], -R[(k + 2) * ld + i],
+                                 -R[(k + 3) * ld + i]};
+            hmc__axpy4(xi, a, X + (size_t)k * cnt, X + (size_t)(k + 1) * cnt, X + (size_t)(k + 2) * cnt,
+                       X + (size_t)(k + 3) * cnt, cnt);
+        }
+        for (; k < i; ++k) hmc__axpy(xi, -R[k * ld + i], X + (size_t)k * cnt, cnt);
+        for (int c = 0; c < cnt; ++c) xi[c] /= R[i * ld + i];
+    }
+    const double sw = sqrt(P->slack_w);
+    for (size_t e = (size_t)nb * cnt; e < (size_t)nv * cnt; ++e) X[e] /= sw;
+}
+
 /* d = Q1^T v, y = v - Q1 d (classical Gram-Schmidt), repeated once when |y| < |v| / sqrt(2)
  * (the Daniel-Gragg-Kaufman-Stewart criterion: "twice is enough"). */
 static void project(hmc_qp_work *w, int nv, const double *v)
@@ -143,16 +187,20 @@ static void project(hmc_qp_work *w, int nv, const double *v)
     const double vv = hmc__dot(v, v, nv);
     for (int j = 0; j < q; ++j) w->d[j] = 0.0;
     for (int pass = 0; pass < 2; ++pass) {
-        for (int j = 0; j < q; ++j) {
+        /* four columns per pass over y (hmc__dot4, hmc__axpy4: the same sums as one at a time) */
+        int j = 0;
+        for (; j + 4 <= q; j += 4) {
             const double *qj = w->Q + (size_t)j * nv;
-            const double c = hmc__dot(qj, w->y, nv);
-            w->d[j] += c;
-            w->t[j] = c;
+            hmc__dot4(qj, qj + nv, qj + 2 * nv, qj + 3 * nv, w->y, nv, w->t + j);
         }
-        for (int j = 0; j < q; ++j) {
+        for (; j < q; ++j) w->t[j] = hmc__dot(w->Q + (size_t)j * nv, w->y, nv);
+        for (j = 0; j < q; ++j) w->d[j] += w->t[j];
+        for (j = 0; j + 4 <= q; j += 4) {
             const double *qj = w->Q + (size_t)j * nv;
-            hmc__axpy(w->y, -w->t[j], qj, nv);
+            const double a[4] = {-w->t[j], -w->t[j + 1], -w->t[j + 2], -w->t[j + 3]};
+            hmc__axpy4(w->y, a, qj, qj + nv, qj + 2 * nv, qj + 3 * nv, nv);
         }
+        for (; j < q; ++j) hmc__axpy(w->y, -w->t[j], w->Q + (size_t)j * nv, nv);
         if (2.0 * hmc__dot(w->y, w->y, nv) > vv) break;
     }
 }
@@ -348,14 +396,20 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
     memcpy(w->x, w->x0, sizeof(double) * (size_t)nv);
 
     /* warm start: factorise the previous active set, keep it dual feasible */
-    for (int i = 0; i < n_warm && warm; ++i) {
-        const int code = warm[i];
-        if (!con_exists(P, code) || w->state[code >> 1] || w->q >= nv) continue;
-        con_solve(P, code, w->v);
-        project(w, nv, w->v);
-        double ny = sqrt(hmc__dot(w->y, w->y, nv)), nvv = sqrt(hmc__dot(w->v, w->v, nv));
-        if (!(ny > HMC_QP_DEP_TOL * nvv)) continue;
-        add_active(w, nv, code, ny, 0.0);
+    for (int i0 = 0; warm && i0 < n_warm;) {      /* in batches of at most HMC_QP_MAX_NV */
+        int cand[HMC_QP_MAX_NV], n_cand = 0;
+        for (; i0 < n_warm && n_cand < HMC_QP_MAX_NV; ++i0)
+            if (con_exists(P, warm[i0])) cand[n_cand++] = warm[i0];
+        if (n_cand > 0) con_solve_batch(P, cand, n_cand, w->Vw);
+        for (int i = 0; i < n_cand; ++i) {
+            const int code = cand[i];
+            if (w->state[code >> 1] || w->q >= nv) continue;
+            for (int e = 0; e < nv; ++e) w->v[e] = w->Vw[(size_t)e * n_cand + i];
+            project(w, nv, w->v);
+            double ny = sqrt(hmc__dot(w->y, w->y, nv)), nvv = sqrt(hmc__dot(w->v, w->v, nv));
+            if (!(ny > HMC_QP_DEP_TOL * nvv)) continue;
+            add_active(w, nv, code, ny, 0.0);
+        }
     }
     while (w->q > 0) {
         solve_on_active(P, w);

@@ -16,7 +16,8 @@
  * O(nv^2 + nv q) plus one evaluation of all rows (a callback can make it cheaper than m nb).
  * Warm start: the constraints of a previous active set are factorised first (or the previous
  * factors are kept, keep_factor), their multipliers computed, negative ones dropped until dual
- * feasible, then the dual iterations start there. At the end the solution is corrected by one
+ * feasible, then the dual iterations start there. The solves L^{-1} n of the warm constraints
+ * are done together (one pass over L for all right-hand sides). At the end the solution is corrected by one
  * step of iterative refinement of the KKT system on the final active set.
  *
  * Bounds may be +-INFINITY. No allocation: the workspace is a fixed-size struct.
@@ -82,6 +83,8 @@ typedef struct {
     double x0[HMC_QP_MAX_NV], v[HMC_QP_MAX_NV], y[HMC_QP_MAX_NV], z[HMC_QP_MAX_NV];
     double d[HMC_QP_MAX_NV], r[HMC_QP_MAX_NV], t[HMC_QP_MAX_NV];
     double val[HMC_QP_MAX_M];
+    double Vw[HMC_QP_MAX_NV * HMC_QP_MAX_NV]; /* warm start: L^{-1} n of the warm constraints
+                                                 (row-major, one column per constraint) */
     signed char state[HMC_QP_MAX_NV + HMC_QP_MAX_M]; /* 0 inactive, 1 lower, 2 upper active */
 } hmc_qp_work;
 
