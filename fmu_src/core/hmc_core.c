@@ -458,12 +458,12 @@ static int cache_build(hmc_controller *c, const double *alpha)
     }
     /* H = R_m I + W^T V (upper triangle; W upper triangular), then H = R^T R */
     double *H = c->Lh;
-    for (size_t k = 0; k < (size_t)n * n; ++k) H[k] = 0.0;
     for (int mcol = 0; mcol < n; ++mcol) {
         /* row mcol of H: sum over i <= mcol of W[i][mcol] V[i][mcol..] in increasing i, four
          * terms per pass over the row (hmc__axpy4, the same sums as one term at a time) */
-        double *hm = H + (size_t)mcol * n + mcol;
+        double *hm = H + (size_t)mcol * n + mcol;     /* the upper triangle: all Cholesky reads */
         const double *vm = V + mcol;
+        for (int k = 0; k < n - mcol; ++k) hm[k] = 0.0;
         int i = 0;
         for (; i + 4 <= mcol + 1; i += 4) {
             const double a[4] = {W[(size_t)i * n + mcol], W[(size_t)(i + 1) * n + mcol],
