@@ -424,7 +424,20 @@ static int cache_build(hmc_controller *c, const double *alpha)
         double *restrict uf = Uf + (size_t)s * n;
         double *restrict xd1 = XUd + (size_t)(s + 1) * n, *restrict xg1 = XUg + (size_t)(s + 1) * n;
         double *restrict xv1 = XUv + (size_t)(s + 1) * n;
-        for (int j = 0; j < n; ++j) {
+        int j = 0;
+        for (; j + 2 <= n; j += 2) {      /* two columns per pass: packed by the SLP vectoriser */
+            const double f = ak0 * xd[j] + ak1 * xg[j] + ws[j];
+            const double f1 = ak0 * xd[j + 1] + ak1 * xg[j + 1] + ws[j + 1];
+            uf[j] = f;
+            uf[j + 1] = f1;
+            xd1[j] = xd[j] - dt * f;
+            xd1[j + 1] = xd[j + 1] - dt * f1;
+            xg1[j] = xg[j] + dt * xd[j];
+            xg1[j + 1] = xg[j + 1] + dt * xd[j + 1];
+            xv1[j] = xv[j] + dt * f;
+            xv1[j + 1] = xv[j + 1] + dt * f1;
+        }
+        for (; j < n; ++j) {
             const double f = ak0 * xd[j] + ak1 * xg[j] + ws[j];
             uf[j] = f;
             xd1[j] = xd[j] - dt * f;
