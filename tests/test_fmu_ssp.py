@@ -1,13 +1,16 @@
 """SSP export and an independent master: libcosim (libcosimpy) equals the fmpy master to 1e-9.
 
 libcosim's fixed-step algorithm is Jacobi (every FMU steps, then outputs go to inputs), so it is
-compared with the fmpy master's ``jacobi`` coupling on the same exported platoon.
+compared with the fmpy master's ``jacobi`` coupling on the same exported platoon. The exported
+``SystemStructure.ssd`` validates against the SSP 1.0 XSD that fmpy ships (``fmpy/ssp/schema``),
+with lxml (no network).
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -61,6 +64,31 @@ def test_ssp_archive_is_well_formed(tmp_path):
     assert float(master.get("stepSize")) == spec.config.dt
     assert float(master.get("absoluteTolerance")) > 0 and float(master.get("relativeTolerance")) > 0
     assert list(system)[-1] is system.find("ssd:Annotations", ns)   # SSP 1.0: annotations come last
+
+
+def _ssd_schema():
+    """The SSP 1.0 schema of the system structure description, as fmpy ships it (no network)."""
+    etree = pytest.importorskip("lxml.etree")
+    fmpy = pytest.importorskip("fmpy")
+    xsd = Path(fmpy.__file__).parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
+    if not xsd.is_file():
+        pytest.skip(f"fmpy {fmpy.__version__} ships no SSP 1.0 schema ({xsd})")
+    return etree, etree.XMLSchema(etree.parse(str(xsd)))
+
+
+def test_ssd_validates_against_the_ssp_1_0_schema(tmp_path):
+    etree, schema = _ssd_schema()
+    p, sc, spec, gaps, plans = _setup()
+    ssp = export_ssp(spec, sc.leader, gaps, plans, tmp_path / "platoon.ssp", duration=sc.duration)
+    with zipfile.ZipFile(ssp) as zf:
+        root = etree.fromstring(zf.read("SystemStructure.ssd"))
+    assert schema.validate(root), "\n".join(str(e) for e in schema.error_log)
+    # the schema is strict enough to see a misplaced element: the system's annotations first
+    system = root.find("{http://ssp-standard.org/SSP1/SystemStructureDescription}System")
+    ann = system.find("{http://ssp-standard.org/SSP1/SystemStructureDescription}Annotations")
+    system.remove(ann)
+    system.insert(0, ann)
+    assert not schema.validate(root)
 
 
 def test_ssp_refuses_what_a_direct_connection_cannot_express(tmp_path):

@@ -14,7 +14,8 @@ recorded driver (played by the fmpy master) cannot be expressed.
 
 The system carries OpenModelica's annotation (``ssc:Annotation type="org.openmodelica"`` with an
 ``oms:FixedStepMaster`` of step ``dt``), without which OMSimulator does not load the SSD; libcosim
-ignores it.
+ignores it. The SSD validates against the SSP 1.0 XSD (the copy fmpy ships in ``fmpy/ssp/schema``;
+checked by ``tests/test_fmu_ssp.py``).
 """
 
 from __future__ import annotations
