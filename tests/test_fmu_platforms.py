@@ -8,7 +8,11 @@ gives the same trajectories as the host gcc build (two compilers, one source).
 
 Where Wine is installed (Debian ``wine64``), the C platoon co-simulation
 ``fmu_src/common/harness/cosim_main.c``, built for Windows, runs the four win64 DLLs and must
-print the speeds of the same program built with gcc on the linux64 binaries.
+print the speeds of the same program built with gcc on the linux64 binaries. Where qemu-user and an
+aarch64 glibc are installed (Debian ``qemu-user``, ``libc6-arm64-cross``), the same harness built
+for FMI 3 and aarch64-linux (dynamically linked, so that it can ``dlopen``) runs the four
+aarch64-linux binaries under ``qemu-aarch64 -L /usr/aarch64-linux-gnu`` and must give the speeds
+of the linux64 and x86_64-linux builds to 1e-12.
 
 The PE and Mach-O readers are minimal on purpose (export directory, ``LC_SYMTAB``): GNU binutils
 here cannot read Mach-O, and zig ships no ``nm``.
@@ -226,3 +230,52 @@ def test_win64_dlls_run_a_platoon_under_wine_like_the_linux_binaries(tmp_path):
     assert win.returncode == 0, win.stdout + win.stderr
     # cosim_main prints 6 decimals [m/s]: the two builds agree to that resolution
     np.testing.assert_allclose(_speeds(win.stdout), _speeds(linux.stdout), rtol=0, atol=1.5e-6)
+
+
+#: Sysroot of an aarch64 glibc for qemu-user's ``-L`` (Debian ``libc6-arm64-cross``).
+AARCH64_SYSROOT = Path(os.environ.get("QEMU_LD_PREFIX", "/usr/aarch64-linux-gnu"))
+
+
+def _exact_speeds(stdout: str) -> list:
+    m = re.search(r"exact speeds (\S+) (\S+) (\S+)", stdout)
+    assert m, stdout
+    return [float(x) for x in m.groups()]
+
+
+@pytest.mark.skipif(shutil.which("qemu-aarch64") is None
+                    or not (AARCH64_SYSROOT / "lib" / "ld-linux-aarch64.so.1").exists(),
+                    reason="qemu-user (qemu-aarch64) or an aarch64 glibc sysroot (libc6-arm64-cross) missing")
+def test_aarch64_linux_binaries_run_a_platoon_under_qemu_like_the_linux_ones(tmp_path):
+    """The FMI 3 aarch64-linux binaries, driven by the C platoon co-simulation built for aarch64
+    (dynamically linked against glibc 2.17, so that it can dlopen them) and run by qemu-user,
+    give the speeds of the x86_64-linux FMI 3 binaries and of the linux64 FMI 2 ones (the same
+    harness built for FMI 2) to 1e-12 m/s. (Rounding may differ: clang contracts a * b + c into
+    fused multiply-adds on aarch64.)"""
+    harness = [FMU_SRC / "common" / "harness" / "cosim_main.c"]
+    fmi3 = ("-ldl", "-DCOSIM_FMI=3")
+    exe_arm = compile_library(harness, [], tmp_path / "cosim3_aarch64", 3, fmi3, executable=True,
+                              target=PLATFORMS["aarch64-linux"].target)
+    exe3 = compile_library(harness, [], tmp_path / "cosim3", 3, fmi3, executable=True)
+    exe2 = compile_library(harness, [], tmp_path / "cosim2", 2, ("-ldl",), executable=True)
+    args = {"arm": [], "x86_64": [], "fmi2": []}
+    for name in ("Leader", "Vehicle", "HumanDriver", "HMController"):
+        for v, platforms in ((3, "host,aarch64-linux"), (2, "host")):
+            fmu = build_fmu(name, v, tmp_path / f"fmu{v}", platforms=platforms)
+            folder = tmp_path / f"{name}{v}"
+            zipfile.ZipFile(fmu).extractall(folder)
+            token = read_model_description(str(fmu)).guid
+            if v == 3:
+                args["arm"] += [str(folder / "binaries" / "aarch64-linux" / f"{name}.so"), token]
+                args["x86_64"] += [str(folder / "binaries" / "x86_64-linux" / f"{name}.so"), token]
+            else:
+                args["fmi2"] += [str(folder / "binaries" / "linux64" / f"{name}.so"), token]
+    arm = subprocess.run(["qemu-aarch64", "-L", str(AARCH64_SYSROOT), str(exe_arm), "100", *args["arm"]],
+                         capture_output=True, text=True, timeout=300)
+    x86 = subprocess.run([str(exe3), "100", *args["x86_64"]], capture_output=True, text=True, timeout=300)
+    fmi2 = subprocess.run([str(exe2), "100", *args["fmi2"]], capture_output=True, text=True, timeout=300)
+    for run in (arm, x86, fmi2):
+        assert run.returncode == 0, run.stdout + run.stderr
+    ref = _exact_speeds(fmi2.stdout)
+    assert min(ref) > 1.0   # the platoon moves: a comparison of something
+    np.testing.assert_allclose(_exact_speeds(x86.stdout), ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(_exact_speeds(arm.stdout), ref, rtol=0, atol=1e-12)

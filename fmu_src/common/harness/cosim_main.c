@@ -3,10 +3,13 @@
  * (HumanDriver MPC + HMController with constraints + Vehicle, Gauss-Seidel inside a CAV, plans
  * passed with age 1) and one upstream IDM vehicle; half-way an FMU state of every instance is
  * saved, serialised, deserialised, restored and re-run. Exit code 0 when every call succeeded and
- * the re-run was bit-identical.
+ * the re-run was bit-identical. Compiled with -DCOSIM_FMI=3 it runs the FMI 3.0 binaries instead
+ * (the same calls through the FMI 3 API; the mode codes are enumerations, set as Int64), e.g. the
+ * aarch64-linux ones under qemu-user.
  *
  * Usage: cosim_main STEPS LEADER.so GUID VEHICLE.so GUID DRIVER.so GUID CONTROLLER.so GUID
- * Value references are those of each model's config.h.
+ * (FMI 3: instantiation tokens instead of GUIDs). Value references are those of each model's
+ * config.h. Prints the last speeds with 6 decimals and, on a second line, exactly (%.17g).
  *
  * SPDX-License-Identifier: BSD-3-Clause
  */
@@ -17,13 +20,53 @@
 #include <stdlib.h>
 #include <string.h>
 
+#ifndef COSIM_FMI
+#define COSIM_FMI 2
+#endif
+
+#if COSIM_FMI == 3
+#include "fmi3Functions.h"
+typedef fmi3Instance Inst;
+typedef fmi3FMUState State;
+typedef fmi3ValueReference VRef;
+typedef fmi3Byte Byte;
+#else
 #include "fmi2Functions.h"
+typedef fmi2Component Inst;
+typedef fmi2FMUstate State;
+typedef fmi2ValueReference VRef;
+typedef fmi2Byte Byte;
+#endif
 
 #define NPLAN 63 /* HMC_MAX_HORIZON - 1 of the FMU build */
 
+#if COSIM_FMI == 3
 typedef struct {
     void *lib;
-    fmi2Component c;
+    Inst c;
+    fmi3InstantiateCoSimulationTYPE *instantiate;
+    fmi3EnterInitializationModeTYPE *enter;
+    fmi3ExitInitializationModeTYPE *exit_;
+    fmi3SetFloat64TYPE *setReal;
+    fmi3SetInt32TYPE *setInt32;
+    fmi3SetInt64TYPE *setInt64;
+    fmi3SetBooleanTYPE *setBoolean;
+    fmi3GetFloat64TYPE *getReal;
+    fmi3GetBooleanTYPE *getBoolean;
+    fmi3DoStepTYPE *doStep;
+    fmi3GetFMUStateTYPE *getState;
+    fmi3SetFMUStateTYPE *setState;
+    fmi3FreeFMUStateTYPE *freeState;
+    fmi3SerializedFMUStateSizeTYPE *stateSize;
+    fmi3SerializeFMUStateTYPE *serialize;
+    fmi3DeserializeFMUStateTYPE *deserialize;
+    fmi3TerminateTYPE *terminate;
+    fmi3FreeInstanceTYPE *freeInstance;
+} Fmu;
+#else
+typedef struct {
+    void *lib;
+    Inst c;
     fmi2InstantiateTYPE *instantiate;
     fmi2SetupExperimentTYPE *setup;
     fmi2EnterInitializationModeTYPE *enter;
@@ -43,19 +86,14 @@ typedef struct {
     fmi2TerminateTYPE *terminate;
     fmi2FreeInstanceTYPE *freeInstance;
 } Fmu;
+#endif
 
 static int failures;
 
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status st, fmi2String cat, fmi2String msg, ...) {
-    (void)env; (void)cat;
-    if (st >= fmi2Error) fprintf(stderr, "%s: %s\n", name, msg);
-}
-
-static const fmi2CallbackFunctions CALLBACKS = {logger, calloc, free, NULL, NULL};
-
+/* Status codes of both versions: OK 0, Warning 1, Discard 2, Error 3, Fatal 4. */
 #define CHECK(call)                                                          \
     do {                                                                     \
-        if ((call) > fmi2Warning) {                                          \
+        if ((int)(call) > 1) {                                               \
             fprintf(stderr, "%s:%d: %s failed\n", __FILE__, __LINE__, #call); \
             failures++;                                                      \
         }                                                                    \
@@ -70,12 +108,83 @@ static void *sym(void *lib, const char *name) {
     return p;
 }
 
-static void load(Fmu *f, const char *so, const char *guid, const char *name) {
-    f->lib = dlopen(so, RTLD_NOW | RTLD_LOCAL);
-    if (!f->lib) {
+static void *open_lib(const char *so) {
+    void *lib = dlopen(so, RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
         fprintf(stderr, "dlopen %s: %s\n", so, dlerror());
         exit(3);
     }
+    return lib;
+}
+
+#if COSIM_FMI == 3
+static void logger(fmi3InstanceEnvironment env, fmi3Status st, fmi3String cat, fmi3String msg) {
+    (void)env; (void)cat;
+    if (st >= fmi3Error) fprintf(stderr, "%s\n", msg);
+}
+
+static void load(Fmu *f, const char *so, const char *token, const char *name) {
+    f->lib = open_lib(so);
+    *(void **)&f->instantiate = sym(f->lib, "fmi3InstantiateCoSimulation");
+    *(void **)&f->enter = sym(f->lib, "fmi3EnterInitializationMode");
+    *(void **)&f->exit_ = sym(f->lib, "fmi3ExitInitializationMode");
+    *(void **)&f->setReal = sym(f->lib, "fmi3SetFloat64");
+    *(void **)&f->setInt32 = sym(f->lib, "fmi3SetInt32");
+    *(void **)&f->setInt64 = sym(f->lib, "fmi3SetInt64");
+    *(void **)&f->setBoolean = sym(f->lib, "fmi3SetBoolean");
+    *(void **)&f->getReal = sym(f->lib, "fmi3GetFloat64");
+    *(void **)&f->getBoolean = sym(f->lib, "fmi3GetBoolean");
+    *(void **)&f->doStep = sym(f->lib, "fmi3DoStep");
+    *(void **)&f->getState = sym(f->lib, "fmi3GetFMUState");
+    *(void **)&f->setState = sym(f->lib, "fmi3SetFMUState");
+    *(void **)&f->freeState = sym(f->lib, "fmi3FreeFMUState");
+    *(void **)&f->stateSize = sym(f->lib, "fmi3SerializedFMUStateSize");
+    *(void **)&f->serialize = sym(f->lib, "fmi3SerializeFMUState");
+    *(void **)&f->deserialize = sym(f->lib, "fmi3DeserializeFMUState");
+    *(void **)&f->terminate = sym(f->lib, "fmi3Terminate");
+    *(void **)&f->freeInstance = sym(f->lib, "fmi3FreeInstance");
+    f->c = f->instantiate(name, token, "", fmi3False, fmi3False, fmi3False, fmi3False, NULL, 0, NULL, logger, NULL);
+    if (!f->c) {
+        fprintf(stderr, "instantiate %s failed\n", name);
+        exit(3);
+    }
+    CHECK(f->enter(f->c, fmi3False, 0.0, 0.0, fmi3False, 0.0));
+}
+
+static void seti(Fmu *f, VRef vr, int v) {
+    fmi3Int32 x = v;
+    CHECK(f->setInt32(f->c, &vr, 1, &x, 1));
+}
+static void sete(Fmu *f, VRef vr, int v) { /* an enumeration */
+    fmi3Int64 x = v;
+    CHECK(f->setInt64(f->c, &vr, 1, &x, 1));
+}
+static void setb(Fmu *f, VRef vr, int v) {
+    fmi3Boolean x = v ? fmi3True : fmi3False;
+    CHECK(f->setBoolean(f->c, &vr, 1, &x, 1));
+}
+static int getb(Fmu *f, VRef vr) {
+    fmi3Boolean x = fmi3False;
+    CHECK(f->getBoolean(f->c, &vr, 1, &x, 1));
+    return x ? 1 : 0;
+}
+static void setr(Fmu *f, const VRef *vr, size_t n, const double *v) { CHECK(f->setReal(f->c, vr, n, v, n)); }
+static void getr(Fmu *f, const VRef *vr, size_t n, double *v) { CHECK(f->getReal(f->c, vr, n, v, n)); }
+static void do_step(Fmu *f, double t, double dt) {
+    fmi3Boolean event = fmi3False, terminate = fmi3False, early = fmi3False;
+    fmi3Float64 last = t;
+    CHECK(f->doStep(f->c, t, dt, fmi3True, &event, &terminate, &early, &last));
+}
+#else
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status st, fmi2String cat, fmi2String msg, ...) {
+    (void)env; (void)cat;
+    if (st >= fmi2Error) fprintf(stderr, "%s: %s\n", name, msg);
+}
+
+static const fmi2CallbackFunctions CALLBACKS = {logger, calloc, free, NULL, NULL};
+
+static void load(Fmu *f, const char *so, const char *guid, const char *name) {
+    f->lib = open_lib(so);
     *(void **)&f->instantiate = sym(f->lib, "fmi2Instantiate");
     *(void **)&f->setup = sym(f->lib, "fmi2SetupExperiment");
     *(void **)&f->enter = sym(f->lib, "fmi2EnterInitializationMode");
@@ -103,25 +212,69 @@ static void load(Fmu *f, const char *so, const char *guid, const char *name) {
     CHECK(f->enter(f->c));
 }
 
-static void set1(Fmu *f, fmi2ValueReference vr, double v) { CHECK(f->setReal(f->c, &vr, 1, &v)); }
-static void seti(Fmu *f, fmi2ValueReference vr, int v) { CHECK(f->setInteger(f->c, &vr, 1, &v)); }
-static void setb(Fmu *f, fmi2ValueReference vr, int v) { CHECK(f->setBoolean(f->c, &vr, 1, &v)); }
-static double get1(Fmu *f, fmi2ValueReference vr) {
+static void seti(Fmu *f, VRef vr, int v) { CHECK(f->setInteger(f->c, &vr, 1, &v)); }
+static void sete(Fmu *f, VRef vr, int v) { seti(f, vr, v); } /* an enumeration: an Integer in FMI 2 */
+static void setb(Fmu *f, VRef vr, int v) { CHECK(f->setBoolean(f->c, &vr, 1, &v)); }
+static int getb(Fmu *f, VRef vr) {
+    fmi2Boolean x = fmi2False;
+    CHECK(f->getBoolean(f->c, &vr, 1, &x));
+    return x ? 1 : 0;
+}
+static void setr(Fmu *f, const VRef *vr, size_t n, const double *v) { CHECK(f->setReal(f->c, vr, n, v)); }
+static void getr(Fmu *f, const VRef *vr, size_t n, double *v) { CHECK(f->getReal(f->c, vr, n, v)); }
+static void do_step(Fmu *f, double t, double dt) { CHECK(f->doStep(f->c, t, dt, fmi2True)); }
+#endif
+
+static void exit_init(Fmu *f) { CHECK(f->exit_(f->c)); }
+static void set1(Fmu *f, VRef vr, double v) { setr(f, &vr, 1, &v); }
+static double get1(Fmu *f, VRef vr) {
     double v = NAN;
-    CHECK(f->getReal(f->c, &vr, 1, &v));
+    getr(f, &vr, 1, &v);
     return v;
 }
-static void setn(Fmu *f, fmi2ValueReference vr0, const double *v, int n) {
-    fmi2ValueReference vr[NPLAN];
+/* A plan of n values from value reference vr0: n scalars vr0, vr0 + 1, ... in FMI 2, one array
+ * variable in FMI 3. */
+static void setn(Fmu *f, VRef vr0, const double *v, int n) {
+#if COSIM_FMI == 3
+    CHECK(f->setReal(f->c, &vr0, 1, v, (size_t)n));
+#else
+    VRef vr[NPLAN];
     int i;
-    for (i = 0; i < n; i++) vr[i] = vr0 + (fmi2ValueReference)i;
-    CHECK(f->setReal(f->c, vr, (size_t)n, v));
+    for (i = 0; i < n; i++) vr[i] = vr0 + (VRef)i;
+    setr(f, vr, (size_t)n, v);
+#endif
 }
-static void getn(Fmu *f, fmi2ValueReference vr0, double *v, int n) {
-    fmi2ValueReference vr[NPLAN];
+static void getn(Fmu *f, VRef vr0, double *v, int n) {
+#if COSIM_FMI == 3
+    CHECK(f->getReal(f->c, &vr0, 1, v, (size_t)n));
+#else
+    VRef vr[NPLAN];
     int i;
-    for (i = 0; i < n; i++) vr[i] = vr0 + (fmi2ValueReference)i;
-    CHECK(f->getReal(f->c, vr, (size_t)n, v));
+    for (i = 0; i < n; i++) vr[i] = vr0 + (VRef)i;
+    getr(f, vr, (size_t)n, v);
+#endif
+}
+
+/* Save, serialise, deserialise (into a fresh state) and return the deserialised state. */
+static State roundtrip(Fmu *f) {
+    State s = NULL, s2 = NULL;
+    size_t size = 0;
+    Byte *buf;
+    CHECK(f->getState(f->c, &s));
+    CHECK(f->stateSize(f->c, s, &size));
+    buf = (Byte *)malloc(size);
+    if (!buf) exit(3);
+    CHECK(f->serialize(f->c, s, buf, size));
+    CHECK(f->deserialize(f->c, buf, size, &s2));
+    free(buf);
+    CHECK(f->freeState(f->c, &s));
+    return s2;
+}
+static void restore(Fmu *f, State s) { CHECK(f->setState(f->c, s)); }
+static void release(Fmu *f, State *s) { CHECK(f->freeState(f->c, s)); }
+static void finish(Fmu *f) {
+    CHECK(f->terminate(f->c));
+    f->freeInstance(f->c);
 }
 
 #define NCAV 2
@@ -146,7 +299,6 @@ static void step(Platoon *p, int k, double dt, double *x, double *v) {
     for (i = 1; i < NVEH; i++) {
         double u;
         int valid = 0;
-        fmi2ValueReference vr_valid = 21;
         set1(&p->drv[i], 1, vs[i]);
         set1(&p->drv[i], 2, vs[i - 1]);
         set1(&p->drv[i], 3, xs[i]);
@@ -155,9 +307,9 @@ static void step(Platoon *p, int k, double dt, double *x, double *v) {
             setn(&p->drv[i], 1000, p->mplan[i], NPLAN);
             setn(&p->drv[i], 1100, p->aplan[i], NPLAN);
         }
-        CHECK(p->drv[i].doStep(p->drv[i].c, t, dt, fmi2True));
+        do_step(&p->drv[i], t, dt);
         u = get1(&p->drv[i], 20);
-        CHECK(p->drv[i].getBoolean(p->drv[i].c, &vr_valid, 1, &valid));
+        valid = getb(&p->drv[i], 21);
         if (i <= NCAV) {
             Fmu *c = &p->ctrl[i];
             set1(c, 1, vs[i]);
@@ -169,43 +321,27 @@ static void step(Platoon *p, int k, double dt, double *x, double *v) {
             setb(c, 7, i >= 2);
             seti(c, 8, 1);
             if (i >= 2) setn(c, 1000, plans_prev[i - 1], NPLAN);
-            CHECK(c->doStep(c->c, t, dt, fmi2True));
+            do_step(c, t, dt);
             u = get1(c, 20);
             getn(c, 1100, p->plan[i], NPLAN);
             getn(c, 1200, p->mplan[i], NPLAN);
             getn(c, 1300, p->aplan[i], NPLAN);
         }
         set1(&p->veh[i], 1, u);
-        CHECK(p->veh[i].doStep(p->veh[i].c, t, dt, fmi2True));
+        do_step(&p->veh[i], t, dt);
     }
-    CHECK(p->leader.doStep(p->leader.c, t, dt, fmi2True));
+    do_step(&p->leader, t, dt);
     for (i = 1; i < NVEH; i++) {
         x[i] = get1(&p->veh[i], 2);
         v[i] = get1(&p->veh[i], 3);
     }
 }
 
-/* Save, serialise, deserialise (into a fresh state) and return the deserialised state. */
-static fmi2FMUstate roundtrip(Fmu *f) {
-    fmi2FMUstate s = NULL, s2 = NULL;
-    size_t size = 0;
-    fmi2Byte *buf;
-    CHECK(f->getState(f->c, &s));
-    CHECK(f->stateSize(f->c, s, &size));
-    buf = (fmi2Byte *)malloc(size);
-    if (!buf) exit(3);
-    CHECK(f->serialize(f->c, s, buf, size));
-    CHECK(f->deserialize(f->c, buf, size, &s2));
-    free(buf);
-    CHECK(f->freeState(f->c, &s));
-    return s2;
-}
-
 int main(int argc, char **argv) {
     Platoon *p;
     int steps, k, i, half;
     double dt = 0.1, x[NVEH], v[NVEH], xa[NVEH], va[NVEH], gap0 = 12.0, L = 5.0;
-    fmi2FMUstate saved[3 * NVEH + 1];
+    State saved[3 * NVEH + 1];
     double plan_h[NCAV + 1][NPLAN], mplan_h[NCAV + 1][NPLAN], aplan_h[NCAV + 1][NPLAN];
     int ns = 0;
     if (argc != 10) {
@@ -217,23 +353,23 @@ int main(int argc, char **argv) {
     p = (Platoon *)calloc(1, sizeof *p);
     if (!p) return 3;
     load(&p->leader, argv[2], argv[3], "leader");
-    seti(&p->leader, 11, 1); /* sinusoid */
+    sete(&p->leader, 11, 1); /* sinusoid */
     set1(&p->leader, 16, 1.0);
     set1(&p->leader, 15, 6.0);
-    CHECK(p->leader.exit_(p->leader.c));
+    exit_init(&p->leader);
     for (i = 1; i < NVEH; i++) {
         char name[32];
         double xi = -i * (gap0 + L);
         snprintf(name, sizeof name, "vehicle%d", i);
         load(&p->veh[i], argv[4], argv[5], name);
         set1(&p->veh[i], 11, xi);
-        CHECK(p->veh[i].exit_(p->veh[i].c));
+        exit_init(&p->veh[i]);
         snprintf(name, sizeof name, "driver%d", i);
         load(&p->drv[i], argv[6], argv[7], name);
-        seti(&p->drv[i], 41, i <= NCAV ? 0 : 1);
+        sete(&p->drv[i], 41, i <= NCAV ? 0 : 1);
         set1(&p->drv[i], 42, 0.5);
         set1(&p->drv[i], 48, 17.0);
-        CHECK(p->drv[i].exit_(p->drv[i].c));
+        exit_init(&p->drv[i]);
         if (i <= NCAV) {
             snprintf(name, sizeof name, "controller%d", i);
             load(&p->ctrl[i], argv[8], argv[9], name);
@@ -242,9 +378,9 @@ int main(int argc, char **argv) {
             set1(&p->ctrl[i], 55, -8.0);
             set1(&p->ctrl[i], 56, 4.0);
             set1(&p->ctrl[i], 59, 2.0);
-            seti(&p->ctrl[i], 63, 2); /* linear gradient */
+            sete(&p->ctrl[i], 63, 2); /* linear gradient */
             set1(&p->ctrl[i], 66, 2.0);
-            CHECK(p->ctrl[i].exit_(p->ctrl[i].c));
+            exit_init(&p->ctrl[i]);
         }
     }
     for (k = 0; k < steps; k++) {
@@ -265,11 +401,11 @@ int main(int argc, char **argv) {
     {
         int j = 0;
         Platoon *q = p;
-        CHECK(q->leader.setState(q->leader.c, saved[j++]));
+        restore(&q->leader, saved[j++]);
         for (i = 1; i < NVEH; i++) {
-            CHECK(q->veh[i].setState(q->veh[i].c, saved[j++]));
-            CHECK(q->drv[i].setState(q->drv[i].c, saved[j++]));
-            if (i <= NCAV) CHECK(q->ctrl[i].setState(q->ctrl[i].c, saved[j++]));
+            restore(&q->veh[i], saved[j++]);
+            restore(&q->drv[i], saved[j++]);
+            if (i <= NCAV) restore(&q->ctrl[i], saved[j++]);
         }
     }
     memcpy(p->plan, plan_h, sizeof plan_h);
@@ -290,24 +426,18 @@ int main(int argc, char **argv) {
     }
     {
         int j = 0;
-        CHECK(p->leader.freeState(p->leader.c, &saved[j++]));
+        release(&p->leader, &saved[j++]);
         for (i = 1; i < NVEH; i++) {
-            CHECK(p->veh[i].freeState(p->veh[i].c, &saved[j++]));
-            CHECK(p->drv[i].freeState(p->drv[i].c, &saved[j++]));
-            if (i <= NCAV) CHECK(p->ctrl[i].freeState(p->ctrl[i].c, &saved[j++]));
+            release(&p->veh[i], &saved[j++]);
+            release(&p->drv[i], &saved[j++]);
+            if (i <= NCAV) release(&p->ctrl[i], &saved[j++]);
         }
     }
-    CHECK(p->leader.terminate(p->leader.c));
-    p->leader.freeInstance(p->leader.c);
+    finish(&p->leader);
     for (i = 1; i < NVEH; i++) {
-        CHECK(p->veh[i].terminate(p->veh[i].c));
-        p->veh[i].freeInstance(p->veh[i].c);
-        CHECK(p->drv[i].terminate(p->drv[i].c));
-        p->drv[i].freeInstance(p->drv[i].c);
-        if (i <= NCAV) {
-            CHECK(p->ctrl[i].terminate(p->ctrl[i].c));
-            p->ctrl[i].freeInstance(p->ctrl[i].c);
-        }
+        finish(&p->veh[i]);
+        finish(&p->drv[i]);
+        if (i <= NCAV) finish(&p->ctrl[i]);
     }
     dlclose(p->leader.lib);
     for (i = 1; i < NVEH; i++) {
@@ -317,6 +447,7 @@ int main(int argc, char **argv) {
     }
     printf("cosim: %d steps, %d vehicles, last speeds %.6f %.6f %.6f, failures %d\n", steps, NVEH - 1, v[1], v[2],
            v[3], failures);
+    printf("exact speeds %.17g %.17g %.17g\n", v[1], v[2], v[3]);
     free(p);
     return failures == 0 ? 0 : 1;
 }
