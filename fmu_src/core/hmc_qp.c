@@ -360,12 +360,14 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
     for (int j = 0; j < P->m; ++j) {
         if (w->state[nv + j]) continue;
         const double sl = P->row_slack ? w->x[P->nb + P->row_slack[j]] : 0.0;
-        const double nrm = P->row_slack ? sqrt(P->row_norm[j] * P->row_norm[j] + 1.0) : P->row_norm[j];
         for (int side = 0; side < 2; ++side) {
             double b = side ? -P->hi[j] : P->lo[j];
             if (!isfinite(b)) continue;
             double s = (side ? -w->val[j] : w->val[j]) + sl - b;
-            if (s < -HMC_QP_FEAS_TOL * (1.0 + fabs(b)) && s / nrm < worst) {
+            if (!(s < -HMC_QP_FEAS_TOL * (1.0 + fabs(b)))) continue;
+            /* the norm of the row (with its slack) only for a violated row */
+            const double nrm = P->row_slack ? sqrt(P->row_norm[j] * P->row_norm[j] + 1.0) : P->row_norm[j];
+            if (s / nrm < worst) {
                 worst = s / nrm;
                 best = HMC_QP_CODE(nv + j, side);
                 *slack = s;
