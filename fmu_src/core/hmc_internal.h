@@ -98,24 +98,39 @@ static inline double hmc__dot(const double *a, const double *b, int n)
 static inline void hmc__dot4(const double *a0, const double *a1, const double *a2, const double *a3,
                              const double *b, int n, double out[4])
 {
-    double s[4][4] = {{0.0}};
+    /* sixteen named accumulators (kept in registers; pairs packed by the SLP vectoriser) */
+    double s00 = 0.0, s01 = 0.0, s02 = 0.0, s03 = 0.0, s10 = 0.0, s11 = 0.0, s12 = 0.0, s13 = 0.0;
+    double s20 = 0.0, s21 = 0.0, s22 = 0.0, s23 = 0.0, s30 = 0.0, s31 = 0.0, s32 = 0.0, s33 = 0.0;
     int i = 0;
     for (; i + 4 <= n; i += 4) {
-        for (int p = 0; p < 4; ++p) {
-            const double bp = b[i + p];
-            s[0][p] += a0[i + p] * bp;
-            s[1][p] += a1[i + p] * bp;
-            s[2][p] += a2[i + p] * bp;
-            s[3][p] += a3[i + p] * bp;
-        }
+        const double b0 = b[i], b1 = b[i + 1], b2 = b[i + 2], b3 = b[i + 3];
+        s00 += a0[i] * b0;
+        s01 += a0[i + 1] * b1;
+        s02 += a0[i + 2] * b2;
+        s03 += a0[i + 3] * b3;
+        s10 += a1[i] * b0;
+        s11 += a1[i + 1] * b1;
+        s12 += a1[i + 2] * b2;
+        s13 += a1[i + 3] * b3;
+        s20 += a2[i] * b0;
+        s21 += a2[i + 1] * b1;
+        s22 += a2[i + 2] * b2;
+        s23 += a2[i + 3] * b3;
+        s30 += a3[i] * b0;
+        s31 += a3[i + 1] * b1;
+        s32 += a3[i + 2] * b2;
+        s33 += a3[i + 3] * b3;
     }
     for (; i < n; ++i) {
-        s[0][0] += a0[i] * b[i];
-        s[1][0] += a1[i] * b[i];
-        s[2][0] += a2[i] * b[i];
-        s[3][0] += a3[i] * b[i];
+        s00 += a0[i] * b[i];
+        s10 += a1[i] * b[i];
+        s20 += a2[i] * b[i];
+        s30 += a3[i] * b[i];
     }
-    for (int r = 0; r < 4; ++r) out[r] = (s[r][0] + s[r][1]) + (s[r][2] + s[r][3]);
+    out[0] = (s00 + s01) + (s02 + s03);
+    out[1] = (s10 + s11) + (s12 + s13);
+    out[2] = (s20 + s21) + (s22 + s23);
+    out[3] = (s30 + s31) + (s32 + s33);
 }
 
 /* y += a x, unrolled by four (vectorised by the SLP pass at -O2). */
