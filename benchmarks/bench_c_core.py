@@ -7,7 +7,7 @@ the gap and the speed):
 
 * ``new_alpha_active``: a linear-gradient takeover, so the authority sequence changes every step
   (Theorem 1 recursion, condensation, Cholesky factor every step), with constraints active. The
-  target: median <= 20 us at ``K = 30``.
+  target: median <= 10 us at ``K = 30`` (it was 20 us).
 * ``new_alpha_mild``: the same with milder braking (about one active constraint).
 * ``same_alpha_active``: constant ``alpha_h = 0.3`` (cached condensation), constraints active.
 * ``new_alpha_free``: linear gradient, no constraint.
@@ -49,7 +49,7 @@ from hm_controller.ccore.build import build_core_program
 __all__ = ["run_c_bench", "closed_loop_inputs", "time_python_and_ctypes", "main", "TARGET_US"]
 
 #: Target for the median step at K = 30, new alpha every step, constraints active [us].
-TARGET_US = 20.0
+TARGET_US = 10.0
 BRAKE = {"new_alpha_active": -2.5, "new_alpha_mild": -1.6, "same_alpha_active": -2.5, "new_alpha_free": -0.5}
 
 

@@ -29,6 +29,8 @@ from hm_controller.schedules import LinearGradient
 from hm_controller.sim.scenarios import make_scenario, run_scenario
 
 NP = MAX_HORIZON - 1
+#: Target of the HMController doStep (K = 30, new alpha every step, constraints active) [us].
+DOSTEP_TARGET_US = 12.0
 
 
 def _median_us(fn, n: int) -> float:
@@ -144,7 +146,7 @@ def main(argv=None) -> int:
         r = bench_controller(n, v)
         out.write(f"FMI {v} HMController doStep, K=30, new alpha every step, {r['n_active']} constraints active:\n"
                   f"  raw ctypes call {r['raw_step_us']:.2f} us - bare call {r['raw_bare_us']:.2f} us = "
-                  f"{r['c_step_us']:.2f} us (target <= 20 us)\n"
+                  f"{r['c_step_us']:.2f} us (target <= {DOSTEP_TARGET_US:g} us)\n"
                   f"  via fmpy       {r['fmpy_step_us']:.2f} us - bare call {r['fmpy_bare_us']:.2f} us = "
                   f"{r['c_step_us_via_fmpy']:.2f} us\n"
                   f"  Python SharedController.step {r['python_step_us']:.1f} us: ratio Python / C = "

@@ -6,7 +6,7 @@
  * mean number of active constraints and QP iterations:
  *   new_alpha_active  : linear-gradient takeover (a new alpha sequence every step), predecessor
  *                       braking in the preview, bounds on u_m, fused acceleration, gap and speed
- *                       that bind (target: median <= 20 us at K = 30);
+ *                       that bind (target: median <= 10 us at K = 30);
  *   new_alpha_mild    : the same with milder braking (fewer active constraints);
  *   same_alpha_active : the same as new_alpha_active with a constant alpha_h = 0.3 (condensation
  *                       cached);
