@@ -93,6 +93,46 @@ static inline double hmc__dot(const double *a, const double *b, int n)
     return (s0 + s1) + (s2 + s3);
 }
 
+/* out[r] = hmc__dot(a_r, b, n) for r = 0..3, bit for bit (the same partial sums), with b loaded
+ * once for the four products. */
+static inline void hmc__dot4(const double *a0, const double *a1, const double *a2, const double *a3,
+                             const double *b, int n, double out[4])
+{
+    /* sixteen named accumulators (kept in registers; pairs packed by the SLP vectoriser) */
+    double s00 = 0.0, s01 = 0.0, s02 = 0.0, s03 = 0.0, s10 = 0.0, s11 = 0.0, s12 = 0.0, s13 = 0.0;
+    double s20 = 0.0, s21 = 0.0, s22 = 0.0, s23 = 0.0, s30 = 0.0, s31 = 0.0, s32 = 0.0, s33 = 0.0;
+    int i = 0;
+    for (; i + 4 <= n; i += 4) {
+        const double b0 = b[i], b1 = b[i + 1], b2 = b[i + 2], b3 = b[i + 3];
+        s00 += a0[i] * b0;
+        s01 += a0[i + 1] * b1;
+        s02 += a0[i + 2] * b2;
+        s03 += a0[i + 3] * b3;
+        s10 += a1[i] * b0;
+        s11 += a1[i + 1] * b1;
+        s12 += a1[i + 2] * b2;
+        s13 += a1[i + 3] * b3;
+        s20 += a2[i] * b0;
+        s21 += a2[i + 1] * b1;
+        s22 += a2[i + 2] * b2;
+        s23 += a2[i + 3] * b3;
+        s30 += a3[i] * b0;
+        s31 += a3[i + 1] * b1;
+        s32 += a3[i + 2] * b2;
+        s33 += a3[i + 3] * b3;
+    }
+    for (; i < n; ++i) {
+        s00 += a0[i] * b[i];
+        s10 += a1[i] * b[i];
+        s20 += a2[i] * b[i];
+        s30 += a3[i] * b[i];
+    }
+    out[0] = (s00 + s01) + (s02 + s03);
+    out[1] = (s10 + s11) + (s12 + s13);
+    out[2] = (s20 + s21) + (s22 + s23);
+    out[3] = (s30 + s31) + (s32 + s33);
+}
+
 /* y += a x, unrolled by four (vectorised by the SLP pass at -O2). */
 static inline void hmc__axpy(double *y, double a, const double *x, int n)
 {
@@ -104,6 +144,23 @@ static inline void hmc__axpy(double *y, double a, const double *x, int n)
         y[i + 3] += a * x[i + 3];
     }
     for (; i < n; ++i) y[i] += a * x[i];
+}
+
+/* y += a0 x0 + a1 x1 + a2 x2 + a3 x3, evaluated per element as (((y + a0 x0) + a1 x1) + a2 x2)
+ * + a3 x3: bit for bit four hmc__axpy calls in that order, with y loaded and stored once
+ * instead of four times (the register blocking of the rank-k updates of a Cholesky
+ * factorisation or a matrix product). */
+static inline void hmc__axpy4(double *restrict y, const double a[4], const double *restrict x0,
+                              const double *restrict x1, const double *restrict x2,
+                              const double *restrict x3, int n)
+{
+    const double a0 = a[0], a1 = a[1], a2 = a[2], a3 = a[3];
+    int i = 0;
+    for (; i + 2 <= n; i += 2) {
+        y[i] = (((y[i] + a0 * x0[i]) + a1 * x1[i]) + a2 * x2[i]) + a3 * x3[i];
+        y[i + 1] = (((y[i + 1] + a0 * x0[i + 1]) + a1 * x1[i + 1]) + a2 * x2[i + 1]) + a3 * x3[i + 1];
+    }
+    for (; i < n; ++i) y[i] = (((y[i] + a0 * x0[i]) + a1 * x1[i]) + a2 * x2[i]) + a3 * x3[i];
 }
 
 #endif /* HMC_INTERNAL_H */
