@@ -12,8 +12,9 @@ The data of one step is the parameter vector (``n = K - 1``)::
 
     p = [dv_1, g_1, v_1, g_h^ref, g_m^ref, a^p_1, ..., a^p_n]
 
-with the current state ``x_1 = [dv_1, g_1]`` [m/s, m], the own speed ``v_1`` [m/s] (used only by
-the speed bounds), the two gap references [m] and the predecessor's previewed accelerations
+with the current state ``x_1 = [dv_1, g_1]`` [m/s, m], the own speed ``v_1`` [m/s] (used by the
+speed bounds and by a time-headway gap policy, docs/conventions.md, section 8.3), the two gap
+references [m] (for a time headway, the machine's is the standstill gap ``g0``) and the predecessor's previewed accelerations
 [m/s^2] (Eq. (58)). Every predicted quantity is affine in ``(U_m, p)``.
 """
 
@@ -234,10 +235,14 @@ class CondensedGMPC:
         # Machine cost (34), (38)-(39) on x_2..x_K (x_1 does not depend on U: its rows of Z have
         # zero U-part, so its weight is irrelevant). Q_m is diagonal:
         # 0.5 sum_k (x_k - x_ref)^T Q (x_k - x_ref) = 0.5 |W (X - X_ref)|^2, x_m^ref = [0, g_m^ref]
+        # With a time headway h the gap error is g_k - g_m^ref - h v_k (docs/conventions.md,
+        # section 8.3): the weighted gap rows become g_k - h v_k, with v_k the speed rows
+        # (predicted form) or v_1 (frozen form); g_m^ref is then the standstill gap g0.
         q = _state_weights(machine, K)
-        Zq = q * Z
-        Zq[K:, n + P_GM] -= q[K:, 0]
-        G = Z[:, :n].T @ Zq                         # [X_U^T Q X_U | X_U^T Q (X_p - X_ref)]
+        Y = _cost_rows(Z, M[n + 2 * K:], machine, n)
+        Yq = q * Y
+        Yq[K:, n + P_GM] -= q[K:, 0]
+        G = Y[:, :n].T @ Yq                         # [X_U^T Q X_U | X_U^T Q (X_p - X_ref)]
         H = np.ascontiguousarray(G[:, :n])
         H.flat[::n + 1] += machine.r                # symmetric by construction
         Fp = G[:, n:]
@@ -338,6 +343,25 @@ def _templates(n: int, dt: float) -> tuple:
     for a in out:
         a.flags.writeable = False
     return out
+
+
+def _cost_rows(Z: np.ndarray, V: np.ndarray, machine: Weights, n: int) -> np.ndarray:
+    """Rows over ``z = [U; p]`` of the quantities the machine's state cost weights.
+
+    ``[dv_1..dv_K; e_1..e_K]`` with the gap error ``e_k = g_k - h s_k`` before the reference
+    ``g_m^ref`` is subtracted: ``s_k = v_k`` (the speed rows ``V``) for the predicted headway,
+    ``s_k = v_1`` (the entry ``P_V`` of ``p``) for the frozen one, and ``e_k = g_k`` for constant
+    spacing (``h = 0``: ``Z`` itself, the paper's cost unchanged). docs/conventions.md, section 8.3.
+    """
+    if not machine.has_headway:
+        return Z
+    K = n + 1
+    Y = Z.copy()
+    if machine.headway_form == "frozen":
+        Y[K:, n + P_V] -= machine.headway
+    else:
+        Y[K:] -= machine.headway * V
+    return Y
 
 
 @functools.lru_cache(maxsize=32)

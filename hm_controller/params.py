@@ -15,7 +15,8 @@ import numpy as np
 from .dynamics import PairModel
 from .validation import ParameterError, check_int_range, check_positive, check_range, check_real
 
-__all__ = ["Weights", "Constraints", "ControllerConfig", "NO_CONSTRAINTS", "HUMAN_DEFAULT", "MACHINE_DEFAULT"]
+__all__ = ["Weights", "Constraints", "ControllerConfig", "NO_CONSTRAINTS", "HUMAN_DEFAULT", "MACHINE_DEFAULT",
+           "HEADWAY_FORMS"]
 
 
 #: Limits of the parameters, checked on construction (before anything is allocated). They are
@@ -26,6 +27,12 @@ MAX_WEIGHT = 1e6
 MIN_R = 1e-6
 #: Largest desired gap [m].
 MAX_GAP_REF = 1e3
+#: Largest time headway ``h`` of the machine's gap policy [s].
+MAX_HEADWAY = 100.0
+#: The forms of the time-headway gap policy (docs/conventions.md, section 8.3): the reference
+#: ``g0 + h v_k`` along the predicted own speed, or ``g0 + h v_1`` with the measured speed held
+#: over the horizon.
+HEADWAY_FORMS = ("predicted", "frozen")
 #: Largest control interval [s].
 MAX_DT = 10.0
 #: Largest horizon ``K`` of the Python controller (the C core's is ``HMC_MAX_HORIZON``).
@@ -48,9 +55,19 @@ class Weights:
         Weight on the player's own acceleration command [1/(m/s^2)^2], in
         [:data:`MIN_R`, :data:`MAX_WEIGHT`].
     gap_ref : float
-        Desired gap [m], in [0, :data:`MAX_GAP_REF`].
+        Desired gap [m], in [0, :data:`MAX_GAP_REF`]; with a time headway ``h > 0`` the standstill
+        gap ``g0`` of the reference ``g0 + h v``.
     q_v_terminal, q_g_terminal : float or None
         Terminal weights of ``x_K``; ``None`` means equal to the running weight.
+    headway : float
+        Time headway ``h`` [s] of the gap policy, in [0, :data:`MAX_HEADWAY`]: the gap error is
+        ``g_k - gap_ref - h v_k`` (docs/conventions.md, section 8.3). ``0`` (the default) is the
+        paper's constant spacing. Only the machine's objective may have ``h > 0``
+        (:class:`ControllerConfig`).
+    headway_form : str
+        ``"predicted"`` (default: ``v_k`` is the predicted own speed, linear in the machine's
+        plan) or ``"frozen"`` (``v_k = v_1``, the measured speed held over the horizon); one of
+        :data:`HEADWAY_FORMS`. Irrelevant when ``headway == 0``.
     name : str
         Name used in error messages (``"human"`` or ``"machine"``).
     """
@@ -61,6 +78,8 @@ class Weights:
     gap_ref: float
     q_v_terminal: float | None = None
     q_g_terminal: float | None = None
+    headway: float = 0.0
+    headway_form: str = "predicted"
     name: str = "weights"
 
     def __post_init__(self):
@@ -73,6 +92,10 @@ class Weights:
             val = getattr(self, key)
             if val is not None:
                 object.__setattr__(self, key, check_range(f"{n}.{key}", val, 0.0, MAX_WEIGHT))
+        object.__setattr__(self, "headway", check_range(f"{n}.headway", self.headway, 0.0, MAX_HEADWAY))
+        if self.headway_form not in HEADWAY_FORMS:
+            raise ParameterError(f"{n}.headway_form must be one of {', '.join(HEADWAY_FORMS)}, "
+                                 f"got {self.headway_form!r}")
         # the weight matrices, built once and read-only (weights are shared by cached condensations)
         qv = self.q_v if self.q_v_terminal is None else self.q_v_terminal
         qg = self.q_g if self.q_g_terminal is None else self.q_g_terminal
@@ -80,6 +103,15 @@ class Weights:
             arr = np.diag(diag)
             arr.flags.writeable = False
             object.__setattr__(self, key, arr)
+
+    @property
+    def has_headway(self) -> bool:
+        """True for a time-headway gap policy (``headway > 0``), False for constant spacing."""
+        return self.headway > 0.0
+
+    def gap_reference(self, speed: float) -> float:
+        """The gap reference ``gap_ref + headway * speed`` [m] at an own speed [m/s]."""
+        return self.gap_ref + self.headway * speed
 
     @property
     def Q(self) -> np.ndarray:
@@ -98,10 +130,11 @@ class Weights:
 
     @classmethod
     def from_dict(cls, data: dict, name: str) -> "Weights":
-        """Build from a mapping with keys ``q_v, q_g, r, gap_ref`` (+ optional terminals)."""
+        """Build from a mapping with keys ``q_v, q_g, r, gap_ref`` (+ optional terminals, ``headway``,
+        ``headway_form``)."""
         if not isinstance(data, dict):
             raise ParameterError(f"{name} must be an object with q_v, q_g, r, gap_ref, got {data!r}")
-        allowed = {"q_v", "q_g", "r", "gap_ref", "q_v_terminal", "q_g_terminal"}
+        allowed = {"q_v", "q_g", "r", "gap_ref", "q_v_terminal", "q_g_terminal", "headway", "headway_form"}
         unknown = set(data) - allowed
         if unknown:
             raise ParameterError(f"{name} has unknown keys {sorted(unknown)}; allowed {sorted(allowed)}")
@@ -215,7 +248,9 @@ class ControllerConfig:
     horizon : int
         ``K`` (number of predicted states), in [2, :data:`MAX_HORIZON`].
     human, machine : Weights
-        Objectives of the human model (Theorem 1) and of the machine (Eq. (34)).
+        Objectives of the human model (Theorem 1) and of the machine (Eq. (34)). Only the
+        machine may have a time headway (``human.headway`` must be 0: Theorem 1 is the
+        paper's constant-spacing reaction).
     constraints : Constraints
         Bounds of the machine QP.
     """
@@ -232,6 +267,9 @@ class ControllerConfig:
         for nm in ("human", "machine"):
             if not isinstance(getattr(self, nm), Weights):
                 raise ParameterError(f"{nm} must be a Weights instance, got {type(getattr(self, nm)).__name__}")
+        if self.human.has_headway:
+            raise ParameterError(f"human.headway must be 0 (Theorem 1 models a constant-spacing driver), "
+                                 f"got {self.human.headway}")
         if not isinstance(self.constraints, Constraints):
             raise ParameterError(f"constraints must be a Constraints instance, got {type(self.constraints).__name__}")
 

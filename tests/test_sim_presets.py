@@ -9,7 +9,7 @@ from hm_controller.validation import ParameterError
 
 
 def test_unknown_preset_names_the_known_ones():
-    with pytest.raises(ParameterError, match="preset must be one of paper, got 'nope'"):
+    with pytest.raises(ParameterError, match="preset must be one of paper, headway, got 'nope'"):
         get_preset("nope")
 
 

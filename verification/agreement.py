@@ -114,7 +114,7 @@ def lti_vs_simulator(config, alpha_h: float, loop: LoopParams, pred_speed, pred_
     _, eq_plans = platoon_equilibrium(config, alpha_h, float(v[0]), n_cav, loop.v2v_delay)
     e_p = e_a = e_g = 0.0
     for i in range(n_cav):
-        Y, M, _ = m.simulate(m.initial_state(0.0, res.initial_gaps[i], 0.0, plan0), W)
+        Y, M, _ = m.simulate(m.initial_state(0.0, res.initial_gaps[i], 0.0, plan0, speed=float(v[0])), W)
         e_p = max(e_p, float(np.max(np.abs(Y[:, :n] - res.plans[:, i]))))
         e_a = max(e_a, float(np.max(np.abs(Y[:, n] - res.a[1:, i + 1]))))
         e_g = max(e_g, float(np.max(np.abs(M[:, MONITORS.index("gap")] - res.gap[:-1, i + 1]))))

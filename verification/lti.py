@@ -21,7 +21,13 @@ Signals (``n = K - 1``)
 -----------------------
 State ``s = [dv, g, a, h_1 .. h_r, P^(1) .. P^(d)]``: ``dv = v_{i-1} - v_i`` [m/s], gap ``g`` [m],
 actuator acceleration ``a(k)`` [m/s^2], the driver's delay line ``h_j = u_h_pred(k-j)`` [m/s^2]
-and the V2V queue ``P^(j) = P_{i-1}(k-j)`` (``n`` values each) [m/s^2].
+and the V2V queue ``P^(j) = P_{i-1}(k-j)`` (``n`` values each) [m/s^2]. With a time-headway
+machine (``config.machine.headway > 0``, docs/conventions.md, section 8.3) the law depends on the
+own speed and the state gains it as a last entry, ``s = [..., v]`` with ``v(k+1) = v(k) + dt a(k+1)``
+(``FollowerLTI.speed_index``). ``A`` then has one eigenvalue exactly 1, the cruise-speed mode: the
+predecessor's speed ``dv + v`` integrates ``a_in`` whatever the follower does (a line of
+equilibria, one gap per cruise speed); :meth:`FollowerLTI.poles` leaves it out
+(docs/conventions.md, section 9).
 
 Input ``w = [P_{i-1}(k) (n values), a_{i-1}(k)]``: the predecessor's broadcast plan at step ``k``
 and its acceleration in the *velocity-increment* convention ``a(k) = (v(k+1) - v(k))/dt`` [m/s^2]
@@ -58,8 +64,8 @@ log = logging.getLogger(__name__)
 #: Names of the monitor outputs, in order.
 MONITORS = ("gap", "dv", "u_m", "u_h_pred", "u", "a_state")
 
-#: A column of the closed-loop law on the own speed larger than this means a speed-dependent
-#: controller, which the relative-state model cannot represent.
+#: A column of the closed-loop law on the own speed larger than this, without a time headway, means a
+#: speed-dependent controller that the relative-state model cannot represent.
 SPEED_COLUMN_TOL = 1e-12
 
 
@@ -109,6 +115,9 @@ class FollowerLTI:
         Affine parts from the gap references [m/s, m, m/s^2].
     Cm, Dm, e_m : ndarray
         Monitor outputs (``MONITORS``).
+    speed_index : int or None
+        Index of the own speed ``v`` [m/s] in the state (the last one) when the law depends on
+        it (time-headway machine), else ``None``.
     dt : float
         Control interval [s].
     """
@@ -125,6 +134,7 @@ class FollowerLTI:
     Cm: np.ndarray
     Dm: np.ndarray
     e_m: np.ndarray
+    speed_index: int | None = None
     _ss: object = field(default=None, repr=False, compare=False)
 
     @property
@@ -154,14 +164,31 @@ class FollowerLTI:
         return self._ss
 
     def poles(self) -> np.ndarray:
-        """Closed-loop poles (eigenvalues of ``A``) [-]."""
-        return np.linalg.eigvals(self.A)
+        """Closed-loop poles [-]: the eigenvalues of ``A``, without the cruise-speed mode.
+
+        With a speed state (:attr:`speed_index`) ``w = e_dv + e_v`` satisfies ``w^T A = w^T``
+        exactly (the predecessor's speed ``v_{i-1} = dv + v`` integrates ``a_in``): in the
+        coordinates with ``v`` replaced by ``dv + v`` the last row of ``A`` is ``e^T``, so ``A`` is
+        block triangular and its eigenvalues are those of the leading block (the relative
+        dynamics, returned) and that exact 1 (left out).
+        """
+        if self.speed_index is None:
+            return np.linalg.eigvals(self.A)
+        iv = self.speed_index
+        T = np.eye(self.nstates)
+        T[iv, 0] = 1.0                      # s' = T s: the speed entry becomes dv + v
+        Ti = np.eye(self.nstates)
+        Ti[iv, 0] = -1.0
+        Ap = T @ self.A @ Ti
+        keep = np.arange(self.nstates) != iv
+        return np.linalg.eigvals(Ap[np.ix_(keep, keep)])
 
     def is_stable(self, margin: float = 0.0) -> bool:
         """True if every pole lies strictly inside the circle of radius ``1 - margin``."""
         return bool(np.max(np.abs(self.poles())) < 1.0 - margin)
 
-    def initial_state(self, dv: float, gap: float, a: float = 0.0, plan_in=None) -> np.ndarray:
+    def initial_state(self, dv: float, gap: float, a: float = 0.0, plan_in=None,
+                      speed: float = 0.0) -> np.ndarray:
         """State at step 0 with the delay lines filled as the simulator fills them.
 
         The V2V queue holds ``plan_in``, the predecessor's plan stamped at step ``-d`` (as
@@ -180,11 +207,15 @@ class FollowerLTI:
             Actuator acceleration [m/s^2].
         plan_in : array_like (n,), optional
             Predecessor's plan in the V2V queue before step 0 [m/s^2] (zeros if ``None``).
+        speed : float
+            Own speed [m/s] (the state entry :attr:`speed_index`; ignored without it).
         """
         n, r, d = self.n, self.loop.driver_delay, self.loop.v2v_delay
         P0 = np.zeros(n) if plan_in is None else np.asarray(plan_in, float)
         s = np.zeros(self.nstates)
         s[0], s[1], s[2] = dv, gap, a
+        if self.speed_index is not None:
+            s[self.speed_index] = speed
         for j in range(1, d + 1):
             s[3 + r + (j - 1) * n:3 + r + j * n] = shift_matrix(n, d - j) @ P0
         w0 = np.concatenate([P0, [0.0]])
@@ -264,16 +295,18 @@ def follower_lti(config: ControllerConfig, alpha_h: float, loop: LoopParams | No
     row_uh = cond.Uh_U[0] @ G + cond.Uh_p[0]
     rows_plan = cond.Uf_U @ G + cond.Uf_p
     speed_col = max(abs(row_um[P_V]), abs(row_uh[P_V]), np.max(np.abs(rows_plan[:, P_V])))
-    if speed_col > SPEED_COLUMN_TOL:
-        raise ParameterError(f"the controller depends on the own speed (|column| = {speed_col:.3g}); "
-                             f"the follower model needs speed-independent gains")
+    with_speed = config.machine.has_headway
+    if not with_speed and speed_col > SPEED_COLUMN_TOL:
+        raise ParameterError(f"the controller depends on the own speed (|column| = {speed_col:.3g}) "
+                             f"without a time headway; the follower model cannot represent it")
 
     # Affine maps of every quantity over z = [s, w, 1].
-    ns = 3 + r + d * n
+    ns = 3 + r + d * n + (1 if with_speed else 0)
     nw = n + 1
     nz = ns + nw + 1
     I_DV, I_G, I_A, I_H = 0, 1, 2, 3
     I_P = 3 + r
+    I_V = 3 + r + d * n                     # own speed (only with a time headway)
     I_W = ns
     I_AIN = ns + n
     I_ONE = ns + nw
@@ -284,6 +317,8 @@ def follower_lti(config: ControllerConfig, alpha_h: float, loop: LoopParams | No
     Pz[P_GAP, I_G] = 1.0
     Pz[P_GH, I_ONE] = gh
     Pz[P_GM, I_ONE] = gm
+    if with_speed:
+        Pz[P_V, I_V] = 1.0
     Sd = shift_matrix(n, d)
     if d == 0:
         Pz[P_AP:, I_W:I_W + n] = Sd
@@ -317,6 +352,9 @@ def follower_lti(config: ControllerConfig, alpha_h: float, loop: LoopParams | No
         Nz[I_P:I_P + n, I_W:I_W + n] = np.eye(n)
         for j in range(1, d):
             Nz[I_P + j * n:I_P + (j + 1) * n, I_P + (j - 1) * n:I_P + j * n] = np.eye(n)
+    if with_speed:
+        Nz[I_V] = dt * z_anext              # v(k+1) = v(k) + dt a(k+1)
+        Nz[I_V, I_V] += 1.0
     Yz = np.vstack([z_plan, z_anext])
     e_g = np.zeros(nz)
     e_g[I_G] = 1.0
@@ -329,4 +367,5 @@ def follower_lti(config: ControllerConfig, alpha_h: float, loop: LoopParams | No
     return FollowerLTI(config=config, alpha_h=alpha_h, loop=loop,
                        A=Nz[:, sl_s], B=Nz[:, sl_w], C=Yz[:, sl_s], D=Yz[:, sl_w],
                        e_x=Nz[:, I_ONE], e_y=Yz[:, I_ONE],
-                       Cm=Mz[:, sl_s], Dm=Mz[:, sl_w], e_m=Mz[:, I_ONE])
+                       Cm=Mz[:, sl_s], Dm=Mz[:, sl_w], e_m=Mz[:, I_ONE],
+                       speed_index=I_V if with_speed else None)

@@ -167,6 +167,9 @@ def config_struct(config: ControllerConfig, schedule: AuthoritySchedule | None =
     """
     if not isinstance(config, ControllerConfig):
         raise ParameterError(f"config must be a ControllerConfig, got {type(config).__name__}")
+    if config.machine.has_headway:
+        raise ParameterError(f"machine.headway must be 0 for the C core (time headway not ported yet), "
+                             f"got {config.machine.headway}")
     cfg = HmcConfig()
     load_library().hmc_config_default(ct.byref(cfg))
     cfg.dt, cfg.horizon = config.dt, config.horizon

@@ -1,0 +1,164 @@
+"""The machine's time-headway gap policy (docs/conventions.md, section 8.3): condensation, LTI model.
+
+Checks by independent routes: the condensed QP's minimiser against the cost (34) evaluated on
+the human reaction's own rollout (Theorem 1) with the speeds integrated from the fused plan; the
+frozen form against constant spacing with the reference moved to ``g0 + h v_1``; the LTI follower
+against the step-by-step simulator.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import random_weights
+
+from hm_controller import CondensedGMPC, PairModel, param_vector
+from hm_controller.controller import ControllerConfig
+from hm_controller.equilibrium import equilibrium_gap
+from hm_controller.params import Weights
+from hm_controller.sim.presets import get_preset
+from hm_controller.validation import ParameterError
+from hm_controller.verification.agreement import lti_vs_simulator_preset
+from hm_controller.verification.lti import follower_lti
+
+
+def headway_machine(rng, form, h=None):
+    w = random_weights(rng, "machine")
+    return replace(w, q_g=rng.uniform(0.5, 10.0), gap_ref=rng.uniform(1.0, 5.0),
+                   headway=rng.uniform(0.3, 2.0) if h is None else h, headway_form=form)
+
+
+def rollout_cost(cond, mw, x1, v1, ap, U):
+    """Machine cost (34) on x_2..x_K from the reaction's rollout and the integrated speeds."""
+    dt = cond.model.dt
+    X, U_h = cond.reaction.rollout(x1, U, a_p=ap)
+    u = cond.alpha_h * U_h + (1 - cond.alpha_h) * U
+    v = v1 + dt * np.concatenate([[0.0], np.cumsum(u)])
+    s = v if mw.headway_form == "predicted" else np.full(v.size, v1)
+    e = X[:, 1] - mw.gap_ref - mw.headway * s
+    qv = np.full(v.size, mw.q_v)
+    qg = np.full(v.size, mw.q_g)
+    qv[-1], qg[-1] = mw.Q_terminal[0, 0], mw.Q_terminal[1, 1]
+    return 0.5 * (np.sum(qv[1:] * X[1:, 0] ** 2) + np.sum(qg[1:] * e[1:] ** 2) + mw.r * U @ U)
+
+
+@pytest.mark.parametrize("form", ["predicted", "frozen"])
+@pytest.mark.parametrize("K", [2, 5, 20])
+def test_minimiser_is_stationary_for_the_true_cost(rng, form, K):
+    for _ in range(3):
+        model = PairModel(rng.uniform(0.05, 0.3))
+        hw, mw = random_weights(rng, "human"), headway_machine(rng, form)
+        alpha = rng.uniform(0, 1, K - 1)
+        x1 = np.array([rng.normal(scale=2), rng.uniform(3, 40)])
+        v1 = rng.uniform(0.0, 30.0)
+        ap = rng.normal(scale=1.5, size=K - 1)
+        cond = CondensedGMPC.build(model, alpha, hw, mw, K)
+        p = param_vector(K, x1, hw.gap_ref, mw.gap_ref, ap, speed=v1)
+        U = cond.solve_unconstrained(p)
+        # the cost is quadratic: central differences are exact up to rounding
+        eps = 1e-4
+        E = np.eye(K - 1) * eps
+        grad = np.array([rollout_cost(cond, mw, x1, v1, ap, U + E[i]) - rollout_cost(cond, mw, x1, v1, ap, U - E[i])
+                         for i in range(K - 1)]) / (2 * eps)
+        scale = 1.0 + abs(rollout_cost(cond, mw, x1, v1, ap, U))
+        assert np.max(np.abs(grad)) < 1e-6 * scale
+        # and the condensed cost differs from the true one by a constant only
+        V = rng.normal(size=K - 1)
+        d_true = rollout_cost(cond, mw, x1, v1, ap, V) - rollout_cost(cond, mw, x1, v1, ap, U)
+        assert abs((cond.cost(V, p) - cond.cost(U, p)) - d_true) < 1e-8 * scale
+
+
+def test_frozen_headway_is_constant_spacing_at_the_moved_reference(rng):
+    K = 15
+    model = PairModel(0.1)
+    hw, mw = random_weights(rng, "human"), headway_machine(rng, "frozen")
+    cs = replace(mw, headway=0.0)
+    alpha = rng.uniform(0, 1, K - 1)
+    hwy = CondensedGMPC.build(model, alpha, hw, mw, K)
+    const = CondensedGMPC.build(model, alpha, hw, cs, K)
+    for v1 in (0.0, 7.5, 25.0):
+        x1 = np.array([rng.normal(), rng.uniform(3, 30)])
+        ap = rng.normal(size=K - 1)
+        U1 = hwy.solve_unconstrained(param_vector(K, x1, hw.gap_ref, mw.gap_ref, ap, speed=v1))
+        U2 = const.solve_unconstrained(param_vector(K, x1, hw.gap_ref, mw.gap_reference(v1), ap, speed=v1))
+        assert np.max(np.abs(U1 - U2)) < 1e-10 * max(1.0, np.max(np.abs(U2)))
+
+
+def test_predicted_headway_differs_from_frozen(rng):
+    """The two forms are different laws (the predicted speed reacts to the plan itself)."""
+    K = 15
+    model = PairModel(0.1)
+    hw = random_weights(rng, "human")
+    mp = headway_machine(rng, "predicted", h=1.0)
+    mf = replace(mp, headway_form="frozen")
+    alpha = np.full(K - 1, 0.3)
+    p = param_vector(K, [0.5, 12.0], hw.gap_ref, mp.gap_ref, None, speed=10.0)
+    Up = CondensedGMPC.build(model, alpha, hw, mp, K).solve_unconstrained(p)
+    Uf = CondensedGMPC.build(model, alpha, hw, mf, K).solve_unconstrained(p)
+    assert np.max(np.abs(Up - Uf)) > 1e-3
+
+
+def test_equilibrium_gap_follows_the_headway():
+    """At alpha_h = 0 the machine alone keeps g0 + h v: the equilibrium gap grows by h per m/s."""
+    P = get_preset("headway")
+    cfg = P.controller
+    m = cfg.machine
+    g10, _ = equilibrium_gap(cfg, 0.0, 10.0)
+    g20, _ = equilibrium_gap(cfg, 0.0, 20.0)
+    assert abs(g10 - m.gap_reference(10.0)) < 1e-9
+    assert abs((g20 - g10) - 10.0 * m.headway) < 1e-9
+    # with the human's share it lies between the two references
+    g, _ = equilibrium_gap(cfg, 0.5, 10.0)
+    lo, hi = sorted((m.gap_reference(10.0), cfg.human.gap_ref))
+    assert lo < g < hi
+
+
+@pytest.mark.parametrize("bad", [dict(headway=-0.1), dict(headway=float("nan")), dict(headway=1e3),
+                                 dict(headway_form="sometimes"), dict(headway_form=None)])
+def test_bad_headway_is_refused(bad):
+    with pytest.raises(ParameterError, match="headway"):
+        Weights(q_v=1.0, q_g=1.0, r=1.0, gap_ref=2.0, name="machine", **bad)
+
+
+def test_human_headway_is_refused():
+    hw = Weights(q_v=1.0, q_g=1.0, r=1.0, gap_ref=2.0, headway=1.0, name="human")
+    with pytest.raises(ParameterError, match="human.headway"):
+        ControllerConfig(human=hw)
+
+
+def test_weights_from_dict_reads_the_headway():
+    w = Weights.from_dict({"q_v": 1, "q_g": 2, "r": 3, "gap_ref": 2.0, "headway": 0.75, "headway_form": "frozen"},
+                          "machine")
+    assert (w.headway, w.headway_form) == (0.75, "frozen")
+    assert w.gap_reference(10.0) == 9.5
+
+
+@pytest.mark.parametrize("form", ["frozen", "predicted"])
+@pytest.mark.parametrize("alpha", [0.0, 0.5])
+def test_lti_with_speed_state_matches_simulator(form, alpha):
+    P = get_preset("headway")
+    P = P.with_controller(machine=replace(P.controller.machine, headway_form=form))
+    out = lti_vs_simulator_preset(P, alpha, n_steps=200, n_cav=3)
+    assert not out["collision"]
+    assert out["max"] < 1e-9, out
+    assert out["gap_ptp"] > 0.5
+
+
+def test_lti_speed_state_and_cruise_mode():
+    """The speed is the last state; A has the eigenvalues of poles() plus one exact 1."""
+    P = get_preset("headway")
+    from hm_controller.verification.agreement import loop_from_preset
+    sys = follower_lti(P.controller, 0.3, loop_from_preset(P))
+    assert sys.speed_index == sys.nstates - 1
+    ev = np.linalg.eigvals(sys.A)
+    po = sys.poles()
+    assert po.size == ev.size - 1
+    assert np.min(np.abs(ev - 1.0)) < 1e-12
+    # every pole of poles() is an eigenvalue of A, and what is left out is the 1
+    rest = list(ev)
+    for z in po:
+        rest.pop(int(np.argmin(np.abs(np.array(rest) - z))))
+    assert abs(rest[0] - 1.0) < 1e-9
+    assert sys.is_stable()
+    # a paper (constant-spacing) machine has no speed state
+    assert follower_lti(get_preset("paper").controller, 0.3, loop_from_preset(P)).speed_index is None
