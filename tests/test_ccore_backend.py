@@ -93,9 +93,15 @@ def _assert_same(a, b, where):
         assert np.all(np.abs(x - y) <= TOL * (1.0 + np.abs(x))), (where, key, float(np.max(np.abs(x - y))))
 
 
-def _closed_loop(rng, K, regime, make, steps):
-    """Run both backends side by side on one random closed loop; yield both results."""
+def _closed_loop(rng, K, regime, make, steps, headway_form=None):
+    """Run both backends side by side on one random closed loop; yield both results.
+
+    ``headway_form``: a time-headway machine (docs/conventions.md, section 9) of that form."""
     hw, mw = random_weights(rng, "human"), random_weights(rng, "machine")
+    if headway_form is not None:
+        mw = Weights(q_v=mw.q_v, q_g=rng.uniform(0.5, 10.0), r=mw.r, gap_ref=rng.uniform(1.0, 4.0),
+                     q_v_terminal=mw.q_v_terminal, q_g_terminal=mw.q_g_terminal, headway=rng.uniform(0.5, 1.5),
+                     headway_form=headway_form, name="machine")
     gap = rng.uniform(17.0, 24.0)
     cfg = ControllerConfig(dt=rng.uniform(0.05, 0.2), horizon=K, human=hw, machine=mw,
                            constraints=_constraints(rng, regime, min(gap, hw.gap_ref, mw.gap_ref)))
@@ -131,6 +137,18 @@ def test_backends_agree_over_random_closed_loops(rng, name):
         assert "unenforceable" in seen, seen
     if name in ("linear", "user sinusoid"):
         assert "varying" in seen               # time-varying authority over the horizon was exercised
+
+
+@pytest.mark.parametrize("form", ["predicted", "frozen"])
+def test_backends_agree_with_time_headway(rng, form):
+    """The time-headway gap policy: the same plans, statuses and sets from both backends."""
+    seen = set()
+    for K in (2, 3, 12, 30):
+        for regime in ("free", "active", "infeasible"):
+            for k, (a, b) in enumerate(_closed_loop(rng, K, regime, SCHEDULES["linear"], 12, headway_form=form)):
+                _assert_same(a, b, (form, K, regime, k))
+                seen.add(a.status)
+    assert {"optimal", "softened"} <= seen, seen
 
 
 def test_reset_and_last_for_both_backends(rng):

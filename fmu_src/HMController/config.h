@@ -78,6 +78,8 @@ typedef enum {
     vr_cap = 70,
     vr_gap_threshold = 71,
     vr_release_time = 72,
+    vr_machine_headway = 73,
+    vr_machine_headway_form = 74,
     /* arrays (FMI 2: vr .. vr + HMC_MAX_N - 1) */
     vr_plan_in = 1000,
     vr_plan_out = 1100,
@@ -101,6 +103,8 @@ typedef struct {
     int32_t horizon, schedule, schedule_inner;
     double human_q_v, human_q_g, human_r, human_gap_ref, human_q_v_terminal, human_q_g_terminal;
     double machine_q_v, machine_q_g, machine_r, machine_gap_ref, machine_q_v_terminal, machine_q_g_terminal;
+    double machine_headway;
+    int32_t machine_headway_form;
     double u_min, u_max, a_min, a_max, gap_min, v_min, v_max, soft_penalty;
     double alpha_h_const, t_takeover, ramp_time, ramp_start, ramp_end, cap, gap_threshold, release_time;
     double plan_init[HMC_MAX_N];

@@ -48,6 +48,9 @@ const HmVar MODEL_VARS[] = {
     P(machine_gap_ref, 0.0, 1e6, 0),
     P(machine_q_v_terminal, -1.0, BIG, 0),
     P(machine_q_g_terminal, -1.0, BIG, 0),
+    P(machine_headway, 0.0, HMC_MAX_HEADWAY, 0),
+    {vr_machine_headway_form, "machine_headway_form", VT_INT32, VK_PARAM, HM_FIELD(machine_headway_form), 1,
+     HMC_HEADWAY_PREDICTED, HMC_HEADWAY_FROZEN, 0},
     P(u_min, -INFINITY, 0.0, VF_ALLOW_INF),
     P(u_max, 0.0, INFINITY, VF_ALLOW_INF),
     P(a_min, -INFINITY, 0.0, VF_ALLOW_INF),
@@ -101,6 +104,8 @@ void model_start_values(ModelData *d) {
     d->machine_gap_ref = cfg.machine.gap_ref;
     d->machine_q_v_terminal = -1.0;
     d->machine_q_g_terminal = -1.0;
+    d->machine_headway = cfg.machine.headway;
+    d->machine_headway_form = cfg.machine.headway_form;
     /* the core's defaults are +-inf (no bound): the finite sentinels of the model description */
     d->u_min = -HM_NO_BOUND;
     d->u_max = HM_NO_BOUND;
@@ -129,7 +134,8 @@ void model_start_values(ModelData *d) {
 
 double model_dt(const ModelData *d) { return d->dt; }
 
-static hmc_weights weights(double qv, double qg, double r, double gref, double qvt, double qgt) {
+static hmc_weights weights(double qv, double qg, double r, double gref, double qvt, double qgt, double h,
+                           int form) {
     hmc_weights w;
     w.q_v = qv;
     w.q_g = qg;
@@ -137,6 +143,8 @@ static hmc_weights weights(double qv, double qg, double r, double gref, double q
     w.gap_ref = gref;
     w.q_v_terminal = qvt < 0.0 ? qv : qvt; /* negative: equal to the running weight */
     w.q_g_terminal = qgt < 0.0 ? qg : qgt;
+    w.headway = h; /* time-headway gap policy (docs/conventions.md, section 9) */
+    w.headway_form = form;
     return w;
 }
 
@@ -145,9 +153,10 @@ static void make_config(const ModelData *d, hmc_config *cfg) {
     cfg->dt = d->dt;
     cfg->horizon = d->horizon;
     cfg->human = weights(d->human_q_v, d->human_q_g, d->human_r, d->human_gap_ref, d->human_q_v_terminal,
-                         d->human_q_g_terminal);
+                         d->human_q_g_terminal, 0.0, HMC_HEADWAY_PREDICTED);
     cfg->machine = weights(d->machine_q_v, d->machine_q_g, d->machine_r, d->machine_gap_ref,
-                           d->machine_q_v_terminal, d->machine_q_g_terminal);
+                           d->machine_q_v_terminal, d->machine_q_g_terminal, d->machine_headway,
+                           d->machine_headway_form);
     cfg->cons.u_min = hm_bound(d->u_min);
     cfg->cons.u_max = hm_bound(d->u_max);
     cfg->cons.a_min = hm_bound(d->a_min);

@@ -91,6 +91,8 @@ static hmc_weights weights(const ModelData *d) {
     w.gap_ref = d->human_gap_ref;
     w.q_v_terminal = d->human_q_v_terminal < 0.0 ? d->human_q_v : d->human_q_v_terminal;
     w.q_g_terminal = d->human_q_g_terminal < 0.0 ? d->human_q_g : d->human_q_g_terminal;
+    w.headway = 0.0; /* Theorem 1 keeps constant spacing (docs/conventions.md, section 9) */
+    w.headway_form = HMC_HEADWAY_PREDICTED;
     return w;
 }
 

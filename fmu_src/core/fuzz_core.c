@@ -74,6 +74,8 @@ static void random_config(hmc_config *c)
         w[i]->q_v_terminal = unif(0, 5);
         w[i]->q_g_terminal = unif(0, 2);
     }
+    c->machine.headway = pick(2) ? unif(0, 2) : 0.0;   /* time-headway gap policy, either form */
+    c->machine.headway_form = pick(2) ? HMC_HEADWAY_FROZEN : HMC_HEADWAY_PREDICTED;
     if (pick(2)) {
         c->cons.u_min = -unif(0, 5);
         c->cons.u_max = unif(0, 3);

@@ -33,8 +33,8 @@ void hmc_config_default(hmc_config *cfg)
     memset(cfg, 0, sizeof *cfg);
     cfg->dt = 0.1;
     cfg->horizon = 30;
-    cfg->human = (hmc_weights){1.0, 0.1, 1.0, 20.0, 1.0, 0.1};
-    cfg->machine = (hmc_weights){1.0, 0.01, 1.0, 20.0, 1.0, 0.01};
+    cfg->human = (hmc_weights){1.0, 0.1, 1.0, 20.0, 1.0, 0.1, 0.0, HMC_HEADWAY_PREDICTED};
+    cfg->machine = (hmc_weights){1.0, 0.01, 1.0, 20.0, 1.0, 0.01, 0.0, HMC_HEADWAY_PREDICTED};
     cfg->cons = (hmc_constraints){-INFINITY, INFINITY, -INFINITY, INFINITY, -INFINITY, -INFINITY,
                                   INFINITY, 1.0e4};
     cfg->schedule.kind = HMC_SCHED_CONSTANT;
@@ -60,6 +60,11 @@ static int check_weights(const char *who, const hmc_weights *w, char *msg, size_
         snprintf(name, sizeof name, "%s.%s", who, f[i].key);
         if ((rc = hmc__check_range(name, f[i].val, 0.0, INFINITY, f[i].positive, 1, msg, len))) return rc;
     }
+    snprintf(name, sizeof name, "%s.headway", who);
+    if ((rc = hmc__check_range(name, w->headway, 0.0, HMC_MAX_HEADWAY, 0, 0, msg, len))) return rc;
+    if (w->headway_form != HMC_HEADWAY_PREDICTED && w->headway_form != HMC_HEADWAY_FROZEN)
+        return hmc__fail(HMC_ERR_PARAM, msg, len, "%s.headway_form must be %d (predicted) or %d (frozen), got %d",
+                         who, HMC_HEADWAY_PREDICTED, HMC_HEADWAY_FROZEN, w->headway_form);
     return HMC_OK;
 }
 
@@ -114,6 +119,10 @@ int hmc_config_check(const hmc_config *cfg, char *msg, size_t len)
     if ((rc = check_horizon(cfg->horizon, msg, len))) return rc;
     if ((rc = check_weights("human", &cfg->human, msg, len))) return rc;
     if ((rc = check_weights("machine", &cfg->machine, msg, len))) return rc;
+    if (cfg->human.headway != 0.0)
+        return hmc__fail(HMC_ERR_PARAM, msg, len,
+                         "human.headway must be 0 (Theorem 1 models a constant-spacing driver), got %g",
+                         cfg->human.headway);
     if ((rc = check_constraints(&cfg->cons, msg, len))) return rc;
     if (cfg->qp_max_iter < 0)
         return hmc__fail(HMC_ERR_PARAM, msg, len, "qp_max_iter must be an integer in [0, inf), got %d",
@@ -432,26 +441,33 @@ static int cache_build(hmc_controller *c, const double *alpha)
             xv1[j] = xv[j] + dt * f;
         }
     }
-    /* adjoint: Z_s = Q_s X_U[s] + N_s^T Z_{s+1}, s = n..1; V_{s-1} = B^T Z_s = -dt Z_s[0] */
+    /* adjoint: Z_s = Q_s X_U[s] + N_s^T Z_{s+1}, s = n..1; V_{s-1} = B^T Z_s = -dt Z_s[0].
+     * Predicted headway h (docs/conventions.md, section 9): the gap error is e = g - h v, and the
+     * speed v_{s+1} = v_s + dt u_s is a third state; its adjoint folded into Z_s[0] adds
+     * h q_g e_s there (h = 0: the paper's cost). The frozen form leaves the Hessian unchanged. */
     const hmc_weights *mw = &cfg->machine;
+    const double hp = mw->headway_form == HMC_HEADWAY_PREDICTED ? mw->headway : 0.0;
     double *restrict z0 = c->sw.zy, *restrict z1 = c->sw.fused;
     for (int s = n; s >= 1; --s) {
         const double qv = s == n ? mw->q_v_terminal : mw->q_v;
         const double qg = s == n ? mw->q_g_terminal : mw->q_g;
         const double *restrict xd = XUd + (size_t)s * n, *restrict xg = XUg + (size_t)s * n;
+        const double *restrict xv = XUv + (size_t)s * n;
         double *restrict vrow = V + (size_t)(s - 1) * n;
         if (s == n) {
             for (int j = 0; j < n; ++j) {
-                z0[j] = qv * xd[j];
-                z1[j] = qg * xg[j];
+                const double e = hp != 0.0 ? xg[j] - hp * xv[j] : xg[j];
+                z0[j] = qv * xd[j] + hp * qg * e;
+                z1[j] = qg * e;
                 vrow[j] = -dt * z0[j];
             }
         } else {
             const double n00 = g->n00[s], n01 = g->n01[s];
             for (int j = 0; j < n; ++j) {
                 const double a0 = z0[j], a1 = z1[j];
-                z0[j] = qv * xd[j] + n00 * a0 + dt * a1;
-                z1[j] = qg * xg[j] + n01 * a0 + a1;
+                const double e = hp != 0.0 ? xg[j] - hp * xv[j] : xg[j];
+                z0[j] = qv * xd[j] + hp * qg * e + n00 * a0 + dt * a1;
+                z1[j] = qg * e + n01 * a0 + a1;
                 vrow[j] = -dt * z0[j];
             }
         }
@@ -683,19 +699,25 @@ static void gradient(hmc_controller *c)
     const int n = c->n;
     const double dt = c->cfg.dt, g_m = mw->gap_ref;
     hmc_step_work *sw = &c->sw;
-    const double *x0d = sw->x0d, *x0g = sw->x0g;
+    const double *x0d = sw->x0d, *x0g = sw->x0g, *v0 = sw->v0;
+    /* time headway (docs/conventions.md, section 9): gap error g - g_m - h v_s along the U = 0
+     * prediction (predicted form; hp also weights the speed adjoint, as in cache_build) or
+     * g - g_m - h v_1 (frozen form) */
+    const int predicted = mw->headway_form == HMC_HEADWAY_PREDICTED;
+    const double h = mw->headway, hp = predicted ? h : 0.0;
     double *y = sw->zy, *f = sw->c;
     double z0 = 0.0, z1 = 0.0;
     for (int s = n; s >= 1; --s) {
         const double qv = s == n ? mw->q_v_terminal : mw->q_v;
         const double qg = s == n ? mw->q_g_terminal : mw->q_g;
-        const double ed = x0d[s], eg = x0g[s] - g_m;
+        const double ed = x0d[s];
+        const double eg = h != 0.0 ? x0g[s] - g_m - h * (predicted ? v0[s] : v0[0]) : x0g[s] - g_m;
         if (s == n) {
-            z0 = qv * ed;
+            z0 = qv * ed + hp * qg * eg;
             z1 = qg * eg;
         } else {
             const double a0 = z0, a1 = z1;
-            z0 = qv * ed + g->n00[s] * a0 + dt * a1;
+            z0 = qv * ed + hp * qg * eg + g->n00[s] * a0 + dt * a1;
             z1 = qg * eg + g->n01[s] * a0 + a1;
         }
         y[s - 1] = -dt * z0;

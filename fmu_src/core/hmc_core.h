@@ -88,6 +88,14 @@ extern "C" {
 
 /* ---- parameters ------------------------------------------------------------------------ */
 
+/* Forms of the machine's time-headway gap policy (hmc_weights.headway_form,
+ * hm_controller.params.HEADWAY_FORMS; docs/conventions.md, section 9): the gap error
+ * g_k - gap_ref - headway v_k along the predicted own speed, or with v_1 held over the horizon. */
+#define HMC_HEADWAY_PREDICTED 0
+#define HMC_HEADWAY_FROZEN 1
+/* Largest time headway [s] (hm_controller.params.MAX_HEADWAY). */
+#define HMC_MAX_HEADWAY 100.0
+
 /* Quadratic weights and gap reference of one player (Eqs. (15)-(16) human, (38)-(39) machine).
  * The terminal weights apply to x_K; set them equal to q_v, q_g for "same as running"
  * (hm_controller.params.Weights with q_*_terminal = None). */
@@ -95,9 +103,13 @@ typedef struct {
     double q_v;          /* weight on dv [1/(m/s)^2], finite, >= 0 */
     double q_g;          /* weight on g - gap_ref [1/m^2], finite, >= 0 */
     double r;            /* weight on the player's own command [1/(m/s^2)^2], finite, > 0 */
-    double gap_ref;      /* desired gap [m], finite, >= 0 */
+    double gap_ref;      /* desired gap [m], finite, >= 0 (with headway > 0: the standstill gap) */
     double q_v_terminal; /* terminal weight on dv [1/(m/s)^2], finite, >= 0 */
     double q_g_terminal; /* terminal weight on the gap error [1/m^2], finite, >= 0 */
+    double headway;      /* time headway h [s] in [0, HMC_MAX_HEADWAY]: gap error g - gap_ref - h v
+                            (docs/conventions.md, section 9); 0: constant spacing. Machine only:
+                            the human's must be 0 */
+    int headway_form;    /* HMC_HEADWAY_PREDICTED or HMC_HEADWAY_FROZEN */
 } hmc_weights;
 
 /* Constraints of the machine QP (hm_controller.params.Constraints). Any bound may be

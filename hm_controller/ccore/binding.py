@@ -61,7 +61,8 @@ class CoreError(RuntimeError):
 class HmcWeights(ct.Structure):
     """``hmc_weights``."""
     _fields_ = [("q_v", ct.c_double), ("q_g", ct.c_double), ("r", ct.c_double),
-                ("gap_ref", ct.c_double), ("q_v_terminal", ct.c_double), ("q_g_terminal", ct.c_double)]
+                ("gap_ref", ct.c_double), ("q_v_terminal", ct.c_double), ("q_g_terminal", ct.c_double),
+                ("headway", ct.c_double), ("headway_form", ct.c_int)]
 
 
 class HmcConstraints(ct.Structure):
@@ -167,9 +168,6 @@ def config_struct(config: ControllerConfig, schedule: AuthoritySchedule | None =
     """
     if not isinstance(config, ControllerConfig):
         raise ParameterError(f"config must be a ControllerConfig, got {type(config).__name__}")
-    if config.machine.has_headway:
-        raise ParameterError(f"machine.headway must be 0 for the C core (time headway not ported yet), "
-                             f"got {config.machine.headway}")
     cfg = HmcConfig()
     load_library().hmc_config_default(ct.byref(cfg))
     cfg.dt, cfg.horizon = config.dt, config.horizon

@@ -4,7 +4,7 @@
   ``hmc_schedule_config`` (``fmu_src/core/hmc_core.h``);
 * :func:`weight_fields`: a :class:`~hm_controller.params.Weights` as the fields of
   ``hmc_weights``, the terminal weights resolved (``None`` means "equal to the running weight",
-  :attr:`Weights.Q_terminal`).
+  :attr:`Weights.Q_terminal`) and the headway form as its code (:data:`HEADWAY_FORM_CODES`).
 
 Both fill the ctypes ``HmcConfig`` (:func:`hm_controller.ccore.binding.config_struct`) and the
 parameter dicts of the ``HMController`` and ``HumanDriver`` FMUs (:func:`controller_params`,
@@ -33,7 +33,7 @@ from ..schedules import (TAKEOVER_TOL, AuthoritySchedule, ConstantAuthority, Dir
 from ..validation import ParameterError
 from .build import FMU_MAX_HORIZON, header_macros
 
-__all__ = ["SCHED_CONSTANT", "SCHED_DIRECT", "SCHED_LINEAR", "SCHED_GAP_AWARE", "FMU_SCHEDULE_NAMES",
+__all__ = ["SCHED_CONSTANT", "SCHED_DIRECT", "SCHED_LINEAR", "SCHED_GAP_AWARE", "FMU_SCHEDULE_NAMES", "HEADWAY_FORM_CODES",
            "DRIVER_KINDS", "FMU_NO_BOUND", "fmu_bound", "schedule_fields", "weight_fields", "schedule_params", "controller_params",
            "driver_params"]
 
@@ -43,6 +43,11 @@ SCHED_CONSTANT: int = _MACROS["HMC_SCHED_CONSTANT"]
 SCHED_DIRECT: int = _MACROS["HMC_SCHED_DIRECT"]
 SCHED_LINEAR: int = _MACROS["HMC_SCHED_LINEAR"]
 SCHED_GAP_AWARE: int = _MACROS["HMC_SCHED_GAP_AWARE"]
+#: ``HMC_HEADWAY_*`` of ``hmc_core.h``: the code of each ``Weights.headway_form``.
+HEADWAY_FORM_CODES = {"predicted": _MACROS["HMC_HEADWAY_PREDICTED"], "frozen": _MACROS["HMC_HEADWAY_FROZEN"]}
+#: The ``hmc_weights`` fields of the gap policy: the ``HMController`` FMU has them for the machine
+#: only (the human's headway is always 0), the ``HumanDriver`` FMU not at all.
+HEADWAY_FIELDS = ("headway", "headway_form")
 
 #: ``HM_NO_BOUND`` of ``fmu_src/common/hm_fmu.h``: an FMU bound with ``|value| >= FMU_NO_BOUND`` is off.
 FMU_NO_BOUND = 1e9
@@ -117,17 +122,20 @@ def weight_fields(w: Weights) -> dict:
     -------
     dict
         ``q_v`` [1/(m/s)^2], ``q_g`` [1/m^2], ``r`` [1/(m/s^2)^2], ``gap_ref`` [m],
-        ``q_v_terminal``, ``q_g_terminal`` (the diagonal of :attr:`Weights.Q_terminal`).
+        ``q_v_terminal``, ``q_g_terminal`` (the diagonal of :attr:`Weights.Q_terminal`),
+        ``headway`` [s], ``headway_form`` (``HMC_HEADWAY_*`` code).
     """
     if not isinstance(w, Weights):
         raise ParameterError(f"weights must be a Weights instance, got {type(w).__name__}")
     qK = w.Q_terminal
     return {"q_v": w.q_v, "q_g": w.q_g, "r": w.r, "gap_ref": w.gap_ref, "q_v_terminal": float(qK[0, 0]),
-            "q_g_terminal": float(qK[1, 1])}
+            "q_g_terminal": float(qK[1, 1]), "headway": w.headway,
+            "headway_form": HEADWAY_FORM_CODES[w.headway_form]}
 
 
-def _prefixed(prefix: str, w: Weights) -> dict:
-    return {f"{prefix}_{k}": v for k, v in weight_fields(w).items()}
+def _prefixed(prefix: str, w: Weights, gap_policy: bool = False) -> dict:
+    """FMU parameters ``prefix_*`` of one player's weights; the gap policy only if ``gap_policy``."""
+    return {f"{prefix}_{k}": v for k, v in weight_fields(w).items() if gap_policy or k not in HEADWAY_FIELDS}
 
 
 def schedule_params(sched: AuthoritySchedule) -> dict:
@@ -157,7 +165,7 @@ def controller_params(cfg, sched: AuthoritySchedule, vehicle_length: float, plan
     p = {"dt": cfg.dt, "horizon": cfg.horizon, "vehicle_length": vehicle_length,
          **{k: fmu_bound(v) for k, v in bounds.items()}, "soft_penalty": c.soft_penalty}
     p.update(_prefixed("human", cfg.human))
-    p.update(_prefixed("machine", cfg.machine))
+    p.update(_prefixed("machine", cfg.machine, gap_policy=True))
     p.update(schedule_params(sched))
     if plan_init is not None:
         buf = np.zeros(FMU_MAX_HORIZON - 1)
