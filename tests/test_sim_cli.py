@@ -59,12 +59,39 @@ def test_simulate_csv_profile_and_recorded_driver(tmp_path):
     (["--seed", "-1"], "seed must be an integer >= 0"),
     (["--duration", "1e12"], "at most 2e+08"),
     (["--n-upstream", "10000000"], "at most 2e+08"),
+    # the Case 2 excitation
+    (["--case", "case3", "--period", "30"], "--period applies to --case case2 only"),
+    (["--case", "case1", "--period", "30", "--amplitude", "0.1"], "--period and --amplitude apply to --case case2"),
+    (["--period", "-3"], "case2.period must lie in (0.0, inf), got -3.0"),
+    (["--amplitude", "12"], "case2.amplitude must be < cruise_speed"),
+    (["--period", "40", "--duration", "60"], "case2.eval_periods * case2.period must be <="),
 ])
 def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, message):
     assert _sim(tmp_path, *args) == 2
     err = capsys.readouterr().err
     assert message in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_case2_with_another_excitation(tmp_path):
+    """--period and --amplitude set the leader's sinusoid; the duration keeps the number of periods."""
+    import numpy as np
+    from hm_controller.sim.presets import get_preset
+    c2 = get_preset("headway").case2
+    period, amp = 7.0, 0.3
+    assert _sim(tmp_path, "--preset", "headway", "--period", str(period), "--amplitude", str(amp), "--n-cav", "1",
+                "--n-upstream", "0") == 0
+    rows = [ln.split(",") for ln in (tmp_path / "t.csv").read_text().splitlines()[1:]]
+    lead = np.array([[float(r[0]), float(r[4])] for r in rows if r[2] == "leader"])
+    t, v = lead[:, 0], lead[:, 1]
+    assert t[-1] == pytest.approx(c2.duration * period / c2.period, abs=0.11)
+    late = t > c2.t_start + 2 * period                 # past the lead-in half period
+    v0 = get_preset("headway").cruise_speed
+    assert np.max(np.abs(v[late] - v0)) == pytest.approx(amp, rel=0.02)
+    # one period later the leader's speed repeats
+    k = int(round(period / (t[1] - t[0])))
+    idx = np.flatnonzero(late)[:-k]
+    assert np.max(np.abs(v[idx + k] - v[idx])) < 1e-9
 
 
 def test_console_script_exit_code(tmp_path):

@@ -8,6 +8,7 @@ all inputs are checked and the run completed before any file is written.
 from __future__ import annotations
 
 import argparse
+import dataclasses as dc
 import logging
 import math
 import os
@@ -16,7 +17,7 @@ from pathlib import Path
 
 from .presets import PRESET_NAMES, get_preset
 from ..schedules import SCHEDULE_NAMES
-from ..validation import ParameterError
+from ..validation import ParameterError, check_positive
 from .drivers import DRIVER_KINDS, SCALE_KEYS, parse_scales
 from .loop import ENGINES
 from .scenarios import CASE1_STRATEGIES, CASES, VEHICLE_KINDS
@@ -52,6 +53,11 @@ def add_parser(subparsers) -> None:
     p.add_argument("--ramp-time", type=_float, default=None, help="linear-gradient ramp time [s]")
     p.add_argument("--profile", default=None, help="leader speed CSV (columns time,speed) for --case csv")
     p.add_argument("--duration", type=_float, default=None, help="simulated time [s] (default: the case's)")
+    p.add_argument("--period", type=_float, default=None,
+                   help="case2: period of the leader's speed oscillation [s] (default: the preset's); without "
+                        "--duration the run keeps the preset's number of periods")
+    p.add_argument("--amplitude", type=_float, default=None,
+                   help="case2: speed amplitude of the leader's oscillation [m/s] (default: the preset's)")
     p.add_argument("--n-cav", type=int, default=None, help="number of CAVs (default: preset)")
     p.add_argument("--n-upstream", type=int, default=None, help="number of upstream IDM vehicles (default: preset)")
     p.add_argument("--driver", default="mpc", help=f"driver model of the CAVs: {', '.join(DRIVER_KINDS)}")
@@ -108,6 +114,32 @@ def engine_options(args) -> dict:
     return given
 
 
+def case2_excitation(preset, case: str, period: float | None, amplitude: float | None,
+                     duration: float | None = None):
+    """The preset with Case 2's excitation replaced (``--period`` [s], ``--amplitude`` [m/s]).
+
+    Only ``case2`` uses them (any other case refuses them). A new period without a ``duration``
+    [s] scales the preset's Case 2 duration, so the run keeps its number of periods (and the
+    evaluation window of ``eval_periods`` periods fits).
+    """
+    given = [f for f, v in (("--period", period), ("--amplitude", amplitude)) if v is not None]
+    if not given:
+        return preset
+    if case != "case2":
+        raise ParameterError(f"{' and '.join(given)} appl{'y' if len(given) > 1 else 'ies'} to --case case2 only, "
+                             f"got --case {case}")
+    c2 = preset.case2
+    changes = {}
+    if amplitude is not None:
+        changes["amplitude"] = amplitude
+    if period is not None:
+        changes["period"] = period = check_positive("case2.period", period)
+        changes["duration"] = c2.duration * period / c2.period if duration is None else duration
+    elif duration is not None:
+        changes["duration"] = duration
+    return dc.replace(preset, case2=dc.replace(c2, **changes))
+
+
 def cmd_simulate(args) -> int:
     """``hmcacc simulate``: check the destinations, run on the chosen engine, then write the CSV
     and the JSON together (:func:`hm_controller.files.commit_files`)."""
@@ -124,6 +156,7 @@ def cmd_simulate(args) -> int:
     preset = get_preset(args.preset)
     if args.case not in CASES:
         raise ParameterError(f"case must be one of {', '.join(CASES)}, got {args.case!r}")
+    preset = case2_excitation(preset, args.case, args.period, args.amplitude, args.duration)
     if args.case == "csv" and args.profile is None:
         raise ParameterError("case csv needs a leader profile CSV (--profile)")
     if args.driver == "recorded" and args.driver_csv is None:

@@ -346,13 +346,13 @@ def _paper() -> Preset:
 def _headway() -> Preset:
     """The ``headway`` preset: the ``paper`` preset with a stiff time-headway machine.
 
-    The machine's gap reference is ``g0 + h v_1`` (docs/conventions.md, section 8.3, frozen form)
-    with ``g0 = 2 m`` and ``h = 0.75 s`` (9.5 m at the cruise speed of 10 m/s) and a gap weight
+    The machine's gap reference is ``g0 + h v_1`` (docs/conventions.md, section 9, frozen form)
+    with ``g0 = 2 m`` and ``h = 0.9 s`` (11 m at the cruise speed of 10 m/s) and a gap weight
     1000 times the ``paper`` machine's; everything else is the ``paper`` preset. The calibration
     (what was searched and against which targets) is in the README's section on the gap policies.
     """
     base = _paper()
-    h = 0.75
+    h = 0.9
     machine = Weights(q_v=0.5, q_g=10.0, r=8.0, gap_ref=base.standstill_gap, headway=h, headway_form="frozen",
                       name="machine")
     return replace(base, name="headway", controller=replace(base.controller, machine=machine), cacc_headway=h)
