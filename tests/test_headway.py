@@ -162,3 +162,55 @@ def test_lti_speed_state_and_cruise_mode():
     assert sys.is_stable()
     # a paper (constant-spacing) machine has no speed state
     assert follower_lti(get_preset("paper").controller, 0.3, loop_from_preset(P)).speed_index is None
+
+
+# --- the `headway` preset: its calibration targets and the agreement with simulation ---------
+
+@pytest.fixture(scope="module")
+def band_alpha():
+    """The sampled alpha*_band of the headway preset (dense grid, bisection to 2e-3)."""
+    from hm_controller.verification.agreement import loop_from_preset
+    from hm_controller.verification.bounds import alpha_star
+    P = get_preset("headway")
+    r = alpha_star(P.controller, loop_from_preset(P), criterion="band", certify=False, tol=2e-3, scan_step=0.1)
+    return P, r.value
+
+
+def test_headway_preset_is_band_stable_beyond_one_half(band_alpha):
+    _, a = band_alpha
+    assert a is not None and a >= 0.5
+
+
+def test_headway_preset_case1_contrast_and_case3_safety(band_alpha):
+    """Direct takeover brakes hard, the linear ramp does not; Case 3 keeps gap_safe up to alpha*_band."""
+    from hm_controller.sim.measures import min_gap
+    from hm_controller.sim.scenarios import case1, case3, run_scenario
+    P, a_star = band_alpha
+    mins = {}
+    for s in ("direct", "linear"):
+        r = run_scenario(P, case1(P, s), n_upstream=0)
+        mins[s] = float(np.min(r.a[:, r.cav]))
+    assert mins["direct"] < P.hard_brake <= mins["linear"], mins
+    for a in (0.0, 0.3, a_star):
+        r = run_scenario(P, case3(P, a), n_upstream=0)
+        assert r.collision is None, a
+        assert float(np.min(min_gap(r.gap[:, r.cav]))) >= P.gap_safe, a
+
+
+def test_far_platoon_theta_brackets_the_band_alpha(band_alpha):
+    """At the witness frequency (the band peak of rho at alpha*_band + 0.05), the far pairs of a
+    12-CAV platoon shrink the oscillation at alpha*_band - 0.02 and grow it at alpha*_band + 0.05,
+    within 3 % of the analytic rho (docs/conventions.md, section 7.2)."""
+    from hm_controller.verification.agreement import TOL_THETA, far_theta, loop_from_preset
+    from hm_controller.verification.bounds import band_sup
+    P, a_star = band_alpha
+    hi, lo = a_star + 0.05, a_star - 0.02
+    _, theta_w = band_sup(follower_lti(P.controller, hi, loop_from_preset(P)))
+    period = 2 * np.pi * P.dt / theta_w
+    c2 = P.case2
+    Q = replace(P, case2=replace(c2, period=period, duration=max(c2.duration, c2.t_start + (c2.eval_periods + 2) * period)))
+    rows = {a: far_theta(Q, a, n_cav=12) for a in (lo, hi)}
+    for a, r in rows.items():
+        assert r["linear"], r
+        assert r["rel_error"] <= TOL_THETA, r
+    assert max(rows[lo]["theta_far"]) < 1.0 < min(rows[hi]["theta_far"]), rows
