@@ -11,6 +11,7 @@ Checks
 ``alpha_star_certified``  both ends of the ``alpha*`` bracket at the Case 2 frequency proven (Stein inertia)
 ``alpha_star_band_certified`` the band result is proven (a witness, or a certificate on ``[theta_lo, pi]``)
 ``hinf_consistent``       grid samples <= ab13dd H-inf norm, and the branch-and-bound certifies 1.001 x it
+                          (infinite, and passed as structural, only for a time-headway follower)
 ``alpha_star_vs_simulated`` ``|alpha*_analytic - alpha_star_simulated| <= 0.01``
 ``far_theta``             far-pair Θ of a 12-CAV platoon within 3 % of ``rho``, in the linear regime
 ``crosscheck``            every cross-check error within its tolerance (``U_m`` 1e-6, human 1e-8)
@@ -168,12 +169,21 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
             sys = follower_lti(cfg, a, loop)
             h, th_pk = hinf_norm(sys)
             sampled = float(np.max(measures(sys, default_grid(300)).sigma))
+            if not np.isfinite(h):
+                # a time-headway follower: its plan output observes the cruise-speed mode (the
+                # eigenvalue 1 of A), so sigma_max grows like 1/theta at low frequency and the
+                # H-inf norm is infinite (docs/conventions.md, section 9.3); expected only then
+                hin.append({"alpha_h": float(a), "hinf": h, "sampled_max": sampled, "certificate": "not applicable",
+                            "structural": sys.speed_index is not None,
+                            "note": "infinite: the plan output observes the cruise-speed mode"})
+                continue
             bc = band_certificate(sys, 1.001 * h, theta_lo=0.0, quantity="sigma")
             hin.append({"alpha_h": float(a), "hinf": h, "f_peak_hz": th_pk / (2 * np.pi * preset.dt),
                         "sampled_max": sampled, "certified_level": 1.001 * h, "certificate": bc.status,
                         "evaluations": bc.evaluations})
         out["hinf"] = hin
-        ok = all(r["sampled_max"] <= r["hinf"] * (1 + 1e-9) and r["certificate"] == "certified" for r in hin)
+        ok = all(r.get("structural", False) or (r["sampled_max"] <= r["hinf"] * (1 + 1e-9)
+                                                 and r["certificate"] == "certified") for r in hin)
         checks["hinf_consistent"] = _check(ok and bool(hin), [r["hinf"] for r in hin], None,
                                            "grid samples <= ab13dd <= certified 1.001 x ab13dd")
 

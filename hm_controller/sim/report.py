@@ -21,6 +21,8 @@ def claims_table(claims: dict) -> str:
     s, o, p, a, t = (c["smooth_takeover"], c["string_stability_odd"], c["perceived_safety"],
                      c["actual_safety"], c["traffic_influence"])
     ok = {True: "yes", False: "**no**"}
+    lo_t, hi_t = o.get("target_range", (0.30, 0.36))
+    safe_to = a.get("target_safe_up_to", 0.3)
     rows = [
         ("i) smooth takeover (Case 1): no hard braking with the linear gradient, hard braking with the direct takeover",
          "qualitative (Figs. 3–4)",
@@ -29,10 +31,11 @@ def claims_table(claims: dict) -> str:
          ok[s["holds"]]),
         ("ii) string stability (Case 2): every Θ < 1 for α_h below α*",
          f"α* = {o['paper']}", f"α* = {_f(o['alpha_star_simulated'], 4)} (bracket {_f(o['bracket'][0], 4)}–"
-         f"{_f(o['bracket'][1], 4)}); target 0.30–0.36", ok[o["holds"]]),
+         f"{_f(o['bracket'][1], 4)}); target {lo_t:.2f}–{hi_t:.2f}", ok[o["holds"]]),
         ("iii) perceived safety (Case 2): acceleration range reduced by the machine (α_h = 0.3 vs 1)",
          f"{100 * p['paper']:.2f} %", f"{100 * p['accel_range_reduction']:.2f} % (target ≥ 50 %)", ok[p["holds"]]),
-        ("iv) actual safety (Case 3): no collision, min gap above the threshold for α_h ≤ 0.3; violated at α_h = 1",
+        (f"iv) actual safety (Case 3): no collision, min gap above the threshold for α_h ≤ {safe_to:g}; violated at "
+         "α_h = 1",
          f"safe for α_h < {a['paper']}", f"largest safe α_h on the grid: {_f(a['max_safe_alpha_h'], 2)}; "
          f"min gap at α_h = 0 / 0.3 / 1: {_f(a['min_gap']['0'], 2)} / {_f(a['min_gap']['0.3'], 2)} / "
          f"{_f(a['min_gap']['1'], 2)} m (threshold {a['gap_safe']} m)", ok[a["holds"]]),

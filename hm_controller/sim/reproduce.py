@@ -41,6 +41,12 @@ PAPER = {"alpha_star": 0.327, "accel_range_reduction": 0.5323, "max_safe_alpha_h
 ALPHA_STAR_RANGE = (0.30, 0.36)
 MIN_ACCEL_RANGE_REDUCTION = 0.5
 MIN_DURATION_REDUCTION = 0.6
+#: Case 3 safety target of the ``paper`` preset: safe for every ``alpha_h`` up to this [-].
+SAFE_UP_TO = 0.3
+#: Targets of the presets whose string-stability and safety goals differ from the paper's: the
+#: ``headway`` preset is calibrated for a band alpha* >= 0.5 with Case 3 safe up to there
+#: (README, section on the gap policies). Other presets use the paper's targets.
+PRESET_TARGETS = {"headway": {"alpha_star_range": (0.5, 1.0), "safe_up_to": 0.5}}
 #: Resolution of ``alpha_star_simulated`` [-] (default of :attr:`EvaluationPlan.bisection_tol`).
 BISECTION_TOL = 0.005
 
@@ -283,12 +289,14 @@ def claims(ev: Evaluation) -> dict:
                        "threshold": hb},
               "holds": bool(mins["direct"] < hb <= mins["linear"])}
     # 2. string stability ODD
-    lo_t, hi_t = ALPHA_STAR_RANGE
+    targets = PRESET_TARGETS.get(P.name, {})
+    lo_t, hi_t = targets.get("alpha_star_range", ALPHA_STAR_RANGE)
+    safe_up_to = targets.get("safe_up_to", SAFE_UP_TO)
     a_star = ev.alpha_star
     odd = {"paper": PAPER["alpha_star"], "ours": a_star, "alpha_star_simulated": a_star,
            "bracket": list(ev.alpha_star_bracket), "resolution": ev.plan.bisection_tol,
            "theta_max_grid": {f"{a:g}": float(np.max(ev.case2[a].theta)) for a in grid},
-           "holds": bool(np.isfinite(a_star) and lo_t <= a_star <= hi_t)}
+           "target_range": [lo_t, hi_t], "holds": bool(np.isfinite(a_star) and lo_t <= a_star <= hi_t)}
     # 3. perceived safety: mean acceleration range of the CAVs, alpha_h = 0.3 vs 1
     mean_range = {a: float(np.mean(ev.case2[a].accel_range[1:])) for a in grid}
     red = {f"{a:g}": 1.0 - mean_range[a] / mean_range[1.0] for a in grid if a < 1.0}
@@ -303,9 +311,9 @@ def claims(ev: Evaluation) -> dict:
         if not rows[a]["safe"]:
             break
         max_safe = a
-    low_ok = all(rows[a]["safe"] for a in grid3 if a <= 0.3 + 1e-9)
+    low_ok = all(rows[a]["safe"] for a in grid3 if a <= safe_up_to + 1e-9)
     actual = {"paper": PAPER["max_safe_alpha_h"], "ours": max_safe, "max_safe_alpha_h": max_safe,
-              "gap_safe": P.gap_safe,
+              "gap_safe": P.gap_safe, "target_safe_up_to": safe_up_to,
               "min_gap": {f"{a:g}": rows[a]["min_gap_all"] for a in grid3},
               "collisions": [a for a in grid3 if rows[a]["collision"] is not None],
               "holds": bool(low_ok and not rows[1.0]["safe"])}
