@@ -54,6 +54,11 @@ CONFIGS = [
     ("speed-gapaware", ControllerConfig(dt=0.05, horizon=21, human=Weights(1.0, 0.2, 2.0, 25.0, 2.0, 0.5, name="human"),
                                         constraints=Constraints(v_min=0.0, v_max=13.0, gap_min=1.0)),
      lambda: GapAwareAuthority(DirectTakeover(0.3), cap=0.3, gap_threshold=18.0, release_time=0.5)),
+    ("headway-predicted", ControllerConfig(dt=0.1, horizon=30,
+                                           machine=Weights(0.5, 10.0, 8.0, 2.0, headway=0.9, headway_form="predicted",
+                                                           name="machine"),
+                                           constraints=Constraints(u_min=-2.0, u_max=1.5, gap_min=3.0)),
+     lambda: LinearGradient(0.5, 1.5)),
 ]
 
 
@@ -178,7 +183,16 @@ SCENARIOS = [
 @pytest.mark.parametrize("case,skw,rkw,version", SCENARIOS,
                          ids=[f"{c}-{'-'.join(map(str, s.values()))}-{'-'.join(r)}-fmi{v}" for c, s, r, v in SCENARIOS])
 def test_cosim_equals_simulate(case, skw, rkw, version):
-    preset = get_preset("paper")
+    _cosim_vs_simulate(get_preset("paper"), case, skw, rkw, version)
+
+
+@pytest.mark.parametrize("case,skw", [("case3", dict(alpha_h=0.5)), ("case2", dict(alpha_h=0.3))])
+def test_cosim_equals_simulate_headway_preset(case, skw):
+    """The time-headway machine (HMController's machine_headway parameters) in the co-simulation."""
+    _cosim_vs_simulate(get_preset("headway"), case, skw, {}, 3)
+
+
+def _cosim_vs_simulate(preset, case, skw, rkw, version):
     duration = {"case1": 16.0, "case2": 20.0, "case3": 12.0}[case]
     sc = make_scenario(preset, case, duration=duration, **skw)
     kw = dict(n_cav=3, n_upstream=2, **rkw)
