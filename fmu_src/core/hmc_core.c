@@ -448,26 +448,36 @@ static int cache_build(hmc_controller *c, const double *alpha)
     const hmc_weights *mw = &cfg->machine;
     const double hp = mw->headway_form == HMC_HEADWAY_PREDICTED ? mw->headway : 0.0;
     double *restrict z0 = c->sw.zy, *restrict z1 = c->sw.fused;
+    double *erow = V + (size_t)n * n;                  /* gap-error row g - h v (headway only) */
     for (int s = n; s >= 1; --s) {
         const double qv = s == n ? mw->q_v_terminal : mw->q_v;
         const double qg = s == n ? mw->q_g_terminal : mw->q_g;
-        const double *restrict xd = XUd + (size_t)s * n, *restrict xg = XUg + (size_t)s * n;
-        const double *restrict xv = XUv + (size_t)s * n;
+        const double *restrict xd = XUd + (size_t)s * n, *xe = XUg + (size_t)s * n;
         double *restrict vrow = V + (size_t)(s - 1) * n;
+        if (hp != 0.0) {
+            const double *restrict xv = XUv + (size_t)s * n;
+            for (int j = 0; j < n; ++j) erow[j] = xe[j] - hp * xv[j];
+            xe = erow;
+        }
         if (s == n) {
             for (int j = 0; j < n; ++j) {
-                const double e = hp != 0.0 ? xg[j] - hp * xv[j] : xg[j];
-                z0[j] = qv * xd[j] + hp * qg * e;
-                z1[j] = qg * e;
+                z0[j] = qv * xd[j];
+                z1[j] = qg * xe[j];
                 vrow[j] = -dt * z0[j];
             }
         } else {
             const double n00 = g->n00[s], n01 = g->n01[s];
             for (int j = 0; j < n; ++j) {
                 const double a0 = z0[j], a1 = z1[j];
-                const double e = hp != 0.0 ? xg[j] - hp * xv[j] : xg[j];
-                z0[j] = qv * xd[j] + hp * qg * e + n00 * a0 + dt * a1;
-                z1[j] = qg * e + n01 * a0 + a1;
+                z0[j] = qv * xd[j] + n00 * a0 + dt * a1;
+                z1[j] = qg * xe[j] + n01 * a0 + a1;
+                vrow[j] = -dt * z0[j];
+            }
+        }
+        if (hp != 0.0) {                                /* the speed adjoint, folded into Z_s[0] */
+            const double hq = hp * qg;
+            for (int j = 0; j < n; ++j) {
+                z0[j] += hq * erow[j];
                 vrow[j] = -dt * z0[j];
             }
         }
