@@ -38,7 +38,8 @@ def equilibrium_gap(cfg: ControllerConfig, alpha_h: float, speed: float, preview
     alpha_h : float
         Constant human share [-].
     speed : float
-        Common speed [m/s] (enters only through speed constraints; kept for completeness).
+        Common speed [m/s]: moves the equilibrium of a time-headway machine (its reference
+        ``g0 + h v``, docs/conventions.md, section 9); without a headway it does not matter.
     preview : array_like (K-1,) or None
         Predecessor's aligned plan [m/s^2].
     driver_weights : Weights or None
