@@ -214,3 +214,33 @@ def test_far_platoon_theta_brackets_the_band_alpha(band_alpha):
         assert r["linear"], r
         assert r["rel_error"] <= TOL_THETA, r
     assert max(rows[lo]["theta_far"]) < 1.0 < min(rows[hi]["theta_far"]), rows
+
+
+@pytest.mark.parametrize("who,field,value", [("machine", "headway", 100.5), ("machine", "headway", -1.0),
+                                             ("machine", "headway", -2.5e-4), ("human", "headway", 1.0)])
+def test_c_core_refuses_the_same_headways_with_the_same_message(who, field, value):
+    """hmc_config_check and the Python parameters name the parameter, the range and the value alike."""
+    import shutil
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed: the C core cannot be built")
+    from hm_controller.ccore import binding as cb
+    cfg = cb.config_struct(ControllerConfig())
+    setattr(getattr(cfg, who), field, value)
+    with pytest.raises(ParameterError) as c_err:
+        cb.check_config(cfg)
+    with pytest.raises(ParameterError) as py_err:
+        w = Weights(q_v=1.0, q_g=1.0, r=1.0, gap_ref=2.0, name=who, **{field: value})
+        ControllerConfig(**{who: w})
+    assert str(c_err.value) == str(py_err.value)
+
+
+def test_c_core_refuses_an_unknown_headway_form():
+    import shutil
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed: the C core cannot be built")
+    from hm_controller.ccore import binding as cb
+    from hm_controller.ccore.params import HEADWAY_FORM_CODES
+    cfg = cb.config_struct(ControllerConfig())
+    cfg.machine.headway_form = max(HEADWAY_FORM_CODES.values()) + 1
+    with pytest.raises(ParameterError, match="machine.headway_form must be"):
+        cb.check_config(cfg)

@@ -119,10 +119,12 @@ int hmc_config_check(const hmc_config *cfg, char *msg, size_t len)
     if ((rc = check_horizon(cfg->horizon, msg, len))) return rc;
     if ((rc = check_weights("human", &cfg->human, msg, len))) return rc;
     if ((rc = check_weights("machine", &cfg->machine, msg, len))) return rc;
-    if (cfg->human.headway != 0.0)
+    if (cfg->human.headway != 0.0) {
+        char b1[32];
         return hmc__fail(HMC_ERR_PARAM, msg, len,
-                         "human.headway must be 0 (Theorem 1 models a constant-spacing driver), got %g",
-                         cfg->human.headway);
+                         "human.headway must be 0 (Theorem 1 models a constant-spacing driver), got %s",
+                         hmc__repr(cfg->human.headway, b1));
+    }
     if ((rc = check_constraints(&cfg->cons, msg, len))) return rc;
     if (cfg->qp_max_iter < 0)
         return hmc__fail(HMC_ERR_PARAM, msg, len, "qp_max_iter must be an integer in [0, inf), got %d",
