@@ -244,3 +244,13 @@ def test_c_core_refuses_an_unknown_headway_form():
     cfg.machine.headway_form = max(HEADWAY_FORM_CODES.values()) + 1
     with pytest.raises(ParameterError, match="machine.headway_form must be"):
         cb.check_config(cfg)
+
+
+def test_headway_preset_names_its_cruise_gap():
+    """The preset's CACC gap is the machine's reference at the cruise speed; the rest is `paper`."""
+    P, paper = get_preset("headway"), get_preset("paper")
+    m = P.controller.machine
+    assert m.has_headway and m.gap_ref == P.standstill_gap
+    assert P.cacc_gap == pytest.approx(m.gap_reference(P.cruise_speed))
+    assert P.controller.human == paper.controller.human
+    assert replace(P, name="paper", controller=paper.controller, cacc_headway=paper.cacc_headway) == paper
