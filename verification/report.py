@@ -170,12 +170,13 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
             h, th_pk = hinf_norm(sys)
             sampled = float(np.max(measures(sys, default_grid(300)).sigma))
             if not np.isfinite(h):
-                # a time-headway follower: its plan output observes the cruise-speed mode (the
-                # eigenvalue 1 of A), so sigma_max grows like 1/theta at low frequency and the
-                # H-inf norm is infinite (docs/conventions.md, section 9.3); expected only then
+                # a time-headway follower: A has the cruise-speed mode on the unit circle (its
+                # eigenvalue 1), where ab13dd reports an infinite norm; for alpha_h > 0 the plan
+                # output observes it and sigma_max grows like 1/theta at low frequency
+                # (docs/conventions.md, section 9.3). Expected only with the speed state.
                 hin.append({"alpha_h": float(a), "hinf": h, "sampled_max": sampled, "certificate": "not applicable",
                             "structural": sys.speed_index is not None,
-                            "note": "infinite: the plan output observes the cruise-speed mode"})
+                            "note": "infinite: the cruise-speed mode (eigenvalue 1) of a time-headway follower"})
                 continue
             bc = band_certificate(sys, 1.001 * h, theta_lo=0.0, quantity="sigma")
             hin.append({"alpha_h": float(a), "hinf": h, "f_peak_hz": th_pk / (2 * np.pi * preset.dt),
