@@ -61,7 +61,7 @@ class Weights:
         Terminal weights of ``x_K``; ``None`` means equal to the running weight.
     headway : float
         Time headway ``h`` [s] of the gap policy, in [0, :data:`MAX_HEADWAY`]: the gap error is
-        ``g_k - gap_ref - h v_k`` (docs/conventions.md, section 8.3). ``0`` (the default) is the
+        ``g_k - gap_ref - h v_k`` (docs/conventions.md, sections 8.3 and 9). ``0`` (the default) is the
         paper's constant spacing. Only the machine's objective may have ``h > 0``
         (:class:`ControllerConfig`).
     headway_form : str
