@@ -1,0 +1,451 @@
+"""Online identification of the driver's reaction (Theorem 1) and adaptation of the machine's belief.
+
+The machine plans with a model of its driver: Theorem 1, Eqs. (19)-(26), with the ``human``
+weights (docs/conventions.md, section 8.1). The driver's command at step ``k`` answers the plan
+``U_m`` and authority sequence the controller computed ``r`` steps earlier, on the state measured
+then. By Eqs. (18) and (44) that answer is
+
+``u_d(k) = K_{h,1} x(k-r) + L_1 U_m(k-r) + g_ref ell_1 = c(theta) . z(k-r)``,
+
+linear in the features ``z = [dv, g, U_m, 1]`` and nonlinear in the parameters. The gains of the
+Riccati recursion depend on the weights only through ``q_v/r`` and ``q_g/r`` (scaling ``q_v``,
+``q_g`` and ``r`` by one factor leaves Eqs. (19)-(25) unchanged), so the identifiable parameters
+are ``theta = (ln(q_v/r), ln(q_g/r), ln g_ref)`` and the delay ``r`` [steps]
+(docs/identification.md, section 1).
+
+:class:`DriverIdentifier` estimates them recursively: a bank of extended Kalman filters (recursive
+Gauss-Newton with exponential forgetting), one per candidate delay ``0 .. max_delay_steps``, all
+linearised around the estimate of the best candidate; the candidate with the smallest
+exponentially weighted prediction error is the delay. Each filter carries a covariance, its
+estimate is projected onto the physical ranges of :class:`IdentifierConfig`, and a sample that does
+not excite the parameters (the parameters' share of the predicted innovation variance below
+``excitation_min``) changes neither the estimate nor the covariance (no forgetting either, so the
+covariance cannot wind up). :class:`BeliefAdaptation` decides when the controller adopts the
+estimate as its belief (docs/identification.md, section 3).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .dynamics import PairModel
+from .human import reaction_of
+from .params import MAX_GAP_REF, MAX_WEIGHT, MIN_R, Weights
+from .validation import ParameterError, check_array, check_int_range, check_range
+
+__all__ = ["IdentifierConfig", "DriverEstimate", "DriverIdentifier", "BeliefAdaptation", "PARAMETERS",
+           "identifiable", "weights_from"]
+
+log = logging.getLogger(__name__)
+
+#: Forgetting factor of the noise-variance estimate per sample [-] (memory 100 samples: the
+#: noise level is tracked faster than the parameters, so that the covariance of noise-free data
+#: shrinks as the fit improves).
+NOISE_FORGETTING = 0.99
+
+#: Names of the identified parameters, in the order of ``theta`` (``ln`` of each is estimated).
+PARAMETERS = ("ratio_v", "ratio_g", "gap_ref")
+
+
+def identifiable(weights: Weights) -> dict:
+    """The identifiable parameters of ``weights``: ``{"ratio_v": q_v/r, "ratio_g": q_g/r, "gap_ref": [m]}``.
+
+    ``ratio_v`` [1/(m/s)^2 per 1/(m/s^2)^2] and ``ratio_g`` [1/m^2 per 1/(m/s^2)^2] are what
+    Theorem 1's gains depend on (docs/identification.md, section 1).
+    """
+    return {"ratio_v": weights.q_v / weights.r, "ratio_g": weights.q_g / weights.r, "gap_ref": weights.gap_ref}
+
+
+def weights_from(base: Weights, ratio_v: float, ratio_g: float, gap_ref: float) -> Weights:
+    """``base`` with the identifiable parameters replaced, keeping ``base.r`` and ``base.name``.
+
+    Terminal weights that ``base`` sets keep their ratio to the running weights (the terminal
+    weights are not identified separately, docs/identification.md, section 1).
+    """
+    r = base.r
+    new = {"q_v": min(ratio_v * r, MAX_WEIGHT), "q_g": min(ratio_g * r, MAX_WEIGHT), "gap_ref": gap_ref}
+    for key, run in (("q_v_terminal", "q_v"), ("q_g_terminal", "q_g")):
+        term = getattr(base, key)
+        if term is not None:
+            old = getattr(base, run)
+            new[key] = min(term * new[run] / old, MAX_WEIGHT) if old > 0 else term
+    return replace(base, **new)
+
+
+def _range(name: str, value, lo_limit: float, hi_limit: float) -> tuple:
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a pair (lo, hi), got {value!r}") from None
+    if not (lo_limit <= lo < hi <= hi_limit):
+        raise ParameterError(f"{name} must satisfy {lo_limit:g} <= lo < hi <= {hi_limit:g}, got ({lo!r}, {hi!r})")
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class IdentifierConfig:
+    """Settings of :class:`DriverIdentifier` and :class:`BeliefAdaptation` (docs/identification.md).
+
+    Parameters
+    ----------
+    max_delay_steps : int
+        Largest candidate reaction delay [steps], in [0, 100]; the bank holds ``0 .. max``
+        (default 20: 2 s at ``dt = 0.1`` s, beyond the 0.7-1.5 s of brake reaction times).
+    forgetting : float
+        Exponential forgetting factor per excited sample [-], in (0.9, 1]; memory
+        ``1 / (1 - forgetting)`` samples (default 0.998: 50 s at 0.1 s).
+    prior_std : tuple of 3 floats
+        Initial standard deviations of ``ln(q_v/r)``, ``ln(q_g/r)``, ``ln g_ref`` [-], each in
+        (0, 10] (default ``(1, 1, 0.5)``: a factor e, e, 1.65 either way). Also the cap of the
+        covariance's diagonal.
+    noise_std : float
+        Initial command-noise standard deviation [m/s^2], > 0 (default 0.1); the filter
+        estimates it from its innovations.
+    noise_std_min : float
+        Floor of the estimated noise standard deviation [m/s^2], > 0 (default 1e-3): keeps the
+        gain finite on noise-free data.
+    excitation_min : float
+        Excitation test [-], >= 0: a sample updates a filter only if ``J P J^T >= excitation_min
+        * R`` (the parameters' share of the predicted innovation variance; default 1e-4).
+    ratio_v_range, ratio_g_range : tuple
+        Physical ranges of ``q_v/r`` and ``q_g/r`` (defaults ``(1e-3, 1e3)`` and ``(1e-4, 1e2)``).
+    gap_ref_range : tuple
+        Physical range of the desired gap [m] (default ``(0.5, 200)``).
+    relinearize_tol : float
+        The filters are relinearised when the best estimate has moved by more than this in any
+        ``ln`` parameter [-] (default 0.01) ...
+    relinearize_min_steps, relinearize_max_steps : int
+        ... but at most once every ``min`` samples (default 10), and every ``max`` samples
+        (default 50) whenever it has moved at all.
+    adopt_std : float
+        Adoption: the controller adopts the estimate when every parameter's standard deviation
+        (of its ``ln``, i.e. relative) is below this [-] (default 0.03) ...
+    adopt_interval : float
+        ... at most once every this many seconds [s] (default 10) ...
+    adopt_min_change : float
+        ... and only if some parameter differs from the current belief by more than this,
+        relatively [-] (default 0.02).
+    """
+
+    max_delay_steps: int = 20
+    forgetting: float = 0.998
+    prior_std: tuple = (1.0, 1.0, 0.5)
+    noise_std: float = 0.1
+    noise_std_min: float = 1e-3
+    excitation_min: float = 1e-4
+    ratio_v_range: tuple = (1e-3, 1e3)
+    ratio_g_range: tuple = (1e-4, 1e2)
+    gap_ref_range: tuple = (0.5, 200.0)
+    relinearize_tol: float = 0.01
+    relinearize_min_steps: int = 10
+    relinearize_max_steps: int = 50
+    adopt_std: float = 0.03
+    adopt_interval: float = 10.0
+    adopt_min_change: float = 0.02
+
+    def __post_init__(self):
+        s = object.__setattr__
+        s(self, "max_delay_steps", check_int_range("identify.max_delay_steps", self.max_delay_steps, 0, 100))
+        s(self, "forgetting", check_range("identify.forgetting", self.forgetting, 0.9, 1.0, lo_open=True))
+        ps = check_array("identify.prior_std", self.prior_std, 3, lo=0.0, hi=10.0)
+        if np.any(ps <= 0):
+            raise ParameterError(f"identify.prior_std must be 3 values in (0, 10], got {tuple(ps)}")
+        s(self, "prior_std", tuple(float(v) for v in ps))
+        s(self, "noise_std", check_range("identify.noise_std", self.noise_std, 0.0, 100.0, lo_open=True))
+        s(self, "noise_std_min", check_range("identify.noise_std_min", self.noise_std_min, 0.0, 100.0,
+                                             lo_open=True))
+        s(self, "excitation_min", check_range("identify.excitation_min", self.excitation_min, 0.0, 1e6))
+        s(self, "ratio_v_range", _range("identify.ratio_v_range", self.ratio_v_range, 1e-9, MAX_WEIGHT / MIN_R))
+        s(self, "ratio_g_range", _range("identify.ratio_g_range", self.ratio_g_range, 1e-9, MAX_WEIGHT / MIN_R))
+        s(self, "gap_ref_range", _range("identify.gap_ref_range", self.gap_ref_range, 1e-3, MAX_GAP_REF))
+        s(self, "relinearize_tol", check_range("identify.relinearize_tol", self.relinearize_tol, 0.0, 1.0,
+                                               lo_open=True))
+        s(self, "relinearize_min_steps", check_int_range("identify.relinearize_min_steps",
+                                                         self.relinearize_min_steps, 1))
+        s(self, "relinearize_max_steps", check_int_range("identify.relinearize_max_steps",
+                                                         self.relinearize_max_steps, self.relinearize_min_steps))
+        s(self, "adopt_std", check_range("identify.adopt_std", self.adopt_std, 0.0, 10.0, lo_open=True))
+        s(self, "adopt_interval", check_range("identify.adopt_interval", self.adopt_interval, 0.0, 1e9))
+        s(self, "adopt_min_change", check_range("identify.adopt_min_change", self.adopt_min_change, 0.0, 10.0))
+
+    @property
+    def log_bounds(self) -> tuple:
+        """Lower and upper bounds of ``theta`` (the ``ln`` of the ranges), arrays (3,)."""
+        rng = (self.ratio_v_range, self.ratio_g_range, self.gap_ref_range)
+        return np.log([r[0] for r in rng]), np.log([r[1] for r in rng])
+
+
+@dataclass(frozen=True)
+class DriverEstimate:
+    """The identifier's current estimate.
+
+    Attributes
+    ----------
+    ratio_v, ratio_g : float
+        ``q_v/r`` and ``q_g/r`` [-].
+    gap_ref : float
+        Desired gap [m].
+    delay_steps : int
+        Reaction delay [steps] (the best candidate of the bank).
+    std : tuple of 3 floats
+        Standard deviations of ``ln ratio_v``, ``ln ratio_g``, ``ln gap_ref`` [-] (relative
+        uncertainties).
+    noise_std : float
+        Estimated standard deviation of the command noise [m/s^2] (model error included).
+    updates : int
+        Samples that updated the best candidate's filter.
+    """
+
+    ratio_v: float
+    ratio_g: float
+    gap_ref: float
+    delay_steps: int
+    std: tuple
+    noise_std: float
+    updates: int
+
+    def as_dict(self) -> dict:
+        """The parameters as ``{name: value}`` (:data:`PARAMETERS` and ``delay_steps``)."""
+        return {"ratio_v": self.ratio_v, "ratio_g": self.ratio_g, "gap_ref": self.gap_ref,
+                "delay_steps": self.delay_steps}
+
+
+class DriverIdentifier:
+    """Recursive identification of ``(q_v/r, q_g/r, g_ref)`` and the reaction delay (module docstring).
+
+    Call :meth:`observe` once per control step, after the controller's step, with the state
+    measured at that step, the machine plan and authority sequence the controller computed, and
+    the driver's command applied at that step.
+
+    Parameters
+    ----------
+    dt : float
+        Control interval [s].
+    horizon : int
+        ``K`` of the controller (``U_m`` has ``K - 1`` entries).
+    initial : Weights
+        Initial guess (the controller's belief); its values are projected onto the ranges.
+    config : IdentifierConfig, optional
+        Settings (default :class:`IdentifierConfig()`).
+    """
+
+    def __init__(self, dt: float, horizon: int, initial: Weights, config: IdentifierConfig | None = None):
+        self.config = cfg = IdentifierConfig() if config is None else config
+        if not isinstance(cfg, IdentifierConfig):
+            raise ParameterError(f"config must be an IdentifierConfig, got {type(cfg).__name__}")
+        if not isinstance(initial, Weights):
+            raise ParameterError(f"initial must be a Weights instance, got {type(initial).__name__}")
+        self.model = PairModel(dt)
+        self.n = n = check_int_range("horizon", horizon, 2) - 1
+        self.base = initial
+        self.lo, self.hi = cfg.log_bounds
+        p = identifiable(initial)
+        th0 = np.log(np.maximum([p[k] for k in PARAMETERS], 1e-300))
+        th0 = np.clip(th0, self.lo, self.hi)
+        D = cfg.max_delay_steps + 1
+        self.size = D
+        self.theta = np.tile(th0, (D, 1))
+        self.P0 = np.diag(np.square(cfg.prior_std))
+        self.P = np.tile(self.P0, (D, 1, 1))
+        self.pmax = np.square(np.array(cfg.prior_std))
+        self.noise_var = np.full(D, cfg.noise_std ** 2)
+        self.score = np.zeros(D)
+        self.updates = np.zeros(D, dtype=int)
+        self.lam = cfg.forgetting
+        self.var_min = cfg.noise_std_min ** 2
+        # ring buffer of the features z = [dv, g, U_m, 1] and the authority of each step
+        self._Z = np.zeros((D, n + 3))
+        self._Z[:, -1] = 1.0
+        self._alpha_id = np.full(D, -1, dtype=np.int64)
+        self._alpha_ids: dict = {}
+        self._alphas: dict = {}
+        #: per ring slot, the slots of steps k, k-1, ..., k-D+1 (candidate delays 0 .. D-1)
+        self._idx = [(slot - np.arange(D)) % D for slot in range(D)]
+        self.k = 0
+        self.samples = 0
+        # linearisation: theta0 and C = [c, dc/dln a, dc/dln b, dc/dln g] (n+3, 4) per authority id
+        self._lin: dict = {}
+        self._since = 0
+        self._next_id = 0
+        self._best = 0
+
+    # -- the Theorem 1 map ---------------------------------------------------------------------
+    def _weights(self, theta: np.ndarray) -> Weights:
+        a, b, g = np.exp(theta)
+        return weights_from(self.base, float(a), float(b), float(g))
+
+    def coefficients(self, theta, alphas) -> np.ndarray:
+        """``c(theta)`` such that the driver's first command is ``c . [dv, g, U_m, 1]`` [m/s^2].
+
+        Theorem 1, Eqs. (18), (44): ``c = [K_{h,1}, L_1, g_ref ell_1]`` for the authority sequence
+        ``alphas`` (K-1 values [-]).
+        """
+        w = self._weights(np.asarray(theta, dtype=float))
+        rx = reaction_of(self.model, np.asarray(alphas, dtype=float), w)
+        return np.concatenate([rx.K_h[0], rx.L[0], [w.gap_ref * rx.ell[0]]])
+
+    def _linearize(self, aid: int, theta0: np.ndarray) -> None:
+        alphas = self._alphas[aid]
+        c = self.coefficients(theta0, alphas)
+        C = np.empty((self.n + 3, 4))
+        C[:, 0] = c
+        h = 1e-6
+        for j in (0, 1):
+            th = theta0.copy()
+            th[j] += h
+            C[:, 1 + j] = (self.coefficients(th, alphas) - c) / h
+        C[:, 3] = 0.0
+        C[-1, 3] = c[-1]                                # d(g ell)/d ln g = g ell
+        self._lin[aid] = (theta0.copy(), C)
+        self._since = 0
+
+    def _alpha_id_of(self, alphas: np.ndarray) -> int:
+        key = alphas.tobytes()
+        aid = self._alpha_ids.get(key)
+        if aid is None:
+            if len(self._alpha_ids) >= 64:                # forget authorities no longer in the window
+                live = set(self._alpha_id.tolist())
+                for kk, v in list(self._alpha_ids.items()):
+                    if v not in live:
+                        del self._alpha_ids[kk]
+                        self._alphas.pop(v, None)
+                        self._lin.pop(v, None)
+            aid = self._next_id
+            self._next_id += 1
+            self._alpha_ids[key] = aid
+            self._alphas[aid] = alphas.copy()
+        return aid
+
+    # -- one sample ----------------------------------------------------------------------------
+    def observe(self, state, U_m, alphas, u_driver: float) -> bool:
+        """Record step ``k`` and update the bank with the driver's command of step ``k``.
+
+        Parameters
+        ----------
+        state : array_like (2,)
+            ``[dv, g]`` measured at this step [m/s, m].
+        U_m : array_like (K-1,)
+            Machine plan computed at this step [m/s^2].
+        alphas : array_like (K-1,)
+            Authority sequence of this step [-].
+        u_driver : float
+            The driver's command applied at this step [m/s^2].
+
+        Returns
+        -------
+        bool
+            Whether the best candidate's filter was updated (the sample excited it).
+        """
+        D = self.size
+        slot = self.k % D
+        z = self._Z[slot]
+        z[0], z[1] = state
+        z[2:-1] = U_m
+        alphas = np.asarray(alphas, dtype=float)
+        self._alpha_id[slot] = aid = self._alpha_id_of(alphas)
+        self.k += 1
+        if self.k < D or not math.isfinite(u_driver):
+            return False
+        ids = self._alpha_id
+        if not (ids == aid).all():                      # the authority changed within the window
+            return False
+        lin = self._lin.get(aid)
+        best = self._best
+        if lin is None:
+            self._linearize(aid, self.theta[best])
+            lin = self._lin[aid]
+        else:
+            cfg = self.config
+            moved = float(np.max(np.abs(self.theta[best] - lin[0])))
+            if ((moved > cfg.relinearize_tol and self._since >= cfg.relinearize_min_steps)
+                    or (moved > 0.0 and self._since >= cfg.relinearize_max_steps)):
+                self._linearize(aid, self.theta[best])
+                lin = self._lin[aid]
+        self._since += 1
+        self.samples += 1
+        theta0, C = lin
+        HJ = self._Z[self._idx[slot]] @ C               # candidate d reads the features of step k - d
+        J = HJ[:, 1:]
+        e = u_driver - HJ[:, 0] - (J * (self.theta - theta0)).sum(1)
+        P = self.P
+        PJ = (P @ J[:, :, None])[:, :, 0]
+        jpj = (J * PJ).sum(1)
+        R = np.maximum(self.noise_var, self.var_min)
+        S = jpj + R
+        lam = self.lam
+        excited = jpj >= self.config.excitation_min * R
+        e2 = e * e
+        self.score *= lam
+        self.score += (1.0 - lam) * e2
+        self.noise_var += (1.0 - NOISE_FORGETTING) * (e2 * R / S - self.noise_var)
+        G = PJ * (excited / S)[:, None]
+        self.theta += G * e[:, None]
+        np.clip(self.theta, self.lo, self.hi, out=self.theta)
+        P -= G[:, :, None] * PJ[:, None, :]
+        P *= np.where(excited, 1.0 / lam, 1.0)[:, None, None]
+        diag = P.reshape(-1, 9)[:, ::4]
+        if (diag > self.pmax).any():                    # cap the covariance at the prior's
+            f = np.sqrt(np.minimum(self.pmax / np.maximum(diag, 1e-300), 1.0))
+            P *= f[:, :, None] * f[:, None, :]
+        self.updates += excited
+        self._best = int(np.argmin(self.score))
+        return bool(excited[self._best])
+
+    # -- results -------------------------------------------------------------------------------
+    @property
+    def estimate(self) -> DriverEstimate:
+        """The best candidate's estimate (:class:`DriverEstimate`)."""
+        b = self._best
+        a, g_, gap = np.exp(self.theta[b])
+        std = np.sqrt(np.maximum(np.diag(self.P[b]), 0.0))
+        return DriverEstimate(ratio_v=float(a), ratio_g=float(g_), gap_ref=float(gap), delay_steps=int(b),
+                              std=tuple(float(s) for s in std),
+                              noise_std=float(math.sqrt(max(self.noise_var[b], self.var_min))),
+                              updates=int(self.updates[b]))
+
+    def weights(self, base: Weights | None = None) -> Weights:
+        """The estimate as :class:`Weights`: ``base`` (default the initial belief) with its ``r``."""
+        e = self.estimate
+        return weights_from(self.base if base is None else base, e.ratio_v, e.ratio_g, e.gap_ref)
+
+
+class BeliefAdaptation:
+    """When the controller adopts the identifier's estimate as its belief (docs/identification.md, section 3).
+
+    The estimate is adopted at time ``t`` when every standard deviation of
+    :attr:`DriverEstimate.std` is below ``adopt_std``, the last adoption is at least
+    ``adopt_interval`` seconds ago, and some parameter differs from the current belief by more
+    than ``adopt_min_change`` relatively.
+
+    Parameters
+    ----------
+    config : IdentifierConfig
+        Settings.
+    """
+
+    def __init__(self, config: IdentifierConfig):
+        self.config = config
+        self.last = -math.inf
+        self.count = 0
+        self.first_at: float | None = None
+
+    def propose(self, t: float, estimate: DriverEstimate, belief: Weights) -> Weights | None:
+        """The new belief [weights] to adopt at ``t`` [s], or ``None``."""
+        cfg = self.config
+        if max(estimate.std) >= cfg.adopt_std or t - self.last < cfg.adopt_interval:
+            return None
+        cur = identifiable(belief)
+        new = estimate.as_dict()
+        change = max(abs(math.log(new[k] / cur[k])) if cur[k] > 0 else math.inf for k in PARAMETERS)
+        if change <= cfg.adopt_min_change:
+            return None
+        self.last = t
+        self.count += 1
+        if self.first_at is None:
+            self.first_at = t
+        log.info("t=%.1f s: belief adopted: %s (std %s)", t, new, estimate.std)
+        return weights_from(belief, estimate.ratio_v, estimate.ratio_g, estimate.gap_ref)
