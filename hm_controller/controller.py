@@ -204,6 +204,28 @@ class SharedController:
             self._core.reset()
         self.schedule.reset()
 
+    def set_human(self, human) -> None:
+        """Replace the machine's belief about its driver (the ``human`` weights of Theorem 1).
+
+        The condensation depends on the belief, so the next step builds (or finds in
+        :func:`condensed_cached`, whose key holds the weights) the QP for the new weights; the
+        warm start is dropped. The C core holds the weights in its configuration: it is rebuilt
+        with the new one (docs/identification.md, section 3). The schedule keeps its state.
+
+        Parameters
+        ----------
+        human : Weights
+            The new belief.
+        """
+        from dataclasses import replace
+        cfg = replace(self.config, human=human)          # validated by ControllerConfig
+        self.config = cfg
+        self._solver = None
+        self._alpha_key = None
+        if self._core is not None:
+            from .ccore.binding import CController
+            self._core = CController(cfg)
+
     def solver_for(self, alpha: np.ndarray) -> ConstrainedGMPC:
         """The constrained solver for ``alpha``; reused (warm) while ``alpha`` is unchanged (Python backend)."""
         key = alpha.tobytes()

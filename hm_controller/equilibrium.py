@@ -16,6 +16,8 @@ settles where that is zero (``driver_weights``); the reaction delay does not mov
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .controller import ControllerConfig, condensed_cached, shift_plan
@@ -82,15 +84,19 @@ def equilibrium_gap(cfg: ControllerConfig, alpha_h: float, speed: float, preview
 
 
 def platoon_equilibrium(cfg: ControllerConfig, alpha_h: float, speed: float, n_cav: int,
-                        v2v_delay: int = 1, driver_weights: Weights | None = None):
+                        v2v_delay: int = 1, driver_weights=None, beliefs=None):
     """Equilibrium gaps [m] of ``n_cav`` CAVs behind a leader that broadcasts nothing.
 
     Parameters
     ----------
     v2v_delay : int
         Age [steps] of the predecessor's plan when it is used (>= 1).
-    driver_weights : Weights or None
-        The true drivers' own weights (:func:`equilibrium_gap`).
+    driver_weights : Weights, sequence of (Weights or None), or None
+        The true drivers' own weights (:func:`equilibrium_gap`): one for all CAVs, or one per
+        CAV.
+    beliefs : sequence of Weights, optional
+        Per CAV, the controller's ``human`` weights if they differ from ``cfg.human`` (a belief
+        adapted by identification, docs/identification.md).
 
     Returns
     -------
@@ -103,8 +109,10 @@ def platoon_equilibrium(cfg: ControllerConfig, alpha_h: float, speed: float, n_c
     d = check_int_range("v2v_delay", v2v_delay, 0)
     gaps, plans = [], []
     preview = None
-    for _ in range(n_cav):
-        g, plan = equilibrium_gap(cfg, alpha_h, speed, preview, driver_weights)
+    per_cav = isinstance(driver_weights, (list, tuple))
+    for i in range(n_cav):
+        cfg_i = cfg if beliefs is None else replace(cfg, human=beliefs[i])
+        g, plan = equilibrium_gap(cfg_i, alpha_h, speed, preview, driver_weights[i] if per_cav else driver_weights)
         gaps.append(g)
         plans.append(plan)
         preview = shift_plan(plan, d, cfg.horizon - 1)

@@ -38,7 +38,7 @@ from .params import MAX_GAP_REF, MAX_WEIGHT, MIN_R, Weights
 from .validation import ParameterError, check_array, check_int_range, check_range
 
 __all__ = ["IdentifierConfig", "DriverEstimate", "DriverIdentifier", "BeliefAdaptation", "PARAMETERS",
-           "identifiable", "weights_from"]
+           "identifiable", "weights_from", "identification_summary"]
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +46,9 @@ log = logging.getLogger(__name__)
 #: noise level is tracked faster than the parameters, so that the covariance of noise-free data
 #: shrinks as the fit improves).
 NOISE_FORGETTING = 0.99
+
+#: Step of the forward differences of the coefficients in ``ln(q_v/r)``, ``ln(q_g/r)`` [-].
+FD_STEP = 1e-6
 
 #: Names of the identified parameters, in the order of ``theta`` (``ln`` of each is estimated).
 PARAMETERS = ("ratio_v", "ratio_g", "gap_ref")
@@ -121,6 +124,9 @@ class IdentifierConfig:
     relinearize_min_steps, relinearize_max_steps : int
         ... but at most once every ``min`` samples (default 10), and every ``max`` samples
         (default 50) whenever it has moved at all.
+    own_linearizations : int
+        Number of leading candidates (smallest prediction error) linearised around their own
+        estimate, >= 1 (default 3); the others use the best candidate's linearisation.
     adopt_std : float
         Adoption: the controller adopts the estimate when every parameter's standard deviation
         (of its ``ln``, i.e. relative) is below this [-] (default 0.03) ...
@@ -143,6 +149,7 @@ class IdentifierConfig:
     relinearize_tol: float = 0.01
     relinearize_min_steps: int = 10
     relinearize_max_steps: int = 50
+    own_linearizations: int = 3
     adopt_std: float = 0.03
     adopt_interval: float = 10.0
     adopt_min_change: float = 0.02
@@ -168,6 +175,7 @@ class IdentifierConfig:
                                                          self.relinearize_min_steps, 1))
         s(self, "relinearize_max_steps", check_int_range("identify.relinearize_max_steps",
                                                          self.relinearize_max_steps, self.relinearize_min_steps))
+        s(self, "own_linearizations", check_int_range("identify.own_linearizations", self.own_linearizations, 1))
         s(self, "adopt_std", check_range("identify.adopt_std", self.adopt_std, 0.0, 10.0, lo_open=True))
         s(self, "adopt_interval", check_range("identify.adopt_interval", self.adopt_interval, 0.0, 1e9))
         s(self, "adopt_min_change", check_range("identify.adopt_min_change", self.adopt_min_change, 0.0, 10.0))
@@ -267,9 +275,11 @@ class DriverIdentifier:
         self._idx = [(slot - np.arange(D)) % D for slot in range(D)]
         self.k = 0
         self.samples = 0
-        # linearisation: theta0 and C = [c, dc/dln a, dc/dln b, dc/dln g] (n+3, 4) per authority id
+        # per candidate: [authority id, theta0, C = [c, dc/dln a, dc/dln b, dc/dln g] (n+3, 4),
+        # samples since]
         self._lin: dict = {}
-        self._since = 0
+        #: number of linearisations computed (each costs three Theorem 1 recursions)
+        self.linearizations = 0
         self._next_id = 0
         self._best = 0
 
@@ -288,20 +298,35 @@ class DriverIdentifier:
         rx = reaction_of(self.model, np.asarray(alphas, dtype=float), w)
         return np.concatenate([rx.K_h[0], rx.L[0], [w.gap_ref * rx.ell[0]]])
 
-    def _linearize(self, aid: int, theta0: np.ndarray) -> None:
+    def _linearize(self, d: int, aid: int) -> tuple:
+        """Linearise candidate ``d``'s model around its own estimate, for the authority ``aid``."""
+        theta0 = self.theta[d].copy()
         alphas = self._alphas[aid]
         c = self.coefficients(theta0, alphas)
         C = np.empty((self.n + 3, 4))
         C[:, 0] = c
-        h = 1e-6
+        h = FD_STEP
         for j in (0, 1):
             th = theta0.copy()
             th[j] += h
             C[:, 1 + j] = (self.coefficients(th, alphas) - c) / h
         C[:, 3] = 0.0
         C[-1, 3] = c[-1]                                # d(g ell)/d ln g = g ell
-        self._lin[aid] = (theta0.copy(), C)
-        self._since = 0
+        self._lin[d] = lin = [aid, theta0, C, 0]
+        self.linearizations += 1
+        return lin
+
+    def _fresh(self, d: int, aid: int) -> list:
+        """Candidate ``d``'s linearisation, renewed by the rule of :class:`IdentifierConfig`."""
+        lin = self._lin.get(d)
+        if lin is None or lin[0] != aid:
+            return self._linearize(d, aid)
+        cfg = self.config
+        moved = float(np.max(np.abs(self.theta[d] - lin[1])))
+        if ((moved > cfg.relinearize_tol and lin[3] >= cfg.relinearize_min_steps)
+                or (moved > 0.0 and lin[3] >= cfg.relinearize_max_steps)):
+            return self._linearize(d, aid)
+        return lin
 
     def _alpha_id_of(self, alphas: np.ndarray) -> int:
         key = alphas.tobytes()
@@ -313,7 +338,6 @@ class DriverIdentifier:
                     if v not in live:
                         del self._alpha_ids[kk]
                         self._alphas.pop(v, None)
-                        self._lin.pop(v, None)
             aid = self._next_id
             self._next_id += 1
             self._alpha_ids[key] = aid
@@ -353,24 +377,28 @@ class DriverIdentifier:
         ids = self._alpha_id
         if not (ids == aid).all():                      # the authority changed within the window
             return False
-        lin = self._lin.get(aid)
+        # the leading candidates (smallest prediction error) each have their own linearisation,
+        # the others share the best one's (docs/identification.md, section 2)
+        score = self.score
+        M = self.config.own_linearizations
+        top = np.argpartition(score, M - 1)[:M] if D > M else range(D)
         best = self._best
-        if lin is None:
-            self._linearize(aid, self.theta[best])
-            lin = self._lin[aid]
-        else:
-            cfg = self.config
-            moved = float(np.max(np.abs(self.theta[best] - lin[0])))
-            if ((moved > cfg.relinearize_tol and self._since >= cfg.relinearize_min_steps)
-                    or (moved > 0.0 and self._since >= cfg.relinearize_max_steps)):
-                self._linearize(aid, self.theta[best])
-                lin = self._lin[aid]
-        self._since += 1
+        shared = self._fresh(best, aid)
+        Z, idx = self._Z, self._idx[slot]
+        HJ = Z[idx] @ shared[2]                         # candidate d reads the features of step k - d
+        T0 = np.empty((D, 3))
+        T0[:] = shared[1]
+        for d in top:
+            d = int(d)
+            if d != best:
+                own = self._fresh(d, aid)
+                HJ[d] = Z[idx[d]] @ own[2]
+                T0[d] = own[1]
+                own[3] += 1
+        shared[3] += 1
         self.samples += 1
-        theta0, C = lin
-        HJ = self._Z[self._idx[slot]] @ C               # candidate d reads the features of step k - d
         J = HJ[:, 1:]
-        e = u_driver - HJ[:, 0] - (J * (self.theta - theta0)).sum(1)
+        e = u_driver - HJ[:, 0] - (J * (self.theta - T0)).sum(1)
         P = self.P
         PJ = (P @ J[:, :, None])[:, :, 0]
         jpj = (J * PJ).sum(1)
@@ -378,10 +406,12 @@ class DriverIdentifier:
         S = jpj + R
         lam = self.lam
         excited = jpj >= self.config.excitation_min * R
+        # delay score: the candidate's exponentially weighted prediction error; noise: its
+        # innovations normalised by their predicted variance (the least-squares cost increment)
         e2 = e * e
         self.score *= lam
         self.score += (1.0 - lam) * e2
-        self.noise_var += (1.0 - NOISE_FORGETTING) * (e2 * R / S - self.noise_var)
+        self.noise_var += (1.0 - NOISE_FORGETTING) * (e2 * (R / S) - self.noise_var)
         G = PJ * (excited / S)[:, None]
         self.theta += G * e[:, None]
         np.clip(self.theta, self.lo, self.hi, out=self.theta)
@@ -449,3 +479,67 @@ class BeliefAdaptation:
             self.first_at = t
         log.info("t=%.1f s: belief adopted: %s (std %s)", t, new, estimate.std)
         return weights_from(belief, estimate.ratio_v, estimate.ratio_g, estimate.gap_ref)
+
+
+#: Relative error [-] below which :func:`identification_summary` counts an estimate as converged
+#: (the 10 % of docs/identification.md, section 4).
+CONVERGED_REL_ERROR = 0.1
+
+
+def identification_summary(trace: np.ndarray, dt: float, true: Weights | None, true_delay: int | None,
+                           belief_updates, first_adoption) -> dict:
+    """The ``"identification"`` block of ``measures.json`` (docs/identification.md, section 4).
+
+    Parameters
+    ----------
+    trace : ndarray (N, n, 5)
+        Per step and CAV: ``ratio_v``, ``ratio_g``, ``gap_ref`` [m], delay [steps] and the largest
+        standard deviation [-] of the estimate (NaN after the end of a run cut by a collision).
+    dt : float
+        Step [s].
+    true : Weights or None
+        The true driver's weights (``None``: a driver outside the model class, e.g. IDM: no
+        errors are given).
+    true_delay : int or None
+        The true reaction delay [steps].
+    belief_updates, first_adoption : sequence
+        Per CAV, how often the controller adopted the estimate and when first [s] (or ``None``).
+
+    Returns
+    -------
+    dict
+        ``true``, ``estimate`` (per key a list over the CAVs), ``std``, ``rel_error`` (per key a
+        list; ``delay_steps``: whether it equals the true delay), ``converged_at`` (per CAV, the
+        time [s] from which every ratio and the gap stay within :data:`CONVERGED_REL_ERROR` and
+        the delay is exact; ``None`` if never), ``belief_updates``, ``first_adoption`` [s].
+    """
+    ok = np.all(np.isfinite(trace[:, :, :4]), axis=(1, 2))
+    tr = trace[ok]
+    last = tr[-1]
+    n = trace.shape[1]
+    keys = PARAMETERS + ("delay_steps",)
+    out = {"true": None, "estimate": {k: [float(last[i, j]) if j < 3 else int(last[i, j]) for i in range(n)]
+                                      for j, k in enumerate(keys)},
+           "std": [float(s) for s in last[:, 4]], "rel_error": None, "converged_at": None,
+           "belief_updates": [int(c) for c in belief_updates],
+           "first_adoption": [None if f is None else float(f) for f in first_adoption]}
+    if true is None:
+        return out
+    tv = identifiable(true)
+    out["true"] = {**tv, "delay_steps": true_delay}
+    ref = np.array([tv[k] for k in PARAMETERS])
+    err = np.abs(tr[:, :, :3] / ref - 1.0)                    # (N, n, 3)
+    out["rel_error"] = {k: [float(err[-1, i, j]) for i in range(n)] for j, k in enumerate(PARAMETERS)}
+    out["rel_error"]["delay_steps"] = [int(last[i, 3]) == true_delay for i in range(n)]
+    good = (err.max(axis=2) <= CONVERGED_REL_ERROR) & (tr[:, :, 3] == true_delay)   # (N, n)
+    conv = []
+    for i in range(n):
+        bad = np.flatnonzero(~good[:, i])
+        if bad.size == 0:
+            conv.append(0.0)
+        elif bad[-1] == good.shape[0] - 1:
+            conv.append(None)
+        else:
+            conv.append(float((bad[-1] + 1) * dt))
+    out["converged_at"] = conv
+    return out

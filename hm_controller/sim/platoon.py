@@ -29,6 +29,7 @@ import numpy as np
 from ..controller import ControllerConfig, SharedController
 from ..dynamics import fuse
 from ..human import reaction_of
+from ..identify import BeliefAdaptation, DriverIdentifier
 from ..schedules import AuthoritySchedule
 from ..validation import ParameterError
 from .drivers import DriverModel, idm_acceleration
@@ -79,8 +80,13 @@ class PythonEngine(Engine):
         self.r = spec.driver.steps(dt)
         self.r_up = int(round(spec.upstream_reaction_delay / dt))
         self._drv_k, self._drv_u = -1, None
+        self.n_steps = n_steps
         #: the true MPC driver's own weights (``None``: the belief, the controller's prediction)
         self.w_true = spec.driver.weights if spec.driver.kind == "mpc" else None
+        if spec.identify is not None and spec.driver.kind == "mpc" and self.w_true is None:
+            # the driver stays the initial belief while identification changes the belief
+            self.w_true = spec.config.human
+        self.idents = None
 
     @property
     def initial_speed(self) -> float:
@@ -94,6 +100,12 @@ class PythonEngine(Engine):
             # per CAV, (machine_plan, alphas) of the last r + 1 steps, slot k % (r + 1)
             self._seen = [[None] * (self.r + 1) for _ in range(spec.n_cav)]
             self._reactions: dict = {}
+        if spec.identify is not None:
+            cfg = spec.config
+            self.idents = [DriverIdentifier(cfg.dt, cfg.horizon, cfg.human, spec.identify) for _ in range(spec.n_cav)]
+            self.adapts = [BeliefAdaptation(spec.identify) for _ in range(spec.n_cav)]
+            #: per step and CAV: ratio_v, ratio_g, gap_ref, delay [steps], max std of the estimate
+            self.id_trace = np.full((self.n_steps, spec.n_cav, 5), np.nan)
 
     def leader(self, k: int) -> tuple:
         return float(self.a0[k]), (None if self.lplans is None else self.lplans[k])
@@ -151,9 +163,32 @@ class PythonEngine(Engine):
                 # on the driver's command, only the fusion does (docs/conventions.md, section 2.3)
                 u_drv = self._true_command(i, k)
                 u = fuse(u_drv, res.u_m, res.alpha_h)
+        if self.idents is not None:
+            self._identify(k, i, res, u_drv)
         return CavStep(u=u, u_driver=u_drv, u_m=res.u_m, u_h_pred=res.u_h_pred,
                        alpha_h=res.alpha_h, status=STATUS_CODES.get(res.status, 2), plan=res.plan,
                        preview=preview.aligned)
+
+    def _identify(self, k: int, i: int, res, u_drv: float) -> None:
+        """Feed CAV ``i``'s identifier with step ``k`` and let its controller adopt the estimate
+        (docs/identification.md, section 3)."""
+        rec, veh, ctrl = self.rec, i + 1, self.ctrls[i]
+        idf = self.idents[i]
+        idf.observe((rec.v[k, veh - 1] - rec.v[k, veh], rec.gap[k, veh]), res.machine_plan, res.alphas, u_drv)
+        est = idf.estimate
+        self.id_trace[k, i] = (est.ratio_v, est.ratio_g, est.gap_ref, est.delay_steps, max(est.std))
+        new = self.adapts[i].propose(k * self.spec.config.dt, est, ctrl.config.human)
+        if new is not None:
+            ctrl.set_human(new)
+
+    def meta(self) -> dict:
+        out = super().meta()
+        if self.idents is not None:
+            out["identification_trace"] = self.id_trace
+            out["identification_beliefs"] = [c.config.human for c in self.ctrls]
+            out["identification_updates"] = [a.count for a in self.adapts]
+            out["identification_first_adoption"] = [a.first_at for a in self.adapts]
+        return out
 
     def upstream_commands(self, k: int) -> np.ndarray:
         rec, n, nv = self.rec, self.spec.n_cav, self.spec.n_vehicles

@@ -19,6 +19,7 @@ from typing import Callable
 
 from .presets import Preset
 from ..equilibrium import platoon_equilibrium
+from ..identify import IdentifierConfig, identification_summary
 from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, LinearGradient, StepTakeover,
                          make_schedule)
 from ..validation import ParameterError, check_range
@@ -129,7 +130,7 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                vehicle: str = "limited", actuator_lag: float | None = None, seed: int | None = 0,
                schedule: Callable[[], AuthoritySchedule] | None = None,
                backend: str | None = None, driver_scale: dict | None = None,
-               model_scale: dict | None = None) -> PlatoonSpec:
+               model_scale: dict | None = None, identify: IdentifierConfig | bool | None = None) -> PlatoonSpec:
     """A :class:`PlatoonSpec` from a preset, with optional overrides (``None``: the preset's value).
 
     ``driver_scale`` and ``model_scale`` (docs/conventions.md, section 8.1) are multipliers of
@@ -137,6 +138,9 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
     ``{"q_v": 0.3, "gap_ref": 1.2}``): ``driver_scale`` gives the true MPC driver's own weights
     (:attr:`DriverModel.weights`; the MPC driver only), ``model_scale`` the machine's belief,
     i.e. the controller's ``human`` weights. Without ``driver_scale`` the driver is the belief.
+    ``identify`` (``True`` for the defaults, or an
+    :class:`~hm_controller.identify.IdentifierConfig`) identifies each CAV's driver online and
+    adapts the belief (docs/identification.md).
     """
     dt = preset.dt
     if driver_csv is not None and driver != "recorded":
@@ -168,7 +172,8 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                        packet_loss=preset.packet_loss if packet_loss is None else packet_loss,
                        n_upstream=preset.n_upstream if n_upstream is None else n_upstream,
                        idm=preset.idm, upstream_reaction_delay=preset.upstream_reaction_delay, seed=seed,
-                       backend=backend)
+                       backend=backend,
+                       identify=IdentifierConfig() if identify is True else (identify or None))
 
 
 def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
@@ -208,11 +213,20 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
         raise ParameterError(f"the leader's initial speed must be below idm.v0 = {spec.idm.v0} m/s, got {v0}")
     gaps, plans = initial_conditions(spec, scenario.alpha_init, v0)
     res = run_platoon(spec, eng, n_steps, gaps, plans)
-    if spec.driver.weights is None:
+    beliefs = None
+    if "identification_trace" in res.meta:
+        beliefs = res.meta.pop("identification_beliefs")
+        mpc = spec.driver.kind == "mpc"
+        res.meta["identification"] = identification_summary(
+            res.meta.pop("identification_trace"), preset.dt, (spec.driver.weights or spec.config.human) if mpc else None,
+            spec.driver.steps(preset.dt) if mpc else None,
+            res.meta.pop("identification_updates"), res.meta.pop("identification_first_adoption"))
+    if spec.driver.kind != "mpc" or (spec.driver.weights is None and beliefs is None):
         gap_eq = gaps[:spec.n_cav]
     else:
+        # the pair of the true driver and the belief the run ended with (docs/conventions.md, 7.1)
         gap_eq, _ = platoon_equilibrium(spec.config, scenario.alpha_init, v0, spec.n_cav, spec.v2v_delay,
-                                        spec.driver.weights)
+                                        spec.driver.weights or spec.config.human, beliefs)
     res.meta.update(scenario=scenario.name, case=scenario.case, preset=preset.name,
                     cruise_speed=v0, alpha_init=scenario.alpha_init,
                     driver_scale=dict(overrides.get("driver_scale") or {}),

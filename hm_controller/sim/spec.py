@@ -15,6 +15,7 @@ import numpy as np
 
 from ..controller import ControllerConfig
 from ..equilibrium import platoon_equilibrium
+from ..identify import IdentifierConfig
 from .presets import IDMParams
 from ..schedules import AuthoritySchedule
 from ..validation import ParameterError, check_int_range, check_nonnegative
@@ -57,6 +58,9 @@ class PlatoonSpec:
     backend : {"c", "python"} or None
         Backend of the CAVs' :class:`~hm_controller.controller.SharedController` in the Python
         engine (``None``: its default).
+    identify : IdentifierConfig or None
+        Online identification of each CAV's driver and adaptation of the controller's belief
+        (:mod:`hm_controller.identify`, docs/identification.md); ``None`` (default): off.
     """
 
     config: ControllerConfig
@@ -72,6 +76,7 @@ class PlatoonSpec:
     upstream_reaction_delay: float = 0.0
     seed: int | None = 0
     backend: str | None = None
+    identify: IdentifierConfig | None = None
 
     def __post_init__(self):
         if not isinstance(self.config, ControllerConfig):
@@ -96,6 +101,8 @@ class PlatoonSpec:
             raise ParameterError(f"seed must be an integer >= 0 or None, got {self.seed!r}")
         if self.backend not in (None, "c", "python"):
             raise ParameterError(f"backend must be 'c', 'python' or None, got {self.backend!r}")
+        if self.identify is not None and not isinstance(self.identify, IdentifierConfig):
+            raise ParameterError(f"identify must be an IdentifierConfig or None, got {type(self.identify).__name__}")
         if not callable(self.schedule):
             raise ParameterError("schedule must be a callable returning an AuthoritySchedule")
 
