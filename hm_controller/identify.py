@@ -47,6 +47,9 @@ log = logging.getLogger(__name__)
 #: shrinks as the fit improves).
 NOISE_FORGETTING = 0.99
 
+#: Largest change of each ``ln`` parameter per sample [-].
+MAX_STEP = 0.05
+
 #: Step of the forward differences of the coefficients in ``ln(q_v/r)``, ``ln(q_g/r)`` [-].
 FD_STEP = 1e-6
 
@@ -251,6 +254,9 @@ class DriverIdentifier:
         self.n = n = check_int_range("horizon", horizon, 2) - 1
         self.base = initial
         self.lo, self.hi = cfg.log_bounds
+        self.lo_lin, self.hi_lin = np.exp(self.lo), np.exp(self.hi)
+        for j, rng in enumerate((cfg.ratio_v_range, cfg.ratio_g_range, cfg.gap_ref_range)):
+            self.lo_lin[j], self.hi_lin[j] = rng
         p = identifiable(initial)
         th0 = np.log(np.maximum([p[k] for k in PARAMETERS], 1e-300))
         th0 = np.clip(th0, self.lo, self.hi)
@@ -413,7 +419,9 @@ class DriverIdentifier:
         self.score += (1.0 - lam) * e2
         self.noise_var += (1.0 - NOISE_FORGETTING) * (e2 * (R / S) - self.noise_var)
         G = PJ * (excited / S)[:, None]
-        self.theta += G * e[:, None]
+        # a step of at most MAX_STEP in each ln parameter per sample: far from the estimate the
+        # linearisation is poor, and a full Gauss-Newton step can throw the filter off
+        self.theta += np.clip(G * e[:, None], -MAX_STEP, MAX_STEP)
         np.clip(self.theta, self.lo, self.hi, out=self.theta)
         P -= G[:, :, None] * PJ[:, None, :]
         P *= np.where(excited, 1.0 / lam, 1.0)[:, None, None]
@@ -430,7 +438,7 @@ class DriverIdentifier:
     def estimate(self) -> DriverEstimate:
         """The best candidate's estimate (:class:`DriverEstimate`)."""
         b = self._best
-        a, g_, gap = np.exp(self.theta[b])
+        a, g_, gap = np.clip(np.exp(self.theta[b]), self.lo_lin, self.hi_lin)
         std = np.sqrt(np.maximum(np.diag(self.P[b]), 0.0))
         return DriverEstimate(ratio_v=float(a), ratio_g=float(g_), gap_ref=float(gap), delay_steps=int(b),
                               std=tuple(float(s) for s in std),

@@ -216,6 +216,9 @@ class FmuEngine(Engine):
             raise ParameterError(f"fmi version must be 2 or 3, got {fmi_version!r}")
         if not isinstance(leader, SpeedProfile):
             raise ParameterError(f"the FMU engine needs a leader SpeedProfile, got {type(leader).__name__}")
+        if spec.identify is not None:
+            raise ParameterError("identification (--identify) runs on the Python engine only: the HMController "
+                                 "FMU has no identifier (docs/identification.md, section 5)")
         drv = spec.driver
         if drv.weights is not None and drv.weights != spec.config.human and drv.steps(spec.config.dt) == 0:
             raise ParameterError("a true MPC driver apart from the belief needs a reaction delay of at least one "

@@ -64,6 +64,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--model-scale", default=None, metavar="KEY=X[,KEY=X...]",
                    help="the machine's belief about its driver (the controller's human weights) as "
                         "multipliers of the preset's human weights, same keys")
+    p.add_argument("--identify", action="store_true",
+                   help="identify each CAV's driver online (q_v/r, q_g/r, gap_ref, delay) and let the "
+                        "controller adopt the estimate (docs/identification.md; Python engine)")
     p.add_argument("--v2v-delay", type=int, default=None, help="V2V delay [steps]")
     p.add_argument("--packet-loss", type=_float, default=None, help="packet-loss probability [-]")
     p.add_argument("--vehicle", default="limited", help=f"vehicle model: {', '.join(VEHICLE_KINDS)}")
@@ -140,7 +143,8 @@ def cmd_simulate(args) -> int:
                        n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv,
                        reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
                        packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
-                       seed=args.seed, driver_scale=driver_scale, model_scale=model_scale)
+                       seed=args.seed, driver_scale=driver_scale, model_scale=model_scale,
+                       identify=bool(getattr(args, "identify", False)))
     window = None
     c2 = preset.case2
     if args.case == "case2" and math.isinf(c2.n_periods) and res.collision is None:
@@ -151,7 +155,10 @@ def cmd_simulate(args) -> int:
     # the options as given, then what the run resolved (engine facts such as the coupling in use)
     meta = {k: v for k, v in vars(args).items() if k != "func" and not callable(v)}
     meta.update(res.meta)
+    ident = meta.pop("identification", None)
     out = {"scenario": meta, "measures": meas}
+    if ident is not None:
+        out["identification"] = ident
     commit_files({csv_path: trajectory_csv_text(res), json_path: json_text(out)})
     msg = f"{scen.name}: {res.t.size - 1} steps, Θ_max={meas['theta_max']}, min gap {meas['min_gap_cav']:.2f} m"
     if res.collision is not None:

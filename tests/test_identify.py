@@ -1,0 +1,185 @@
+"""Online identification of the driver (hm_controller/identify.py, docs/identification.md)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hm_controller.dynamics import PairModel
+from hm_controller.human import reaction_of
+from hm_controller.identify import (BeliefAdaptation, DriverIdentifier, IdentifierConfig, identifiable,
+                                    weights_from)
+from hm_controller.params import Weights
+from hm_controller.validation import ParameterError
+
+DT, K = 0.1, 30
+BELIEF = Weights(q_v=1.0, q_g=0.1, r=1.0, gap_ref=14.0, name="human")
+
+
+def synthetic(true: Weights, delay: int, n_steps: int, alpha: float = 0.3, seed: int = 1):
+    """Random states and plans, and the true driver's Theorem 1 command to the plan of ``k - delay``."""
+    rng = np.random.default_rng(seed)
+    n = K - 1
+    alphas = np.full(n, alpha)
+    rx = reaction_of(PairModel(DT), alphas, true)
+    X = np.column_stack([rng.normal(0, 0.5, n_steps), true.gap_ref + rng.normal(0, 2, n_steps)])
+    U = np.cumsum(rng.normal(0, 0.05, (n_steps, n)), axis=1)
+    y = np.array([rx.first_command(X[max(k - delay, 0)], U[max(k - delay, 0)]) for k in range(n_steps)])
+    return X, U, alphas, y
+
+
+def run(idf, X, U, alphas, y):
+    for k in range(y.size):
+        idf.observe(X[k], U[k], alphas, float(y[k]))
+    return idf.estimate
+
+
+def rel_errors(est, true):
+    tv = identifiable(true)
+    return {k: abs(getattr(est, k) / tv[k] - 1.0) for k in tv}
+
+
+def test_scaling_all_weights_leaves_the_reaction_unchanged():
+    """The identifiable parameters are the ratios: Eqs. (19)-(25) are invariant to one common factor."""
+    alphas = np.full(K - 1, 0.4)
+    a = reaction_of(PairModel(DT), alphas, Weights(0.7, 0.2, 1.3, 12.0))
+    b = reaction_of(PairModel(DT), alphas, Weights(0.7 * 5, 0.2 * 5, 1.3 * 5, 12.0))
+    np.testing.assert_allclose(b.K_h, a.K_h, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(b.L, a.L, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(b.ell, a.ell, rtol=1e-10, atol=1e-14)
+
+
+def test_coefficients_give_the_first_command():
+    """c(theta) . [dv, g, U_m, 1] is Theorem 1's u_{h,1} (Eqs. (18), (44)), by an independent rollout."""
+    idf = DriverIdentifier(DT, K, BELIEF)
+    true = Weights(0.3, 0.05, 2.0, 16.0)
+    alphas = np.linspace(0.2, 0.6, K - 1)
+    th = np.log(list(identifiable(true).values()))
+    c = idf.coefficients(th, alphas)
+    rng = np.random.default_rng(3)
+    x, U = np.array([0.3, 15.0]), rng.normal(0, 0.2, K - 1)
+    _, U_h = reaction_of(PairModel(DT), alphas, true).rollout(x, U)
+    assert c @ np.concatenate([x, U, [1.0]]) == pytest.approx(U_h[0], rel=1e-10, abs=1e-12)
+
+
+@pytest.mark.parametrize("scale,delay", [({"q_v": 0.3}, 8), ({"r": 3.0}, 5), ({"q_g": 3.0, "gap_ref": 1.4}, 0)])
+def test_recovers_known_parameters_without_noise(scale, delay):
+    true = Weights(BELIEF.q_v * scale.get("q_v", 1), BELIEF.q_g * scale.get("q_g", 1), BELIEF.r * scale.get("r", 1),
+                   BELIEF.gap_ref * scale.get("gap_ref", 1))
+    est = run(DriverIdentifier(DT, K, BELIEF), *synthetic(true, delay, 3000))
+    assert est.delay_steps == delay
+    assert max(rel_errors(est, true).values()) < 1e-6
+
+
+def test_within_target_with_noise():
+    true = Weights(0.3, 0.1, 1.0, 14.0)
+    X, U, alphas, y = synthetic(true, 8, 1500)
+    y = y + np.random.default_rng(7).normal(0, 0.05, y.size)
+    est = run(DriverIdentifier(DT, K, BELIEF), X, U, alphas, y)
+    assert est.delay_steps == 8
+    assert max(rel_errors(est, true).values()) < 0.1
+    # the reported uncertainty covers the error (3 sigma)
+    err = np.log([est.ratio_v / 0.3, est.ratio_g / 0.1, est.gap_ref / 14.0])
+    assert np.all(np.abs(err) <= 3 * np.array(est.std) + 1e-12)
+
+
+def test_no_update_without_excitation():
+    """At alpha_h = 0 the reaction's first command does not depend on the parameters: nothing changes."""
+    X, U, alphas, y = synthetic(Weights(0.3, 0.1, 1.0, 14.0), 8, 300, alpha=0.0)
+    idf = DriverIdentifier(DT, K, BELIEF)
+    P0 = idf.P.copy()
+    est = run(idf, X, U, alphas, y + 1.0)
+    assert est.updates == 0
+    np.testing.assert_array_equal(idf.P, P0)
+    assert (est.ratio_v, est.ratio_g, est.gap_ref) == pytest.approx((1.0, 0.1, 14.0), rel=1e-12)
+
+
+def test_estimate_stays_in_the_ranges_on_garbage():
+    cfg = IdentifierConfig()
+    rng = np.random.default_rng(5)
+    X, U, alphas, _ = synthetic(BELIEF, 3, 600)
+    idf = DriverIdentifier(DT, K, BELIEF, cfg)
+    for k in range(600):
+        idf.observe(X[k], U[k], alphas, float(rng.normal(0, 30)))
+        e = idf.estimate
+        assert cfg.ratio_v_range[0] <= e.ratio_v <= cfg.ratio_v_range[1]
+        assert cfg.ratio_g_range[0] <= e.ratio_g <= cfg.ratio_g_range[1]
+        assert cfg.gap_ref_range[0] <= e.gap_ref <= cfg.gap_ref_range[1]
+        assert np.all(np.isfinite(e.std)) and max(e.std) <= max(cfg.prior_std) + 1e-12
+
+
+@pytest.mark.parametrize("kw", [{"forgetting": 1.5}, {"forgetting": 0.5}, {"max_delay_steps": -1},
+                                {"prior_std": (1, 0, 1)}, {"ratio_v_range": (2, 1)}, {"adopt_std": 0},
+                                {"noise_std": -1}, {"relinearize_max_steps": 1, "relinearize_min_steps": 5}])
+def test_config_validated(kw):
+    with pytest.raises(ParameterError, match="identify"):
+        IdentifierConfig(**kw)
+
+
+def test_adoption_rule():
+    cfg = IdentifierConfig(adopt_std=0.05, adopt_interval=10.0, adopt_min_change=0.02)
+    ad = BeliefAdaptation(cfg)
+    from hm_controller.identify import DriverEstimate
+    good = DriverEstimate(0.3, 0.1, 14.0, 8, (0.01, 0.01, 0.01), 0.01, 100)
+    assert ad.propose(0.0, DriverEstimate(0.3, 0.1, 14.0, 8, (0.1, 0.01, 0.01), 0.01, 100), BELIEF) is None
+    new = ad.propose(1.0, good, BELIEF)
+    assert new is not None and new.r == BELIEF.r and new.q_v == pytest.approx(0.3)
+    assert ad.propose(5.0, DriverEstimate(0.6, 0.1, 14.0, 8, (0.01,) * 3, 0.01, 100), new) is None   # too soon
+    assert ad.propose(20.0, good, new) is None                                                     # no change
+    assert ad.count == 1 and ad.first_at == 1.0
+
+
+def test_weights_from_keeps_terminal_ratio():
+    base = Weights(1.0, 0.1, 2.0, 14.0, q_v_terminal=3.0)
+    w = weights_from(base, 0.25, 0.05, 10.0)
+    assert (w.q_v, w.q_g, w.r, w.gap_ref, w.q_v_terminal) == pytest.approx((0.5, 0.1, 2.0, 10.0, 1.5))
+
+
+# -- in the platoon ---------------------------------------------------------------------------------
+
+def _case2(**kw):
+    from hm_controller.sim.measures import eval_window, theta_pairs
+    from hm_controller.sim.presets import get_preset
+    from hm_controller.sim.scenarios import make_scenario, run_scenario
+    p = get_preset("paper")
+    res = run_scenario(p, make_scenario(p, "case2", alpha_h=0.3), **kw)
+    c2 = p.case2
+    w = eval_window(res.t, res.t[-1], c2.eval_periods * c2.period)
+    return res, float(np.max(theta_pairs(res.gap[w, res.cav], res.gap_equilibrium)))
+
+
+def test_identification_keeps_a_matched_run():
+    res0, th0 = _case2()
+    res1, th1 = _case2(identify=True)
+    idn = res1.meta["identification"]
+    assert th1 <= th0 + 0.01
+    assert max(max(v) for k, v in idn["rel_error"].items() if k != "delay_steps") < 1e-6
+    assert all(idn["rel_error"]["delay_steps"])
+
+
+def test_identification_of_a_mismatched_driver():
+    _, th_believed = _case2(driver_scale={"r": 3.0})
+    _, th_matched = _case2(driver_scale={"r": 3.0}, model_scale={"r": 3.0})
+    res, th = _case2(driver_scale={"r": 3.0}, identify=True)
+    idn = res.meta["identification"]
+    assert abs(th - th_matched) < abs(th_believed - th_matched)
+    assert sum(idn["belief_updates"]) >= 1
+    conv = [c for c in idn["converged_at"] if c is not None]
+    assert conv and min(conv) <= 60.0
+    assert np.all(np.isfinite(res.gap[:, 1:]))
+
+
+def test_cli_identify(tmp_path):
+    out = tmp_path / "m.json"
+    cmd = [sys.executable, "-m", "hm_controller.cli", "simulate", "--case", "case3", "--alpha-h", "0.3",
+           "--driver", "idm", "--identify", "--n-upstream", "0", "--csv", str(tmp_path / "t.csv"), "--json", str(out)]
+    subprocess.run(cmd, check=True, capture_output=True)
+    data = json.loads(out.read_text())
+    idn = data["identification"]
+    assert idn["true"] is None and len(idn["estimate"]["ratio_v"]) == 5
+    assert data["measures"]["collision"] is None
+    bad = subprocess.run(cmd[:-4] + ["--engine", "fmu", "--csv", str(tmp_path / "t2.csv"), "--json",
+                                     str(tmp_path / "m2.json")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "identify" in bad.stderr
