@@ -33,12 +33,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .dynamics import PairModel
-from .human import reaction_of
 from .params import MAX_GAP_REF, MAX_WEIGHT, MIN_R, Weights
 from .validation import ParameterError, check_array, check_int_range, check_range
 
 __all__ = ["IdentifierConfig", "DriverEstimate", "DriverIdentifier", "BeliefAdaptation", "PARAMETERS",
-           "identifiable", "weights_from", "identification_summary"]
+           "identifiable", "weights_from", "identification_summary",
+           "first_command_coefficients"]
 
 log = logging.getLogger(__name__)
 
@@ -127,9 +127,6 @@ class IdentifierConfig:
     relinearize_min_steps, relinearize_max_steps : int
         ... but at most once every ``min`` samples (default 10), and every ``max`` samples
         (default 50) whenever it has moved at all.
-    own_linearizations : int
-        Number of leading candidates (smallest prediction error) linearised around their own
-        estimate, >= 1 (default 3); the others use the best candidate's linearisation.
     adopt_std : float
         Adoption: the controller adopts the estimate when every parameter's standard deviation
         (of its ``ln``, i.e. relative) is below this [-] (default 0.03) ...
@@ -152,7 +149,6 @@ class IdentifierConfig:
     relinearize_tol: float = 0.01
     relinearize_min_steps: int = 10
     relinearize_max_steps: int = 50
-    own_linearizations: int = 3
     adopt_std: float = 0.03
     adopt_interval: float = 10.0
     adopt_min_change: float = 0.02
@@ -178,7 +174,6 @@ class IdentifierConfig:
                                                          self.relinearize_min_steps, 1))
         s(self, "relinearize_max_steps", check_int_range("identify.relinearize_max_steps",
                                                          self.relinearize_max_steps, self.relinearize_min_steps))
-        s(self, "own_linearizations", check_int_range("identify.own_linearizations", self.own_linearizations, 1))
         s(self, "adopt_std", check_range("identify.adopt_std", self.adopt_std, 0.0, 10.0, lo_open=True))
         s(self, "adopt_interval", check_range("identify.adopt_interval", self.adopt_interval, 0.0, 1e9))
         s(self, "adopt_min_change", check_range("identify.adopt_min_change", self.adopt_min_change, 0.0, 10.0))
@@ -223,6 +218,78 @@ class DriverEstimate:
         """The parameters as ``{name: value}`` (:data:`PARAMETERS` and ``delay_steps``)."""
         return {"ratio_v": self.ratio_v, "ratio_g": self.ratio_g, "gap_ref": self.gap_ref,
                 "delay_steps": self.delay_steps}
+
+
+def first_command_coefficients(dt: float, alphas, ratio_v, ratio_g, gap_ref, terminal=(1.0, 1.0)) -> np.ndarray:
+    """Coefficients of Theorem 1's first command for a batch of parameters, vectorised.
+
+    ``u_{h,1} = c . [dv, g, U_m, 1]`` with ``c = [K_{h,1}, L_1, g_ref ell_1]`` (Eqs. (18)-(26),
+    (44)): the first row of :func:`hm_controller.human.reaction_of` (which the tests require it
+    to equal), computed for ``B`` parameter sets at once. With ``r = 1`` (the reaction depends on
+    the ratios only), the Riccati recursion (19)-(25) runs backwards on ``(B,)`` arrays, and the
+    row of ``F_2``'s affine map that ``S_{h,1}`` reads (docs/conventions.md, section 3.2) is the
+    closed loop's speed-difference response to a unit at state 2, one forward pass.
+
+    Parameters
+    ----------
+    dt : float
+        Interval [s].
+    alphas : array_like (K-1,)
+        Authority sequence [-].
+    ratio_v, ratio_g : array_like (B,)
+        ``q_v/r`` and ``q_g/r`` [-].
+    gap_ref : array_like (B,)
+        Desired gaps [m].
+    terminal : tuple of 2 floats
+        Terminal weights as multiples of the running ones (``q_v^K / q_v``, ``q_g^K / q_g``).
+
+    Returns
+    -------
+    ndarray (B, K+2)
+    """
+    a = np.atleast_1d(np.asarray(ratio_v, dtype=float))
+    b = np.atleast_1d(np.asarray(ratio_g, dtype=float))
+    g = np.atleast_1d(np.asarray(gap_ref, dtype=float))
+    alphas = np.asarray(alphas, dtype=float)
+    n = alphas.size
+    bh = (-dt * alphas).tolist()                   # B_{h,k} = alpha_{h,k} B, B = [-dt, 0]^T (Eq. (6))
+    bm = (-dt * (1.0 - alphas)).tolist()
+    B = a.size
+    d00, d01, d11 = terminal[0] * a, np.zeros(B), terminal[1] * b
+    dn00, dn01 = np.empty((n, B)), np.empty((n, B))
+    for i in range(n - 1, -1, -1):                  # Eqs. (19)-(25): D_{k+1} -> D_k
+        dn00[i], dn01[i] = d00, d01
+        b2 = bh[i] * bh[i]
+        w0 = d00 + dt * d01
+        t1 = d01 + dt * d11
+        s = b2 / (1.0 + b2 * d00)
+        sw = s * w0
+        d00, d01, d11 = a + w0 + dt * t1 - sw * w0, t1 - sw * d01, b + d11 - s * d01 * d01
+    bh_, bm_ = np.array(bh)[:, None], np.array(bm)[:, None]
+    t = -bh_ / (1.0 + bh_ * bh_ * dn00)             # T_k = -H_{h,k} B_{h,k}^T (Eqs. (19), (47))
+    w0 = dn00 + dt * dn01
+    K0, K1 = w0 * t, dn01 * t                      # Eq. (20)
+    nk0, nk1 = bh_ * K0, bh_ * K1                  # N_k = [[1 + nk0, nk1], [dt, 1]] (Eq. (23))
+    c0 = (nk0 * dn00 + w0) * bm_                   # c_k = N_k^T D_{k+1} B_{m,k} (Eq. (26))
+    c1 = (nk1 * dn00 + dn01) * bm_
+    # tau_m: dv at state m after a unit dv at state 1 (0-based), G_m = dt sum_{l<m} tau_l
+    tau = np.zeros((n + 1, B))
+    G = np.zeros((n + 1, B))
+    tau[1] = 1.0
+    for m in range(2, n + 1):
+        G[m - 1] = G[m - 2] + dt * tau[m - 2]
+        tau[m] = (1.0 + nk0[m - 1]) * tau[m - 1] + nk1[m - 1] * G[m - 1]
+    G[n] = G[n - 1] + dt * tau[n - 1]
+    out = np.empty((B, n + 3))
+    t0 = t[0]
+    out[:, 0], out[:, 1] = K0[0], K1[0]
+    out[:, 2:n + 2] = (t0 * (c0 * tau[:n] + c1 * G[:n])).T
+    out[:, 2] += t0 * bm[0] * dn00[0]             # P_{h,1} (Eq. (21))
+    # reference part: phi_2's dv-row, q = -[q_g, ..., q_g, q_g^K] on the gaps (Eq. (26))
+    cnt = dt * np.arange(n - 1, -1, -1.0)[:, None]
+    ell = -b * (cnt * tau[:n]).sum(0) - terminal[1] * b * dt * tau[:n].sum(0)
+    out[:, n + 2] = g * t0 * ell
+    return out
 
 
 class DriverIdentifier:
@@ -281,11 +348,16 @@ class DriverIdentifier:
         self._idx = [(slot - np.arange(D)) % D for slot in range(D)]
         self.k = 0
         self.samples = 0
-        # per candidate: [authority id, theta0, C = [c, dc/dln a, dc/dln b, dc/dln g] (n+3, 4),
-        # samples since]
-        self._lin: dict = {}
-        #: number of linearisations computed (each costs three Theorem 1 recursions)
+        # per candidate: the linearisation point and C = [c, dc/dln a, dc/dln b, dc/dln g]
+        self._C = np.zeros((D, n + 3, 4))
+        self._T0 = self.theta.copy()
+        self._lin_aid = -1
+        self._since = 0
+        #: number of relinearisations of the bank (each one batch of 3 (D) Theorem 1 recursions)
         self.linearizations = 0
+        self._terminal = tuple(
+            (getattr(initial, t) / getattr(initial, r)) if getattr(initial, t) is not None and getattr(initial, r) > 0
+            else 1.0 for t, r in (("q_v_terminal", "q_v"), ("q_g_terminal", "q_g")))
         self._next_id = 0
         self._best = 0
 
@@ -295,44 +367,33 @@ class DriverIdentifier:
         return weights_from(self.base, float(a), float(b), float(g))
 
     def coefficients(self, theta, alphas) -> np.ndarray:
-        """``c(theta)`` such that the driver's first command is ``c . [dv, g, U_m, 1]`` [m/s^2].
+        """``c(theta)`` (B, K+2) such that the driver's first command is ``c . [dv, g, U_m, 1]`` [m/s^2].
 
-        Theorem 1, Eqs. (18), (44): ``c = [K_{h,1}, L_1, g_ref ell_1]`` for the authority sequence
-        ``alphas`` (K-1 values [-]).
+        :func:`first_command_coefficients` for ``theta`` (3,) or (B, 3) and the authority
+        sequence ``alphas`` (K-1 values [-]).
         """
-        w = self._weights(np.asarray(theta, dtype=float))
-        rx = reaction_of(self.model, np.asarray(alphas, dtype=float), w)
-        return np.concatenate([rx.K_h[0], rx.L[0], [w.gap_ref * rx.ell[0]]])
+        th = np.exp(np.atleast_2d(np.asarray(theta, dtype=float)))
+        return first_command_coefficients(self.model.dt, alphas, th[:, 0], th[:, 1], th[:, 2], self._terminal)
 
-    def _linearize(self, d: int, aid: int) -> tuple:
-        """Linearise candidate ``d``'s model around its own estimate, for the authority ``aid``."""
-        theta0 = self.theta[d].copy()
-        alphas = self._alphas[aid]
-        c = self.coefficients(theta0, alphas)
-        C = np.empty((self.n + 3, 4))
-        C[:, 0] = c
-        h = FD_STEP
-        for j in (0, 1):
-            th = theta0.copy()
-            th[j] += h
-            C[:, 1 + j] = (self.coefficients(th, alphas) - c) / h
-        C[:, 3] = 0.0
-        C[-1, 3] = c[-1]                                # d(g ell)/d ln g = g ell
-        self._lin[d] = lin = [aid, theta0, C, 0]
+    def _relinearize(self, aid: int) -> None:
+        """Linearise every candidate's model around its own estimate, for the authority ``aid``:
+        ``C_d = [c, dc/dln a, dc/dln b, dc/dln g]`` (forward differences in the ratios, exact in
+        the gap), all candidates in one batch."""
+        D = self.size
+        th = np.repeat(self.theta, 3, axis=0)
+        th[1::3, 0] += FD_STEP
+        th[2::3, 1] += FD_STEP
+        c = self.coefficients(th, self._alphas[aid]).reshape(D, 3, -1)
+        C = self._C
+        C[:, :, 0] = c[:, 0]
+        C[:, :, 1] = (c[:, 1] - c[:, 0]) / FD_STEP
+        C[:, :, 2] = (c[:, 2] - c[:, 0]) / FD_STEP
+        C[:, :, 3] = 0.0
+        C[:, -1, 3] = c[:, 0, -1]                       # d(g ell)/d ln g = g ell
+        self._T0[:] = self.theta
+        self._lin_aid = aid
+        self._since = 0
         self.linearizations += 1
-        return lin
-
-    def _fresh(self, d: int, aid: int) -> list:
-        """Candidate ``d``'s linearisation, renewed by the rule of :class:`IdentifierConfig`."""
-        lin = self._lin.get(d)
-        if lin is None or lin[0] != aid:
-            return self._linearize(d, aid)
-        cfg = self.config
-        moved = float(np.max(np.abs(self.theta[d] - lin[1])))
-        if ((moved > cfg.relinearize_tol and lin[3] >= cfg.relinearize_min_steps)
-                or (moved > 0.0 and lin[3] >= cfg.relinearize_max_steps)):
-            return self._linearize(d, aid)
-        return lin
 
     def _alpha_id_of(self, alphas: np.ndarray) -> int:
         key = alphas.tobytes()
@@ -383,26 +444,19 @@ class DriverIdentifier:
         ids = self._alpha_id
         if not (ids == aid).all():                      # the authority changed within the window
             return False
-        # the leading candidates (smallest prediction error) each have their own linearisation,
-        # the others share the best one's (docs/identification.md, section 2)
-        score = self.score
-        M = self.config.own_linearizations
-        top = np.argpartition(score, M - 1)[:M] if D > M else range(D)
-        best = self._best
-        shared = self._fresh(best, aid)
-        Z, idx = self._Z, self._idx[slot]
-        HJ = Z[idx] @ shared[2]                         # candidate d reads the features of step k - d
-        T0 = np.empty((D, 3))
-        T0[:] = shared[1]
-        for d in top:
-            d = int(d)
-            if d != best:
-                own = self._fresh(d, aid)
-                HJ[d] = Z[idx[d]] @ own[2]
-                T0[d] = own[1]
-                own[3] += 1
-        shared[3] += 1
+        cfg = self.config
+        if aid != self._lin_aid:
+            self._relinearize(aid)
+        elif self._since >= cfg.relinearize_min_steps:
+            moved = np.abs(self.theta - self._T0)
+            if moved[self._best].max() > cfg.relinearize_tol or (
+                    self._since >= cfg.relinearize_max_steps and moved.max() > 0.0):
+                self._relinearize(aid)
+        self._since += 1
         self.samples += 1
+        # candidate d reads the features of step k - d
+        HJ = np.matmul(self._Z[self._idx[slot]][:, None, :], self._C)[:, 0, :]
+        T0 = self._T0
         J = HJ[:, 1:]
         e = u_driver - HJ[:, 0] - (J * (self.theta - T0)).sum(1)
         P = self.P
@@ -412,11 +466,13 @@ class DriverIdentifier:
         S = jpj + R
         lam = self.lam
         excited = jpj >= self.config.excitation_min * R
-        # delay score: the candidate's exponentially weighted prediction error; noise: its
-        # innovations normalised by their predicted variance (the least-squares cost increment)
+        # delay score: the candidate's prediction errors, each weighted by R_min / (J P J^T + R_min)
+        # -- the least-squares cost increment at the noise floor -- so that the errors made
+        # while its parameters were uncertain (the start) do not decide the delay; noise: the
+        # innovations normalised by their predicted variance
         e2 = e * e
         self.score *= lam
-        self.score += (1.0 - lam) * e2
+        self.score += (1.0 - lam) * e2 * (self.var_min / (jpj + self.var_min))
         self.noise_var += (1.0 - NOISE_FORGETTING) * (e2 * (R / S) - self.noise_var)
         G = PJ * (excited / S)[:, None]
         # a step of at most MAX_STEP in each ln parameter per sample: far from the estimate the

@@ -57,7 +57,7 @@ def test_coefficients_give_the_first_command():
     true = Weights(0.3, 0.05, 2.0, 16.0)
     alphas = np.linspace(0.2, 0.6, K - 1)
     th = np.log(list(identifiable(true).values()))
-    c = idf.coefficients(th, alphas)
+    c = idf.coefficients(th, alphas)[0]
     rng = np.random.default_rng(3)
     x, U = np.array([0.3, 15.0]), rng.normal(0, 0.2, K - 1)
     _, U_h = reaction_of(PairModel(DT), alphas, true).rollout(x, U)
