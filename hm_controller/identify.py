@@ -550,7 +550,7 @@ class BeliefAdaptation:
 CONVERGED_REL_ERROR = 0.1
 
 
-def identification_summary(trace: np.ndarray, dt: float, true: Weights | None, true_delay: int | None,
+def identification_summary(trace: np.ndarray, dt: float, true, true_delay: int | None,
                            belief_updates, first_adoption) -> dict:
     """The ``"identification"`` block of ``measures.json`` (docs/identification.md, section 4).
 
@@ -561,9 +561,9 @@ def identification_summary(trace: np.ndarray, dt: float, true: Weights | None, t
         standard deviation [-] of the estimate (NaN after the end of a run cut by a collision).
     dt : float
         Step [s].
-    true : Weights or None
-        The true driver's weights (``None``: a driver outside the model class, e.g. IDM: no
-        errors are given).
+    true : Weights, sequence of n Weights, or None
+        The true drivers' weights (one for all CAVs or one per CAV; ``None``: a driver outside
+        the model class, e.g. IDM: no errors are given).
     true_delay : int or None
         The true reaction delay [steps].
     belief_updates, first_adoption : sequence
@@ -572,10 +572,10 @@ def identification_summary(trace: np.ndarray, dt: float, true: Weights | None, t
     Returns
     -------
     dict
-        ``true``, ``estimate`` (per key a list over the CAVs), ``std``, ``rel_error`` (per key a
-        list; ``delay_steps``: whether it equals the true delay), ``converged_at`` (per CAV, the
-        time [s] from which every ratio and the gap stay within :data:`CONVERGED_REL_ERROR` and
-        the delay is exact; ``None`` if never), ``belief_updates``, ``first_adoption`` [s].
+        Per key a list over the CAVs: ``true``, ``estimate``, ``std`` (largest of the three),
+        ``rel_error`` (``delay_steps``: whether it equals the true delay); ``converged_at`` (the
+        time [s] from which every ratio and the gap stay within :data:`CONVERGED_REL_ERROR` and the
+        delay is exact; ``None`` if never), ``belief_updates``, ``first_adoption`` [s].
     """
     ok = np.all(np.isfinite(trace[:, :, :4]), axis=(1, 2))
     tr = trace[ok]
@@ -589,9 +589,10 @@ def identification_summary(trace: np.ndarray, dt: float, true: Weights | None, t
            "first_adoption": [None if f is None else float(f) for f in first_adoption]}
     if true is None:
         return out
-    tv = identifiable(true)
-    out["true"] = {**tv, "delay_steps": true_delay}
-    ref = np.array([tv[k] for k in PARAMETERS])
+    trues = list(true) if isinstance(true, (list, tuple)) else [true] * n
+    ref = np.array([[identifiable(w)[k] for k in PARAMETERS] for w in trues])          # (n, 3)
+    out["true"] = {**{k: [float(v) for v in ref[:, j]] for j, k in enumerate(PARAMETERS)},
+                   "delay_steps": [true_delay] * n}
     err = np.abs(tr[:, :, :3] / ref - 1.0)                    # (N, n, 3)
     out["rel_error"] = {k: [float(err[-1, i, j]) for i in range(n)] for j, k in enumerate(PARAMETERS)}
     out["rel_error"]["delay_steps"] = [int(last[i, 3]) == true_delay for i in range(n)]

@@ -114,7 +114,7 @@ def platoon_instances(spec: PlatoonSpec, profile: SpeedProfile, gaps0, plans0) -
     for i in range(1, n + 1):
         if spec.driver.kind in ("mpc", "idm"):
             p = driver_params(spec.driver.kind, spec.driver.reaction_delay, cfg, L, spec.driver.idm or spec.idm,
-                              spec.driver.weights)
+                              spec.driver.weights_of(i - 1))
             out.append(Instance(f"driver{i}", "HumanDriver", {**p, **state(i)}))
         p = controller_params(cfg, spec.schedule(), L, plans0[i - 1])
         p.update(state(i), plan_valid=i >= 2, plan_age=1)
@@ -220,7 +220,8 @@ class FmuEngine(Engine):
             raise ParameterError("identification (--identify) runs on the Python engine only: the HMController "
                                  "FMU has no identifier (docs/identification.md, section 5)")
         drv = spec.driver
-        if drv.weights is not None and drv.weights != spec.config.human and drv.steps(spec.config.dt) == 0:
+        own = [drv.weights_of(i) for i in range(spec.n_cav)] if drv.kind == "mpc" else []
+        if any(w is not None and w != spec.config.human for w in own) and drv.steps(spec.config.dt) == 0:
             raise ParameterError("a true MPC driver apart from the belief needs a reaction delay of at least one "
                                  "step (round(reaction_delay / dt) >= 1) on the FMU engine: the HumanDriver FMU "
                                  "receives the machine plan one step later, so with no delay it cannot answer it "

@@ -64,6 +64,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--model-scale", default=None, metavar="KEY=X[,KEY=X...]",
                    help="the machine's belief about its driver (the controller's human weights) as "
                         "multipliers of the preset's human weights, same keys")
+    p.add_argument("--drivers", default=None, metavar="FILE",
+                   help="mpc driver: one true driver per CAV from a JSON or CSV file (keys q_v, q_g, r, "
+                        "gap_ref as multipliers of the preset's human weights, or absolute with mode=absolute; "
+                        "docs/identification.md); sets the number of CAVs unless --n-cav is given")
     p.add_argument("--identify", action="store_true",
                    help="identify each CAV's driver online (q_v/r, q_g/r, gap_ref, delay) and let the "
                         "controller adopt the estimate (docs/identification.md; Python engine)")
@@ -144,7 +148,7 @@ def cmd_simulate(args) -> int:
                        reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
                        packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
                        seed=args.seed, driver_scale=driver_scale, model_scale=model_scale,
-                       identify=bool(getattr(args, "identify", False)))
+                       identify=bool(getattr(args, "identify", False)), drivers=getattr(args, "drivers", None))
     window = None
     c2 = preset.case2
     if args.case == "case2" and math.isinf(c2.n_periods) and res.collision is None:

@@ -20,6 +20,7 @@ acts on what it saw at step ``max(k - r, 0)`` (before step ``r`` it outputs its 
 from __future__ import annotations
 
 import csv
+import json
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -31,7 +32,7 @@ from .presets import IDMParams
 from ..validation import ParameterError
 
 __all__ = ["DRIVER_KINDS", "SCALE_KEYS", "idm_acceleration", "RecordedCommands", "load_recorded_commands",
-           "DriverModel", "scale_weights", "parse_scales"]
+           "DriverModel", "scale_weights", "parse_scales", "load_driver_population"]
 
 DRIVER_KINDS = ("mpc", "idm", "recorded")
 
@@ -103,6 +104,103 @@ def parse_scales(text: str, what: str = "--driver-scale") -> dict:
             raise ParameterError(f"{what}: multiplier of {key} must be finite and > 0, got {val!r}")
         out[key] = m
     return out
+
+
+#: Modes of a row of a driver population file: its values multiply the preset's human weights
+#: (``scale``, the default) or replace them (``absolute``).
+POPULATION_MODES = ("scale", "absolute")
+
+
+def _population_rows(path: Path) -> list:
+    """Rows of a driver population file as ``[(row number, {key: value})]`` (values unparsed for CSV)."""
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except OSError as exc:
+        raise ParameterError(f"driver file {str(path)!r} cannot be read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"driver file {str(path)!r} is not UTF-8 text") from None
+    if path.suffix.lower() == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ParameterError(f"driver file {str(path)!r} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+        if isinstance(data, dict) and set(data) == {"drivers"}:
+            data = data["drivers"]
+        if not isinstance(data, list) or not data:
+            raise ParameterError(f"driver file {str(path)!r} must hold a non-empty list of objects (one per CAV) "
+                                 f"or {{\"drivers\": [...]}}, got {type(data).__name__}")
+        rows = []
+        for i, row in enumerate(data, start=1):
+            if not isinstance(row, dict):
+                raise ParameterError(f"driver file {str(path)!r} row {i}: must be an object, got {row!r}")
+            rows.append((i, dict(row)))
+        return rows
+    if path.suffix.lower() != ".csv":
+        raise ParameterError(f"driver file {str(path)!r} must end in .json or .csv")
+    lines = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    if len(lines) < 2:
+        raise ParameterError(f"driver file {str(path)!r} must have a header and at least one row")
+    header = [h.strip() for h in lines[0]]
+    rows = []
+    for i, cells in enumerate(lines[1:], start=1):
+        if len(cells) != len(header):
+            raise ParameterError(f"driver file {str(path)!r} row {i}: expected {len(header)} fields, got {len(cells)}")
+        rows.append((i, {h: c.strip() for h, c in zip(header, cells) if c.strip() != ""}))
+    return rows
+
+
+def load_driver_population(path, base: Weights) -> tuple:
+    """Per-CAV true drivers from a JSON or CSV file (docs/identification.md, section 6).
+
+    One row (CSV) or object (JSON: a list, or ``{"drivers": [...]}``) per CAV, in platoon order
+    (an optional ``cav`` key/column, 1-based, must then count 1, 2, ...). Keys are
+    :data:`SCALE_KEYS` and ``mode``: ``scale`` (default) multiplies the preset's human weights
+    ``base``, ``absolute`` replaces them (``q_v``, ``q_g``, ``r`` [-], ``gap_ref`` [m]); keys a row
+    leaves out keep ``base``'s value. An unknown key, a value that is not a finite number (> 0 for
+    a multiplier), an unknown mode or a row the weights refuse is a
+    :class:`~hm_controller.validation.ParameterError` naming the file, the row and the key.
+
+    Returns
+    -------
+    tuple of Weights
+        One per CAV.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ParameterError(f"driver file {str(path)!r} is a directory")
+    out = []
+    for i, row in _population_rows(path):
+        where = f"driver file {str(path)!r} row {i}"
+        cav = row.pop("cav", i)
+        try:
+            cav_ok = float(cav) == i
+        except (TypeError, ValueError):
+            cav_ok = False
+        if isinstance(cav, bool) or not cav_ok:
+            raise ParameterError(f"{where}: key 'cav' must be {i} (rows in platoon order), got {cav!r}")
+        mode = row.pop("mode", "scale")
+        if mode not in POPULATION_MODES:
+            raise ParameterError(f"{where}: key 'mode' must be one of {', '.join(POPULATION_MODES)}, got {mode!r}")
+        vals = {}
+        for key, val in row.items():
+            if key not in SCALE_KEYS:
+                raise ParameterError(f"{where}: unknown key {key!r}, expected cav, mode or {', '.join(SCALE_KEYS)}")
+            if isinstance(val, str):
+                try:
+                    val = float(val)
+                except ValueError:
+                    raise ParameterError(f"{where}: key {key!r} must be a number, got {val!r}") from None
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+                raise ParameterError(f"{where}: key {key!r} must be a finite number, got {val!r}")
+            vals[key] = float(val)
+        if mode == "scale":
+            out.append(scale_weights(base, vals, where))
+        else:
+            try:
+                out.append(replace(base, **vals))
+            except ParameterError as err:
+                raise ParameterError(f"{where}: {err}") from None
+    return tuple(out)
 
 
 def idm_acceleration(v, v_pred, gap, idm: IDMParams) -> np.ndarray:
@@ -257,6 +355,9 @@ class DriverModel:
         (``kind == "mpc"`` only); ``None`` (default): the controller's ``human`` weights, the
         machine's belief, and the driver commands the controller's own prediction
         (docs/conventions.md, section 8.1).
+    population : tuple of Weights or None
+        Per CAV, the true MPC driver's own weights (a mixed population,
+        :func:`load_driver_population`); excludes ``weights``.
     """
 
     kind: str = "mpc"
@@ -264,6 +365,7 @@ class DriverModel:
     idm: IDMParams | None = None
     recorded: RecordedCommands | None = None
     weights: Weights | None = None
+    population: tuple | None = None
 
     def __post_init__(self):
         if self.kind not in DRIVER_KINDS:
@@ -282,6 +384,19 @@ class DriverModel:
                                      "(they would be ignored)")
             if not isinstance(self.weights, Weights):
                 raise ParameterError(f"driver weights must be a Weights instance, got {type(self.weights).__name__}")
+
+        if self.population is not None:
+            if self.kind != "mpc" or self.weights is not None:
+                raise ParameterError("a driver population applies to the mpc driver without driver weights "
+                                     f"(got driver {self.kind!r}{' with weights' if self.weights is not None else ''})")
+            pop = tuple(self.population)
+            if not pop or not all(isinstance(w, Weights) for w in pop):
+                raise ParameterError("driver population must be a non-empty sequence of Weights")
+            object.__setattr__(self, "population", pop)
+
+    def weights_of(self, i: int) -> Weights | None:
+        """The true weights of CAV ``i`` (0-based): its population entry, else :attr:`weights`."""
+        return self.weights if self.population is None else self.population[i]
 
     def steps(self, dt: float) -> int:
         """Reaction delay in steps, ``round(tau_r / dt)``."""

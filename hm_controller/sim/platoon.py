@@ -81,11 +81,14 @@ class PythonEngine(Engine):
         self.r_up = int(round(spec.upstream_reaction_delay / dt))
         self._drv_k, self._drv_u = -1, None
         self.n_steps = n_steps
-        #: the true MPC driver's own weights (``None``: the belief, the controller's prediction)
-        self.w_true = spec.driver.weights if spec.driver.kind == "mpc" else None
-        if spec.identify is not None and spec.driver.kind == "mpc" and self.w_true is None:
+        #: per CAV, the true MPC driver's own weights (``None``: the belief, the controller's
+        #: prediction)
+        mpc = spec.driver.kind == "mpc"
+        self.w_true = [spec.driver.weights_of(i) if mpc else None for i in range(spec.n_cav)]
+        if spec.identify is not None and mpc:
             # the driver stays the initial belief while identification changes the belief
-            self.w_true = spec.config.human
+            self.w_true = [spec.config.human if w is None else w for w in self.w_true]
+        self.own = any(w is not None for w in self.w_true)
         self.idents = None
 
     @property
@@ -96,7 +99,7 @@ class PythonEngine(Engine):
         self.rec = rec
         spec = self.spec
         self.ctrls = [SharedController(spec.config, spec.schedule(), backend=spec.backend) for _ in range(spec.n_cav)]
-        if self.w_true is not None:
+        if self.own:
             # per CAV, (machine_plan, alphas) of the last r + 1 steps, slot k % (r + 1)
             self._seen = [[None] * (self.r + 1) for _ in range(spec.n_cav)]
             self._reactions: dict = {}
@@ -132,13 +135,13 @@ class PythonEngine(Engine):
         x = (rec.v[j, veh - 1] - rec.v[j, veh], rec.gap[j, veh])
         if self.ctrls[i].backend == "c":
             from ..ccore.binding import human_first_command
-            return human_first_command(cfg.dt, cfg.horizon, self.w_true, alphas, x, U_m)
-        key = alphas.tobytes()
+            return human_first_command(cfg.dt, cfg.horizon, self.w_true[i], alphas, x, U_m)
+        key = (self.w_true[i], alphas.tobytes())
         rx = self._reactions.get(key)
         if rx is None:
             if len(self._reactions) >= 64:
                 self._reactions.clear()
-            rx = self._reactions[key] = reaction_of(cfg.model, alphas, self.w_true)
+            rx = self._reactions[key] = reaction_of(cfg.model, alphas, self.w_true[i])
         return rx.first_command(x, U_m)
 
     def cav_step(self, k: int, i: int, preview: Preview) -> CavStep:
@@ -148,14 +151,14 @@ class PythonEngine(Engine):
             ud = float(self._driver_commands(k)[i])
         elif kd == k:
             ud = None
-        elif self.w_true is None:
+        elif self.w_true[i] is None:
             ud = rec.u_h_pred[kd, veh]
         else:
             ud = self._true_command(i, kd)
         res = self.ctrls[i].step(k * self.spec.config.dt, rec.v[k, veh], rec.v[k, veh - 1], rec.gap[k, veh],
                                  ud, preview.aligned)
         u, u_drv = res.u, res.u_driver
-        if self.w_true is not None:
+        if self.w_true[i] is not None:
             self._seen[i][k % (self.r + 1)] = (np.array(res.machine_plan, dtype=float),
                                                np.array(res.alphas, dtype=float))
             if self.r == 0:

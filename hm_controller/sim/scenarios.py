@@ -23,7 +23,7 @@ from ..identify import IdentifierConfig, identification_summary
 from ..schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, LinearGradient, StepTakeover,
                          make_schedule)
 from ..validation import ParameterError, check_range
-from .drivers import DriverModel, load_recorded_commands, scale_weights
+from .drivers import DriverModel, load_driver_population, load_recorded_commands, scale_weights
 from .leader import ConstantSpeed, HardBrake, SinusoidSpeed, SpeedProfile, load_speed_profile
 from .loop import SimResult, check_run_size, make_engine, run_platoon
 from .spec import PlatoonSpec, initial_conditions
@@ -130,7 +130,8 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                vehicle: str = "limited", actuator_lag: float | None = None, seed: int | None = 0,
                schedule: Callable[[], AuthoritySchedule] | None = None,
                backend: str | None = None, driver_scale: dict | None = None,
-               model_scale: dict | None = None, identify: IdentifierConfig | bool | None = None) -> PlatoonSpec:
+               model_scale: dict | None = None, identify: IdentifierConfig | bool | None = None,
+               drivers=None) -> PlatoonSpec:
     """A :class:`PlatoonSpec` from a preset, with optional overrides (``None``: the preset's value).
 
     ``driver_scale`` and ``model_scale`` (docs/conventions.md, section 8.1) are multipliers of
@@ -140,7 +141,9 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
     i.e. the controller's ``human`` weights. Without ``driver_scale`` the driver is the belief.
     ``identify`` (``True`` for the defaults, or an
     :class:`~hm_controller.identify.IdentifierConfig`) identifies each CAV's driver online and
-    adapts the belief (docs/identification.md).
+    adapts the belief (docs/identification.md). ``drivers`` (a JSON or CSV file, or a sequence of
+    :class:`~hm_controller.params.Weights`) gives each CAV its own true driver
+    (:func:`~hm_controller.sim.drivers.load_driver_population`); it excludes ``driver_scale``.
     """
     dt = preset.dt
     if driver_csv is not None and driver != "recorded":
@@ -150,13 +153,21 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                              "(it would be ignored)")
     base = preset.controller.human
     true_w = scale_weights(base, driver_scale, "driver_scale") if driver_scale else None
+    population = None
+    if drivers is not None:
+        if driver != "mpc" or driver_scale:
+            raise ParameterError(f"drivers (a population file) applies to the mpc driver without driver_scale, "
+                                 f"got driver {driver!r}" + (" with driver_scale" if driver_scale else ""))
+        population = (tuple(drivers) if isinstance(drivers, (list, tuple))
+                      else load_driver_population(drivers, base))
     config = (replace(preset.controller, human=scale_weights(base, model_scale, "model_scale"))
               if model_scale else preset.controller)
     if actuator_lag is not None and vehicle != "limited":
         raise ParameterError(f"actuator_lag applies to the limited vehicle only, got vehicle {vehicle!r}")
     rd = preset.reaction_delay if reaction_delay is None else reaction_delay
     rec = load_recorded_commands(driver_csv) if driver == "recorded" and driver_csv is not None else None
-    drv = DriverModel(kind=driver, reaction_delay=rd, idm=preset.idm, recorded=rec, weights=true_w)
+    drv = DriverModel(kind=driver, reaction_delay=rd, idm=preset.idm, recorded=rec, weights=true_w,
+                      population=population)
     if vehicle == "limited":
         lag = preset.actuator_lag if actuator_lag is None else actuator_lag
         veh = VehicleModel(dt, lag, preset.a_min_veh, preset.a_max_veh)
@@ -165,7 +176,7 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
     else:
         raise ParameterError(f"vehicle must be one of {', '.join(VEHICLE_KINDS)}, got {vehicle!r}")
     return PlatoonSpec(config=config,
-                       n_cav=preset.n_cav if n_cav is None else n_cav,
+                       n_cav=(len(population) if population else preset.n_cav) if n_cav is None else n_cav,
                        schedule=schedule if schedule is not None else (lambda: ConstantAuthority(0.0)),
                        driver=drv, vehicle=veh, vehicle_length=preset.vehicle_length,
                        v2v_delay=preset.v2v_delay if v2v_delay is None else v2v_delay,
@@ -213,20 +224,22 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
         raise ParameterError(f"the leader's initial speed must be below idm.v0 = {spec.idm.v0} m/s, got {v0}")
     gaps, plans = initial_conditions(spec, scenario.alpha_init, v0)
     res = run_platoon(spec, eng, n_steps, gaps, plans)
+    mpc = spec.driver.kind == "mpc"
+    trues = [spec.driver.weights_of(i) for i in range(spec.n_cav)] if mpc else None
     beliefs = None
     if "identification_trace" in res.meta:
         beliefs = res.meta.pop("identification_beliefs")
-        mpc = spec.driver.kind == "mpc"
+        # with identification the driver that is the belief stays the initial belief
+        trues = [spec.config.human if w is None else w for w in trues] if mpc else None
         res.meta["identification"] = identification_summary(
-            res.meta.pop("identification_trace"), preset.dt, (spec.driver.weights or spec.config.human) if mpc else None,
-            spec.driver.steps(preset.dt) if mpc else None,
+            res.meta.pop("identification_trace"), preset.dt, trues, spec.driver.steps(preset.dt) if mpc else None,
             res.meta.pop("identification_updates"), res.meta.pop("identification_first_adoption"))
-    if spec.driver.kind != "mpc" or (spec.driver.weights is None and beliefs is None):
+    if not mpc or (beliefs is None and all(w is None for w in trues)):
         gap_eq = gaps[:spec.n_cav]
     else:
-        # the pair of the true driver and the belief the run ended with (docs/conventions.md, 7.1)
+        # the pairs of the true drivers and the beliefs the run ended with (docs/conventions.md, 7.1)
         gap_eq, _ = platoon_equilibrium(spec.config, scenario.alpha_init, v0, spec.n_cav, spec.v2v_delay,
-                                        spec.driver.weights or spec.config.human, beliefs)
+                                        trues, beliefs)
     res.meta.update(scenario=scenario.name, case=scenario.case, preset=preset.name,
                     cruise_speed=v0, alpha_init=scenario.alpha_init,
                     driver_scale=dict(overrides.get("driver_scale") or {}),

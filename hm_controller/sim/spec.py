@@ -101,6 +101,9 @@ class PlatoonSpec:
             raise ParameterError(f"seed must be an integer >= 0 or None, got {self.seed!r}")
         if self.backend not in (None, "c", "python"):
             raise ParameterError(f"backend must be 'c', 'python' or None, got {self.backend!r}")
+        if self.driver.population is not None and len(self.driver.population) != self.n_cav:
+            raise ParameterError(f"the driver population has {len(self.driver.population)} drivers, one per CAV "
+                                 f"is needed: n_cav = {self.n_cav}")
         if self.identify is not None and not isinstance(self.identify, IdentifierConfig):
             raise ParameterError(f"identify must be an IdentifierConfig or None, got {type(self.identify).__name__}")
         if not callable(self.schedule):
