@@ -94,6 +94,9 @@ def add_parser(subparsers) -> None:
     q.add_argument("--out", default="results", help="output directory (default results/)")
     q.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
     q.add_argument("--no-plots", action="store_true", help="skip the figures")
+    q.add_argument("--drivers-evaluation", action="store_true",
+                   help="add the evaluation with drivers the machine did not model (believed, identified, "
+                        "matched; REPORT.md section, drivers_evaluation.csv); several minutes")
     q.set_defaults(func=cmd_reproduce)
 
 
@@ -214,9 +217,14 @@ def cmd_reproduce(args) -> int:
     out = check_dir_destination("--out", args.out)
     preset = get_preset(args.preset)
     plan = EvaluationPlan()
-    bar = ProgressBar(expected_runs(plan, plots=not args.no_plots))
+    drv = bool(getattr(args, "drivers_evaluation", False))
+    total = expected_runs(plan, plots=not args.no_plots)
+    if drv:
+        from .driver_evaluation import expected_driver_runs
+        total += expected_driver_runs()
+    bar = ProgressBar(total)
     try:
-        summary = reproduce(preset, out, plots=not args.no_plots, progress=bar, plan=plan)
+        summary = reproduce(preset, out, plots=not args.no_plots, progress=bar, plan=plan, drivers_evaluation=drv)
     finally:
         bar.close()
     held = sum(1 for c in summary["claims"].values() if c["holds"])

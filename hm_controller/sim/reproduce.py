@@ -364,14 +364,24 @@ def summary(ev: Evaluation) -> dict:
 
 
 def reproduce(preset: Preset, out: Path, plots: bool = True,
-              progress: Callable[[str], None] | None = None, plan: EvaluationPlan | None = None) -> dict:
+              progress: Callable[[str], None] | None = None, plan: EvaluationPlan | None = None,
+              drivers_evaluation: bool = False) -> dict:
     """Run :func:`evaluate` and write every file into ``out``; returns the summary.
 
-    All files are rendered in memory first and then written atomically (nothing half-written).
+    ``drivers_evaluation`` adds the evaluation with drivers the machine did not model
+    (:mod:`hm_controller.sim.driver_evaluation`): a section of ``REPORT.md``,
+    ``drivers_evaluation.csv`` and the key ``drivers_evaluation`` of ``summary.json``. All files
+    are rendered in memory first and then written atomically (nothing half-written).
     """
     from .report import report_markdown
     t0 = time.perf_counter()
     ev = evaluate(preset, plan, progress)
+    drv_rows = None
+    if drivers_evaluation:
+        from .driver_evaluation import evaluate_drivers
+        t1 = time.perf_counter()
+        drv_rows = evaluate_drivers(preset, progress=progress)
+        ev.timings["drivers evaluation"] = time.perf_counter() - t1
     files = {Path(out) / name: text for name, text in tables(ev).items()}
     if plots:
         from .plots import render_all
@@ -380,7 +390,13 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
             files[Path(out) / name] = png
     ev.runtime_s = time.perf_counter() - t0
     summ = summary(ev)
+    report = report_markdown(ev, figures=plots)
+    if drv_rows is not None:
+        from .driver_evaluation import drivers_csv, drivers_section
+        summ["drivers_evaluation"] = drv_rows
+        files[Path(out) / "drivers_evaluation.csv"] = drivers_csv(drv_rows)
+        report = report.rstrip("\n") + "\n\n" + drivers_section(drv_rows)
     files[Path(out) / "summary.json"] = json_text(summ)
-    files[Path(out) / "REPORT.md"] = report_markdown(ev, figures=plots)
+    files[Path(out) / "REPORT.md"] = report
     commit_files(files)
     return summ
