@@ -187,23 +187,33 @@ def test_cli_identify(tmp_path):
 
 # -- the evaluation with drivers the machine did not model -------------------------------------------
 
-def test_driver_evaluation_rows_and_report(tmp_path, monkeypatch):
+def test_driver_evaluation_rows():
+    from hm_controller.sim import driver_evaluation as E
+    from test_sim_reproduce import _small
+    P = _small()
+    rows = E.evaluate_drivers(P, {"r × 3": {"r": 3.0}}, case2_duration=P.case2.duration)
+    assert [r["condition"] for r in rows] == list(E.CONDITIONS)
+    by = {r["condition"]: r for r in rows}
+    # at alpha_h = 0 the driver's command carries no information: identification changes nothing
+    assert by["identified"]["case3_min_gap_0"] == by["believed"]["case3_min_gap_0"]
+    assert by["matched"]["case2_theta_max"] != by["believed"]["case2_theta_max"]
+    assert all(by[c][m] is None or np.isfinite(by[c][m]) for c in E.CONDITIONS for m in E.MEASURES)
+    assert all(by[c]["case2_theta_max"] is not None for c in E.CONDITIONS)
+    assert E._kw("idm", "matched") is None and E._kw("idm", "identified") == {"driver": "idm", "identify": True}
+    table = E.drivers_table(rows + [{"driver": "IDM", "condition": "matched", **dict.fromkeys(E.MEASURES)}])
+    assert "| r × 3 | identified |" in table and "| IDM | matched | — |" in table
+    assert len(E.drivers_csv(rows).splitlines()) == 4
+    assert E.expected_driver_runs({"r × 3": {"r": 3.0}, "IDM": "idm"}) == 30
+
+
+def test_reproduce_writes_the_drivers_evaluation(tmp_path, monkeypatch):
     from hm_controller.sim import driver_evaluation as E
     from hm_controller.sim import reproduce as R
     from test_sim_reproduce import SMALL_PLAN, _small
     P = _small()
-    drivers = {"r × 3": {"r": 3.0}, "IDM": "idm"}
-    rows = E.evaluate_drivers(P, drivers, case2_duration=P.case2.duration)
-    assert [(r["driver"], r["condition"]) for r in rows] == [(d, c) for d in drivers for c in E.CONDITIONS]
-    by = {(r["driver"], r["condition"]): r for r in rows}
-    assert all(v is None for k, v in by[("IDM", "matched")].items() if k in E.MEASURES)
-    # at alpha_h = 0 the driver's command carries no information: identification changes nothing
-    for d in drivers:
-        assert by[(d, "identified")]["case3_min_gap_0"] == by[(d, "believed")]["case3_min_gap_0"]
-    assert by[("r × 3", "matched")]["case2_theta_max"] != by[("r × 3", "believed")]["case2_theta_max"]
-    assert "| r × 3 | identified |" in E.drivers_table(rows) and len(E.drivers_csv(rows).splitlines()) == 7
     monkeypatch.setattr(E, "EVAL_DRIVERS", {"r × 3": {"r": 3.0}})
     monkeypatch.setattr(E, "CASE2_DURATION", P.case2.duration)
     R.reproduce(P, tmp_path, plots=False, plan=SMALL_PLAN, drivers_evaluation=True)
     assert "## Drivers the machine did not model" in (tmp_path / "REPORT.md").read_text()
     assert len(json.loads((tmp_path / "summary.json").read_text())["drivers_evaluation"]) == 3
+    assert (tmp_path / "drivers_evaluation.csv").exists()
