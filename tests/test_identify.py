@@ -217,3 +217,36 @@ def test_reproduce_writes_the_drivers_evaluation(tmp_path, monkeypatch):
     assert "## Drivers the machine did not model" in (tmp_path / "REPORT.md").read_text()
     assert len(json.loads((tmp_path / "summary.json").read_text())["drivers_evaluation"]) == 3
     assert (tmp_path / "drivers_evaluation.csv").exists()
+
+
+@pytest.mark.parametrize("backend", ("python", "c"))
+def test_set_human_equals_a_controller_built_with_the_new_belief(backend):
+    """A changed belief reaches the condensation (Python: the cache key; C: the rebuilt core)."""
+    from hm_controller.controller import ControllerConfig, SharedController
+    from hm_controller.schedules import ConstantAuthority
+    cfg = ControllerConfig(human=BELIEF)
+    new = weights_from(BELIEF, 0.3, 0.05, 16.0)
+    a = SharedController(cfg, ConstantAuthority(0.3), backend=backend)
+    b = SharedController(ControllerConfig(human=new), ConstantAuthority(0.3), backend=backend)
+    pv = np.linspace(-0.5, 0.2, K - 1)
+    before = a.step(0.0, 10.0, 10.5, 15.0, None, pv)
+    a.set_human(new)
+    after, ref = a.step(0.1, 10.0, 10.5, 15.0, None, pv), b.step(0.1, 10.0, 10.5, 15.0, None, pv)
+    assert a.config.human == new and a.backend == backend
+    np.testing.assert_allclose(after.plan, ref.plan, rtol=1e-12, atol=1e-12)
+    assert after.u_h_pred == pytest.approx(ref.u_h_pred, rel=1e-12, abs=1e-12)
+    assert np.max(np.abs(after.plan - before.plan)) > 1e-3          # the belief did change the plan
+
+
+def test_identification_is_the_same_on_both_backends():
+    from hm_controller.sim.presets import get_preset
+    from hm_controller.sim.scenarios import make_scenario, run_scenario
+    p = get_preset("paper")
+    sc = make_scenario(p, "case2", alpha_h=0.3, duration=50.0)
+    kw = dict(n_cav=2, n_upstream=0, driver_scale={"q_v": 0.3}, identify=IdentifierConfig(adopt_interval=5.0))
+    a = run_scenario(p, sc, backend="python", **kw)
+    b = run_scenario(p, sc, backend="c", **kw)
+    assert a.meta["identification"]["belief_updates"] == b.meta["identification"]["belief_updates"]
+    assert sum(a.meta["identification"]["belief_updates"]) >= 2
+    for f in ("gap", "u", "u_driver", "u_machine"):
+        assert np.nanmax(np.abs(getattr(a, f) - getattr(b, f))) <= 1e-9, f
