@@ -94,6 +94,8 @@ def add_parser(subparsers) -> None:
     q.add_argument("--out", default="results", help="output directory (default results/)")
     q.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
     q.add_argument("--no-plots", action="store_true", help="skip the figures")
+    q.add_argument("--identify", action="store_true",
+                   help="every run identifies its drivers online and adopts the estimate (docs/identification.md)")
     q.add_argument("--drivers-evaluation", action="store_true",
                    help="add the evaluation with drivers the machine did not model (believed, identified, "
                         "matched; REPORT.md section, drivers_evaluation.csv); several minutes")
@@ -216,7 +218,7 @@ def cmd_reproduce(args) -> int:
     from .reproduce import EvaluationPlan, expected_runs, reproduce
     out = check_dir_destination("--out", args.out)
     preset = get_preset(args.preset)
-    plan = EvaluationPlan()
+    plan = EvaluationPlan(identify=bool(getattr(args, "identify", False)))
     drv = bool(getattr(args, "drivers_evaluation", False))
     total = expected_runs(plan, plots=not args.no_plots)
     if drv:

@@ -72,6 +72,9 @@ class EvaluationPlan:
         Resolution of ``alpha_star_simulated`` [-], > 0.
     fig5_alphas, fig7_alphas, fig8_alphas, fig9_alphas : tuple of float
         The runs shown in Figs. 5, 7, 8 and 9 (those that were run).
+    identify : bool
+        Every run identifies its drivers online and adopts the estimate (docs/identification.md;
+        the drivers are the belief, so nothing should change).
     """
 
     alpha_grid: tuple = tuple(round(0.1 * i, 1) for i in range(11))
@@ -82,6 +85,7 @@ class EvaluationPlan:
     fig7_alphas: tuple = (0.0, 0.3, 0.7, 1.0)
     fig8_alphas: tuple = (0.0, 0.3, 0.6, 1.0)
     fig9_alphas: tuple = (0.0, 0.3, 1.0)
+    identify: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "alpha_grid", _grid("alpha_grid", self.alpha_grid, (0.3, 1.0)))
@@ -128,13 +132,13 @@ class Evaluation:
     timings: dict = field(default_factory=dict)
 
 
-def case2_point(preset: Preset, alpha_h: float) -> Case2Point:
+def case2_point(preset: Preset, alpha_h: float, identify: bool = False) -> Case2Point:
     """Run Case 2 at ``alpha_h`` (without upstream traffic) and take its measures.
 
     Θ, acceleration range (leader and CAVs) and gap range (CAVs) over the last
     ``case2.eval_periods`` periods.
     """
-    res = run_scenario(preset, case2(preset, alpha_h), n_upstream=0)
+    res = run_scenario(preset, case2(preset, alpha_h), n_upstream=0, identify=identify)
     c = preset.case2
     n = res.n_cav
     if res.collision is not None:
@@ -202,14 +206,14 @@ def evaluate(preset: Preset, plan: EvaluationPlan | None = None,
     c1 = {}
     for s in CASE1_STRATEGIES:
         _notify(progress, f"case1 {s}")
-        c1[s] = run_scenario(preset, case1(preset, s), n_upstream=0)
+        c1[s] = run_scenario(preset, case1(preset, s), n_upstream=0, identify=plan.identify)
     timings["case1"] = time.perf_counter() - t0
     # 2.-3. Case 2 grid and bisection
     t1 = time.perf_counter()
     c2 = {}
     for a in grid:
         _notify(progress, f"case2 alpha_h={a:g}")
-        c2[a] = case2_point(preset, a)
+        c2[a] = case2_point(preset, a, plan.identify)
     stable_grid = [a for a in grid if c2[a].stable]
     lo = 0.0
     for a in grid:                    # the first crossing: every grid value below is stable
@@ -225,7 +229,7 @@ def evaluate(preset: Preset, plan: EvaluationPlan | None = None,
     else:
         def stable(a):
             _notify(progress, f"case2 bisection alpha_h={a:.4f}")
-            pt = case2_point(preset, a)
+            pt = case2_point(preset, a, plan.identify)
             c2.setdefault(round(a, 6), pt)
             return pt.stable
         alpha_star, bracket, trace = bisect_alpha_star(stable, lo, unstable_above[0], plan.bisection_tol)
@@ -236,7 +240,7 @@ def evaluate(preset: Preset, plan: EvaluationPlan | None = None,
     c3 = {}
     for a in plan.case3_grid:
         _notify(progress, f"case3 alpha_h={a:g}")
-        c3[a] = run_scenario(preset, case3(preset, a), n_upstream=0)
+        c3[a] = run_scenario(preset, case3(preset, a), n_upstream=0, identify=plan.identify)
     rows3 = {a: _case3_row(preset, r) for a, r in c3.items()}
     timings["case3"] = time.perf_counter() - t1
     # 5. traffic influence
@@ -244,7 +248,7 @@ def evaluate(preset: Preset, plan: EvaluationPlan | None = None,
     tr = {}
     for a in plan.traffic_alphas:
         _notify(progress, f"traffic alpha_h={a:g}")
-        tr[a] = run_scenario(preset, case2(preset, a, traffic=True))
+        tr[a] = run_scenario(preset, case2(preset, a, traffic=True), identify=plan.identify)
     dur = {a: _duration(preset, r) for a, r in tr.items()}
     timings["traffic"] = time.perf_counter() - t1
     ev = Evaluation(preset=preset, plan=plan, case1=c1, case2=c2, bisection=trace, alpha_star=alpha_star,
@@ -391,6 +395,10 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
     ev.runtime_s = time.perf_counter() - t0
     summ = summary(ev)
     report = report_markdown(ev, figures=plots)
+    if ev.plan.identify:
+        summ["identify"] = True
+        report = report.rstrip("\n") + ("\n\nEvery run identified its drivers online and let the controller adopt "
+                                        "the estimate (`--identify`, docs/identification.md).\n")
     if drv_rows is not None:
         from .driver_evaluation import drivers_csv, drivers_section
         summ["drivers_evaluation"] = drv_rows
