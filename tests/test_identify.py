@@ -250,3 +250,31 @@ def test_identification_is_the_same_on_both_backends():
     assert sum(a.meta["identification"]["belief_updates"]) >= 2
     for f in ("gap", "u", "u_driver", "u_machine"):
         assert np.nanmax(np.abs(getattr(a, f) - getattr(b, f))) <= 1e-9, f
+
+
+def test_reproduce_with_identification_keeps_the_claims(tmp_path):
+    """The paper's drivers are the belief: identifying them must not move any claim."""
+    from hm_controller.sim import reproduce as R
+    from test_sim_reproduce import SMALL_PLAN, _small
+    import dataclasses
+    P = _small()
+    a = R.evaluate(P, SMALL_PLAN)
+    b = R.evaluate(P, dataclasses.replace(SMALL_PLAN, identify=True))
+
+    def flat(x, path=""):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                yield from flat(v, f"{path}.{k}")
+        elif isinstance(x, (list, tuple)):
+            for i, v in enumerate(x):
+                yield from flat(v, f"{path}[{i}]")
+        else:
+            yield path, x
+
+    fa, fb = dict(flat(a.claims)), dict(flat(b.claims))
+    assert fa.keys() == fb.keys()
+    for k, va in fa.items():
+        if isinstance(va, float):
+            assert fb[k] == pytest.approx(va, rel=1e-9, abs=1e-9, nan_ok=True), k
+        else:
+            assert fb[k] == va, k
