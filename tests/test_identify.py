@@ -64,6 +64,23 @@ def test_coefficients_give_the_first_command():
     assert c @ np.concatenate([x, U, [1.0]]) == pytest.approx(U_h[0], rel=1e-10, abs=1e-12)
 
 
+@pytest.mark.parametrize("K_,dt", [(2, 0.1), (3, 0.2), (30, 0.1), (100, 0.05)])
+def test_batched_first_row_equals_the_reaction(K_, dt):
+    """first_command_coefficients (batched, first row only) against reaction_of (the full
+    recursion), terminal weights included, for several parameter sets at once."""
+    from hm_controller.identify import first_command_coefficients
+    rng = np.random.default_rng(K_)
+    al = rng.uniform(0, 1, K_ - 1)
+    # the same ratios 0.7, 0.3 with three different r: the rows must be equal too
+    ws = [Weights(0.7 * r, 0.3 * r, r, rng.uniform(5, 30), q_v_terminal=2.0 * 0.7 * r, q_g_terminal=0.5 * 0.3 * r)
+          for r in (0.5, 1.0, 4.0)]
+    c = first_command_coefficients(dt, al, [0.7] * 3, [0.3] * 3, [w.gap_ref for w in ws], terminal=(2.0, 0.5))
+    for j, w in enumerate(ws):
+        rx = reaction_of(PairModel(dt), al, w)
+        ref = np.concatenate([rx.K_h[0], rx.L[0], [w.gap_ref * rx.ell[0]]])
+        np.testing.assert_allclose(c[j], ref, rtol=1e-11, atol=1e-13)
+
+
 @pytest.mark.parametrize("scale,delay", [({"q_v": 0.3}, 8), ({"r": 3.0}, 5), ({"q_g": 3.0, "gap_ref": 1.4}, 0)])
 def test_recovers_known_parameters_without_noise(scale, delay):
     true = Weights(BELIEF.q_v * scale.get("q_v", 1), BELIEF.q_g * scale.get("q_g", 1), BELIEF.r * scale.get("r", 1),
