@@ -63,6 +63,9 @@ def run(steps: int = 2000, horizon: int = 30, seed: int = 0) -> dict:
             "observe_mean_us": float(np.mean(total) * us),
             "relinearizations": len(relin),
             "relinearize_median_us": float(np.median(relin) * us) if relin else float("nan"),
+            # the median step plus the relinearisations spread over the samples (robust to load)
+            "amortized_us": float((np.median(plain) * len(total) + np.median(relin) * len(relin)) / len(total) * us)
+            if relin else float(np.median(plain) * us),
             "controller_step_median_us": float(np.median(ctl) * us),
             "estimate": est.as_dict()}
 
@@ -76,8 +79,9 @@ def main(argv=None) -> int:
     sys.stdout.write(
         f"DriverIdentifier.observe, K={r['horizon']}, {r['candidates']} candidate delays, {r['steps']} samples:\n"
         f"  per step (median, no relinearisation) {r['observe_median_us']:.1f} us (target <= 50 us)\n"
-        f"  mean over all samples                 {r['observe_mean_us']:.1f} us "
-        f"({r['relinearizations']} relinearisations of {r['relinearize_median_us']:.0f} us each)\n"
+        f"  amortised (median + relinearisations)  {r['amortized_us']:.1f} us "
+        f"({r['relinearizations']} relinearisations of {r['relinearize_median_us']:.0f} us each); "
+        f"mean {r['observe_mean_us']:.1f} us\n"
         f"  SharedController.step (Python, same alpha) {r['controller_step_median_us']:.1f} us: "
         f"ratio identifier / controller = {r['observe_median_us'] / r['controller_step_median_us']:.2f}\n"
         f"  estimate {r['estimate']} (true: ratio_v 0.3, ratio_g 0.1, gap_ref 14, delay 8)\n")

@@ -14,9 +14,10 @@ are ``theta = (ln(q_v/r), ln(q_g/r), ln g_ref)`` and the delay ``r`` [steps]
 (docs/identification.md, section 1).
 
 :class:`DriverIdentifier` estimates them recursively: a bank of extended Kalman filters (recursive
-Gauss-Newton with exponential forgetting), one per candidate delay ``0 .. max_delay_steps``, all
-linearised around the estimate of the best candidate; the candidate with the smallest
-exponentially weighted prediction error is the delay. Each filter carries a covariance, its
+Gauss-Newton with exponential forgetting), one per candidate delay ``0 .. max_delay_steps``, each
+linearised around its own estimate (:func:`first_command_coefficients`, batched over the bank);
+the candidate with the smallest confidence-weighted prediction error is the delay
+(docs/identification.md, section 2). Each filter carries a covariance, its
 estimate is projected onto the physical ranges of :class:`IdentifierConfig`, and a sample that does
 not excite the parameters (the parameters' share of the predicted innovation variance below
 ``excitation_min``) changes neither the estimate nor the covariance (no forgetting either, so the
@@ -122,11 +123,19 @@ class IdentifierConfig:
     gap_ref_range : tuple
         Physical range of the desired gap [m] (default ``(0.5, 200)``).
     relinearize_tol : float
-        The filters are relinearised when the best estimate has moved by more than this in any
-        ``ln`` parameter [-] (default 0.01) ...
+        The filters are relinearised when the best estimate has moved by more than this, or than
+        its own standard deviation if larger, in any ``ln`` parameter [-] (default 0.02) ...
     relinearize_min_steps, relinearize_max_steps : int
-        ... but at most once every ``min`` samples (default 10), and every ``max`` samples
-        (default 50) whenever it has moved at all.
+        ... but at most once every ``min`` samples (default 20), and every ``max`` samples
+        (default 100) whenever it has moved at all.
+    score_window_steps : int
+        Hindsight delay choice: every ``rescore_steps`` samples (default 50) the
+        ``rescore_candidates`` candidates (default 5) with the smallest running score are scored
+        by the exponentially weighted squared error of their *current* fit over the last
+        ``score_window_steps`` samples (default 1500, 150 s; since the authority last changed),
+        and the smallest is the delay.
+    rescore_steps, rescore_candidates : int
+        See ``score_window_steps``.
     adopt_std : float
         Adoption: the controller adopts the estimate when every parameter's standard deviation
         (of its ``ln``, i.e. relative) is below this [-] (default 0.03) ...
@@ -146,9 +155,12 @@ class IdentifierConfig:
     ratio_v_range: tuple = (1e-3, 1e3)
     ratio_g_range: tuple = (1e-4, 1e2)
     gap_ref_range: tuple = (0.5, 200.0)
-    relinearize_tol: float = 0.01
-    relinearize_min_steps: int = 10
-    relinearize_max_steps: int = 50
+    relinearize_tol: float = 0.02
+    relinearize_min_steps: int = 20
+    relinearize_max_steps: int = 100
+    score_window_steps: int = 1500
+    rescore_steps: int = 50
+    rescore_candidates: int = 5
     adopt_std: float = 0.03
     adopt_interval: float = 10.0
     adopt_min_change: float = 0.02
@@ -174,6 +186,10 @@ class IdentifierConfig:
                                                          self.relinearize_min_steps, 1))
         s(self, "relinearize_max_steps", check_int_range("identify.relinearize_max_steps",
                                                          self.relinearize_max_steps, self.relinearize_min_steps))
+        s(self, "score_window_steps", check_int_range("identify.score_window_steps", self.score_window_steps, 1,
+                                                      100_000))
+        s(self, "rescore_steps", check_int_range("identify.rescore_steps", self.rescore_steps, 1))
+        s(self, "rescore_candidates", check_int_range("identify.rescore_candidates", self.rescore_candidates, 1))
         s(self, "adopt_std", check_range("identify.adopt_std", self.adopt_std, 0.0, 10.0, lo_open=True))
         s(self, "adopt_interval", check_range("identify.adopt_interval", self.adopt_interval, 0.0, 1e9))
         s(self, "adopt_min_change", check_range("identify.adopt_min_change", self.adopt_min_change, 0.0, 10.0))
@@ -321,9 +337,7 @@ class DriverIdentifier:
         self.n = n = check_int_range("horizon", horizon, 2) - 1
         self.base = initial
         self.lo, self.hi = cfg.log_bounds
-        self.lo_lin, self.hi_lin = np.exp(self.lo), np.exp(self.hi)
-        for j, rng in enumerate((cfg.ratio_v_range, cfg.ratio_g_range, cfg.gap_ref_range)):
-            self.lo_lin[j], self.hi_lin[j] = rng
+        self.lo_lin, self.hi_lin = np.array((cfg.ratio_v_range, cfg.ratio_g_range, cfg.gap_ref_range)).T
         p = identifiable(initial)
         th0 = np.log(np.maximum([p[k] for k in PARAMETERS], 1e-300))
         th0 = np.clip(th0, self.lo, self.hi)
@@ -360,12 +374,17 @@ class DriverIdentifier:
             else 1.0 for t, r in (("q_v_terminal", "q_v"), ("q_g_terminal", "q_g")))
         self._next_id = 0
         self._best = 0
+        # history for the hindsight delay choice: features and commands of the last W + D steps
+        W = cfg.score_window_steps
+        self._Hs = W + D
+        self._Hz = np.zeros((self._Hs, n + 3))
+        self._Hy = np.zeros(self._Hs)
+        self._wts = self.lam ** np.arange(W - 1, -1, -1.0)
+        self._run = 0                                   # scored samples since the authority changed
+        #: hindsight cost of the candidates last rescored ({delay: cost [(m/s^2)^2]})
+        self.hindsight: dict = {}
 
     # -- the Theorem 1 map ---------------------------------------------------------------------
-    def _weights(self, theta: np.ndarray) -> Weights:
-        a, b, g = np.exp(theta)
-        return weights_from(self.base, float(a), float(b), float(g))
-
     def coefficients(self, theta, alphas) -> np.ndarray:
         """``c(theta)`` (B, K+2) such that the driver's first command is ``c . [dv, g, U_m, 1]`` [m/s^2].
 
@@ -424,32 +443,48 @@ class DriverIdentifier:
         alphas : array_like (K-1,)
             Authority sequence of this step [-].
         u_driver : float
-            The driver's command applied at this step [m/s^2].
+            The driver's command applied at this step [m/s^2]; a non-finite value (no command)
+            records the step without an update.
 
         Returns
         -------
         bool
             Whether the best candidate's filter was updated (the sample excited it).
+
+        Raises
+        ------
+        ParameterError
+            For a non-finite state or plan (nothing is recorded).
         """
         D = self.size
         slot = self.k % D
         z = self._Z[slot]
         z[0], z[1] = state
         z[2:-1] = U_m
+        if not np.isfinite(z).all():
+            raise ParameterError("identifier: state and U_m must be finite, got "
+                                 f"state={tuple(state)!r} and {int(np.sum(~np.isfinite(z[2:-1])))} non-finite U_m")
         alphas = np.asarray(alphas, dtype=float)
         self._alpha_id[slot] = aid = self._alpha_id_of(alphas)
+        step = self.k
+        self._Hz[step % self._Hs] = z
         self.k += 1
         if self.k < D or not math.isfinite(u_driver):
             return False
         ids = self._alpha_id
         if not (ids == aid).all():                      # the authority changed within the window
+            self._run = 0
             return False
         cfg = self.config
         if aid != self._lin_aid:
             self._relinearize(aid)
+            self._run = 0
         elif self._since >= cfg.relinearize_min_steps:
             moved = np.abs(self.theta - self._T0)
-            if moved[self._best].max() > cfg.relinearize_tol or (
+            # moves within the estimate's own uncertainty do not matter (the linearisation
+            # error is quadratic in the move)
+            tol = max(cfg.relinearize_tol, math.sqrt(float(self.P[self._best].diagonal().max())))
+            if moved[self._best].max() > tol or (
                     self._since >= cfg.relinearize_max_steps and moved.max() > 0.0):
                 self._relinearize(aid)
         self._since += 1
@@ -477,8 +512,13 @@ class DriverIdentifier:
         G = PJ * (excited / S)[:, None]
         # a step of at most MAX_STEP in each ln parameter per sample: far from the estimate the
         # linearisation is poor, and a full Gauss-Newton step can throw the filter off
-        self.theta += np.clip(G * e[:, None], -MAX_STEP, MAX_STEP)
-        np.clip(self.theta, self.lo, self.hi, out=self.theta)
+        step_ = G * e[:, None]
+        np.minimum(step_, MAX_STEP, out=step_)
+        np.maximum(step_, -MAX_STEP, out=step_)
+        th = self.theta
+        th += step_
+        np.minimum(th, self.hi, out=th)                  # projection onto the ranges
+        np.maximum(th, self.lo, out=th)
         P -= G[:, :, None] * PJ[:, None, :]
         P *= np.where(excited, 1.0 / lam, 1.0)[:, None, None]
         diag = P.reshape(-1, 9)[:, ::4]
@@ -486,8 +526,35 @@ class DriverIdentifier:
             f = np.sqrt(np.minimum(self.pmax / np.maximum(diag, 1e-300), 1.0))
             P *= f[:, :, None] * f[:, None, :]
         self.updates += excited
-        self._best = int(np.argmin(self.score))
+        self._Hy[step % self._Hs] = u_driver
+        self._run += 1
+        if self._run >= cfg.rescore_steps and self._run % cfg.rescore_steps == 0:
+            self._rescore(step)
+        elif self._run < cfg.rescore_steps:
+            self._best = int(np.argmin(self.score))
         return bool(excited[self._best])
+
+    def _rescore(self, step: int) -> None:
+        """The hindsight delay choice of :class:`IdentifierConfig` (``score_window_steps``): the
+        leading candidates' current fits, evaluated over the recorded window."""
+        D, cfg, Hs = self.size, self.config, self._Hs
+        m = min(self._run, cfg.score_window_steps)
+        M = min(cfg.rescore_candidates, D)
+        cands = set(np.argpartition(self.score, M - 1)[:M].tolist()) if D > M else set(range(D))
+        cands = sorted(cands | {self._best})
+        idx = np.array(cands)
+        # current coefficients of each candidate (its linearisation at its estimate)
+        c = self._C[idx, :, 0] + np.einsum("dja,da->dj", self._C[idx, :, 1:], self.theta[idx] - self._T0[idx])
+        F = self._Hz[(step - m - D + 2 + np.arange(m + D - 1)) % Hs]          # steps k-m+1-(D-1) .. k
+        Y = self._Hy[(step - m + 1 + np.arange(m)) % Hs]
+        pred = F @ c.T
+        w = self._wts[-m:]
+        cost = {}
+        for j, d in enumerate(cands):
+            r = Y - pred[D - 1 - d:D - 1 - d + m, j]
+            cost[d] = float(w @ (r * r)) / float(w.sum())
+        self.hindsight = cost
+        self._best = min(cost, key=cost.get)
 
     # -- results -------------------------------------------------------------------------------
     @property

@@ -113,6 +113,19 @@ def test_no_update_without_excitation():
     assert (est.ratio_v, est.ratio_g, est.gap_ref) == pytest.approx((1.0, 0.1, 14.0), rel=1e-12)
 
 
+def test_non_finite_inputs():
+    X, U, alphas, y = synthetic(Weights(0.3, 0.1, 1.0, 14.0), 2, 100)
+    idf = DriverIdentifier(DT, K, BELIEF, IdentifierConfig(max_delay_steps=3))
+    for k in range(100):
+        idf.observe(X[k], U[k], alphas, float(y[k]) if k % 7 else float("nan"))
+    est = idf.estimate
+    with pytest.raises(ParameterError, match="finite"):
+        idf.observe((np.nan, 14.0), U[0], alphas, 0.0)
+    with pytest.raises(ParameterError, match="finite"):
+        idf.observe(X[0], np.full(K - 1, np.inf), alphas, 0.0)
+    assert idf.estimate == est and np.all(np.isfinite(idf.theta)) and np.all(np.isfinite(idf.P))
+
+
 def test_estimate_stays_in_the_ranges_on_garbage():
     cfg = IdentifierConfig()
     rng = np.random.default_rng(5)
