@@ -469,7 +469,10 @@ class DriverIdentifier:
         step = self.k
         self._Hz[step % self._Hs] = z
         self.k += 1
-        if self.k < D or not math.isfinite(u_driver):
+        if not math.isfinite(u_driver):
+            self._run = 0                               # the hindsight window must be contiguous
+            return False
+        if self.k < D:
             return False
         ids = self._alpha_id
         if not (ids == aid).all():                      # the authority changed within the window

@@ -195,9 +195,10 @@ def test_identification_of_a_mismatched_driver():
     res, th = _case2(driver_scale={"r": 3.0}, identify=True)
     idn = res.meta["identification"]
     assert abs(th - th_matched) < abs(th_believed - th_matched)
+    assert abs(th - th_matched) <= 0.03                           # the target of docs/identification.md
     assert sum(idn["belief_updates"]) >= 1
-    conv = [c for c in idn["converged_at"] if c is not None]
-    assert conv and min(conv) <= 60.0
+    assert all(idn["rel_error"]["delay_steps"])                  # the delay found exactly, every CAV
+    assert all(c is not None and c <= 60.0 for c in idn["converged_at"])   # within 10 % after 60 s
     assert np.all(np.isfinite(res.gap[:, 1:]))
 
 
