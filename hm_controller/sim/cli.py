@@ -71,6 +71,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--model-scale", default=None, metavar="KEY=X[,KEY=X...]",
                    help="the machine's belief about its driver (the controller's human weights) as "
                         "multipliers of the preset's human weights, same keys")
+    p.add_argument("--drivers", default=None, metavar="FILE",
+                   help="mpc driver: one true driver per CAV from a JSON or CSV file (keys q_v, q_g, r, "
+                        "gap_ref as multipliers of the preset's human weights, or absolute with mode=absolute; "
+                        "docs/identification.md); sets the number of CAVs unless --n-cav is given")
+    p.add_argument("--identify", action="store_true",
+                   help="identify each CAV's driver online (q_v/r, q_g/r, gap_ref, delay) and let the "
+                        "controller adopt the estimate (docs/identification.md; Python engine)")
     p.add_argument("--v2v-delay", type=int, default=None, help="V2V delay [steps]")
     p.add_argument("--packet-loss", type=_float, default=None, help="packet-loss probability [-]")
     p.add_argument("--vehicle", default="limited", help=f"vehicle model: {', '.join(VEHICLE_KINDS)}")
@@ -116,6 +123,11 @@ def add_parser(subparsers) -> None:
     q.add_argument("--out", default="results", help="output directory (default results/)")
     q.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
     q.add_argument("--no-plots", action="store_true", help="skip the figures")
+    q.add_argument("--identify", action="store_true",
+                   help="every run identifies its drivers online and adopts the estimate (docs/identification.md)")
+    q.add_argument("--drivers-evaluation", action="store_true",
+                   help="add the evaluation with drivers the machine did not model (believed, identified, "
+                        "matched; REPORT.md section, drivers_evaluation.csv); several minutes")
     q.set_defaults(func=cmd_reproduce)
 
 
@@ -256,7 +268,8 @@ def cmd_simulate(args) -> int:
                        reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
                        packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
                        seed=args.seed, driver_scale=driver_scale, model_scale=model_scale,
-                       position_update=position_update(args))
+                       position_update=position_update(args),
+                       identify=bool(getattr(args, "identify", False)), drivers=getattr(args, "drivers", None))
     window = None
     c2 = preset.case2
     if args.case == "case2" and math.isinf(c2.n_periods) and res.collision is None:
@@ -267,7 +280,10 @@ def cmd_simulate(args) -> int:
     # the options as given, then what the run resolved (engine facts such as the coupling in use)
     meta = {k: v for k, v in vars(args).items() if k != "func" and not callable(v)}
     meta.update(res.meta)
+    ident = meta.pop("identification", None)
     out = {"scenario": meta, "measures": meas}
+    if ident is not None:
+        out["identification"] = ident
     commit_files({csv_path: trajectory_csv_text(res), json_path: json_text(out)})
     msg = f"{scen.name}: {res.t.size - 1} steps, Θ_max={meas['theta_max']}, min gap {meas['min_gap_cav']:.2f} m"
     if res.collision is not None:
@@ -318,10 +334,15 @@ def cmd_reproduce(args) -> int:
     from .reproduce import EvaluationPlan, expected_runs, reproduce
     out = check_dir_destination("--out", args.out)
     preset = get_preset(args.preset)
-    plan = EvaluationPlan()
-    bar = ProgressBar(expected_runs(plan, plots=not args.no_plots))
+    plan = EvaluationPlan(identify=bool(getattr(args, "identify", False)))
+    drv = bool(getattr(args, "drivers_evaluation", False))
+    total = expected_runs(plan, plots=not args.no_plots)
+    if drv:
+        from .driver_evaluation import expected_driver_runs
+        total += expected_driver_runs()
+    bar = ProgressBar(total)
     try:
-        summary = reproduce(preset, out, plots=not args.no_plots, progress=bar, plan=plan)
+        summary = reproduce(preset, out, plots=not args.no_plots, progress=bar, plan=plan, drivers_evaluation=drv)
     finally:
         bar.close()
     held = sum(1 for c in summary["claims"].values() if c["holds"])

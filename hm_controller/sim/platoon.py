@@ -29,6 +29,7 @@ import numpy as np
 from ..controller import ControllerConfig, SharedController
 from ..dynamics import fuse
 from ..human import reaction_of
+from ..identify import BeliefAdaptation, DriverIdentifier
 from ..schedules import AuthoritySchedule
 from ..validation import ParameterError
 from .drivers import DriverModel, idm_acceleration
@@ -79,8 +80,16 @@ class PythonEngine(Engine):
         self.r = spec.driver.steps(dt)
         self.r_up = int(round(spec.upstream_reaction_delay / dt))
         self._drv_k, self._drv_u = -1, None
-        #: the true MPC driver's own weights (``None``: the belief, the controller's prediction)
-        self.w_true = spec.driver.weights if spec.driver.kind == "mpc" else None
+        self.n_steps = n_steps
+        #: per CAV, the true MPC driver's own weights (``None``: the belief, the controller's
+        #: prediction)
+        mpc = spec.driver.kind == "mpc"
+        self.w_true = [spec.driver.weights_of(i) if mpc else None for i in range(spec.n_cav)]
+        if spec.identify is not None and mpc:
+            # the driver stays the initial belief while identification changes the belief
+            self.w_true = [spec.config.human if w is None else w for w in self.w_true]
+        self.own = any(w is not None for w in self.w_true)
+        self.idents = None
 
     @property
     def initial_speed(self) -> float:
@@ -90,10 +99,16 @@ class PythonEngine(Engine):
         self.rec = rec
         spec = self.spec
         self.ctrls = [SharedController(spec.config, spec.schedule(), backend=spec.backend) for _ in range(spec.n_cav)]
-        if self.w_true is not None:
+        if self.own:
             # per CAV, (machine_plan, alphas) of the last r + 1 steps, slot k % (r + 1)
             self._seen = [[None] * (self.r + 1) for _ in range(spec.n_cav)]
             self._reactions: dict = {}
+        if spec.identify is not None:
+            cfg = spec.config
+            self.idents = [DriverIdentifier(cfg.dt, cfg.horizon, cfg.human, spec.identify) for _ in range(spec.n_cav)]
+            self.adapts = [BeliefAdaptation(spec.identify) for _ in range(spec.n_cav)]
+            #: per step and CAV: ratio_v, ratio_g, gap_ref, delay [steps], max std of the estimate
+            self.id_trace = np.full((self.n_steps, spec.n_cav, 5), np.nan)
 
     def leader(self, k: int) -> tuple:
         return float(self.a0[k]), (None if self.lplans is None else self.lplans[k])
@@ -120,13 +135,13 @@ class PythonEngine(Engine):
         x = (rec.v[j, veh - 1] - rec.v[j, veh], rec.gap[j, veh])
         if self.ctrls[i].backend == "c":
             from ..ccore.binding import human_first_command
-            return human_first_command(cfg.dt, cfg.horizon, self.w_true, alphas, x, U_m)
-        key = alphas.tobytes()
+            return human_first_command(cfg.dt, cfg.horizon, self.w_true[i], alphas, x, U_m)
+        key = (self.w_true[i], alphas.tobytes())
         rx = self._reactions.get(key)
         if rx is None:
             if len(self._reactions) >= 64:
                 self._reactions.clear()
-            rx = self._reactions[key] = reaction_of(cfg.model, alphas, self.w_true)
+            rx = self._reactions[key] = reaction_of(cfg.model, alphas, self.w_true[i])
         return rx.first_command(x, U_m)
 
     def cav_step(self, k: int, i: int, preview: Preview) -> CavStep:
@@ -136,14 +151,14 @@ class PythonEngine(Engine):
             ud = float(self._driver_commands(k)[i])
         elif kd == k:
             ud = None
-        elif self.w_true is None:
+        elif self.w_true[i] is None:
             ud = rec.u_h_pred[kd, veh]
         else:
             ud = self._true_command(i, kd)
         res = self.ctrls[i].step(k * self.spec.config.dt, rec.v[k, veh], rec.v[k, veh - 1], rec.gap[k, veh],
                                  ud, preview.aligned)
         u, u_drv = res.u, res.u_driver
-        if self.w_true is not None:
+        if self.w_true[i] is not None:
             self._seen[i][k % (self.r + 1)] = (np.array(res.machine_plan, dtype=float),
                                                np.array(res.alphas, dtype=float))
             if self.r == 0:
@@ -151,9 +166,32 @@ class PythonEngine(Engine):
                 # on the driver's command, only the fusion does (docs/conventions.md, section 2.3)
                 u_drv = self._true_command(i, k)
                 u = fuse(u_drv, res.u_m, res.alpha_h)
+        if self.idents is not None:
+            self._identify(k, i, res, u_drv)
         return CavStep(u=u, u_driver=u_drv, u_m=res.u_m, u_h_pred=res.u_h_pred,
                        alpha_h=res.alpha_h, status=STATUS_CODES.get(res.status, 2), plan=res.plan,
                        preview=preview.aligned)
+
+    def _identify(self, k: int, i: int, res, u_drv: float) -> None:
+        """Feed CAV ``i``'s identifier with step ``k`` and let its controller adopt the estimate
+        (docs/identification.md, section 3)."""
+        rec, veh, ctrl = self.rec, i + 1, self.ctrls[i]
+        idf = self.idents[i]
+        idf.observe((rec.v[k, veh - 1] - rec.v[k, veh], rec.gap[k, veh]), res.machine_plan, res.alphas, u_drv)
+        est = idf.estimate
+        self.id_trace[k, i] = (est.ratio_v, est.ratio_g, est.gap_ref, est.delay_steps, max(est.std))
+        new = self.adapts[i].propose(k * self.spec.config.dt, est, ctrl.config.human)
+        if new is not None:
+            ctrl.set_human(new)
+
+    def meta(self) -> dict:
+        out = super().meta()
+        if self.idents is not None:
+            out["identification_trace"] = self.id_trace
+            out["identification_beliefs"] = [c.config.human for c in self.ctrls]
+            out["identification_updates"] = [a.count for a in self.adapts]
+            out["identification_first_adoption"] = [a.first_at for a in self.adapts]
+        return out
 
     def upstream_commands(self, k: int) -> np.ndarray:
         rec, n, nv = self.rec, self.spec.n_cav, self.spec.n_vehicles
