@@ -28,7 +28,7 @@ from .bounds import alpha_star
 from .frequency import excitation_theta
 from .lti import LoopParams
 
-__all__ = ["ODD_GRIDS", "QUICK_GRIDS", "odd_map", "UNITS"]
+__all__ = ["ODD_GRIDS", "QUICK_GRIDS", "odd_map", "UNITS", "alpha_star_setup", "alpha_star_point"]
 
 log = logging.getLogger(__name__)
 
@@ -111,3 +111,58 @@ def odd_map(preset: Preset, grids: dict | None = None, tol: float = 1e-3) -> dic
     out["gap_ref_invariance"] = float(np.ptp(g)) if g else None
     out["seconds"] = time.perf_counter() - t0
     return out
+
+
+def alpha_star_setup(preset: str = "paper", period: float | None = None, reaction_delay: float | None = None,
+                     v2v_delay: int | None = None, actuator_lag: float | None = None, **scales):
+    """Controller, loop and excitation frequency of one analytic ``alpha*`` evaluation.
+
+    The options are those of ``hmcacc simulate`` (``None``: the preset's value): the Case 2
+    ``period`` [s], the driver's ``reaction_delay`` [s], the ``v2v_delay`` [steps], the
+    ``actuator_lag`` [s] and ``model_scale.<weight>`` multipliers of the machine's belief about its
+    driver (the controller's human weights, :func:`hm_controller.sim.drivers.scale_weights`).
+
+    Returns
+    -------
+    (ControllerConfig, LoopParams, float)
+        The controller, the loop and ``theta0`` [rad/sample].
+    """
+    from hm_controller.sim.drivers import scale_weights
+    from hm_controller.sim.presets import get_preset
+    from hm_controller.validation import check_int_range, check_nonnegative, check_positive
+    p = get_preset(preset)
+    cfg = p.controller
+    model_scale = {}
+    for k, v in scales.items():
+        base, _, sub = k.partition(".")
+        if base != "model_scale" or not sub:
+            raise ParameterError(f"alpha_star: unknown option {k!r}; expected model_scale.<weight>")
+        model_scale[sub] = v
+    if model_scale:
+        cfg = replace(cfg, human=scale_weights(cfg.human, model_scale, "model_scale"))
+    loop = loop_from_preset(p)
+    if reaction_delay is not None:
+        loop = replace(loop, driver_delay=int(round(check_nonnegative("reaction_delay", reaction_delay) / cfg.dt)))
+    if v2v_delay is not None:
+        loop = replace(loop, v2v_delay=check_int_range("v2v_delay", v2v_delay, 1))
+    if actuator_lag is not None:
+        loop = replace(loop, tau_a=check_nonnegative("actuator_lag", actuator_lag))
+    per = p.case2.period if period is None else check_positive("period", period)
+    return cfg, LoopParams(loop.driver_delay, loop.v2v_delay, loop.tau_a), excitation_theta(per, p.dt)
+
+
+def alpha_star_point(tol: float = 1e-3, **options) -> dict:
+    """``alpha*`` at one point (:func:`alpha_star_setup` options): the measures of a sweep run of
+    kind ``alpha_star``.
+
+    Returns
+    -------
+    dict
+        ``alpha_star`` [-] (``None`` if it fails at ``alpha_h = 0``), the bracket ``alpha_lo`` and
+        ``alpha_hi`` [-], ``proven`` (every certificate valid) and ``theta0`` [rad/sample].
+    """
+    cfg, loop, theta0 = alpha_star_setup(**options)
+    r = alpha_star(cfg, loop, "theta0", theta0, tol=tol)
+    proven = all(c.get("proven", True) for c in r.certificate.values() if isinstance(c, dict))
+    return {"alpha_star": r.value, "alpha_lo": r.alpha_lo, "alpha_hi": r.alpha_hi, "proven": bool(proven),
+            "theta0": float(theta0)}

@@ -12,6 +12,7 @@ import logging
 import math
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from .presets import PRESET_NAMES, get_preset
@@ -21,7 +22,8 @@ from .drivers import DRIVER_KINDS, SCALE_KEYS, parse_scales
 from .loop import ENGINES
 from .scenarios import CASE1_STRATEGIES, CASES, VEHICLE_KINDS
 
-__all__ = ["add_parser", "cmd_simulate", "cmd_reproduce"]
+__all__ = ["add_parser", "add_simulate_arguments", "simulate_parser", "Simulation", "prepare_simulation",
+           "run_simulation", "cmd_simulate", "cmd_sweep", "cmd_reproduce", "ProgressBar"]
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +42,36 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser("simulate", help="simulate one scenario: trajectories CSV + measures JSON",
                               description="Simulate one scenario of the platoon and write a CSV of all "
                                           "trajectories and a JSON of the measures of effectiveness.")
+    add_simulate_arguments(p)
+    p.add_argument("--csv", default="trajectories.csv", help="trajectory CSV to write")
+    p.add_argument("--json", default="measures.json", help="measures JSON to write")
+    p.set_defaults(func=cmd_simulate)
+
+    q = subparsers.add_parser("reproduce", help="run the paper's five evaluations (figures, CSVs, REPORT.md)",
+                              description="Reproduce Section III.D of the paper: Cases 1-3, the ODD "
+                                          "bisection, figures, CSVs, summary.json and REPORT.md.")
+    q.add_argument("--out", default="results", help="output directory (default results/)")
+    q.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
+    q.add_argument("--no-plots", action="store_true", help="skip the figures")
+    q.set_defaults(func=cmd_reproduce)
+
+    w = subparsers.add_parser("sweep", help="grid and Monte-Carlo sweeps of simulate runs on Dask (Parquet)",
+                              description="Run every simulation of a sweep spec (TOML) on a Dask cluster "
+                                          "and write one Parquet table (a row per run) and figures; run "
+                                          "again after an interrupt to finish the missing runs.")
+    w.add_argument("spec", help="sweep spec (TOML; see hm_controller.sim.sweep_spec)")
+    w.add_argument("--out", required=True, help="output directory (results.parquet, parts/, figures/)")
+    w.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)")
+    w.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the local cluster (default: one per core)")
+    w.add_argument("--no-plots", action="store_true", help="skip the figures")
+    w.set_defaults(func=cmd_sweep)
+
+
+def add_simulate_arguments(p) -> None:
+    """The options of one simulation (``hmcacc simulate`` without its output files); ``hmcacc
+    sweep`` parses each of its runs with the same options (:func:`simulate_parser`)."""
     p.add_argument("--case", default="case2", help=f"scenario: {', '.join(CASES)} (default case2)")
     p.add_argument("--strategy", default=None,
                    help=f"case1 takeover strategy: {', '.join(CASE1_STRATEGIES)} (default linear)")
@@ -77,17 +109,21 @@ def add_parser(subparsers) -> None:
     p.add_argument("--coupling", default=None, choices=("sequential", "jacobi"),
                    help="fmu engine: master algorithm (default sequential: the simulator's semantics)")
     p.add_argument("--fmu-dir", default=None, help="fmu engine: directory of the FMUs (built there if stale)")
-    p.add_argument("--csv", default="trajectories.csv", help="trajectory CSV to write")
-    p.add_argument("--json", default="measures.json", help="measures JSON to write")
-    p.set_defaults(func=cmd_simulate)
 
-    q = subparsers.add_parser("reproduce", help="run the paper's five evaluations (figures, CSVs, REPORT.md)",
-                              description="Reproduce Section III.D of the paper: Cases 1-3, the ODD "
-                                          "bisection, figures, CSVs, summary.json and REPORT.md.")
-    q.add_argument("--out", default="results", help="output directory (default results/)")
-    q.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
-    q.add_argument("--no-plots", action="store_true", help="skip the figures")
-    q.set_defaults(func=cmd_reproduce)
+
+class _RaisingParser(argparse.ArgumentParser):
+    """An argument parser that raises :class:`ParameterError` instead of exiting."""
+
+    def error(self, message):
+        raise ParameterError(message)
+
+
+def simulate_parser() -> argparse.ArgumentParser:
+    """A parser of the options of one simulation alone (:func:`add_simulate_arguments`): bad
+    options raise :class:`ParameterError` instead of exiting."""
+    p = _RaisingParser(prog="hmcacc simulate", add_help=False)
+    add_simulate_arguments(p)
+    return p
 
 
 def engine_options(args) -> dict:
@@ -108,18 +144,35 @@ def engine_options(args) -> dict:
     return given
 
 
-def cmd_simulate(args) -> int:
-    """``hmcacc simulate``: check the destinations, run on the chosen engine, then write the CSV
-    and the JSON together (:func:`hm_controller.files.commit_files`)."""
-    from ..files import check_file_destination, commit_files
-    from .measures import eval_window, summarize
-    from .output import json_text, trajectory_csv_text
-    from .scenarios import make_scenario, run_scenario
+@dataclass(frozen=True)
+class Simulation:
+    """One ``hmcacc simulate`` run, checked and ready (:func:`prepare_simulation`).
 
-    csv_path = check_file_destination("--csv", args.csv)
-    json_path = check_file_destination("--json", args.json)
-    if os.path.realpath(csv_path) == os.path.realpath(json_path):
-        raise ParameterError(f"--csv and --json must be different files, got {args.csv!r} and {args.json!r}")
+    Attributes
+    ----------
+    preset : Preset
+        Parameters.
+    scenario : Scenario
+        Leader, duration and schedule.
+    engine : str
+        Engine of the platoon loop.
+    engine_options : dict
+        Its options.
+    overrides : dict
+        Platoon overrides of :func:`~hm_controller.sim.scenarios.run_scenario`.
+    """
+
+    preset: object
+    scenario: object
+    engine: str
+    engine_options: dict
+    overrides: dict
+
+
+def prepare_simulation(args) -> Simulation:
+    """Check the options of one simulation (parsed by :func:`add_simulate_arguments`) and build
+    its scenario; raises :class:`ParameterError` naming a bad option. Nothing is simulated."""
+    from .scenarios import build_spec, make_scenario
     opts = engine_options(args)
     preset = get_preset(args.preset)
     if args.case not in CASES:
@@ -136,18 +189,52 @@ def cmd_simulate(args) -> int:
     scen = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h,
                          strategy=args.strategy, profile=args.profile, duration=args.duration,
                          t_takeover=args.t_takeover, ramp_time=args.ramp_time)
-    res = run_scenario(preset, scen, engine=args.engine, engine_options=opts, n_cav=args.n_cav,
-                       n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv,
-                       reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
-                       packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
-                       seed=args.seed, driver_scale=driver_scale, model_scale=model_scale)
+    overrides = dict(n_cav=args.n_cav, n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv,
+                     reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
+                     packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
+                     seed=args.seed, driver_scale=driver_scale, model_scale=model_scale)
+    build_spec(preset, schedule=scen.schedule, **overrides)       # every platoon option checked now
+    return Simulation(preset, scen, args.engine, opts, overrides)
+
+
+def run_simulation(sim: Simulation):
+    """Run a :class:`Simulation` and take its measures, as ``hmcacc simulate`` reports them.
+
+    Returns
+    -------
+    (SimResult, dict)
+        The run and :func:`~hm_controller.sim.measures.summarize` of it (Case 2 with the
+        continuous sinusoid: Θ and the acceleration ranges over the last ``eval_periods``
+        periods).
+    """
+    from .measures import eval_window, summarize
+    from .scenarios import run_scenario
+    preset = sim.preset
+    res = run_scenario(preset, sim.scenario, engine=sim.engine, engine_options=sim.engine_options,
+                       **sim.overrides)
     window = None
     c2 = preset.case2
-    if args.case == "case2" and math.isinf(c2.n_periods) and res.collision is None:
+    if sim.scenario.case == "case2" and math.isinf(c2.n_periods) and res.collision is None:
         window = eval_window(res.t, res.t[-1], min(c2.eval_periods * c2.period, res.t[-1]))
     meas = summarize(res, window=window, gap_safe=preset.gap_safe, hard_brake=preset.hard_brake,
                      ttc_threshold=preset.ttc_threshold, v_ref=float(res.v[0, 0]),
                      speed_threshold=c2.speed_threshold)
+    return res, meas
+
+
+def cmd_simulate(args) -> int:
+    """``hmcacc simulate``: check the destinations, run on the chosen engine, then write the CSV
+    and the JSON together (:func:`hm_controller.files.commit_files`)."""
+    from ..files import check_file_destination, commit_files
+    from .output import json_text, trajectory_csv_text
+
+    csv_path = check_file_destination("--csv", args.csv)
+    json_path = check_file_destination("--json", args.json)
+    if os.path.realpath(csv_path) == os.path.realpath(json_path):
+        raise ParameterError(f"--csv and --json must be different files, got {args.csv!r} and {args.json!r}")
+    sim = prepare_simulation(args)
+    scen = sim.scenario
+    res, meas = run_simulation(sim)
     # the options as given, then what the run resolved (engine facts such as the coupling in use)
     meta = {k: v for k, v in vars(args).items() if k != "func" and not callable(v)}
     meta.update(res.meta)
@@ -194,6 +281,35 @@ class ProgressBar:
         if self.tty and self.done < self.total:
             self.stream.write("\n")
             self.stream.flush()
+
+
+def cmd_sweep(args) -> int:
+    """``hmcacc sweep``: check the whole spec and the output directory, then run what is missing."""
+    from ..files import check_dir_destination
+    from .sweep import make_client, open_sweep, run_sweep
+    from .sweep_spec import load_spec
+    spec = load_spec(args.spec)
+    out = check_dir_destination("--out", args.out)
+    _, todo = open_sweep(spec, out)
+    client = make_client(args.scheduler, args.workers)
+    bar = ProgressBar(len(todo))
+    try:
+        sys.stderr.write(f"dashboard: {client.dashboard_link}\n")
+        outcome = run_sweep(spec, out, client=client, progress=bar, plots=not args.no_plots)
+    except KeyboardInterrupt:
+        sys.stderr.write(f"\nhmcacc sweep: interrupted; the runs finished so far are committed in "
+                         f"{args.out}/parts; run the same command again to finish the others\n")
+        return 130
+    finally:
+        bar.close()
+        cluster = getattr(client, "cluster", None)
+        client.close()
+        if cluster is not None and args.scheduler is None:
+            cluster.close()
+    sys.stderr.write(f"{outcome.n_runs} runs ({outcome.n_done_before} done before, {outcome.n_errors} with "
+                     f"an error) in {outcome.seconds:.1f} s; wrote {args.out}/results.parquet"
+                     + (f" and {len(outcome.figures)} figure(s)" if outcome.figures else "") + "\n")
+    return 0
 
 
 def cmd_reproduce(args) -> int:
