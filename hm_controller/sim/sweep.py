@@ -1,7 +1,7 @@
 """``hmcacc sweep``: the runs of a spec (:mod:`.sweep_spec`) on Dask, committed to Parquet in chunks.
 
-Every run is one ``hmcacc simulate`` (:func:`~hm_controller.sim.cli.prepare_simulation` and
-:func:`~hm_controller.sim.cli.run_simulation` on the run's command line) or one analytic ``alpha*``
+Every run is one ``hmcacc simulate`` (:func:`~hm_controller.sim.simulate.prepare_simulation` and
+:func:`~hm_controller.sim.simulate.run_simulation` on the run's command line) or one analytic ``alpha*``
 (:func:`hm_controller.verification.odd.alpha_star_point`). The runs go to a Dask distributed
 cluster: a :class:`distributed.LocalCluster` (one single-threaded worker process per core) or an
 existing scheduler. A run that raises is a row with ``status = "error"`` and the error text; the
@@ -82,7 +82,7 @@ def execute_run(kind: str, run: Run) -> dict:
     row.update({f"param.{k}": v for k, v in sorted(run.params.items())})
     try:
         if kind == "simulate":
-            from .cli import prepare_simulation, run_simulation, simulate_parser
+            from .simulate import prepare_simulation, run_simulation, simulate_parser
             _, meas = run_simulation(prepare_simulation(simulate_parser().parse_args(list(run.argv))))
         else:
             from ..verification.odd import alpha_star_point

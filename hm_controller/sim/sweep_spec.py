@@ -25,7 +25,7 @@ A spec is a TOML file::
     y = "reaction_delay"
 
 Keys of ``kind = "simulate"`` are the options of ``hmcacc simulate``
-(:func:`~hm_controller.sim.cli.add_simulate_arguments`) with underscores (``alpha_h``,
+(:func:`~hm_controller.sim.simulate.add_simulate_arguments`) with underscores (``alpha_h``,
 ``reaction_delay``, ``n_cav``, ...); an option that takes ``KEY=X`` pairs (``--driver-scale``,
 ``--model-scale``) is swept per pair as ``driver_scale.q_v``. Every run becomes the command line
 of one ``hmcacc simulate`` (:attr:`Run.argv`, floats written with ``repr``, which round-trips
@@ -251,7 +251,7 @@ def _draw(rng: np.random.Generator, d: dict):
 
 def _simulate_options() -> tuple:
     """``({key: option string}, {keys taking KEY=X pairs})`` of ``hmcacc simulate``."""
-    from .cli import simulate_parser
+    from .simulate import simulate_parser
     options, pairs = {}, set()
     for act in simulate_parser()._actions:
         if not act.option_strings or act.dest in _NOT_KEYS:
@@ -309,7 +309,7 @@ def parse_spec(data: dict) -> SweepSpec:
     """Check a spec (the mapping of its TOML) and expand it into its runs.
 
     Every run of ``kind = "simulate"`` is parsed and checked as ``hmcacc simulate`` would
-    (:func:`~hm_controller.sim.cli.prepare_simulation`), so a bad value stops the sweep before
+    (:func:`~hm_controller.sim.simulate.prepare_simulation`), so a bad value stops the sweep before
     its first run.
 
     Raises
@@ -386,7 +386,7 @@ def _check_runs(kind: str, runs: list) -> None:
         seen.add(sig)
         try:
             if kind == "simulate":
-                from .cli import prepare_simulation, simulate_parser
+                from .simulate import prepare_simulation, simulate_parser
                 prepare_simulation(simulate_parser().parse_args(list(r.argv)))
             else:
                 from ..verification.odd import alpha_star_setup
