@@ -133,9 +133,9 @@ def test_every_module_and_c_source_is_installed(installed):
 
 
 def test_cli_lists_every_subcommand(installed):
-    usage = installed.run(installed.hmcacc, "--help").stdout.splitlines()[0]
+    usage = installed.run(installed.hmcacc, "--help").stdout.split("\n\n")[0]     # argparse may wrap it
     commands = set(re.search(r"\{([a-z,]+)\}", usage).group(1).split(","))
-    assert {"solve", "simulate", "reproduce", "fmu", "cosim", "verify", "bench"} <= commands
+    assert {"solve", "simulate", "reproduce", "sweep", "fmu", "cosim", "verify", "bench"} <= commands
     assert "hm_controller.verification.bench" in installed.run(
         installed.python, "-m", "hm_controller.verification.bench", "--help").stdout
 
