@@ -19,7 +19,7 @@ import pyarrow.parquet as pq  # noqa: E402
 
 from hm_controller.cli import main  # noqa: E402
 from hm_controller.sim.sweep import RESULTS, make_client, run_sweep  # noqa: E402
-from hm_controller.sim.sweep_spec import load_spec, parse_spec, run_seeds  # noqa: E402
+from hm_controller.sim.sweep_spec import load_spec, parse_spec, run_seed, sample_rng  # noqa: E402
 from hm_controller.validation import ParameterError  # noqa: E402
 
 #: A tiny sweep: 2 grid points x 2 draws of a 3-CAV Case 2 of 12 s.
@@ -62,16 +62,20 @@ def test_spec_expansion_and_seeds(tmp_path):
     spec = load_spec(_spec(tmp_path))
     assert len(spec.runs) == 4 and [r.index for r in spec.runs] == [0, 1, 2, 3]
     assert [r.params["alpha_h"] for r in spec.runs] == [0.0, 0.0, 0.6, 0.6]
-    # numpy's documented parallel streams: child i of SeedSequence(seed).spawn(n)
-    children = np.random.SeedSequence(7).spawn(4)
-    for r, child in zip(spec.runs, children):
-        draws, sim = child.spawn(2)
-        assert r.seed == int(sim.generate_state(1)[0])
-        rng = np.random.default_rng(draws)
+    # numpy's documented parallel streams: run seeds from child 0 of SeedSequence(seed) spawned per
+    # run index, draws from child 1 spawned per sample (each grid point sees the same population)
+    run_ss, draw_ss = np.random.SeedSequence(7).spawn(2)
+    for r, child in zip(spec.runs, run_ss.spawn(4)):
+        assert r.seed == int(child.generate_state(1)[0]) == run_seed(7, r.index)
+    samples = draw_ss.spawn(2)
+    for r in spec.runs:
+        rng = np.random.default_rng(samples[r.sample])
         q_v = float(np.exp(rng.normal(0.0, 0.405)))      # keys drawn in sorted order
         delay = float(rng.uniform(0.5, 1.2))
+        assert r.sample == r.index % 2
         assert r.params["driver_scale.q_v"] == q_v and r.params["reaction_delay"] == delay
-        assert run_seeds(7, r.index)[1] == r.seed
+        assert sample_rng(7, r.sample).uniform() == np.random.default_rng(samples[r.sample]).uniform()
+    assert spec.runs[0].params["reaction_delay"] == spec.runs[2].params["reaction_delay"]
     assert len({r.seed for r in spec.runs}) == 4
     # the hash follows the runs, not the figures
     again = load_spec(_spec(tmp_path, TINY.replace('measure = "theta_max"', 'measure = "min_gap_cav"'), "b.toml"))
@@ -92,6 +96,8 @@ def test_spec_expansion_and_seeds(tmp_path):
     (("n_cav = 3", "seed = 3"), "key 'seed' cannot be swept"),
     (("[fixed]", "[fixd]"), "unknown section 'fixd'"),
     (("samples = 2", "samples = 0"), "[sweep] samples must be >= 1"),
+    (("n_cav = 3", "n_cav = true"), "key 'n_cav' takes a number or a string, got True"),
+    (("n_cav = 3", 'n_cav = 3\ntraffic = "yes"'), "key 'traffic' is a flag: true or false"),
     (('x = "alpha_h"\n[[plot]]', 'x = "speed"\n[[plot]]'), "[[plot]] x must be a key of the spec"),
 ])
 def test_bad_spec_exits_2_naming_the_key_before_any_run(tmp_path, capsys, edit, message):

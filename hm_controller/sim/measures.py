@@ -21,7 +21,8 @@ Definitions
   ``a < threshold`` (default −3 m/s²) from ``a >= threshold`` (a run starting below counts once).
 * **Oscillation duration** (traffic influence): over the upstream vehicles, the time between the
   first and the last step at which any of them deviates from the reference speed by more than a
-  threshold, ``t_last − t_first + dt`` [s] (0 if none does).
+  threshold, ``t_last − t_first + dt`` [s] (0 if none does); its **amplitude**: the peak and the RMS
+  of the upstream vehicles' deviation from the reference speed over the run [m/s].
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import numpy as np
 from ..validation import ParameterError
 
 __all__ = ["theta", "theta_pairs", "accel_range", "min_gap", "ttc", "min_ttc", "hard_braking_events",
-           "oscillation_duration", "eval_window", "summarize"]
+           "oscillation_duration", "speed_deviation", "eval_window", "summarize"]
 
 
 def theta(dev_follower, dev_predecessor) -> float:
@@ -132,6 +133,14 @@ def oscillation_duration(t, v, v_ref: float, threshold: float) -> float:
     return float(t[idx[-1]] - t[idx[0]] + dt)
 
 
+def speed_deviation(v, v_ref: float) -> tuple:
+    """Amplitude of a traffic disturbance: ``(peak, rms)`` of ``v - v_ref`` [m/s] over every step
+    and vehicle of ``v`` (steps x vehicles), the traffic-influence amplitude beside its
+    :func:`oscillation_duration`."""
+    d = np.asarray(v, float) - v_ref
+    return float(np.max(np.abs(d))), float(np.sqrt(np.mean(d * d)))
+
+
 def eval_window(t, t_end: float, length: float) -> np.ndarray:
     """Boolean mask of the window ``(t_end − length, t_end]`` on the time grid ``t`` [s]."""
     t = np.asarray(t, dtype=float)
@@ -175,6 +184,7 @@ def summarize(res, *, window=None, gap_safe: float = 2.0, hard_brake: float = -3
     ttc_all = ttc(res.gap[:, followers], res.v[:, followers], res.v[:, :-1])
     mg = min_gap(res.gap[:, followers])
     v_ref = float(res.v[0, 0]) if v_ref is None else v_ref
+    peak_dev, rms_dev = (speed_deviation(res.v[:, res.upstream], v_ref) if res.n_upstream else (None, None))
     out = {
         "steps": int(res.t.size - 1),
         "duration": float(res.t[-1]),
@@ -195,5 +205,7 @@ def summarize(res, *, window=None, gap_safe: float = 2.0, hard_brake: float = -3
         "collision": None if res.collision is None else res.collision.to_dict(),
         "oscillation_duration": (oscillation_duration(res.t, res.v[:, res.upstream], v_ref, speed_threshold)
                                  if res.n_upstream else None),
+        "upstream_speed_dev_peak": peak_dev,
+        "upstream_speed_dev_rms": rms_dev,
     }
     return out

@@ -46,6 +46,9 @@ def add_simulate_arguments(p) -> None:
     p.add_argument("--t-takeover", type=_float, default=None, help="takeover request time [s]")
     p.add_argument("--ramp-time", type=_float, default=None, help="linear-gradient ramp time [s]")
     p.add_argument("--profile", default=None, help="leader speed CSV (columns time,speed) for --case csv")
+    p.add_argument("--traffic", action="store_true",
+                   help="case2: the finite burst of the traffic-influence evaluation (traffic_periods periods, "
+                        "traffic_duration) instead of the continuous sinusoid")
     p.add_argument("--duration", type=_float, default=None, help="simulated time [s] (default: the case's)")
     p.add_argument("--n-cav", type=int, default=None, help="number of CAVs (default: preset)")
     p.add_argument("--n-upstream", type=int, default=None, help="number of upstream IDM vehicles (default: preset)")
@@ -149,9 +152,11 @@ def prepare_simulation(args) -> Simulation:
     if driver_scale is not None and args.driver != "mpc":
         raise ParameterError(f"--driver-scale applies to --driver mpc only, got --driver {args.driver} "
                              "(it would be ignored)")
+    if args.traffic and args.case != "case2":
+        raise ParameterError(f"--traffic applies to case2 only, got --case {args.case} (it would be ignored)")
     scen = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h,
                          strategy=args.strategy, profile=args.profile, duration=args.duration,
-                         t_takeover=args.t_takeover, ramp_time=args.ramp_time)
+                         t_takeover=args.t_takeover, ramp_time=args.ramp_time, traffic=args.traffic)
     overrides = dict(n_cav=args.n_cav, n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv,
                      reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
                      packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,

@@ -31,8 +31,12 @@ Keys of ``kind = "simulate"`` are the options of ``hmcacc simulate``
 of one ``hmcacc simulate`` (:attr:`Run.argv`, floats written with ``repr``, which round-trips
 exactly) and is parsed and checked by that command's own parser before any run starts. ``seed``
 is not a key: each run's ``--seed`` (the packet-loss generator) derives from the spec seed and the
-run index, like its Monte-Carlo draws (numpy's ``SeedSequence``), so the runs do not depend on the
-number of workers or the order in which they finish.
+run index, and its Monte-Carlo draws from the spec seed and its sample number (numpy's
+``SeedSequence``, :func:`run_seeds`, :func:`sample_rng`): every grid point sees the same sample
+(the same driver population; common random numbers), and nothing depends on the number of
+workers or the order in which the runs finish. Run ``i`` is grid point ``i // samples``, sample
+``i % samples``; the first ``m`` samples of a sweep are the samples of the same spec with
+``samples = m``. A flag of ``hmcacc simulate`` (``traffic``) takes ``true`` or ``false``.
 
 Keys of ``kind = "alpha_star"`` (:data:`ALPHA_STAR_KEYS`): ``preset``, ``period`` [s],
 ``reaction_delay`` [s], ``v2v_delay`` [steps], ``actuator_lag`` [s] and ``model_scale.<weight>``
@@ -58,7 +62,8 @@ import numpy as np
 
 from ..validation import ParameterError
 
-__all__ = ["KINDS", "DISTRIBUTIONS", "ALPHA_STAR_KEYS", "Run", "SweepSpec", "load_spec", "parse_spec"]
+__all__ = ["KINDS", "DISTRIBUTIONS", "ALPHA_STAR_KEYS", "Run", "SweepSpec", "load_spec", "parse_spec", "run_seed",
+           "sample_rng"]
 
 KINDS = ("simulate", "alpha_star")
 #: Parameters of each distribution; the first group is required.
@@ -82,6 +87,8 @@ class Run:
         Position in the sweep (0-based).
     seed : int
         The run's seed (``--seed`` of a simulation), from the spec seed and ``index``.
+    sample : int
+        Its Monte-Carlo sample (``index % samples``), which fixes its draws.
     params : dict
         Every key of the spec with this run's value (fixed, grid and drawn).
     argv : tuple of str
@@ -90,6 +97,7 @@ class Run:
 
     index: int
     seed: int
+    sample: int
     params: dict
     argv: tuple = ()
 
@@ -161,8 +169,8 @@ def load_spec(path) -> SweepSpec:
 
 
 def _scalar(key: str, v, where: str):
-    if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-        raise ParameterError(f"{where} {key}: values must be numbers or strings, got {v!r}")
+    if not isinstance(v, (int, float, str)):
+        raise ParameterError(f"{where} {key}: values must be numbers, strings or booleans, got {v!r}")
     if isinstance(v, float) and not math.isfinite(v):
         raise ParameterError(f"{where} {key}: values must be finite, got {v!r}")
     return v
@@ -250,16 +258,18 @@ def _draw(rng: np.random.Generator, d: dict):
 
 
 def _simulate_options() -> tuple:
-    """``({key: option string}, {keys taking KEY=X pairs})`` of ``hmcacc simulate``."""
+    """``({key: option string}, {keys taking KEY=X pairs}, {flags})`` of ``hmcacc simulate``."""
     from .simulate import simulate_parser
-    options, pairs = {}, set()
+    options, pairs, flags = {}, set(), set()
     for act in simulate_parser()._actions:
         if not act.option_strings or act.dest in _NOT_KEYS:
             continue
         options[act.dest] = act.option_strings[0]
         if act.metavar and "KEY=X" in str(act.metavar):
             pairs.add(act.dest)
-    return options, pairs
+        if act.nargs == 0:
+            flags.add(act.dest)
+    return options, pairs, flags
 
 
 def _check_key(kind: str, key: str, options: dict, pairs: set) -> None:
@@ -282,27 +292,39 @@ def _check_key(kind: str, key: str, options: dict, pairs: set) -> None:
                              f"underscores: {', '.join(sorted(options))}")
 
 
-def _argv(params: dict, seed: int, options: dict, pairs: set) -> tuple:
+def _argv(params: dict, seed: int, options: dict, flags: set) -> tuple:
     """The ``hmcacc simulate`` options of one run."""
     def text(v):
         return repr(float(v)) if isinstance(v, float) else str(v)
     argv, grouped = [], {}
     for key in sorted(params):
         base, _, sub = key.partition(".")
+        v = params[key]
         if sub:
-            grouped.setdefault(base, []).append(f"{sub}={text(params[key])}")
+            grouped.setdefault(base, []).append(f"{sub}={text(v)}")
+        elif key in flags:
+            if not isinstance(v, bool):
+                raise ParameterError(f"key {key!r} is a flag: true or false, got {v!r}")
+            argv += [options[key]] if v else []
+        elif isinstance(v, bool):
+            raise ParameterError(f"key {key!r} takes a number or a string, got {v!r}")
         else:
-            argv += [options[key], text(params[key])]
+            argv += [options[key], text(v)]
     for base, items in grouped.items():
         argv += [options[base], ",".join(items)]
     return tuple(argv + ["--seed", str(seed)])
 
 
-def run_seeds(seed: int, index: int) -> tuple:
-    """``(rng of the draws, run seed)`` of run ``index``: two children of
-    ``SeedSequence(seed, spawn_key=(index,))``, i.e. of ``SeedSequence(seed).spawn(n)[index]``."""
-    draws, sim = np.random.SeedSequence(seed, spawn_key=(index,)).spawn(2)
-    return np.random.default_rng(draws), int(sim.generate_state(1)[0])
+def run_seed(seed: int, index: int) -> int:
+    """The seed of run ``index`` (its ``--seed``): the first word of
+    ``SeedSequence(seed, spawn_key=(0, index))``, i.e. of ``SeedSequence(seed).spawn(1)[0].spawn(n)[index]``."""
+    return int(np.random.SeedSequence(seed, spawn_key=(0, index)).generate_state(1)[0])
+
+
+def sample_rng(seed: int, sample: int) -> np.random.Generator:
+    """The generator of the draws of Monte-Carlo sample ``sample``: ``default_rng`` of
+    ``SeedSequence(seed, spawn_key=(1, sample))``, i.e. of ``SeedSequence(seed).spawn(2)[1].spawn(n)[sample]``."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1, sample)))
 
 
 def parse_spec(data: dict) -> SweepSpec:
@@ -352,23 +374,26 @@ def parse_spec(data: dict) -> SweepSpec:
             if k in seen:
                 raise ParameterError(f"key {k!r} is given twice ([{seen[k]}] and [{name}])")
             seen[k] = name
-    options, pairs = _simulate_options() if kind == "simulate" else ({}, set())
+    options, pairs, flags = _simulate_options() if kind == "simulate" else ({}, set(), set())
     for k in seen:
         _check_key(kind, k, options, pairs)
     if samples > 1 and not random:
         raise ParameterError(f"[sweep] samples = {samples} needs a [random] section (else the runs repeat)")
+    draws = []
+    for j in range(samples):
+        rng = sample_rng(seed, j)
+        draws.append({k: _draw(rng, random[k]) for k in sorted(random)})
     runs = []
     gkeys = sorted(grid)
     for point in itertools.product(*(grid[k] for k in gkeys)):
-        for _ in range(samples):
+        for j in range(samples):
             i = len(runs)
-            rng, run_seed = run_seeds(seed, i)
             params = dict(fixed)
             params.update(zip(gkeys, point))
-            for k in sorted(random):
-                params[k] = _draw(rng, random[k])
-            argv = _argv(params, run_seed, options, pairs) if kind == "simulate" else ()
-            runs.append(Run(i, run_seed, params, argv))
+            params.update(draws[j])
+            s_i = run_seed(seed, i)
+            argv = _argv(params, s_i, options, flags) if kind == "simulate" else ()
+            runs.append(Run(i, s_i, j, params, argv))
     _check_runs(kind, runs)
     plots = tuple(_plot(p, seen) for p in _plot_list(data.get("plot", [])))
     canon = _canonical(kind, seed, samples, fixed, grid, random)
