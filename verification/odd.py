@@ -113,11 +113,12 @@ def odd_map(preset: Preset, grids: dict | None = None, tol: float = 1e-3) -> dic
     return out
 
 
-def alpha_star_setup(preset: str = "paper", period: float | None = None, reaction_delay: float | None = None,
+def alpha_star_setup(preset="paper", period: float | None = None, reaction_delay: float | None = None,
                      v2v_delay: int | None = None, actuator_lag: float | None = None, **scales):
     """Controller, loop and excitation frequency of one analytic ``alpha*`` evaluation.
 
-    The options are those of ``hmcacc simulate`` (``None``: the preset's value): the Case 2
+    ``preset`` is a preset name or a :class:`~hm_controller.sim.presets.Preset`. The options are
+    those of ``hmcacc simulate`` (``None``: the preset's value): the Case 2
     ``period`` [s], the driver's ``reaction_delay`` [s], the ``v2v_delay`` [steps], the
     ``actuator_lag`` [s] and ``model_scale.<weight>`` multipliers of the machine's belief about its
     driver (the controller's human weights, :func:`hm_controller.sim.drivers.scale_weights`).
@@ -130,7 +131,7 @@ def alpha_star_setup(preset: str = "paper", period: float | None = None, reactio
     from hm_controller.sim.drivers import scale_weights
     from hm_controller.sim.presets import get_preset
     from hm_controller.validation import check_int_range, check_nonnegative, check_positive
-    p = get_preset(preset)
+    p = preset if isinstance(preset, Preset) else get_preset(preset)
     cfg = p.controller
     model_scale = {}
     for k, v in scales.items():

@@ -35,6 +35,12 @@ def add_parser(subparsers) -> None:
     q.add_argument("--out", default="results", help="output directory (default results/)")
     q.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
     q.add_argument("--no-plots", action="store_true", help="skip the figures")
+    q.add_argument("--robustness", default="quick", choices=("quick", "full", "off"),
+                   help="where each claim holds: quick (default; reaction delays, thresholds, periods and "
+                        "12 drivers, in this process), full (200 drivers on a local Dask cluster, see "
+                        "hmcacc sweep), off")
+    q.add_argument("--workers", type=int, default=None,
+                   help="--robustness full: worker processes of the local cluster (default: one per core)")
     q.set_defaults(func=cmd_reproduce)
 
     w = subparsers.add_parser("sweep", help="grid and Monte-Carlo sweeps of simulate runs on Dask (Parquet)",
@@ -145,14 +151,28 @@ def cmd_reproduce(args) -> int:
     """``hmcacc reproduce``: all five evaluations into ``--out``."""
     from ..files import check_dir_destination
     from .reproduce import EvaluationPlan, expected_runs, reproduce
+    from .robustness import FULL, QUICK
     out = check_dir_destination("--out", args.out)
     preset = get_preset(args.preset)
     plan = EvaluationPlan()
-    bar = ProgressBar(expected_runs(plan, plots=not args.no_plots))
+    rplan = {"quick": QUICK, "full": FULL, "off": None}[args.robustness]
+    if args.workers is not None and args.robustness != "full":
+        raise ParameterError(f"--workers applies to --robustness full only, got --robustness {args.robustness}")
+    client = None
+    if args.robustness == "full":
+        from .sweep import make_client
+        client = make_client(None, args.workers)
+        sys.stderr.write(f"dashboard: {client.dashboard_link}\n")
+    bar = ProgressBar(expected_runs(plan, plots=not args.no_plots, robustness=rplan))
     try:
-        summary = reproduce(preset, out, plots=not args.no_plots, progress=bar, plan=plan)
+        summary = reproduce(preset, out, plots=not args.no_plots, progress=bar, plan=plan, robustness=rplan,
+                            client=client)
     finally:
         bar.close()
+        if client is not None:
+            cluster = client.cluster
+            client.close()
+            cluster.close()
     held = sum(1 for c in summary["claims"].values() if c["holds"])
     sys.stderr.write(f"{held}/{len(summary['claims'])} claims hold; wrote {args.out}/REPORT.md "
                      f"and summary.json in {summary['runtime_s']:.1f} s\n")

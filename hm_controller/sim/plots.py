@@ -18,7 +18,7 @@ from ..dynamics import fuse  # noqa: E402
 from .report import FIGURE_NAMES  # noqa: E402
 
 __all__ = ["render_all", "fig_takeover", "fig_composition", "fig_gaps_alpha", "fig_odd",
-           "fig_accel_range", "fig_gap_distribution", "fig_traffic"]
+           "fig_accel_range", "fig_gap_distribution", "fig_traffic", "fig_robustness"]
 
 _STRATEGY_TITLES = {"direct": "I: direct takeover", "constant": "II: 30 % to human",
                     "linear": "III: linear gradient"}
@@ -220,3 +220,39 @@ def render_all(ev) -> dict:
     funcs = (fig_takeover, fig_composition, fig_gaps_alpha, fig_odd, fig_accel_range,
              fig_gap_distribution, fig_traffic)
     return {name: f(ev) for name, f in zip(FIGURE_NAMES, funcs)}
+
+
+_DIM_TITLES = {"reaction_delay": "over reaction delay", "driver_population": "driver population",
+               "period": "over excitation period", "threshold": "over the threshold"}
+
+
+def fig_robustness(name: str, rob: dict) -> bytes:
+    """Where a claim holds: one panel per dimension of its robustness
+    (:func:`hm_controller.sim.reproduce.assess_robustness`), the claim's measures over the
+    dimension's values, its reference (line or band), and green/red marks where it holds/fails."""
+    dims = [(k, d) for k, d in rob.items() if isinstance(d, dict) and "holds" in d and d["values"]]
+    fig, axes = plt.subplots(1, len(dims), figsize=(4.6 * len(dims), 4.0), squeeze=False)
+    for ax, (key, d) in zip(axes[0], dims):
+        x = np.asarray(d["values"], float)
+        pop = key == "driver_population"
+        for label, ys in d["series"].items():
+            y = np.asarray([np.nan if v is None else v for v in ys], float)
+            if pop:
+                ax.scatter(x, y, s=12, label=label)
+            else:
+                ax.plot(x, y, marker="o", ms=3, lw=1.0, label=label)
+        ref = d.get("reference")
+        if isinstance(ref, (list, tuple)):
+            ax.axhspan(ref[0], ref[1], color="g", alpha=0.12)
+        elif ref is not None:
+            ax.axhline(ref, color="k", ls="--", lw=0.8)
+        h = np.asarray(d["holds"], bool)
+        ax.scatter(x[h], np.zeros(h.sum()), marker="|", color="g", transform=ax.get_xaxis_transform(), s=150)
+        ax.scatter(x[~h], np.zeros((~h).sum()), marker="x", color="r", transform=ax.get_xaxis_transform(), s=30)
+        ax.set_xlabel(f"{'driver ' if pop else ''}{d['parameter']} [{d['unit']}]")
+        ax.set_title(f"{_DIM_TITLES.get(key, key)}: holds {sum(d['holds'])}/{d['n']}", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"robustness of {name.replace('_', ' ')} (green: holds, red ×: fails)", fontsize=10)
+    fig.tight_layout()
+    return _png(fig)

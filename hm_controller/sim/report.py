@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["claims_table", "report_markdown"]
+__all__ = ["claims_table", "robustness_markdown", "report_markdown"]
 
 
 def _f(x, nd=3) -> str:
@@ -65,6 +65,69 @@ DEFINITIONS = """\
 """
 
 
+_CLAIM_TITLES = {"smooth_takeover": "i) smooth takeover", "string_stability_odd": "ii) string stability (α*)",
+                 "perceived_safety": "iii) perceived safety", "actual_safety": "iv) actual safety",
+                 "traffic_influence": "v) traffic influence"}
+_DIM_NAMES = {"reaction_delay": "reaction delay", "driver_population": "driver population",
+              "period": "excitation period", "threshold": "threshold"}
+
+
+def _intervals(iv, unit) -> str:
+    return ", ".join(f"{lo:g}–{hi:g}" if lo != hi else f"{lo:g}" for lo, hi in iv) + f" {unit}"
+
+
+def robustness_markdown(rob: dict, figures: bool = True) -> str:
+    """The robustness section of ``REPORT.md``: per claim, where it holds and where it fails."""
+    pop = rob["population"]
+    lines = ["## Robustness: where each claim holds", "",
+             f"Each claim's test repeated over the driver's reaction delay, the claim's threshold (on the "
+             f"nominal runs), the Case 2 excitation period and a population of {pop['drivers']} true drivers "
+             f"apart from the machine's belief: reaction delay uniform in {pop['reaction_delay_uniform_s']} s, "
+             f"{pop['weights']} (seed {pop['seed']}). α* over period and delay is the analytic α* of the LTI "
+             "model; everything else is simulated (one `hmcacc simulate` run per point; "
+             "`hmcacc reproduce --robustness full` runs 200 drivers on a Dask cluster).", ""]
+    lines += ["| claim | dimension | holds | where it holds | where it fails |", "| --- | --- | --- | --- | --- |"]
+    for name, r in rob["claims"].items():
+        for key, d in r.items():
+            if not isinstance(d, dict) or "holds" not in d:
+                continue
+            k = sum(d["holds"])
+            where = _intervals(d["holds_on"], d["unit"]) if d.get("holds_on") else ("—" if "holds_on" in d else "")
+            fails = _intervals(d["fails_on"], d["unit"]) if d.get("fails_on") else ("—" if "fails_on" in d else "")
+            dim = _DIM_NAMES.get(key, key)
+            if key == "threshold":
+                dim = f"threshold `{d['parameter']}`"
+            lines.append(f"| {_CLAIM_TITLES.get(name, name)} | {dim} | {k}/{d['n']} ({100 * k / max(d['n'], 1):.0f} %) "
+                         f"| {where} | {fails} |")
+    lines.append("")
+    t = rob["claims"].get("traffic_influence", {})
+    amp = t.get("amplitude")
+    if amp:
+        a0, a1 = amp["by_alpha_h"]["0"], amp["by_alpha_h"]["1"]
+        lines += [f"Traffic influence, amplitude of the upstream speed deviation: peak {a0['peak']:.2f} m/s under "
+                  f"machine control vs {a1['peak']:.2f} m/s under human control (−{100 * amp['peak_reduction']:.0f} %), "
+                  f"RMS {a0['rms']:.3f} vs {a1['rms']:.3f} m/s (−{100 * amp['rms_reduction']:.0f} %); "
+                  "other α_h: " + ", ".join(f"{a}: peak {v['peak']:.2f}, RMS {v['rms']:.3f}"
+                                            for a, v in amp["by_alpha_h"].items() if a not in ("0", "1")) + " m/s.", ""]
+        th = t.get("threshold")
+        if th:
+            lines += ["Oscillation duration [s] by speed threshold:", "",
+                      "| threshold [m/s] | " + " | ".join(k.split(" [")[0] for k in th["series"]) + " | holds |",
+                      "| --- |" + " --- |" * (len(th["series"]) + 1)]
+            for i, v in enumerate(th["values"]):
+                lines.append(f"| {v:g} | " + " | ".join(f"{ys[i]:.1f}" for ys in th["series"].values())
+                             + f" | {'yes' if th['holds'][i] else '**no**'} |")
+            lines.append("")
+    fails = [f"{_CLAIM_TITLES.get(n, n)} ({_DIM_NAMES.get(k, k)} {sum(d['holds'])}/{d['n']})"
+             for n, r in rob["claims"].items() for k, d in r.items()
+             if isinstance(d, dict) and "holds" in d and d["n"] and sum(d["holds"]) < d["n"]]
+    if fails:
+        lines += ["Where the claims fail: " + "; ".join(fails) + ".", ""]
+    if figures:
+        lines += [f"![{r['figure']}]({r['figure']})" for r in rob["claims"].values()] + [""]
+    return "\n".join(lines)
+
+
 def report_markdown(ev, figures: bool = True) -> str:
     """The text of ``REPORT.md`` for an :class:`~hm_controller.sim.reproduce.Evaluation`."""
     P = ev.preset
@@ -78,6 +141,7 @@ def report_markdown(ev, figures: bool = True) -> str:
              + ".", "",
              "Upstream oscillation duration over α_h: "
              + ", ".join(f"{a}: {v:.1f} s" for a, v in ev.claims["traffic_influence"]["duration_s"].items()) + ".", "",
+             *([robustness_markdown(ev.robustness, figures), ""] if getattr(ev, "robustness", None) else []),
              DEFINITIONS, "## Parameters", "",
              f"- controller: dt = {ctrl.dt} s, K = {ctrl.horizon}; human {ctrl.human}; machine {ctrl.machine}; "
              f"constraints {ctrl.constraints}",

@@ -21,13 +21,15 @@ from typing import Callable
 
 import numpy as np
 
-from .presets import Preset
+from .presets import Preset, get_preset
 from ..validation import ParameterError, check_positive
 from .measures import (accel_range, eval_window, hard_braking_events, min_gap, oscillation_duration,
                        theta_pairs)
 from ..files import commit_files
 from .output import json_text
 from .scenarios import CASE1_STRATEGIES, case1, case2, case3, run_scenario
+from .robustness import (ALPHA_STAR_RANGE, MIN_ACCEL_RANGE_REDUCTION, MIN_DURATION_REDUCTION,  # noqa: F401
+                         RobustnessPlan, odd_holds, perceived_holds, safety_holds, smooth_holds, traffic_holds)
 
 __all__ = ["PAPER", "BISECTION_TOL", "EvaluationPlan", "Case2Point", "Evaluation", "expected_runs",
            "case2_point", "bisect_alpha_star", "evaluate", "claims", "reproduce"]
@@ -37,10 +39,6 @@ log = logging.getLogger(__name__)
 #: The paper's figures (Section III.D; docs/conventions.md, section 7.3).
 PAPER = {"alpha_star": 0.327, "accel_range_reduction": 0.5323, "max_safe_alpha_h": 0.4,
          "duration_machine": 40.0, "duration_human": 100.0, "duration_reduction": 0.6}
-#: Calibration targets of the ``paper`` preset: what "holds" checks (README, simulation section).
-ALPHA_STAR_RANGE = (0.30, 0.36)
-MIN_ACCEL_RANGE_REDUCTION = 0.5
-MIN_DURATION_REDUCTION = 0.6
 #: Resolution of ``alpha_star_simulated`` [-] (default of :attr:`EvaluationPlan.bisection_tol`).
 BISECTION_TOL = 0.005
 
@@ -126,6 +124,7 @@ class Evaluation:
     claims: dict
     runtime_s: float = 0.0
     timings: dict = field(default_factory=dict)
+    robustness: dict = field(default_factory=dict)
 
 
 def case2_point(preset: Preset, alpha_h: float) -> Case2Point:
@@ -167,13 +166,15 @@ def bisect_alpha_star(stable: Callable[[float], bool], lo: float, hi: float, tol
     return lo, (lo, hi), trace
 
 
-def expected_runs(plan: EvaluationPlan, plots: bool = True) -> int:
+def expected_runs(plan: EvaluationPlan, plots: bool = True, robustness: RobustnessPlan | None = None) -> int:
     """Number of progress steps of :func:`reproduce` (bisection steps estimated for the largest
     spacing of the Case 2 grid)."""
+    from .robustness import expected_runs as robustness_runs
     spacing = max(np.diff(plan.alpha_grid), default=1.0)
     n_bis = max(int(np.ceil(np.log2(spacing / plan.bisection_tol))), 0)
     return (len(CASE1_STRATEGIES) + len(plan.alpha_grid) + n_bis + len(plan.case3_grid)
-            + len(plan.traffic_alphas) + (1 if plots else 0))
+            + len(plan.traffic_alphas) + (1 if plots else 0)
+            + (robustness_runs(robustness) if robustness is not None else 0))
 
 
 def _notify(progress, label):
@@ -182,7 +183,8 @@ def _notify(progress, label):
 
 
 def evaluate(preset: Preset, plan: EvaluationPlan | None = None,
-             progress: Callable[[str], None] | None = None) -> Evaluation:
+             progress: Callable[[str], None] | None = None, robustness: RobustnessPlan | None = None,
+             client=None, sweep_dir=None) -> Evaluation:
     """Run all five evaluations with ``preset``.
 
     Parameters
@@ -193,6 +195,10 @@ def evaluate(preset: Preset, plan: EvaluationPlan | None = None,
         Grids and figure selections (default :class:`EvaluationPlan`).
     progress : callable(str), optional
         Called once per simulation run with a label (for a progress bar).
+    robustness : RobustnessPlan, optional
+        Also test each claim over these ranges (:func:`assess_robustness`); ``None``: not.
+    client : distributed.Client, optional
+        Run the robustness sweeps there, committed under ``sweep_dir`` (else in this process).
     """
     plan = EvaluationPlan() if plan is None else plan
     grid = plan.alpha_grid
@@ -251,8 +257,66 @@ def evaluate(preset: Preset, plan: EvaluationPlan | None = None,
                     alpha_star_bracket=bracket, case3=c3, case3_rows=rows3, traffic=tr, traffic_duration=dur,
                     claims={}, timings=timings)
     ev.claims = claims(ev)
+    if robustness is not None:
+        t1 = time.perf_counter()
+        ev.robustness = assess_robustness(ev, robustness, client=client, sweep_dir=sweep_dir, progress=progress)
+        for name, rob in ev.robustness["claims"].items():
+            ev.claims[name]["robustness"] = rob
+        timings["robustness"] = time.perf_counter() - t1
     ev.runtime_s = time.perf_counter() - t0
     return ev
+
+
+def assess_robustness(ev: Evaluation, rplan: RobustnessPlan, *, client=None, sweep_dir=None,
+                      progress: Callable[[str], None] | None = None) -> dict:
+    """Where each claim holds (:mod:`.robustness`): the sweeps over reaction delay and the driver
+    population, the thresholds on the nominal runs, and Case 2 over the excitation period.
+
+    Returns
+    -------
+    dict
+        ``{"plan": ..., "population": ..., "claims": {name: robustness}}``; each robustness has
+        one entry per dimension, ``summary`` (one sentence) and ``figure`` (its file name).
+    """
+    from dataclasses import asdict, replace
+    from .robustness import (assess, dimension, population_description, robustness_specs, run_specs,
+                             summary_line, threshold_dimensions)
+    P = ev.preset
+    if client is not None and get_preset(P.name) != P:
+        raise ParameterError(f"robustness on a cluster needs the named preset {P.name!r} unchanged "
+                             "(its runs are hmcacc simulate runs with --preset)")
+    specs = robustness_specs(rplan, P.name)
+    rows = run_specs(specs, preset=None if client is not None else P, client=client, out=sweep_dir,
+                     progress=progress)
+    dims = assess(rows, P)
+    thr = threshold_dimensions(ev, rplan)
+    for name in ("smooth_takeover", "actual_safety", "traffic_influence"):
+        dims[name]["threshold"] = thr[name]
+    dims["traffic_influence"]["amplitude"] = thr["traffic_amplitude"]
+    # perceived safety over the excitation period: Case 2 of the preset with another period
+    periods, reds, skipped = [], [], []
+    for per in rplan.case2_periods:
+        try:
+            Pp = replace(P, case2=replace(P.case2, period=float(per)))
+        except ParameterError:
+            skipped.append(per)           # the evaluation window does not fit the run
+            continue
+        pts = {}
+        for a in (0.3, 1.0):
+            _notify(progress, f"robustness case2 period={per:g} alpha_h={a:g}")
+            pts[a] = case2_point(Pp, a)
+        ok = all(p.result.collision is None for p in pts.values())
+        periods.append(float(per))
+        reds.append(1.0 - float(np.mean(pts[0.3].accel_range[1:])) / float(np.mean(pts[1.0].accel_range[1:]))
+                    if ok else float("nan"))
+    dims["perceived_safety"]["period"] = dimension("period", "s", periods, [perceived_holds(r) for r in reds],
+                                                   {"accel-range reduction 0.3 vs 1 [-]": reds},
+                                                   MIN_ACCEL_RANGE_REDUCTION, skipped=skipped)
+    out = {}
+    for name, d in dims.items():
+        out[name] = {**d, "summary": summary_line(d), "figure": f"robustness_{name}.png"}
+    return {"plan": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(rplan).items()},
+            "population": population_description(rplan), "claims": out}
 
 
 def _case3_row(preset: Preset, res) -> dict:
@@ -281,21 +345,20 @@ def claims(ev: Evaluation) -> dict:
               "ours": {"min_accel_direct": mins["direct"], "min_accel_linear": mins["linear"],
                        "min_accel_constant": mins["constant"], "hard_braking_events": events,
                        "threshold": hb},
-              "holds": bool(mins["direct"] < hb <= mins["linear"])}
+              "holds": smooth_holds(mins["direct"], mins["linear"], hb)}
     # 2. string stability ODD
-    lo_t, hi_t = ALPHA_STAR_RANGE
     a_star = ev.alpha_star
     odd = {"paper": PAPER["alpha_star"], "ours": a_star, "alpha_star_simulated": a_star,
            "bracket": list(ev.alpha_star_bracket), "resolution": ev.plan.bisection_tol,
            "theta_max_grid": {f"{a:g}": float(np.max(ev.case2[a].theta)) for a in grid},
-           "holds": bool(np.isfinite(a_star) and lo_t <= a_star <= hi_t)}
+           "holds": odd_holds(a_star)}
     # 3. perceived safety: mean acceleration range of the CAVs, alpha_h = 0.3 vs 1
     mean_range = {a: float(np.mean(ev.case2[a].accel_range[1:])) for a in grid}
     red = {f"{a:g}": 1.0 - mean_range[a] / mean_range[1.0] for a in grid if a < 1.0}
     perceived = {"paper": PAPER["accel_range_reduction"], "ours": red["0.3"],
                  "accel_range_reduction": red["0.3"], "reduction_vs_alpha_1": red,
                  "mean_accel_range": {f"{a:g}": v for a, v in mean_range.items()},
-                 "holds": bool(red["0.3"] >= MIN_ACCEL_RANGE_REDUCTION)}
+                 "holds": perceived_holds(red["0.3"])}
     # 4. actual safety
     rows = ev.case3_rows
     max_safe = None
@@ -303,12 +366,11 @@ def claims(ev: Evaluation) -> dict:
         if not rows[a]["safe"]:
             break
         max_safe = a
-    low_ok = all(rows[a]["safe"] for a in grid3 if a <= 0.3 + 1e-9)
     actual = {"paper": PAPER["max_safe_alpha_h"], "ours": max_safe, "max_safe_alpha_h": max_safe,
               "gap_safe": P.gap_safe,
               "min_gap": {f"{a:g}": rows[a]["min_gap_all"] for a in grid3},
               "collisions": [a for a in grid3 if rows[a]["collision"] is not None],
-              "holds": bool(low_ok and not rows[1.0]["safe"])}
+              "holds": safety_holds({a: rows[a]["safe"] for a in grid3})}
     # 5. traffic influence
     dur = ev.traffic_duration
     d_red = 1.0 - dur[0.0] / dur[1.0] if dur[1.0] > 0 else float("nan")
@@ -317,7 +379,7 @@ def claims(ev: Evaluation) -> dict:
                "ours": d_red, "duration_reduction": d_red,
                "duration_s": {f"{a:g}": v for a, v in dur.items()},
                "speed_threshold": P.case2.speed_threshold,
-               "holds": bool(np.isfinite(d_red) and d_red >= MIN_DURATION_REDUCTION)}
+               "holds": traffic_holds(dur[0.0], dur[1.0])}
     return {"smooth_takeover": smooth, "string_stability_odd": odd, "perceived_safety": perceived,
             "actual_safety": actual, "traffic_influence": traffic}
 
@@ -359,25 +421,34 @@ def tables(ev: Evaluation) -> dict:
 
 def summary(ev: Evaluation) -> dict:
     """The content of ``summary.json``."""
-    return {"preset": ev.preset.name, "claims": ev.claims, "runtime_s": ev.runtime_s,
-            "timings_s": ev.timings, "alpha_star_bisection": [[a, ok] for a, ok in ev.bisection]}
+    out = {"preset": ev.preset.name, "claims": ev.claims, "runtime_s": ev.runtime_s,
+           "timings_s": ev.timings, "alpha_star_bisection": [[a, ok] for a, ok in ev.bisection]}
+    if ev.robustness:
+        out["robustness"] = {"plan": ev.robustness["plan"], "population": ev.robustness["population"]}
+    return out
 
 
 def reproduce(preset: Preset, out: Path, plots: bool = True,
-              progress: Callable[[str], None] | None = None, plan: EvaluationPlan | None = None) -> dict:
+              progress: Callable[[str], None] | None = None, plan: EvaluationPlan | None = None,
+              robustness: RobustnessPlan | None = None, client=None) -> dict:
     """Run :func:`evaluate` and write every file into ``out``; returns the summary.
 
-    All files are rendered in memory first and then written atomically (nothing half-written).
+    All files are rendered in memory first and then written atomically (nothing half-written);
+    the robustness sweeps on a ``client`` commit their own tables under ``out/robustness_sweeps/``
+    as they go (:func:`hm_controller.sim.sweep.run_sweep`: an interrupted run resumes there).
     """
     from .report import report_markdown
     t0 = time.perf_counter()
-    ev = evaluate(preset, plan, progress)
+    ev = evaluate(preset, plan, progress, robustness=robustness, client=client,
+                  sweep_dir=Path(out) / "robustness_sweeps")
     files = {Path(out) / name: text for name, text in tables(ev).items()}
     if plots:
-        from .plots import render_all
+        from .plots import fig_robustness, render_all
         _notify(progress, "figures")
         for name, png in render_all(ev).items():
             files[Path(out) / name] = png
+        for name, rob in (ev.robustness.get("claims", {}) if ev.robustness else {}).items():
+            files[Path(out) / rob["figure"]] = fig_robustness(name, rob)
     ev.runtime_s = time.perf_counter() - t0
     summ = summary(ev)
     files[Path(out) / "summary.json"] = json_text(summ)

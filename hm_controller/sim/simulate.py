@@ -135,12 +135,15 @@ class Simulation:
     overrides: dict
 
 
-def prepare_simulation(args) -> Simulation:
+def prepare_simulation(args, preset=None) -> Simulation:
     """Check the options of one simulation (parsed by :func:`add_simulate_arguments`) and build
-    its scenario; raises :class:`ParameterError` naming a bad option. Nothing is simulated."""
+    its scenario; raises :class:`ParameterError` naming a bad option. Nothing is simulated.
+
+    ``preset`` (a :class:`~hm_controller.sim.presets.Preset`) replaces the named ``--preset``
+    (for ``hmcacc reproduce`` with a modified preset)."""
     from .scenarios import build_spec, make_scenario
     opts = engine_options(args)
-    preset = get_preset(args.preset)
+    preset = get_preset(args.preset) if preset is None else preset
     if args.case not in CASES:
         raise ParameterError(f"case must be one of {', '.join(CASES)}, got {args.case!r}")
     if args.case == "csv" and args.profile is None:

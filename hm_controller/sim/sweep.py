@@ -18,7 +18,7 @@ The output directory holds
 Run again after an interrupt (SIGINT, SIGKILL, a lost machine), the same command runs only the
 runs that no part holds. A directory that holds results of another spec (another hash) is refused.
 
-Columns of the table: ``run`` (index), ``seed``, ``status`` (``ok`` or ``error``), ``error``
+Columns of the table: ``run`` (index), ``seed``, ``sample`` (Monte-Carlo sample), ``status`` (``ok`` or ``error``), ``error``
 (text or null), ``param.<key>`` per key of the spec, then every measure under its own name (lists
 as list columns, a collision as its JSON text). The table does not depend on the number of workers
 or on the order in which runs finish.
@@ -72,21 +72,27 @@ def _row_values(measures: dict) -> dict:
     return out
 
 
-def execute_run(kind: str, run: Run) -> dict:
-    """One run of a sweep, as a row: ``run``, ``seed``, ``status``, ``error`` and the measures.
+def execute_run(kind: str, run: Run, preset=None) -> dict:
+    """One run of a sweep, as a row: ``run``, ``seed``, ``sample``, ``status``, ``error`` and the
+    measures.
 
-    A run that raises gives ``status = "error"`` and the exception's text (with its traceback's
-    last line); nothing is raised.
+    ``preset`` (a :class:`~hm_controller.sim.presets.Preset`) replaces the named preset of the
+    run (``hmcacc reproduce`` with a modified preset). A run that raises gives ``status = "error"``
+    and the exception's text (with its traceback's last line); nothing is raised.
     """
-    row = {"run": run.index, "seed": run.seed, "status": "ok", "error": None}
+    row = {"run": run.index, "seed": run.seed, "sample": run.sample, "status": "ok", "error": None}
     row.update({f"param.{k}": v for k, v in sorted(run.params.items())})
     try:
         if kind == "simulate":
             from .simulate import prepare_simulation, run_simulation, simulate_parser
-            _, meas = run_simulation(prepare_simulation(simulate_parser().parse_args(list(run.argv))))
+            sim = prepare_simulation(simulate_parser().parse_args(list(run.argv)), preset=preset)
+            _, meas = run_simulation(sim)
         else:
             from ..verification.odd import alpha_star_point
-            meas = alpha_star_point(**run.params)
+            params = dict(run.params)
+            if preset is not None:
+                params["preset"] = preset
+            meas = alpha_star_point(**params)
         row.update(_row_values(meas))
     except Exception as exc:  # noqa: BLE001 - recorded in the table, the sweep goes on
         tb = traceback.extract_tb(exc.__traceback__)
@@ -96,11 +102,11 @@ def execute_run(kind: str, run: Run) -> dict:
     return row
 
 
-def execute_batch(kind: str, runs: list) -> list:
+def execute_batch(kind: str, runs: list, preset=None) -> list:
     """:func:`execute_run` of each run (one Dask task); BLAS single-threaded like the CLI."""
     from ..perf import blas_single_thread
     with blas_single_thread():
-        return [execute_run(kind, r) for r in runs]
+        return [execute_run(kind, r, preset) for r in runs]
 
 
 def rows_table(rows: list, spec_hash: str):
@@ -111,7 +117,7 @@ def rows_table(rows: list, spec_hash: str):
         for k in r:
             if k not in cols:
                 cols.append(k)
-    head = ["run", "seed", "status", "error"]
+    head = ["run", "seed", "sample", "status", "error"]
     params = sorted(c for c in cols if c.startswith("param."))
     rest = [c for c in cols if c not in head and c not in params]
     order = head + params + rest
