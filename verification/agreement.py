@@ -35,7 +35,7 @@ from hm_controller.validation import ParameterError, check_int_range, check_posi
 
 from .bounds import band_sup, rho_at
 from .frequency import excitation_theta
-from .lti import MONITORS, LoopParams, follower_lti
+from .lti import MONITORS, LoopParams, follower_lti, loop_from_preset
 
 __all__ = ["lti_vs_simulator", "lti_vs_simulator_preset", "loop_from_preset", "far_theta", "far_theta_grid", "alpha_star_simulated", "TOL_THETA",
            "TOL_ALPHA", "LINEAR_AMPLITUDE", "settle_duration"]
@@ -56,12 +56,6 @@ SETTLE_SAFETY = 2.0
 MAX_DURATION = 1500.0
 #: Statuses of the simulator that mean "QP solved with no softening" (hm_controller.sim STATUS_CODES).
 _OPTIMAL = 0
-
-
-def loop_from_preset(preset: Preset) -> LoopParams:
-    """Driver delay [steps], V2V delay [steps] and actuator lag [s] of a preset."""
-    return LoopParams(driver_delay=preset.reaction_steps, v2v_delay=preset.v2v_delay,
-                      tau_a=preset.actuator_lag)
 
 
 def lti_vs_simulator(config, alpha_h: float, loop: LoopParams, pred_speed, pred_plans=None,

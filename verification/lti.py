@@ -51,7 +51,7 @@ from hm_controller.gmpc import P_AP, P_DV, P_GAP, P_GH, P_GM, P_V
 from hm_controller.human import alpha_sequence
 from hm_controller.validation import ParameterError, check_int_range, check_nonnegative, check_range
 
-__all__ = ["LoopParams", "FollowerLTI", "follower_lti", "MONITORS", "shift_matrix"]
+__all__ = ["LoopParams", "FollowerLTI", "follower_lti", "MONITORS", "shift_matrix", "loop_from_preset"]
 
 log = logging.getLogger(__name__)
 
@@ -330,3 +330,9 @@ def follower_lti(config: ControllerConfig, alpha_h: float, loop: LoopParams | No
                        A=Nz[:, sl_s], B=Nz[:, sl_w], C=Yz[:, sl_s], D=Yz[:, sl_w],
                        e_x=Nz[:, I_ONE], e_y=Yz[:, I_ONE],
                        Cm=Mz[:, sl_s], Dm=Mz[:, sl_w], e_m=Mz[:, I_ONE])
+
+
+def loop_from_preset(preset) -> LoopParams:
+    """Driver delay [steps], V2V delay [steps] and actuator lag [s] of a preset."""
+    return LoopParams(driver_delay=preset.reaction_steps, v2v_delay=preset.v2v_delay,
+                      tau_a=preset.actuator_lag)

@@ -23,10 +23,9 @@ import numpy as np
 from hm_controller.sim.presets import Preset
 from hm_controller.validation import ParameterError
 
-from .agreement import loop_from_preset
 from .bounds import alpha_star
 from .frequency import excitation_theta
-from .lti import LoopParams
+from .lti import LoopParams, loop_from_preset
 
 __all__ = ["ODD_GRIDS", "QUICK_GRIDS", "odd_map", "UNITS", "alpha_star_setup", "alpha_star_point"]
 
