@@ -4,7 +4,8 @@ Without ``--suite`` only the controller benchmark runs
 (:mod:`hm_controller.benchmarks.bench_controller`): for the backend given by ``--backend``, or for
 both backends with their ratio side by side;
 ``--suite all`` also runs the C core (``hm_controller.benchmarks.bench_c_core``), the FMUs
-(``hm_controller.benchmarks.bench_fmu``) and the analytic alpha* timing
+(``hm_controller.benchmarks.bench_fmu``), the sweep throughput
+(``hm_controller.benchmarks.bench_sweep``) and the analytic alpha* timing
 (``hm_controller.verification.bench``), each with its defaults.
 """
 
@@ -18,7 +19,7 @@ __all__ = ["add_parser"]
 
 #: Other suites: name -> module with ``main(argv) -> int``.
 SUITES = {"c-core": "hm_controller.benchmarks.bench_c_core", "fmu": "hm_controller.benchmarks.bench_fmu",
-          "alpha-star": "hm_controller.verification.bench"}
+          "alpha-star": "hm_controller.verification.bench", "sweep": "hm_controller.benchmarks.bench_sweep"}
 
 
 def _cmd(args) -> int:
