@@ -10,20 +10,10 @@ import pytest
 pytest.importorskip("pyarrow")
 
 from hm_controller.sim import reproduce as R  # noqa: E402
-from hm_controller.sim.presets import get_preset  # noqa: E402
 from hm_controller.sim.robustness import (RobustnessPlan, dimension, expected_runs, robustness_specs,  # noqa: E402
                                           summary_line)
 from hm_controller.validation import ParameterError  # noqa: E402
-
-
-def _small():
-    P = get_preset()
-    per = 6.0
-    return dc.replace(P, n_cav=3, n_upstream=2,
-                      case1=dc.replace(P.case1, duration=16.0),
-                      case2=dc.replace(P.case2, period=per, duration=5 * per, eval_periods=2, t_start=1.0,
-                                       traffic_duration=30.0, traffic_periods=1.0),
-                      case3=dc.replace(P.case3, duration=12.0))
+from test_sim_reproduce import _small  # noqa: E402  (the reduced preset of the reproduce tests)
 
 
 PLAN = R.EvaluationPlan(alpha_grid=(0.0, 0.3, 0.5, 1.0), case3_grid=(0.0, 0.15, 0.3, 1.0),
@@ -122,3 +112,19 @@ def test_robustness_figure(result):
     from hm_controller.sim.plots import fig_robustness
     png = fig_robustness("traffic_influence", result[1]["claims"]["traffic_influence"]["robustness"])
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+
+
+def test_speed_deviation_of_a_sinusoid():
+    from hm_controller.sim.measures import speed_deviation
+    t = np.arange(0.0, 40.0, 0.01)                       # 4 whole periods of 10 s
+    v = 10.0 + np.column_stack([0.5 * np.sin(2 * np.pi * t / 10.0), 0.3 * np.cos(2 * np.pi * t / 10.0)])
+    peak, rms = speed_deviation(v, 10.0)
+    assert peak == pytest.approx(0.5, abs=1e-6)
+    assert rms == pytest.approx(np.sqrt((0.5 ** 2 + 0.3 ** 2) / 4), rel=1e-9)   # mean of A²/2 over the two
+
+
+def test_simulate_traffic_flag(tmp_path, capsys):
+    from hm_controller.cli import main
+    args = ["simulate", "--csv", str(tmp_path / "t.csv"), "--json", str(tmp_path / "m.json")]
+    assert main(args + ["--case", "case3", "--traffic"]) == 2
+    assert "--traffic applies to case2 only" in capsys.readouterr().err

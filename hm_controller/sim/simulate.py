@@ -112,21 +112,8 @@ def engine_options(args) -> dict:
 
 @dataclass(frozen=True)
 class Simulation:
-    """One ``hmcacc simulate`` run, checked and ready (:func:`prepare_simulation`).
-
-    Attributes
-    ----------
-    preset : Preset
-        Parameters.
-    scenario : Scenario
-        Leader, duration and schedule.
-    engine : str
-        Engine of the platoon loop.
-    engine_options : dict
-        Its options.
-    overrides : dict
-        Platoon overrides of :func:`~hm_controller.sim.scenarios.run_scenario`.
-    """
+    """One ``hmcacc simulate`` run, checked and ready (:func:`prepare_simulation`): the arguments
+    of :func:`~hm_controller.sim.scenarios.run_scenario` (its platoon overrides in ``overrides``)."""
 
     preset: object
     scenario: object
