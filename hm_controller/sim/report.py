@@ -92,8 +92,14 @@ def robustness_markdown(rob: dict, figures: bool = True) -> str:
             if not isinstance(d, dict) or "holds" not in d:
                 continue
             k = sum(d["holds"])
-            where = _intervals(d["holds_on"], d["unit"]) if d.get("holds_on") else ("—" if "holds_on" in d else "")
-            fails = _intervals(d["fails_on"], d["unit"]) if d.get("fails_on") else ("—" if "fails_on" in d else "")
+            if "holds_on" in d:
+                where = _intervals(d["holds_on"], d["unit"]) if d["holds_on"] else "—"
+                fails = _intervals(d["fails_on"], d["unit"]) if d["fails_on"] else "—"
+            else:
+                where = fails = "drivers: see the figure"
+            n_und = sum(d.get("undecided", []))
+            if n_und:
+                fails += f" ({n_und} with a collision: not shown, counted as failing)"
             dim = _DIM_NAMES.get(key, key)
             if key == "threshold":
                 dim = f"threshold `{d['parameter']}`"

@@ -321,6 +321,7 @@ def assess(rows: dict, preset) -> dict:
         pts = _pairs(rows[key], "alpha_h", 0.3, 1.0, dim)
         red = [_reduction(a, b) for _, a, b in pts]
         extra = _pop_extra(rows[key], dim)
+        extra["undecided"] = [not np.isfinite(r) for r in red]          # a run collided or failed
         out["perceived_safety"][dim] = dimension("reaction_delay", "s", [p[0] for p in pts],
                                                  [perceived_holds(r) for r in red],
                                                  {"accel-range reduction 0.3 vs 1 [-]": red},
