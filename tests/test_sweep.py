@@ -8,7 +8,6 @@ import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -204,8 +203,9 @@ def _free_port():
         return s.getsockname()[1]
 
 
-def _dask_bin():
-    return str(Path(sys.executable).with_name("dask"))
+def _dask(command):
+    """``dask scheduler`` / ``dask worker`` of this Python (whether or not its scripts are on PATH)."""
+    return [sys.executable, "-m", f"distributed.cli.dask_{command}"]
 
 
 @pytest.fixture
@@ -215,11 +215,11 @@ def external_scheduler(tmp_path):
     addr = f"tcp://127.0.0.1:{port}"
     procs = []
     try:
-        procs.append(subprocess.Popen([_dask_bin(), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+        procs.append(subprocess.Popen([*_dask("scheduler"), "--host", "127.0.0.1", "--port", str(port),
                                        "--dashboard-address", ":0", "--no-show"],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path,
                                       start_new_session=True))
-        procs.append(subprocess.Popen([_dask_bin(), "worker", addr, "--nthreads", "1", "--nworkers", "1",
+        procs.append(subprocess.Popen([*_dask("worker"), addr, "--nthreads", "1", "--nworkers", "1",
                                        "--no-dashboard"],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path,
                                       start_new_session=True))
