@@ -254,7 +254,8 @@ def test_external_scheduler(tmp_path, external_scheduler):
     assert table.equals(run_sweep(load_spec(spec_path), tmp_path / "serial", client=None, plots=False).table)
 
 
-def test_sigkill_then_resume_runs_each_run_once(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def test_interrupt_then_resume_runs_each_run_once(tmp_path, sig):
     text = TINY.replace("samples = 2", "samples = 6").replace("duration = 12.0", "duration = 20.0")
     spec_path = _spec(tmp_path, text)
     out = tmp_path / "out"
@@ -267,9 +268,14 @@ def test_sigkill_then_resume_runs_each_run_once(tmp_path):
             assert proc.poll() is None, proc.stderr.read().decode()
             assert time.monotonic() < deadline, "no part committed"
             time.sleep(0.05)
+        if sig == signal.SIGINT:
+            proc.send_signal(sig)                   # Ctrl-C of the sweep alone
+            _, err = proc.communicate(timeout=60)
+            assert proc.returncode == 130 and "run the same command again" in err.decode()
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)         # the sweep and its worker processes
-        proc.wait()
+        if proc.poll() is None or sig == signal.SIGKILL:
+            os.killpg(proc.pid, signal.SIGKILL)     # the sweep and its worker processes
+            proc.wait()
     parts = list((out / "parts").glob("part-*.parquet"))
     done = sum(pq.read_table(p).num_rows for p in parts)
     assert 2 <= done < 12 and not (out / RESULTS).exists()

@@ -125,6 +125,9 @@ def cmd_sweep(args) -> int:
     from .sweep_spec import load_spec
     spec = load_spec(args.spec)
     out = check_dir_destination("--out", args.out)
+    if args.workers is not None and (args.scheduler is not None or args.workers < 1):
+        raise ParameterError(f"--workers must be an integer >= 1 and applies to a local cluster only, got "
+                             f"--workers {args.workers}" + (f" with --scheduler {args.scheduler}" if args.scheduler else ""))
     _, todo = open_sweep(spec, out)
     client = make_client(args.scheduler, args.workers)
     bar = ProgressBar(len(todo))
