@@ -170,6 +170,12 @@ def cmd_reproduce(args) -> int:
     try:
         summary = reproduce(preset, out, plots=not args.no_plots, progress=bar, plan=plan, robustness=rplan,
                             client=client)
+    except KeyboardInterrupt:
+        if client is None:
+            raise
+        sys.stderr.write(f"\nhmcacc reproduce: interrupted; no report was written, the robustness runs finished "
+                         f"so far are committed in {args.out}/robustness_sweeps; the same command resumes them\n")
+        return 130
     finally:
         bar.close()
         if client is not None:
