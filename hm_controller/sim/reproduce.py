@@ -8,7 +8,9 @@
 5. Traffic influence (Case 2 burst): duration of the oscillation in the upstream IDM traffic.
 
 :func:`evaluate` computes everything into an :class:`Evaluation`; :func:`reproduce` also writes
-the CSVs, figures (:mod:`.plots`), ``summary.json`` and ``REPORT.md`` (:mod:`.report`).
+the CSVs, figures (:mod:`.plots`), ``summary.json`` and ``REPORT.md`` (:mod:`.report`), and,
+beyond the paper, the vehicle-mismatch study (:mod:`hm_controller.fmu.mismatch`:
+``vehicle_mismatch.md``, a section of ``REPORT.md`` and ``summary.json``).
 """
 
 from __future__ import annotations
@@ -70,6 +72,9 @@ class EvaluationPlan:
         Resolution of ``alpha_star_simulated`` [-], > 0.
     fig5_alphas, fig7_alphas, fig8_alphas, fig9_alphas : tuple of float
         The runs shown in Figs. 5, 7, 8 and 9 (those that were run).
+    vehicle_mismatch : bool
+        Also run the vehicle-mismatch study (:mod:`hm_controller.fmu.mismatch`; its FMUs are
+        built with gcc into the cache, :func:`~hm_controller.fmu.mismatch.study_fmu_dir`).
     """
 
     alpha_grid: tuple = tuple(round(0.1 * i, 1) for i in range(11))
@@ -80,6 +85,7 @@ class EvaluationPlan:
     fig7_alphas: tuple = (0.0, 0.3, 0.7, 1.0)
     fig8_alphas: tuple = (0.0, 0.3, 0.6, 1.0)
     fig9_alphas: tuple = (0.0, 0.3, 1.0)
+    vehicle_mismatch: bool = True
 
     def __post_init__(self):
         object.__setattr__(self, "alpha_grid", _grid("alpha_grid", self.alpha_grid, (0.3, 1.0)))
@@ -172,8 +178,13 @@ def expected_runs(plan: EvaluationPlan, plots: bool = True, robustness: Robustne
     from .robustness import expected_runs as robustness_runs
     spacing = max(np.diff(plan.alpha_grid), default=1.0)
     n_bis = max(int(np.ceil(np.log2(spacing / plan.bisection_tol))), 0)
+    mismatch = 0
+    if plan.vehicle_mismatch:
+        from ..fmu.mismatch import RUNS_PER_VARIANT, default_variants
+        mismatch = RUNS_PER_VARIANT * len(default_variants())
+    from ..sumo.toc import sumo_available
     return (len(CASE1_STRATEGIES) + len(plan.alpha_grid) + n_bis + len(plan.case3_grid)
-            + len(plan.traffic_alphas) + (1 if plots else 0)
+            + len(plan.traffic_alphas) + mismatch + (1 if plots else 0) + (1 if sumo_available() else 0)
             + (robustness_runs(robustness) if robustness is not None else 0))
 
 
@@ -439,9 +450,23 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
     """
     from .report import report_markdown
     t0 = time.perf_counter()
+    plan = EvaluationPlan() if plan is None else plan
     ev = evaluate(preset, plan, progress, robustness=robustness, client=client,
                   sweep_dir=Path(out) / "robustness_sweeps")
     files = {Path(out) / name: text for name, text in tables(ev).items()}
+    mismatch = None
+    if plan.vehicle_mismatch:
+        from ..fmu.mismatch import mismatch_markdown, mismatch_table
+        t1 = time.perf_counter()
+        mismatch = mismatch_table(preset, progress=progress)
+        ev.timings["vehicle_mismatch"] = time.perf_counter() - t1
+        files[Path(out) / "vehicle_mismatch.md"] = mismatch_markdown(mismatch)
+    # SUMO's CACC + ToC beside hmcacc's strategies, when SUMO is installed (docs/sumo.md)
+    from ..sumo.toc import reproduce_section, sumo_available
+    if sumo_available():
+        _notify(progress, "sumo-toc baseline")
+    base_files, base_md, base = reproduce_section(preset)
+    files.update({Path(out) / name: text for name, text in base_files.items()})
     if plots:
         from .plots import fig_robustness, render_all
         _notify(progress, "figures")
@@ -451,7 +476,14 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
             files[Path(out) / rob["figure"]] = fig_robustness(name, rob)
     ev.runtime_s = time.perf_counter() - t0
     summ = summary(ev)
+    report = report_markdown(ev, figures=plots)
+    if mismatch is not None:
+        from ..fmu.mismatch import json_rows, mismatch_markdown
+        summ["vehicle_mismatch"] = json_rows(mismatch)
+        report += "\n" + mismatch_markdown(mismatch, level=2)
+    if base is not None:
+        summ["sumo_toc_baseline"] = base
     files[Path(out) / "summary.json"] = json_text(summ)
-    files[Path(out) / "REPORT.md"] = report_markdown(ev, figures=plots)
+    files[Path(out) / "REPORT.md"] = report + ("\n" + base_md + "\n" if base_md else "")
     commit_files(files)
     return summ

@@ -17,9 +17,11 @@ from ..schedules import SCHEDULE_NAMES
 from ..validation import ParameterError
 from .drivers import DRIVER_KINDS, SCALE_KEYS, parse_scales
 from .loop import ENGINES
+from .vehicles import POSITION_UPDATES
 from .scenarios import CASE1_STRATEGIES, CASES, VEHICLE_KINDS
 
-__all__ = ["ENGINE_NAMES", "add_simulate_arguments", "simulate_parser", "engine_options", "Simulation",
+__all__ = ["ENGINE_NAMES", "add_simulate_arguments", "simulate_parser", "engine_options", "foreign_bindings",
+           "position_update", "Simulation",
            "prepare_simulation", "run_simulation"]
 
 ENGINE_NAMES = tuple(ENGINES)
@@ -69,13 +71,34 @@ def add_simulate_arguments(p) -> None:
     p.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
     p.add_argument("--seed", type=int, default=0, help="seed of the packet-loss generator")
     p.add_argument("--engine", default="python", choices=ENGINE_NAMES,
-                   help="engine of the platoon loop: python (default) or fmu (the FMUs, fmpy master)")
+                   help="engine of the platoon loop: python (default), fmu (the FMUs, fmpy master) or "
+                        "sumo (SUMO moves the vehicles; needs the [sumo] extra)")
+    p.add_argument("--position-update", default=None, choices=POSITION_UPDATES,
+                   help="x(k+1) = x(k) + dt v(k) (euler, Eq. (12)), + dt v(k+1) (semi-implicit, SUMO's "
+                        "default) or ballistic (default: semi-implicit on the sumo engine, else euler)")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=None,
                    help="fmu engine: FMI version of the FMUs (default 2)")
     p.add_argument("--coupling", default=None, choices=("sequential", "jacobi"),
                    help="fmu engine: master algorithm (default sequential: the simulator's semantics)")
     p.add_argument("--fmu-dir", default=None, help="fmu engine: directory of the FMUs (built there if stale)")
-
+    for role in ("vehicle", "driver", "leader"):
+        p.add_argument(f"--{role}-fmu", default=None, metavar=f"{role.upper()}.fmu",
+                       help=f"fmu engine: your own {role} FMU (FMI 2/3 co-simulation) in place of hmcacc's, "
+                            f"its variables named by the [{role}] table of --fmu-map")
+    p.add_argument("--fmu-map", default=None, metavar="MAP.toml",
+                   help="fmu engine: the variable map of the --*-fmu FMUs (TOML, one table per role; README)")
+    p.add_argument("--ssp", default=None, metavar="SYSTEM.ssp",
+                   help="fmu engine: run a platoon SSP (the structure 'hmcacc fmu ssp' writes, with your own "
+                        "FMUs substituted)")
+    p.add_argument("--sumo-upstream", default=None, choices=("idm", "krauss"),
+                   help="sumo engine: SUMO car-following model of the upstream vehicles (default idm)")
+    p.add_argument("--sumo-net", default=None, metavar="FILE.net.xml",
+                   help="sumo engine: a SUMO network to drive on (default: a generated single-lane road)")
+    p.add_argument("--sumo-route", default=None, metavar="EDGES|FILE.rou.xml",
+                   help="sumo engine: the platoon's route on --sumo-net (edge ids, or a file with a <route>)")
+    p.add_argument("--sumo-lane", type=int, default=None, help="sumo engine: lane index of the platoon (default 0)")
+    p.add_argument("--sumo-traci", action="store_true", help="sumo engine: drive SUMO through TraCI, not libsumo")
+    p.add_argument("--sumo-gui", action="store_true", help="sumo engine: show the run in sumo-gui (TraCI)")
 
 class _RaisingParser(argparse.ArgumentParser):
     """An argument parser that raises :class:`ParameterError` instead of exiting."""
@@ -95,11 +118,28 @@ def simulate_parser() -> argparse.ArgumentParser:
 def engine_options(args) -> dict:
     """The ``--engine`` and its options from the parsed arguments; options of another engine are
     refused (they would be ignored silently)."""
+    sumo_opts = {"upstream_model": getattr(args, "sumo_upstream", None), "net": getattr(args, "sumo_net", None),
+                 "route": getattr(args, "sumo_route", None), "lane": getattr(args, "sumo_lane", None),
+                 "traci": getattr(args, "sumo_traci", False) or None, "gui": getattr(args, "sumo_gui", False) or None}
+    sumo_given = {k: v for k, v in sumo_opts.items() if v is not None}
+    if args.engine == "sumo":
+        fmu_given = [k for k in ("fmi", "coupling", "fmu_dir") if getattr(args, k) is not None]
+        if fmu_given:
+            raise ParameterError(f"{', '.join('--' + k.replace('_', '-') for k in fmu_given)} apply to --engine fmu "
+                                 "only, got --engine sumo")
+        return sumo_given
+    if sumo_given:
+        flags = ", ".join("--sumo-" + {"upstream_model": "upstream"}.get(k, k) for k in sumo_given)
+        raise ParameterError(f"{flags} apply to --engine sumo only, got --engine {args.engine}")
     fmu_opts = {"fmi_version": args.fmi, "coupling": args.coupling, "fmu_dir": args.fmu_dir}
+    foreign_args = {"vehicle_fmu": getattr(args, "vehicle_fmu", None), "driver_fmu": getattr(args, "driver_fmu", None),
+                    "leader_fmu": getattr(args, "leader_fmu", None), "fmu_map": getattr(args, "fmu_map", None),
+                    "ssp": getattr(args, "ssp", None)}
+    fmu_opts.update({k: v for k, v in foreign_args.items() if v is not None})
     given = {k: v for k, v in fmu_opts.items() if v is not None}
     if args.engine != "fmu":
         if given:
-            flags = ", ".join("--" + {"fmi_version": "fmi", "fmu_dir": "fmu-dir"}.get(k, k) for k in given)
+            flags = ", ".join("--" + {"fmi_version": "fmi"}.get(k, k.replace("_", "-")) for k in given)
             raise ParameterError(f"{flags} apply to --engine fmu only, got --engine {args.engine}")
         return {}
     if "fmu_dir" in given:
@@ -108,6 +148,42 @@ def engine_options(args) -> dict:
             raise ParameterError(f"--fmu-dir must be a directory, got the file {str(d)!r}")
         given["fmu_dir"] = d
     return given
+
+
+def foreign_bindings(opts: dict, dt: float) -> dict:
+    """Replace the foreign-FMU options (``--vehicle-fmu``, ``--driver-fmu``, ``--leader-fmu``,
+    ``--fmu-map``, ``--ssp``) of :func:`engine_options` by the engine's ``foreign`` bindings,
+    checked against the FMUs (:func:`hm_controller.fmu.foreign.bind_all`) before the run; with
+    ``--ssp`` also the platoon's size (``n_cav``, ``n_upstream``) from the SSP, returned as
+    overrides."""
+    fmus = {r: opts.pop(f"{r}_fmu", None) for r in ("vehicle", "driver", "leader")}
+    map_path, ssp = opts.pop("fmu_map", None), opts.pop("ssp", None)
+    overrides = {}
+    if ssp is not None:
+        if map_path is not None or any(fmus.values()):
+            raise ParameterError("--ssp names its own FMUs and connections: it cannot be combined with "
+                                 "--vehicle-fmu, --driver-fmu, --leader-fmu or --fmu-map")
+        from ..fmu.ssp_import import import_ssp
+        imp = import_ssp(ssp, dt)
+        opts["foreign"] = imp.bindings
+        overrides.update(n_cav=imp.n_cav, n_upstream=imp.n_upstream)
+        return overrides
+    if map_path is None and not any(fmus.values()):
+        return overrides
+    if map_path is None:
+        given = ", ".join(f"--{r}-fmu" for r, p in fmus.items() if p)
+        raise ParameterError(f"{given} need{'s' if ',' not in given else ''} a variable map (--fmu-map MAP.toml)")
+    from ..fmu.foreign import bind_all, load_map
+    opts["foreign"] = bind_all(fmus, load_map(map_path), dt)
+    return overrides
+
+
+def position_update(args) -> str:
+    """``--position-update``, by default the engine's own (SUMO's semi-implicit Euler on ``sumo``)."""
+    pu = getattr(args, "position_update", None)
+    if pu is None:
+        return "semi-implicit" if args.engine == "sumo" else "euler"
+    return pu
 
 
 @dataclass(frozen=True)
@@ -131,6 +207,11 @@ def prepare_simulation(args, preset=None) -> Simulation:
     from .scenarios import build_spec, make_scenario
     opts = engine_options(args)
     preset = get_preset(args.preset) if preset is None else preset
+    sizes = foreign_bindings(opts, preset.dt)
+    for key, value in sizes.items():
+        given = getattr(args, key)
+        if given is not None and given != value:
+            raise ParameterError(f"--{key.replace('_', '-')} {given} differs from the SSP's {value}")
     if args.case not in CASES:
         raise ParameterError(f"case must be one of {', '.join(CASES)}, got {args.case!r}")
     if args.case == "csv" and args.profile is None:
@@ -147,10 +228,12 @@ def prepare_simulation(args, preset=None) -> Simulation:
     scen = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h,
                          strategy=args.strategy, profile=args.profile, duration=args.duration,
                          t_takeover=args.t_takeover, ramp_time=args.ramp_time, traffic=args.traffic)
-    overrides = dict(n_cav=args.n_cav, n_upstream=args.n_upstream, driver=args.driver, driver_csv=args.driver_csv,
+    overrides = dict(n_cav=sizes.get("n_cav", args.n_cav), n_upstream=sizes.get("n_upstream", args.n_upstream),
+                     driver=args.driver, driver_csv=args.driver_csv,
                      reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
                      packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
-                     seed=args.seed, driver_scale=driver_scale, model_scale=model_scale)
+                     seed=args.seed, driver_scale=driver_scale, model_scale=model_scale,
+                     position_update=position_update(args))
     build_spec(preset, schedule=scen.schedule, **overrides)       # every platoon option checked now
     return Simulation(preset, scen, args.engine, opts, overrides)
 
