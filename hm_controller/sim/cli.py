@@ -37,10 +37,10 @@ def add_parser(subparsers) -> None:
     q.add_argument("--no-plots", action="store_true", help="skip the figures")
     q.add_argument("--robustness", default="quick", choices=("quick", "full", "off"),
                    help="where each claim holds: quick (default; reaction delays, thresholds, periods and "
-                        "12 drivers, in this process), full (200 drivers on a local Dask cluster, see "
-                        "hmcacc sweep), off")
+                        "12 drivers), full (200 drivers), both on a local Dask cluster as hmcacc sweep "
+                        "runs them; off")
     q.add_argument("--workers", type=int, default=None,
-                   help="--robustness full: worker processes of the local cluster (default: one per core)")
+                   help="worker processes of the robustness runs' local cluster (default: one per core)")
     q.set_defaults(func=cmd_reproduce)
 
     w = subparsers.add_parser("sweep", help="grid and Monte-Carlo sweeps of simulate runs on Dask (Parquet)",
@@ -159,10 +159,11 @@ def cmd_reproduce(args) -> int:
     preset = get_preset(args.preset)
     plan = EvaluationPlan()
     rplan = {"quick": QUICK, "full": FULL, "off": None}[args.robustness]
-    if args.workers is not None and args.robustness != "full":
-        raise ParameterError(f"--workers applies to --robustness full only, got --robustness {args.robustness}")
+    if args.workers is not None and (rplan is None or args.workers < 1):
+        raise ParameterError(f"--workers must be >= 1 and needs the robustness runs, got --workers {args.workers} "
+                             f"with --robustness {args.robustness}")
     client = None
-    if args.robustness == "full":
+    if rplan is not None:
         from .sweep import make_client
         client = make_client(None, args.workers)
         sys.stderr.write(f"dashboard: {client.dashboard_link}\n")

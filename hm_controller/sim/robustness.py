@@ -16,8 +16,10 @@ nominal claims use too) repeated over
   the drivers within ×/÷ 1.5, the issue's "±50 %").
 
 The runs over reaction delay and population are sweeps (:mod:`.sweep_spec`): every run is one
-``hmcacc simulate``; by default they run in this process, with ``--robustness full`` (200
-drivers) on a Dask cluster with results committed as in ``hmcacc sweep``. Each dimension reports
+``hmcacc simulate``: through the API in this process (:func:`run_specs` without a client),
+from ``hmcacc reproduce`` on a local Dask cluster with the tables committed under
+``DIR/robustness_sweeps/`` as ``hmcacc sweep`` commits them (12 drivers by default, 200 with
+``--robustness full``). Each dimension reports
 the values, whether the claim holds at each, the fraction that holds, and the intervals where it
 holds (``holds_on``).
 """
