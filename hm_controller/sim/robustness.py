@@ -13,7 +13,7 @@ nominal claims use too) repeated over
 * a **driver population**: true drivers apart from the machine's belief (docs/conventions.md,
   section 8.1), reaction delay uniform in ``delay_range`` and the weights ``q_v``, ``q_g``, ``r``
   log-normal around the preset's (median 1, ``sigma`` of the logarithm ``ln 1.5``: two thirds of
-  the drivers within ×/÷ 1.5, the issue's "±50 %").
+  the drivers within ×/÷ 1.5: "±50 %").
 
 The runs over reaction delay and population are sweeps (:mod:`.sweep_spec`): every run is one
 ``hmcacc simulate``: through the API in this process (:func:`run_specs` without a client),
