@@ -370,7 +370,8 @@ def threshold_dimensions(ev, plan: RobustnessPlan) -> dict:
     out["smooth_takeover"] = dimension("hard_brake", "m/s²", list(plan.hard_brakes),
                                        [smooth_holds(md, ml, t) for t in plan.hard_brakes],
                                        {"min accel direct [m/s²]": [md] * len(plan.hard_brakes),
-                                        "min accel linear [m/s²]": [ml] * len(plan.hard_brakes)},
+                                        "min accel linear [m/s²]": [ml] * len(plan.hard_brakes),
+                                        "threshold [m/s²]": list(plan.hard_brakes)},
                                        None)
     rows = ev.case3_rows
     holds, max_safe = [], []
