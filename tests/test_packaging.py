@@ -136,7 +136,7 @@ def test_cli_lists_every_subcommand(installed):
     # the usage paragraph (argparse wraps it onto a second line once the subcommands are many)
     usage = " ".join(installed.run(installed.hmcacc, "--help").stdout.split("\n\n")[0].split())
     commands = set(re.search(r"\{([a-z,-]+)\}", usage).group(1).split(","))
-    assert {"solve", "simulate", "reproduce", "fmu", "cosim", "verify", "bench", "baseline"} <= commands
+    assert {"solve", "simulate", "reproduce", "fmu", "cosim", "verify", "bench", "baseline", "sweep"} <= commands
     assert "hm_controller.verification.bench" in installed.run(
         installed.python, "-m", "hm_controller.verification.bench", "--help").stdout
 

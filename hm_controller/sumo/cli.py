@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from ..sim.cli import _float
+from ..sim.simulate import _float
 
 __all__ = ["add_parser", "cmd_sumo_toc", "BASELINE_FILES"]
 
