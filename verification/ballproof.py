@@ -1,0 +1,779 @@
+"""String-stability proofs that hold for every ``alpha_h`` of an interval: ball arithmetic (arb).
+
+:mod:`verification.bounds` proves ``rho(G(exp(j theta))) <= 1`` at scan points in ``alpha_h``.
+This module proves it for *every* ``alpha_h`` of an interval ``[a, b]`` and every ``theta`` of
+``[theta_lo, theta_hi]``, with python-flint's arb balls (rigorous midpoint-radius intervals)
+through the whole chain, an implementation independent of the floating-point one:
+
+1. **Theorem 1** (the human's reaction, Eqs. (19)-(26)) by the printed 2x2 recursion, ``F_k`` as
+   an affine map of ``U_m`` (docs/conventions.md, section 3.2), with ``alpha_h`` (and, for a box
+   of true drivers, the driver's ``q_v``, ``q_g``) an arb ball;
+2. **Theorem 2** without active constraints: the condensed QP by step-by-step substitution of
+   the shared dynamics (40) and the cost (34), and the law ``U_m = -H^{-1} F_p p`` by a ball
+   solve (docs/conventions.md, section 4.2);
+3. the **closed loop** of docs/simulation_loop.md (driver delay, V2V delay with ``shift_plan``,
+   fusion Eq. (6), actuator lag) as ball matrices ``A, B, C, D`` (the realisation of
+   :func:`verification.lti.follower_lti`, rebuilt here);
+4. the **frequency response** ``G(z_i) = C (z_i I - A)^{-1} B + D`` at a grid point ``theta_i`` as
+   a complex ball (acb), extended to ``|theta - theta_i| <= h`` by the resolvent bound
+   ``||G(z) - G(z_i)||_2 <= h ||C R_i|| ||R_i B|| / (1 - h ||R_i||)`` (``|z - z_i| <= h``; norms
+   bounded above rigorously by ``min(||X||_F, sqrt(||X||_1 ||X||_inf))`` of the entries' upper
+   bounds);
+5. a **Lyapunov (Stein) certificate**: a fixed exact Hermitian ``P`` (from the midpoint, in
+   floating point) with ``P > 0`` and ``P - G^H P G > 0`` for *every* ``G`` of the enclosure
+   proves ``rho(G) < 1`` (for an eigenvector ``G v = l v``: ``(1 - |l|^2) v^H P v > 0``).
+   Positive definiteness of a ball matrix ``Q`` is proven by a floating-point Cholesky factor
+   ``L`` of ``mid(Q) - s I`` and the ball residual ``E = Q - s I - L L^H``: ``||E|| < s - t``
+   gives ``Q >= t I``;
+6. **internal stability**: the same certificate for ``A`` (``rho(A) < 1`` for every ``alpha_h``
+   of the interval).
+
+What is proven, and under which assumptions
+-------------------------------------------
+For the preset's parameters as binary64 numbers (``dt = 0.1`` is the double nearest 0.1), the
+linear regime (no active constraint of Theorem 2's QP, no actuator saturation, no speed clip;
+the follower of :mod:`verification.lti`), a constant authority ``alpha_h`` and the chain
+input/output ``w = [plan, a]`` (the monitors are not part of the claim): for every
+``alpha_h`` in ``alpha_range`` the follower is internally stable and ``rho(G(exp(j theta))) < 1``
+for every ``theta`` in ``theta_range``. The gap references enter only the affine part of the
+law (``p``), not ``A, B, C, D``: the claim does not depend on them.
+
+Low frequencies: ``G(1)`` has the eigenvalue 1 for a constant-spacing or headway platoon (a
+constant acceleration offset of the predecessor is followed exactly), so ``rho -> 1`` as
+``theta -> 0`` and no certificate with a margin reaches ``theta = 0``; the band is proven on
+``[theta_lo, pi]`` and below ``theta_lo`` the result is sampled only (reported as such).
+
+Boxes that fail are bisected (``theta`` first, then ``alpha_h``) until they are proven, a
+floating-point witness (``rho > 1`` at a point) is found, or the budget is spent.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from hm_controller.controller import ControllerConfig
+from hm_controller.validation import ParameterError, check_range
+
+from .lti import LoopParams
+
+__all__ = ["BallLTI", "ball_lti", "ball", "certify_frequency", "certify_stability", "prove_box",
+           "BoxResult", "BandProof", "prove_alpha_range", "alpha_star_band_proof", "available"]
+
+log = logging.getLogger(__name__)
+
+try:  # python-flint is in the [test] and [verify] extras; the float verification works without it
+    from flint import acb, acb_mat, arb, arb_mat
+except ImportError:  # pragma: no cover - exercised only without python-flint
+    acb = acb_mat = arb = arb_mat = None
+
+#: Layout of the parameter vector p (Theorem 2, :mod:`hm_controller.gmpc`).
+_P_DV, _P_GAP, _P_V, _P_GH, _P_GM, _P_AP = 0, 1, 2, 3, 4, 5
+
+
+def available() -> bool:
+    """True if python-flint (arb balls) is installed."""
+    return arb is not None
+
+
+def _need_flint():
+    if arb is None:
+        raise ParameterError("the ball-arithmetic proofs need python-flint (pip install python-flint)")
+
+
+def ball(lo: float, hi: float | None = None):
+    """The arb ball enclosing ``[lo, hi]`` (a point if ``hi`` is ``None``)."""
+    _need_flint()
+    if hi is None or hi == lo:
+        return arb(float(lo))
+    return arb(float(lo)).union(arb(float(hi)))
+
+
+
+class _Dual:
+    """``v + d eps`` with arb parts (forward-mode derivative in ``alpha_h``, for the mean-value form)."""
+
+    __slots__ = ("v", "d")
+
+    def __init__(self, v, d=0):
+        self.v, self.d = v, d
+
+    @staticmethod
+    def _vd(o):
+        return (o.v, o.d) if isinstance(o, _Dual) else (o, 0)
+
+    def __add__(self, o):
+        v, d = self._vd(o)
+        return _Dual(self.v + v, self.d + d)
+
+    __radd__ = __add__
+
+    def __sub__(self, o):
+        v, d = self._vd(o)
+        return _Dual(self.v - v, self.d - d)
+
+    def __rsub__(self, o):
+        v, d = self._vd(o)
+        return _Dual(v - self.v, d - self.d)
+
+    def __neg__(self):
+        return _Dual(-self.v, -self.d)
+
+    def __mul__(self, o):
+        v, d = self._vd(o)
+        return _Dual(self.v * v, self.d * v + self.v * d)
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, o):
+        v, d = self._vd(o)
+        q = self.v / v
+        return _Dual(q, (self.d - q * d) / v)
+
+    def __rtruediv__(self, o):
+        v, d = self._vd(o)
+        q = v / self.v
+        return _Dual(q, (d - q * self.d) / self.v)
+
+
+def _val(x):
+    return x.v if isinstance(x, _Dual) else arb(x)
+
+
+def _der(x):
+    return x.d if isinstance(x, _Dual) else arb(0)
+
+
+class _DMat:
+    """A matrix and its derivative in ``alpha_h``, both arb_mat."""
+
+    __slots__ = ("V", "D")
+
+    def __init__(self, V, D):
+        self.V, self.D = V, D
+
+    @classmethod
+    def of(cls, rows):
+        return cls(arb_mat([[_val(x) for x in r] for r in rows]), arb_mat([[_der(x) for x in r] for r in rows]))
+
+    def __mul__(self, o):
+        return _DMat(self.V * o.V, self.D * o.V + self.V * o.D)
+
+    def __add__(self, o):
+        return _DMat(self.V + o.V, self.D + o.D)
+
+    def T(self):
+        return _DMat(self.V.transpose(), self.D.transpose())
+
+    def solve_neg(self, F):
+        """``X = -self^{-1} F`` and ``X' = -self^{-1} (F' + self' X)``."""
+        X = -self.V.solve(F.V)
+        return _DMat(X, -self.V.solve(F.D + self.D * X))
+
+    def tolist(self):
+        return [[_Dual(v, d) for v, d in zip(rv, rd)] for rv, rd in zip(self.V.tolist(), self.D.tolist())]
+
+# --- 1. Theorem 1 in balls -------------------------------------------------------------------
+
+def _reaction(dt, alpha, qv, qg, r, qvK, qgK, n):
+    """Theorem 1, Eqs. (19)-(26), printed 2x2 form, in arb: ``K_h`` (n, 2), ``L`` (n, n), ``ell`` (n,).
+
+    ``A = [[1, 0], [dt, 1]]``, ``B = [-dt, 0]^T`` (Eq. (12)), ``B_h = alpha B``, ``B_m = (1 - alpha) B``.
+    """
+    bh = -dt * alpha
+    bm = -dt * (1 - alpha)
+    d00, d01, d11 = qvK, arb(0), qgK                 # D_K = Q_{h,K}
+    Phi0 = [arb(0)] * n                              # dv-row and gap-row of Phi_{k+1} (F = Phi U + g phi)
+    Phi1 = [arb(0)] * n
+    phi0, phi1 = arb(0), -qgK                        # F_K = -Q_K x_ref, x_ref = [0, g_h^ref]
+    K_h, L, ell = [None] * n, [None] * n, [None] * n
+    for i in range(n - 1, -1, -1):
+        H = 1 / (r + bh * bh * d00)                          # Eq. (19)
+        w0, w1 = d00 + dt * d01, d01                         # first row of D A
+        k0, k1 = -H * bh * w0, -H * bh * w1                  # Eq. (20)
+        P = -H * bh * d00 * bm                               # Eq. (21)
+        t = -H * bh                                          # T_k = -H B_h^T = [t, 0] (Eq. (47))
+        # Eq. (18): u_h = K x + P u_m + T F_{k+1}; F_{k+1} = Phi_{k+1} U + g phi_{k+1}
+        row = [t * v for v in Phi0]
+        row[i] = row[i] + P
+        K_h[i], L[i], ell[i] = (k0, k1), row, t * phi0
+        # N = A + B_h K = [[1 + bh k0, bh k1], [dt, 1]] (Eq. (23))
+        n00, n01, n10, n11 = 1 + bh * k0, bh * k1, arb(dt), arb(1)
+        # Eq. (26) with M = 0: Phi_k = N^T (Phi_{k+1} + D_{k+1} B_m e_k^T), phi_k = -Q e_g + N^T phi_{k+1}
+        g0, g1 = list(Phi0), list(Phi1)
+        g0[i] = g0[i] + d00 * bm
+        g1[i] = g1[i] + d01 * bm
+        Phi0 = [n00 * a + n10 * b for a, b in zip(g0, g1)]
+        Phi1 = [n01 * a + n11 * b for a, b in zip(g0, g1)]
+        phi0, phi1 = n00 * phi0 + n10 * phi1, -qg + n01 * phi0 + n11 * phi1
+        # Eq. (25): D_k = Q + R K^T K + N^T D_{k+1} N
+        a00 = d00 * n00 + d01 * n10
+        a01 = d00 * n01 + d01 * n11
+        a10 = d01 * n00 + d11 * n10
+        a11 = d01 * n01 + d11 * n11
+        d00, d01, d11 = (qv + r * k0 * k0 + n00 * a00 + n10 * a10,
+                         r * k0 * k1 + n00 * a01 + n10 * a11,
+                         qg + r * k1 * k1 + n01 * a01 + n11 * a11)
+    return K_h, L, ell
+
+
+# --- 2. Theorem 2 (unconstrained) in balls ---------------------------------------------------
+
+def _condensed(dt, alpha, K_h, L, ell, mq, n):
+    """Condensed machine QP by step-by-step substitution of (40) and the law ``U_m = gain p``.
+
+    Returns ``(gain, Uh)``: ``gain`` (n, 5+n) arb_mat and ``Uh`` the rows of Eq. (44) over
+    ``[U; p]`` (list of n lists of ``2n + 5`` arb). ``mq = (q_v, q_g, q_vK, q_gK, r)`` machine.
+    """
+    npar = _P_AP + n
+    nz = n + npar
+    zero = arb(0)
+    # x_k over z = [U; p] as two lists (dv-row, gap-row) of nz arb
+    xv = [zero] * nz
+    xg = [zero] * nz
+    xv[n + _P_DV] = arb(1)
+    xg[n + _P_GAP] = arb(1)
+    rows_dv, rows_g, Uh = [], [], []
+    for i in range(n):
+        k0, k1 = K_h[i]
+        uh = [k0 * a + k1 * b for a, b in zip(xv, xg)]       # Eq. (44): u_h = K x + L U + g_h ell
+        for j in range(n):
+            uh[j] = uh[j] + L[i][j]
+        uh[n + _P_GH] = uh[n + _P_GH] + ell[i]
+        Uh.append(uh)
+        u = [alpha * a for a in uh]                          # Eq. (6)
+        u[i] = u[i] + (1 - alpha)
+        # Eq. (12)/(40): dv' = dv - dt u + dt a^p, g' = g + dt dv
+        nxv = [a - dt * b for a, b in zip(xv, u)]
+        nxv[n + _P_AP + i] = nxv[n + _P_AP + i] + dt
+        nxg = [a + dt * b for a, b in zip(xg, xv)]
+        xv, xg = nxv, nxg
+        rows_dv.append(xv)
+        rows_g.append(xg)
+    qv, qg, qvK, qgK, r = mq
+    # cost (34), (38)-(39) on x_2..x_K: H = r I + sum X_U^T Q X_U, Fp = sum X_U^T Q (X_p - X_ref)
+    wv = [qv] * (n - 1) + [qvK]
+    wg = [qg] * (n - 1) + [qgK]
+    Zu = _DMat.of([r_[:n] for r_ in rows_dv] + [r_[:n] for r_ in rows_g])          # (2n, n)
+    Zp_rows = [r_[n:] for r_ in rows_dv] + [list(r_[n:]) for r_ in rows_g]
+    for k in range(n):
+        Zp_rows[n + k][_P_GM] = Zp_rows[n + k][_P_GM] - 1                       # g - g_m^ref
+    Zp = _DMat.of(Zp_rows)
+    Wd = [[zero] * (2 * n) for _ in range(2 * n)]
+    for k in range(n):
+        Wd[k][k] = wv[k]
+        Wd[n + k][n + k] = wg[k]
+    W = _DMat.of(Wd)
+    ZuT = Zu.T()
+    H = ZuT * W * Zu
+    for k in range(n):
+        H.V[k, k] = H.V[k, k] + r
+    gain = H.solve_neg(ZuT * W * Zp)
+    return gain, Uh
+
+
+def _weights_balls(w, scale_v=None, scale_g=None):
+    """``(q_v, q_g, r, q_vK, q_gK)`` of :class:`~hm_controller.params.Weights` as arb, ``q_v`` and
+    ``q_g`` (running and terminal) multiplied by the balls ``scale_v``, ``scale_g``."""
+    sv = arb(1) if scale_v is None else scale_v
+    sg = arb(1) if scale_g is None else scale_g
+    qvK = w.q_v if w.q_v_terminal is None else w.q_v_terminal
+    qgK = w.q_g if w.q_g_terminal is None else w.q_g_terminal
+    return arb(w.q_v) * sv, arb(w.q_g) * sg, arb(w.r), arb(qvK) * sv, arb(qgK) * sg
+
+
+# --- 3. the closed loop in balls -------------------------------------------------------------
+
+@dataclass(frozen=True)
+class BallLTI:
+    """Ball enclosure of the follower's ``(A, B, C, D)`` over an interval of ``alpha_h``.
+
+    Mean-value form: ``X(alpha) in X(alpha_c) + X'([alpha]) [-w, w]`` for ``X = A, B, C, D``
+    (``alpha_c`` the centre, ``w`` the half-width; ``X'`` by forward differentiation in balls).
+
+    Attributes
+    ----------
+    A, B, C, D : flint.arb_mat
+        Enclosures over the interval, realisation of :func:`verification.lti.follower_lti` (same
+        state, input and output order).
+    centre : tuple of flint.arb_mat
+        ``(A, B, C, D)`` at ``alpha_c`` (tight balls).
+    deriv : tuple of flint.arb_mat
+        ``d/d alpha_h`` of ``(A, B, C, D)`` enclosed over the interval.
+    half_width : float
+        ``w`` [-].
+    gain : flint.arb_mat
+        The unconstrained Theorem 2 law ``U_m = gain @ p`` (n, 5+n) at ``alpha_c``.
+    alpha : flint.arb
+        The ``alpha_h`` ball [-].
+    """
+
+    A: object
+    B: object
+    C: object
+    D: object
+    centre: tuple
+    deriv: tuple
+    half_width: float
+    gain: object
+    alpha: object
+    n: int
+
+    def midpoints(self) -> tuple:
+        """Float midpoints of ``(A, B, C, D)``."""
+        return tuple(_mid(M) for M in (self.A, self.B, self.C, self.D))
+
+
+def _mid(M) -> np.ndarray:
+    """Float midpoint of an arb_mat / acb_mat."""
+    out = np.array([[complex(x.mid()) if isinstance(x, acb) else float(x.mid()) for x in row]
+                    for row in M.tolist()])
+    return out
+
+
+def ball_lti(config: ControllerConfig, alpha, loop: LoopParams | None = None, driver_scale=None) -> BallLTI:
+    """The follower over a ball of ``alpha_h`` (and of true drivers), independent of the float chain.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        Controller (constraints assumed inactive).
+    alpha : flint.arb or float or (float, float)
+        ``alpha_h`` [-]: a ball, a point, or an interval ``(lo, hi)`` in [0, 1].
+    loop : LoopParams, optional
+        Driver delay, V2V delay and actuator lag.
+    driver_scale : (arb, arb) or None
+        The true driver (docs/conventions.md, section 8.1): multipliers (balls) of the belief's
+        ``q_v`` and ``q_g`` [-]; the driver commands the first element of its own Theorem 1
+        reaction to the machine's plan. ``None``: the driver is the machine's belief.
+    """
+    _need_flint()
+    if not isinstance(config, ControllerConfig):
+        raise ParameterError(f"config must be a ControllerConfig, got {type(config).__name__}")
+    loop = LoopParams() if loop is None else loop
+    if isinstance(alpha, tuple):
+        lo = check_range("alpha_h lower end", alpha[0], 0.0, 1.0)
+        hi = check_range("alpha_h upper end", alpha[1], lo, 1.0)
+    else:
+        lo = hi = check_range("alpha_h", alpha, 0.0, 1.0)
+    c, w = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    cen = _chain(config, _Dual(arb(c), arb(1)), loop, driver_scale)
+    if w == 0.0:
+        mats = tuple(M.V for M in cen[:4])
+        return BallLTI(*mats, centre=mats, deriv=tuple(M.D for M in cen[:4]), half_width=0.0, gain=cen[4].V,
+                       alpha=arb(c), n=config.horizon - 1)
+    box = _chain(config, _Dual(ball(lo, hi), arb(1)), loop, driver_scale)
+    rw = ball(-w, w)
+    mats = tuple(X.V + Y.D * rw for X, Y in zip(cen[:4], box[:4]))
+    return BallLTI(*mats, centre=tuple(M.V for M in cen[:4]), deriv=tuple(M.D for M in box[:4]), half_width=w,
+                   gain=cen[4].V, alpha=ball(lo, hi), n=config.horizon - 1)
+
+
+def _chain(config, alpha, loop, driver_scale):
+    """``(A, B, C, D, gain)`` as :class:`_DMat` for the dual ``alpha`` (items 1-3 of the module doc)."""
+    n = config.horizon - 1
+    dt = arb(config.dt)
+    hw = _weights_balls(config.human)
+    mw = config.machine
+    mq = (arb(mw.q_v), arb(mw.q_g), arb(mw.q_v if mw.q_v_terminal is None else mw.q_v_terminal),
+          arb(mw.q_g if mw.q_g_terminal is None else mw.q_g_terminal), arb(mw.r))
+    K_h, L, ell = _reaction(dt, alpha, hw[0], hw[1], hw[2], hw[3], hw[4], n)
+    gain, Uh = _condensed(dt, alpha, K_h, L, ell, mq, n)
+    G = gain.tolist()
+    # rows over p: u_m = gain[0]; u_h,k (Eq. (44)); plan u_k = alpha u_h,k + (1 - alpha) u_m,k (Eq. (6))
+    rows_uh = (_DMat.of([uh[:n] for uh in Uh]) * gain + _DMat.of([uh[n:] for uh in Uh])).tolist()
+    rows_plan = [[alpha * a + (1 - alpha) * b for a, b in zip(rows_uh[k], G[k])] for k in range(n)]
+    if driver_scale is None:
+        row_drv = rows_uh[0]
+    else:
+        dw = _weights_balls(config.human, *driver_scale)
+        Kd, Ld, _ = _reaction(dt, alpha, dw[0], dw[1], dw[2], dw[3], dw[4], n)
+        row_drv = (_DMat.of([Ld[0]]) * gain).tolist()[0]
+        row_drv[_P_DV] = row_drv[_P_DV] + Kd[0][0]
+        row_drv[_P_GAP] = row_drv[_P_GAP] + Kd[0][1]
+    return _assemble(config.dt, alpha, loop, n, G[0], row_drv, rows_plan) + (gain,)
+
+
+def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan):
+    """``(A, B, C, D)`` of docs/simulation_loop.md from the closed-loop rows over ``p`` (balls).
+
+    State ``[dv, g, a, h_1..h_r, P^(1)..P^(d)]``, input ``[P_{i-1} (n), a_{i-1}]``, output
+    ``[P_i (n), a_i]`` as in :mod:`verification.lti`; the speed column of ``p`` is not used
+    (the constant-spacing law does not depend on the own speed).
+    """
+    r, d, tau = loop.driver_delay, loop.v2v_delay, loop.tau_a
+    dt = arb(dt_f)
+    beta = arb(1) if tau == 0.0 else dt / arb(tau)
+    ns = 3 + r + d * n
+    nw = n + 1
+    nz = ns + nw
+    I_DV, I_G, I_A, I_H, I_P, I_W, I_AIN = 0, 1, 2, 3, 3 + r, ns, ns + n
+    zero = arb(0)
+    # column of z = [s, w] holding preview element j (shift_plan by d, hold last)
+    src = I_W if d == 0 else I_P + (d - 1) * n
+    prev_col = [src + min(j + d, n - 1) for j in range(n)]
+
+    def over_z(row):
+        out = [zero] * nz
+        out[I_DV] = row[_P_DV]
+        out[I_G] = row[_P_GAP]
+        for j in range(n):
+            c = prev_col[j]
+            out[c] = out[c] + row[_P_AP + j]
+        return out
+
+    z_um = over_z(row_um)
+    z_uh = over_z(row_drv)
+    if r == 0:
+        z_drv = z_uh
+    else:
+        z_drv = [zero] * nz
+        z_drv[I_H + r - 1] = arb(1)
+    z_u = [alpha * a + (1 - alpha) * b for a, b in zip(z_drv, z_um)]
+    z_an = [beta * v for v in z_u]
+    z_an[I_A] = z_an[I_A] + (1 - beta)
+    N = [[zero] * nz for _ in range(ns)]
+    N[I_DV] = [-dt * v for v in z_an]
+    N[I_DV][I_DV] = N[I_DV][I_DV] + 1
+    N[I_DV][I_AIN] = N[I_DV][I_AIN] + dt
+    N[I_G][I_G] = arb(1)
+    N[I_G][I_DV] = dt
+    N[I_A] = list(z_an)
+    if r:
+        N[I_H] = list(z_uh)
+        for j in range(1, r):
+            N[I_H + j][I_H + j - 1] = arb(1)
+    for j in range(d):
+        for k in range(n):
+            N[I_P + j * n + k][(I_W if j == 0 else I_P + (j - 1) * n) + k] = arb(1)
+    Y = [over_z(rp) for rp in rows_plan] + [z_an]
+    return (_DMat.of([row[:ns] for row in N]), _DMat.of([row[ns:] for row in N]),
+            _DMat.of([row[:ns] for row in Y]), _DMat.of([row[ns:] for row in Y]))
+
+
+# --- 4./5. frequency certificates --------------------------------------------------------------
+
+def _abs_ub(M) -> np.ndarray:
+    """Upper bounds of the entries' moduli of an arb_mat/acb_mat (float, rounded up)."""
+    return np.array([[float(x.abs_upper()) for x in row] for row in M.tolist()])
+
+
+def _norm_ub(M) -> float:
+    """Rigorous upper bound of the spectral norm: ``min(||X||_F, sqrt(||X||_1 ||X||_inf))``."""
+    a = _abs_ub(M) if not isinstance(M, np.ndarray) else np.abs(M)
+    fro = math.sqrt(float(np.sum(a * a)))
+    one = float(np.max(np.sum(a, axis=0)))
+    inf = float(np.max(np.sum(a, axis=1)))
+    return (1.0 + 1e-12) * min(fro, math.sqrt(one * inf)) + 1e-300
+
+
+def _to_acb(X: np.ndarray):
+    """An exact complex ball matrix from a float (complex) array."""
+    return acb_mat([[acb(complex(v).real, complex(v).imag) for v in row] for row in np.asarray(X)])
+
+
+def _psd_at_least(Q, Qc: np.ndarray, tau: float) -> bool:
+    """Proof that every Hermitian matrix in the ball ``Q`` satisfies ``Q >= tau I`` (``Qc``: its midpoint)."""
+    Qc = 0.5 * (Qc + Qc.conj().T)
+    lam = float(np.linalg.eigvalsh(Qc)[0])
+    if not lam > tau:
+        return False
+    s = 0.5 * (lam + tau)
+    try:
+        Lf = np.linalg.cholesky(Qc - s * np.eye(Qc.shape[0]))
+    except np.linalg.LinAlgError:
+        return False
+    Lb = _to_acb(Lf)
+    m = Qc.shape[0]
+    E = Q - Lb * Lb.transpose().conjugate()
+    for i in range(m):
+        E[i, i] = E[i, i] - s
+    e = arb(_norm_ub(E))
+    return bool(arb(s) - e > arb(tau))
+
+
+def _lyapunov_stable(A) -> bool:
+    """Proof that ``rho(A) < 1`` for every ``A`` of the ball (Lyapunov ``P > 0``, ``P - A^T P A > 0``)."""
+    Am = _mid(A)
+    try:
+        P = sla.solve_discrete_lyapunov(Am.T, np.eye(Am.shape[0]))
+    except (np.linalg.LinAlgError, ValueError):
+        return False
+    P = 0.5 * (P + P.T)
+    if not np.all(np.isfinite(P)) or not _psd_at_least(_to_acb(P), P.astype(complex), 0.0):
+        return False
+    Pb = arb_mat(P.tolist())
+    Q = Pb - A.transpose() * Pb * A
+    return _psd_at_least(acb_mat(Q), _mid(Q).astype(complex), 0.0)
+
+
+def _resolvent(A, theta: float):
+    """``(exp(j theta) I - A)^{-1}`` as an acb ball matrix (raises ZeroDivisionError if not proven invertible)."""
+    th = arb(theta)
+    z = acb(th.cos(), th.sin())
+    M = -acb_mat(A)
+    for i in range(M.nrows()):
+        M[i, i] = M[i, i] + z
+    return M.inv()
+
+
+def certify_stability(bsys: BallLTI, max_intervals: int = 4000) -> bool:
+    """Proof that ``rho(A(alpha)) < 1`` for every ``alpha_h`` of ``bsys`` (module docstring item 6).
+
+    At the centre a Lyapunov certificate; over the interval, continuity of the eigenvalues in
+    ``alpha_h``: none crosses the unit circle because ``exp(j theta) I - A`` is proven invertible
+    for every ``A`` of the enclosure and every ``theta`` in ``[0, pi]`` (``A`` is real), on
+    intervals ``|theta - theta_i| <= h`` with ``h ||(z_i I - A)^{-1}|| < 1``.
+    """
+    if not _lyapunov_stable(bsys.centre[0]):
+        return False
+    if bsys.half_width == 0.0:
+        return True
+    stack = [(float(a), float(b)) for a, b in zip(np.linspace(0, math.pi, 33)[:-1], np.linspace(0, math.pi, 33)[1:])]
+    stack.reverse()
+    count = 0
+    while stack:
+        a, b = stack.pop()
+        count += 1
+        if count > max_intervals:
+            return False
+        c, h = 0.5 * (a + b), 0.5 * (b - a)
+        try:
+            rn = _norm_ub(_resolvent(bsys.A, c))
+        except ZeroDivisionError:
+            rn = math.inf
+        if h * rn < 1.0:
+            continue
+        if h < 1e-9:
+            return False
+        # the interval needs about h rn pieces
+        k = int(min(max(2, math.ceil(2 * h * rn)), 64)) if rn < math.inf else 2
+        e = np.linspace(a, b, k + 1)
+        stack += [(float(x), float(y)) for x, y in zip(e[:-1], e[1:])][::-1]
+    return True
+
+
+def _point_bound(bsys: BallLTI, theta: float, h: float, Ac=None):
+    """Certificate data at ``theta`` [rad/sample] for ``|theta' - theta| <= h``.
+
+    Returns ``(status, rho_mid)``: ``status`` ``"proven"`` (``rho < 1`` on the whole box),
+    ``"witness"`` (``rho(mid G) > 1`` clearly, a floating-point sample) or ``"open"``.
+    """
+    Bc, Cc, Dc = (acb_mat(X) for X in bsys.centre[1:])
+    try:
+        Rc = _resolvent(bsys.centre[0], theta)
+        R = Rc if bsys.half_width == 0.0 else _resolvent(bsys.A, theta)
+    except ZeroDivisionError:
+        return "open", float("nan")
+    G = Cc * Rc * Bc + Dc
+    if bsys.half_width == 0.0:
+        CR, RB = Cc * Rc, Rc * Bc
+    else:
+        # mean-value form: G(z, alpha) in G(z, alpha_c) + G'(z, [alpha]) [-w, w],
+        # G' = C' R B + C R A' R B + C R B' + D' with R = (z I - A)^{-1} over the interval
+        dA, dB, dC, dD = (acb_mat(X) for X in bsys.deriv)
+        B_, C_ = acb_mat(bsys.B), acb_mat(bsys.C)
+        CR, RB = C_ * R, R * B_
+        dG = dC * RB + CR * dA * RB + CR * dB + dD
+        G = G + dG * acb(ball(-bsys.half_width, bsys.half_width))
+    Gc = _mid(G).astype(complex)
+    rho = float(np.max(np.abs(np.linalg.eigvals(Gc))))
+    if rho > 1.0 + 1e-9:
+        return "witness", rho
+    if h > 0:
+        r_n = _norm_ub(R)
+        if h * r_n >= 1.0:
+            return "open", rho
+        eps = h * _norm_ub(CR) * _norm_ub(RB) / (1.0 - h * r_n) * (1 + 1e-12)
+    else:
+        eps = 0.0
+    m = Gc.shape[0]
+    try:
+        P = sla.solve_discrete_lyapunov(Gc.conj().T, np.eye(m))
+    except (np.linalg.LinAlgError, ValueError):
+        return "open", rho
+    P = 0.5 * (P + P.conj().T)
+    if not np.all(np.isfinite(P)) or not _psd_at_least(_to_acb(P), P, 0.0):
+        return "open", rho
+    Pb = _to_acb(P)
+    PG = Pb * G
+    Q = Pb - G.transpose().conjugate() * PG
+    tau = 2.0 * _norm_ub(PG) * eps + _norm_ub(P) * eps * eps
+    tau = tau * (1 + 1e-12)
+    return ("proven" if _psd_at_least(Q, _mid(Q).astype(complex), tau) else "open"), rho
+
+
+@dataclass(frozen=True)
+class BoxResult:
+    """Outcome of :func:`prove_box` on ``alpha in [alpha_lo, alpha_hi]``, ``theta in [theta_lo, theta_hi]``.
+
+    Attributes
+    ----------
+    status : str
+        ``"proven"``, ``"witness"`` (``rho > 1`` at a sample: floating point, not a proof of
+        violation), ``"unstable"`` (internal stability not proven) or ``"undecided"``.
+    witness_theta : float or None
+        Frequency [rad/sample] of a witness or of the first interval that stayed open.
+    max_rho_mid : float
+        Largest ``rho`` at the grid midpoints [-] (sampled).
+    evaluations : int
+        Number of ball frequency evaluations.
+    """
+
+    alpha_lo: float
+    alpha_hi: float
+    theta_lo: float
+    theta_hi: float
+    status: str
+    witness_theta: float | None
+    max_rho_mid: float
+    evaluations: int
+
+    def to_dict(self) -> dict:
+        """JSON-ready mapping."""
+        return dict(vars(self))
+
+
+def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int = 64, min_width: float = 1e-7,
+                      max_evaluations: int = 4000):
+    """Prove ``rho(G(exp(j theta))) < 1`` on ``[theta_lo, theta_hi]`` for every system of ``bsys``.
+
+    Intervals (log-spaced edges below 0.05 rad/sample) are bisected until proven. Returns
+    ``(status, witness_theta, max_rho_mid, evaluations)``.
+    """
+    if theta_hi == theta_lo:
+        st, rho = _point_bound(bsys, theta_lo, 0.0)
+        return ("proven" if st == "proven" else st if st == "witness" else "undecided"), \
+            (None if st == "proven" else theta_lo), rho, 1
+    lo_edge = max(theta_lo, 1e-6)
+    k_log = n0 // 3 if lo_edge < 0.05 else 0
+    e_log = np.geomspace(lo_edge, min(0.05, theta_hi), k_log + 1) if k_log else np.array([theta_lo])
+    e_lin = np.linspace(max(0.05, theta_lo), theta_hi, n0 - k_log + 1) if theta_hi > 0.05 else np.array([theta_hi])
+    edges = np.unique(np.clip(np.concatenate([[theta_lo], e_log, e_lin, [theta_hi]]), theta_lo, theta_hi))
+    stack = list(zip(edges[:-1], edges[1:]))[::-1]
+    n_eval, rho_max = 0, 0.0
+    while stack:
+        a, b = stack.pop()
+        if n_eval >= max_evaluations:
+            return "undecided", float(a), rho_max, n_eval
+        c, h = 0.5 * (a + b), 0.5 * (b - a)
+        st, rho = _point_bound(bsys, c, h)
+        n_eval += 1
+        rho_max = max(rho_max, rho) if rho == rho else rho_max
+        if st == "proven":
+            continue
+        if st == "witness":
+            return "witness", float(c), rho_max, n_eval
+        if h < min_width:
+            return "undecided", float(c), rho_max, n_eval
+        stack += [(c, b), (a, c)]
+    return "proven", None, rho_max, n_eval
+
+
+def prove_box(config: ControllerConfig, loop: LoopParams, alpha_lo: float, alpha_hi: float, theta_lo: float,
+              theta_hi: float, driver_scale=None, max_evaluations: int = 4000) -> BoxResult:
+    """Prove internal stability and ``rho < 1`` on one ``alpha`` x ``theta`` box (a map function).
+
+    ``driver_scale``: ``((sv_lo, sv_hi), (sg_lo, sg_hi))`` multipliers of the true driver's
+    ``q_v``, ``q_g`` or ``None`` (the belief). Independent boxes can be evaluated anywhere.
+    """
+    ds = None if driver_scale is None else (ball(*driver_scale[0]), ball(*driver_scale[1]))
+    bsys = ball_lti(config, (alpha_lo, alpha_hi), loop, ds)
+    if not certify_stability(bsys):
+        return BoxResult(alpha_lo, alpha_hi, theta_lo, theta_hi, "unstable", None, float("nan"), 0)
+    st, wt, rmax, ne = certify_frequency(bsys, theta_lo, theta_hi, max_evaluations=max_evaluations)
+    return BoxResult(alpha_lo, alpha_hi, theta_lo, theta_hi, st, wt, rmax, ne)
+
+
+@dataclass(frozen=True)
+class BandProof:
+    """Result of :func:`prove_alpha_range`: what was proven, continuously in ``alpha_h``.
+
+    Attributes
+    ----------
+    alpha_range : (float, float) or None
+        ``[0, a]``: every ``alpha_h`` in it is proven (``None``: not even ``alpha_h = 0``).
+    theta_range : (float, float)
+        Frequencies [rad/sample] of the claim.
+    boxes : list of dict
+        Every box evaluated (:class:`BoxResult`).
+    failure : dict or None
+        The first box above ``alpha_range`` that was not proven.
+    seconds : float
+        Wall time [s].
+    """
+
+    alpha_range: tuple | None
+    theta_range: tuple
+    boxes: list = field(default_factory=list)
+    failure: dict | None = None
+    seconds: float = 0.0
+    evaluations: int = 0
+
+    def to_dict(self) -> dict:
+        """JSON-ready mapping (``boxes`` summarised by their count)."""
+        return {"alpha_range": None if self.alpha_range is None else list(self.alpha_range),
+                "theta_range": list(self.theta_range), "n_boxes": len(self.boxes), "failure": self.failure,
+                "seconds": self.seconds, "evaluations": self.evaluations}
+
+
+def prove_alpha_range(config: ControllerConfig, loop: LoopParams, alpha_hi: float, theta_lo: float,
+                      theta_hi: float = math.pi, width: float = 0.02, min_width: float = 1e-3,
+                      driver_scale=None, mapper=map, max_evaluations: int = 4000) -> BandProof:
+    """Cover ``[0, alpha_hi]`` by proven ``alpha`` boxes; boxes that fail are bisected.
+
+    The claim is the largest ``[0, a]`` covered without a gap. ``mapper`` evaluates a list of
+    independent boxes (``map``, or a distributed map with the same signature).
+    """
+    _need_flint()
+    alpha_hi = check_range("alpha_hi", alpha_hi, 0.0, 1.0)
+    t0 = time.perf_counter()
+    edges = np.unique(np.append(np.arange(0.0, alpha_hi, width), alpha_hi)) if alpha_hi > 0 else np.array([0.0, 0.0])
+    pending = list(zip(edges[:-1], edges[1:])) if alpha_hi > 0 else [(0.0, 0.0)]
+    proven, boxes, failure, n_eval = [], [], None, 0
+    while pending:
+        results = list(mapper(lambda ab: prove_box(config, loop, ab[0], ab[1], theta_lo, theta_hi, driver_scale,
+                                                   max_evaluations), pending))
+        nxt = []
+        for res in results:
+            boxes.append(res.to_dict())
+            n_eval += res.evaluations
+            if res.status == "proven":
+                proven.append((res.alpha_lo, res.alpha_hi))
+            elif res.status != "witness" and res.alpha_hi - res.alpha_lo > min_width:
+                m = 0.5 * (res.alpha_lo + res.alpha_hi)
+                nxt += [(res.alpha_lo, m), (m, res.alpha_hi)]
+            elif failure is None or res.alpha_lo < failure["alpha_lo"]:
+                failure = res.to_dict()
+        # boxes above a final failure cannot extend the claim [0, a]
+        pending = [b for b in nxt if failure is None or b[0] < failure["alpha_lo"]]
+    proven.sort()
+    top = None
+    for lo, hi in proven:
+        if (top is None and lo == 0.0) or (top is not None and lo <= top):
+            top = max(hi, top or 0.0)
+        elif top is not None:
+            break
+    return BandProof(alpha_range=None if top is None else (0.0, float(top)), theta_range=(theta_lo, theta_hi),
+                     boxes=boxes, failure=failure, seconds=time.perf_counter() - t0, evaluations=n_eval)
+
+
+def alpha_star_band_proof(config: ControllerConfig, loop: LoopParams, alpha_target: float | None,
+                          theta_lo: float, theta_hi: float = math.pi, **kw) -> dict:
+    """``alpha_star_band_proof`` of ``verify.json`` for the float ``alpha_target`` (or ``None``)."""
+    if alpha_target is None:
+        return {"alpha_range": None, "theta_range": [theta_lo, theta_hi], "continuous_in_alpha": False,
+                "method": "none: the floating-point band criterion already fails at alpha_h = 0 (a witness), "
+                          "so there is no alpha interval to prove"}
+    bp = prove_alpha_range(config, loop, alpha_target, theta_lo, theta_hi, **kw)
+    return {"alpha_range": None if bp.alpha_range is None else list(bp.alpha_range),
+            "theta_range": [theta_lo, theta_hi], "continuous_in_alpha": bp.alpha_range is not None,
+            "method": "arb ball arithmetic through Theorem 1 (2x2 recursion), the condensed Theorem 2 law, "
+                      "the closed loop and G(z); resolvent bound in theta; Lyapunov/Stein certificate of "
+                      "rho(G) < 1 and of rho(A) < 1 per alpha x theta box; failing boxes bisected",
+            "detail": bp.to_dict()}
