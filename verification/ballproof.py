@@ -684,9 +684,9 @@ def prove_box(config: ControllerConfig, loop: LoopParams, alpha_lo: float, alpha
     """
     ds = None if driver_scale is None else (ball(*driver_scale[0]), ball(*driver_scale[1]))
     bsys = ball_lti(config, (alpha_lo, alpha_hi), loop, ds)
-    if not certify_stability(bsys):
-        return BoxResult(alpha_lo, alpha_hi, theta_lo, theta_hi, "unstable", None, float("nan"), 0)
     st, wt, rmax, ne = certify_frequency(bsys, theta_lo, theta_hi, max_evaluations=max_evaluations)
+    if st == "proven" and not certify_stability(bsys):      # the costlier proof only when needed
+        st = "unstable"
     return BoxResult(alpha_lo, alpha_hi, theta_lo, theta_hi, st, wt, rmax, ne)
 
 
