@@ -61,7 +61,8 @@ class CoreError(RuntimeError):
 class HmcWeights(ct.Structure):
     """``hmc_weights``."""
     _fields_ = [("q_v", ct.c_double), ("q_g", ct.c_double), ("r", ct.c_double),
-                ("gap_ref", ct.c_double), ("q_v_terminal", ct.c_double), ("q_g_terminal", ct.c_double)]
+                ("gap_ref", ct.c_double), ("q_v_terminal", ct.c_double), ("q_g_terminal", ct.c_double),
+                ("headway", ct.c_double), ("headway_form", ct.c_int)]
 
 
 class HmcConstraints(ct.Structure):
