@@ -63,7 +63,8 @@ from hm_controller.validation import ParameterError, check_range
 from .lti import LoopParams
 
 __all__ = ["BallLTI", "ball_lti", "ball", "certify_frequency", "certify_stability", "prove_box",
-           "BoxResult", "BandProof", "prove_alpha_range", "alpha_star_band_proof", "available"]
+           "BoxResult", "BandProof", "prove_alpha_range", "alpha_star_band_proof", "available", "DRIVER_BOX",
+           "driver_lti", "alpha_star_robust"]
 
 log = logging.getLogger(__name__)
 
@@ -224,11 +225,13 @@ def _reaction(dt, alpha, qv, qg, r, qvK, qgK, n):
 
 # --- 2. Theorem 2 (unconstrained) in balls ---------------------------------------------------
 
-def _condensed(dt, alpha, K_h, L, ell, mq, n):
+def _condensed(dt, alpha, K_h, L, ell, mq, n, headway=None):
     """Condensed machine QP by step-by-step substitution of (40) and the law ``U_m = gain p``.
 
     Returns ``(gain, Uh)``: ``gain`` (n, 5+n) arb_mat and ``Uh`` the rows of Eq. (44) over
     ``[U; p]`` (list of n lists of ``2n + 5`` arb). ``mq = (q_v, q_g, q_vK, q_gK, r)`` machine.
+    ``headway = (h, form)``: the machine's gap error ``g_k - g0 - h s_k`` with ``s_k = v_k``
+    (``"predicted"``) or ``v_1`` (``"frozen"``) (docs/conventions.md, section 8.3).
     """
     npar = _P_AP + n
     nz = n + npar
@@ -238,7 +241,9 @@ def _condensed(dt, alpha, K_h, L, ell, mq, n):
     xg = [zero] * nz
     xv[n + _P_DV] = arb(1)
     xg[n + _P_GAP] = arb(1)
-    rows_dv, rows_g, Uh = [], [], []
+    xs = [zero] * nz                                         # own speed v_k, v_1 = p[P_V]
+    xs[n + _P_V] = arb(1)
+    rows_dv, rows_g, rows_v, Uh = [], [], [], []
     for i in range(n):
         k0, k1 = K_h[i]
         uh = [k0 * a + k1 * b for a, b in zip(xv, xg)]       # Eq. (44): u_h = K x + L U + g_h ell
@@ -252,13 +257,23 @@ def _condensed(dt, alpha, K_h, L, ell, mq, n):
         nxv = [a - dt * b for a, b in zip(xv, u)]
         nxv[n + _P_AP + i] = nxv[n + _P_AP + i] + dt
         nxg = [a + dt * b for a, b in zip(xg, xv)]
+        xs = [a + dt * b for a, b in zip(xs, u)]             # v_{k+1} = v_k + dt u_k (Eq. (12))
         xv, xg = nxv, nxg
         rows_dv.append(xv)
         rows_g.append(xg)
+        rows_v.append(xs)
     qv, qg, qvK, qgK, r = mq
     # cost (34), (38)-(39) on x_2..x_K: H = r I + sum X_U^T Q X_U, Fp = sum X_U^T Q (X_p - X_ref)
     wv = [qv] * (n - 1) + [qvK]
     wg = [qg] * (n - 1) + [qgK]
+    if headway is not None and headway[0] > 0:
+        h = arb(headway[0])
+        if headway[1] == "frozen":
+            rows_g = [list(r_) for r_ in rows_g]
+            for r_ in rows_g:
+                r_[n + _P_V] = r_[n + _P_V] - h
+        else:
+            rows_g = [[a - h * b for a, b in zip(rg, rv)] for rg, rv in zip(rows_g, rows_v)]
     Zu = _DMat.of([r_[:n] for r_ in rows_dv] + [r_[:n] for r_ in rows_g])          # (2n, n)
     Zp_rows = [r_[n:] for r_ in rows_dv] + [list(r_[n:]) for r_ in rows_g]
     for k in range(n):
@@ -323,6 +338,25 @@ class BallLTI:
     gain: object
     alpha: object
     n: int
+    speed_index: int | None = None
+
+    def relative_A(self, A=None):
+        """``A`` without the cruise-speed mode (with a speed state, :attr:`speed_index`).
+
+        In the coordinates with ``v`` replaced by ``dv + v`` the row of that entry is exactly
+        ``e^T`` (the predecessor's speed integrates ``a_in``), so ``A`` is block triangular and
+        its other eigenvalues are those of the leading block: ``A_rel[i, j] = A[i, j]`` for
+        ``j != 0`` and ``A[i, 0] - A[i, v]`` for ``j = 0`` (``i, j != v``).
+        """
+        A = self.A if A is None else A
+        if self.speed_index is None:
+            return A
+        m = A.nrows() - 1
+        out = arb_mat(m, m)
+        for i in range(m):
+            for j in range(m):
+                out[i, j] = A[i, j] - A[i, m] if j == 0 else A[i, j]
+        return out
 
     def midpoints(self) -> tuple:
         """Float midpoints of ``(A, B, C, D)``."""
@@ -363,15 +397,16 @@ def ball_lti(config: ControllerConfig, alpha, loop: LoopParams | None = None, dr
         lo = hi = check_range("alpha_h", alpha, 0.0, 1.0)
     c, w = 0.5 * (lo + hi), 0.5 * (hi - lo)
     cen = _chain(config, _Dual(arb(c), arb(1)), loop, driver_scale)
+    sidx = cen[0].V.nrows() - 1 if getattr(config.machine, "headway", 0.0) > 0 else None
     if w == 0.0:
         mats = tuple(M.V for M in cen[:4])
         return BallLTI(*mats, centre=mats, deriv=tuple(M.D for M in cen[:4]), half_width=0.0, gain=cen[4].V,
-                       alpha=arb(c), n=config.horizon - 1)
+                       alpha=arb(c), n=config.horizon - 1, speed_index=sidx)
     box = _chain(config, _Dual(ball(lo, hi), arb(1)), loop, driver_scale)
     rw = ball(-w, w)
     mats = tuple(X.V + Y.D * rw for X, Y in zip(cen[:4], box[:4]))
     return BallLTI(*mats, centre=tuple(M.V for M in cen[:4]), deriv=tuple(M.D for M in box[:4]), half_width=w,
-                   gain=cen[4].V, alpha=ball(lo, hi), n=config.horizon - 1)
+                   gain=cen[4].V, alpha=ball(lo, hi), n=config.horizon - 1, speed_index=sidx)
 
 
 def _chain(config, alpha, loop, driver_scale):
@@ -383,7 +418,8 @@ def _chain(config, alpha, loop, driver_scale):
     mq = (arb(mw.q_v), arb(mw.q_g), arb(mw.q_v if mw.q_v_terminal is None else mw.q_v_terminal),
           arb(mw.q_g if mw.q_g_terminal is None else mw.q_g_terminal), arb(mw.r))
     K_h, L, ell = _reaction(dt, alpha, hw[0], hw[1], hw[2], hw[3], hw[4], n)
-    gain, Uh = _condensed(dt, alpha, K_h, L, ell, mq, n)
+    hw_m = (getattr(mw, "headway", 0.0), getattr(mw, "headway_form", "frozen"))
+    gain, Uh = _condensed(dt, alpha, K_h, L, ell, mq, n, hw_m)
     G = gain.tolist()
     # rows over p: u_m = gain[0]; u_h,k (Eq. (44)); plan u_k = alpha u_h,k + (1 - alpha) u_m,k (Eq. (6))
     rows_uh = (_DMat.of([uh[:n] for uh in Uh]) * gain + _DMat.of([uh[n:] for uh in Uh])).tolist()
@@ -396,23 +432,25 @@ def _chain(config, alpha, loop, driver_scale):
         row_drv = (_DMat.of([Ld[0]]) * gain).tolist()[0]
         row_drv[_P_DV] = row_drv[_P_DV] + Kd[0][0]
         row_drv[_P_GAP] = row_drv[_P_GAP] + Kd[0][1]
-    return _assemble(config.dt, alpha, loop, n, G[0], row_drv, rows_plan) + (gain,)
+    return _assemble(config.dt, alpha, loop, n, G[0], row_drv, rows_plan, hw_m[0] > 0) + (gain,)
 
 
-def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan):
+def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan, with_speed=False):
     """``(A, B, C, D)`` of docs/simulation_loop.md from the closed-loop rows over ``p`` (balls).
 
     State ``[dv, g, a, h_1..h_r, P^(1)..P^(d)]``, input ``[P_{i-1} (n), a_{i-1}]``, output
-    ``[P_i (n), a_i]`` as in :mod:`verification.lti`; the speed column of ``p`` is not used
-    (the constant-spacing law does not depend on the own speed).
+    ``[P_i (n), a_i]`` as in :mod:`verification.lti`; with a time-headway machine the own speed
+    ``v`` is the last state (``v(k+1) = v(k) + dt a(k+1)``) and feeds the column ``P_V`` of ``p``;
+    without it that column is not used (the constant-spacing law does not depend on the speed).
     """
     r, d, tau = loop.driver_delay, loop.v2v_delay, loop.tau_a
     dt = arb(dt_f)
     beta = arb(1) if tau == 0.0 else dt / arb(tau)
-    ns = 3 + r + d * n
+    ns = 3 + r + d * n + (1 if with_speed else 0)
     nw = n + 1
     nz = ns + nw
     I_DV, I_G, I_A, I_H, I_P, I_W, I_AIN = 0, 1, 2, 3, 3 + r, ns, ns + n
+    I_V = 3 + r + d * n
     zero = arb(0)
     # column of z = [s, w] holding preview element j (shift_plan by d, hold last)
     src = I_W if d == 0 else I_P + (d - 1) * n
@@ -422,6 +460,8 @@ def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan):
         out = [zero] * nz
         out[I_DV] = row[_P_DV]
         out[I_G] = row[_P_GAP]
+        if with_speed:
+            out[I_V] = row[_P_V]
         for j in range(n):
             c = prev_col[j]
             out[c] = out[c] + row[_P_AP + j]
@@ -451,6 +491,9 @@ def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan):
     for j in range(d):
         for k in range(n):
             N[I_P + j * n + k][(I_W if j == 0 else I_P + (j - 1) * n) + k] = arb(1)
+    if with_speed:
+        N[I_V] = [dt * v for v in z_an]
+        N[I_V][I_V] = N[I_V][I_V] + 1
     Y = [over_z(rp) for rp in rows_plan] + [z_an]
     return (_DMat.of([row[:ns] for row in N]), _DMat.of([row[ns:] for row in N]),
             _DMat.of([row[:ns] for row in Y]), _DMat.of([row[ns:] for row in Y]))
@@ -530,8 +573,9 @@ def certify_stability(bsys: BallLTI, max_intervals: int = 4000) -> bool:
     for every ``A`` of the enclosure and every ``theta`` in ``[0, pi]`` (``A`` is real), on
     intervals ``|theta - theta_i| <= h`` with ``h ||(z_i I - A)^{-1}|| < 1``.
     """
-    if not _lyapunov_stable(bsys.centre[0]):
+    if not _lyapunov_stable(bsys.relative_A(bsys.centre[0])):
         return False
+    A_box = bsys.relative_A()
     if bsys.half_width == 0.0:
         return True
     stack = [(float(a), float(b)) for a, b in zip(np.linspace(0, math.pi, 33)[:-1], np.linspace(0, math.pi, 33)[1:])]
@@ -544,7 +588,7 @@ def certify_stability(bsys: BallLTI, max_intervals: int = 4000) -> bool:
             return False
         c, h = 0.5 * (a + b), 0.5 * (b - a)
         try:
-            rn = _norm_ub(_resolvent(bsys.A, c))
+            rn = _norm_ub(_resolvent(A_box, c))
         except ZeroDivisionError:
             rn = math.inf
         if h * rn < 1.0:
@@ -777,3 +821,100 @@ def alpha_star_band_proof(config: ControllerConfig, loop: LoopParams, alpha_targ
                       "the closed loop and G(z); resolvent bound in theta; Lyapunov/Stein certificate of "
                       "rho(G) < 1 and of rho(A) < 1 per alpha x theta box; failing boxes bisected",
             "detail": bp.to_dict()}
+
+
+# --- robust alpha*: a box of true drivers ----------------------------------------------------
+
+#: The box of true drivers around the belief: reaction delay [s] and multipliers of the belief's
+#: ``q_v`` and ``q_g`` (``r`` fixed, so these are ``q_v/r`` and ``q_g/r``) [-]. The gap reference
+#: (``gap_ref`` +- 20 %) enters only the affine part of the law, not ``A, B, C, D``.
+DRIVER_BOX = {"reaction_delay_s": (0.5, 1.0), "q_v_scale": (0.5, 2.0), "q_g_scale": (0.5, 2.0),
+              "gap_ref_scale": (0.8, 1.2)}
+
+
+def driver_lti(config: ControllerConfig, alpha_h: float, loop: LoopParams, q_v_scale: float = 1.0,
+               q_g_scale: float = 1.0):
+    """Float follower (midpoints of :func:`ball_lti`) with a true driver apart from the belief.
+
+    The driver commands the first element of its own Theorem 1 reaction (weights ``q_v``, ``q_g``
+    of the belief times the scales) to the machine's plan (docs/conventions.md, section 8.1).
+    Returns a :class:`verification.lti.FollowerLTI` without monitor outputs (zeros).
+    """
+    from .lti import FollowerLTI
+    b = ball_lti(config, alpha_h, loop, (arb(q_v_scale), arb(q_g_scale)))
+    A, B, C, D = b.midpoints()
+    ns, nw = A.shape[0], B.shape[1]
+    return FollowerLTI(config=config, alpha_h=float(alpha_h), loop=loop, A=A, B=B, C=C, D=D,
+                       e_x=np.zeros(ns), e_y=np.zeros(nw), Cm=np.zeros((6, ns)), Dm=np.zeros((6, nw)),
+                       e_m=np.zeros(6), speed_index=b.speed_index)
+
+
+def _corner_value(args):
+    """Map function: ``(rho at theta0, sampled sup rho over the band, theta of the sup)`` of one driver."""
+    from .bounds import band_sup
+    from .frequency import response_at
+    config, loop, alpha_h, delay, sv, sg, theta0 = args
+    sys = driver_lti(config, alpha_h, LoopParams(delay, loop.v2v_delay, loop.tau_a), sv, sg)
+    r0 = float(np.max(np.abs(np.linalg.eigvals(response_at(sys, [theta0])[0]))))
+    sup, where = band_sup(sys)
+    return r0, sup, where
+
+
+def alpha_star_robust(config: ControllerConfig, loop: LoopParams, theta0: float, box: dict | None = None,
+                      scan_step: float = 0.05, tol: float = 5e-3, mapper=map) -> dict:
+    """Largest ``alpha_h`` with every corner driver of ``box`` string stable (SAMPLED, a witness).
+
+    Drivers: every reaction delay of the box in whole steps and the corners of the ``q_v``,
+    ``q_g`` multipliers; for each ``alpha`` the corners are independent (``mapper``). Criteria:
+    ``rho(G(exp(j theta0))) <= 1`` (Case 2 frequency) and the sampled band supremum
+    (:func:`verification.bounds.band_sup`) ``<= 1``. The worst driver at the first failing
+    ``alpha`` is the witness. This is a sampled result (corners, frequency grid), not a proof.
+    """
+    box = dict(DRIVER_BOX if box is None else box)
+    dt = config.dt
+    d0, d1 = box["reaction_delay_s"]
+    delays = list(range(int(math.ceil(d0 / dt - 1e-9)), int(math.floor(d1 / dt + 1e-9)) + 1))
+    corners = [(r, sv, sg) for r in delays for sv in box["q_v_scale"] for sg in box["q_g_scale"]]
+    t0 = time.perf_counter()
+
+    def worst(a):
+        vals = list(mapper(_corner_value, [(config, loop, a, r, sv, sg, theta0) for r, sv, sg in corners]))
+        i0 = int(np.argmax([v[0] for v in vals]))
+        ib = int(np.argmax([v[1] for v in vals]))
+        return vals, i0, ib
+
+    out = {}
+    for key, idx in (("theta0", 0), ("band", 1)):
+        lo, hi, wit = None, None, None
+        a = 0.0
+        while a <= 1.0 + 1e-12:
+            vals, i0, ib = worst(a)
+            i = i0 if idx == 0 else ib
+            if vals[i][idx] <= 1.0:
+                lo = a
+                a = round(a + scan_step, 10)
+            else:
+                hi = a
+                break
+        if lo is not None and hi is not None:
+            while hi - lo > tol:
+                m = 0.5 * (lo + hi)
+                vals, i0, ib = worst(m)
+                i = i0 if idx == 0 else ib
+                if vals[i][idx] <= 1.0:
+                    lo = m
+                else:
+                    hi = m
+        if hi is not None:
+            vals, i0, ib = worst(hi)
+            i = i0 if idx == 0 else ib
+            r, sv, sg = corners[i]
+            wit = {"alpha_h": hi, "reaction_delay_s": r * dt, "q_v_scale": sv, "q_g_scale": sg,
+                   "rho": vals[i][idx], "theta": theta0 if idx == 0 else vals[i][2]}
+        out[key] = {"value": lo, "witness": wit}
+    return {"box": box, "value": out["band"]["value"], "witness": out["band"]["witness"],
+            "theta0": out["theta0"], "drivers": len(corners), "sampled": True,
+            "method": "sampled: every reaction delay of the box (whole steps) x the q_v/q_g multiplier corners, "
+                      "rho at the Case 2 frequency and the grid band supremum; the worst driver at the first "
+                      "failing alpha_h is the witness; gap_ref does not enter A, B, C, D (affine part only)",
+            "seconds": time.perf_counter() - t0}
