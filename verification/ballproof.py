@@ -768,11 +768,13 @@ class BandProof:
 
 def prove_alpha_range(config: ControllerConfig, loop: LoopParams, alpha_hi: float, theta_lo: float,
                       theta_hi: float = math.pi, width: float = 0.02, min_width: float = 1e-3,
-                      driver_scale=None, mapper=map, max_evaluations: int = 4000) -> BandProof:
+                      driver_scale=None, mapper=map, max_evaluations: int = 4000,
+                      budget_s: float | None = None) -> BandProof:
     """Cover ``[0, alpha_hi]`` by proven ``alpha`` boxes; boxes that fail are bisected.
 
     The claim is the largest ``[0, a]`` covered without a gap. ``mapper`` evaluates a list of
-    independent boxes (``map``, or a distributed map with the same signature).
+    independent boxes (``map``, or a distributed map with the same signature). ``budget_s`` [s]:
+    no new round of boxes starts after it (the claim is then what was proven so far).
     """
     _need_flint()
     alpha_hi = check_range("alpha_hi", alpha_hi, 0.0, 1.0)
@@ -796,6 +798,9 @@ def prove_alpha_range(config: ControllerConfig, loop: LoopParams, alpha_hi: floa
                 failure = res.to_dict()
         # boxes above a final failure cannot extend the claim [0, a]
         pending = [b for b in nxt if failure is None or b[0] < failure["alpha_lo"]]
+        if pending and budget_s is not None and time.perf_counter() - t0 > budget_s:
+            failure = {"alpha_lo": float(pending[0][0]), "alpha_hi": float(pending[0][1]), "status": "budget spent"}
+            break
     proven.sort()
     top = None
     for lo, hi in proven:
@@ -812,15 +817,15 @@ def alpha_star_band_proof(config: ControllerConfig, loop: LoopParams, alpha_targ
     """``alpha_star_band_proof`` of ``verify.json`` for the float ``alpha_target`` (or ``None``)."""
     if alpha_target is None:
         return {"alpha_range": None, "theta_range": [theta_lo, theta_hi], "continuous_in_alpha": False,
-                "method": "none: the floating-point band criterion already fails at alpha_h = 0 (a witness), "
-                          "so there is no alpha interval to prove"}
+                "method": "none: the floating-point criterion already fails at alpha_h = 0 (a witness), "
+                          "so there is no alpha interval to prove", "value": None}
     bp = prove_alpha_range(config, loop, alpha_target, theta_lo, theta_hi, **kw)
     return {"alpha_range": None if bp.alpha_range is None else list(bp.alpha_range),
             "theta_range": [theta_lo, theta_hi], "continuous_in_alpha": bp.alpha_range is not None,
             "method": "arb ball arithmetic through Theorem 1 (2x2 recursion), the condensed Theorem 2 law, "
                       "the closed loop and G(z); resolvent bound in theta; Lyapunov/Stein certificate of "
                       "rho(G) < 1 and of rho(A) < 1 per alpha x theta box; failing boxes bisected",
-            "detail": bp.to_dict()}
+            "value": None if bp.alpha_range is None else bp.alpha_range[1], "detail": bp.to_dict()}
 
 
 # --- robust alpha*: a box of true drivers ----------------------------------------------------

@@ -30,6 +30,7 @@ from hm_controller.sim.presets import Preset
 from hm_controller.files import commit_files
 from hm_controller.sim.output import json_text
 
+from . import ballproof
 from .agreement import (TOL_ALPHA, alpha_star_simulated, far_theta, far_theta_grid, loop_from_preset,
                         lti_vs_simulator_preset)
 from .bounds import alpha_star, band_certificate, band_sup, hinf_norm, rho_at
@@ -51,7 +52,9 @@ ALPHA_GRID = tuple(round(0.1 * i, 1) for i in range(11))
 #: Scan step [-] in alpha of the reported alpha* (the ODD map uses 0.05).
 SCAN_STEP = 0.01
 #: Band lower edge certified [rad/sample] (below it only samples: rho(G(1)) = 1 structurally).
-THETA_LO = 1e-3
+THETA_LO = 1e-2
+#: Time budget [s] of each ball-arithmetic proof over an alpha interval (what is proven is reported).
+BALL_BUDGET_S = 30.0
 
 
 def _check(passed: bool, value, tolerance=None, note: str = "") -> dict:
@@ -121,6 +124,22 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
     cert_ok = all(c.get("proven", True) for c in a0.certificate.values() if isinstance(c, dict))
     checks["alpha_star_certified"] = _check(cert_ok and a0.value is not None, a0.value, a0.tol,
                                             "bracket ends proven by Stein inertia at the Case 2 frequency")
+    # 2b. proofs for every alpha of an interval (ball arithmetic), and the robust alpha*
+    with timed("alpha_star_band_proof"):
+        if ballproof.available():
+            bpf = ballproof.alpha_star_band_proof(cfg, loop, ab.value, THETA_LO, budget_s=BALL_BUDGET_S)
+        else:
+            bpf = {"alpha_range": None, "theta_range": [THETA_LO, float(np.pi)], "continuous_in_alpha": False,
+                   "method": "not run: python-flint is not installed", "value": None}
+        out["alpha_star_band_proof"] = bpf
+        # the proven value; the scan value (floating point, per alpha) stays in alpha_star_band_detail
+        out["alpha_star_band"] = bpf["value"]
+    if not quick and ballproof.available():
+        with timed("alpha_star_theta0_proof"):
+            out["alpha_star_theta0_proof"] = ballproof.alpha_star_band_proof(
+                cfg, loop, a0.value, theta0, theta0, budget_s=BALL_BUDGET_S)
+        with timed("alpha_star_robust"):
+            out["alpha_star_robust"] = ballproof.alpha_star_robust(cfg, loop, theta0)
     band_ok = all(c.get("proven", True) for c in ab.certificate.values() if isinstance(c, dict))
     checks["alpha_star_band_certified"] = _check(band_ok, ab.value, ab.tol,
                                                  "witness of violation / certificate on [theta_lo, pi]")
@@ -251,6 +270,32 @@ def _table(header, rows) -> list:
     return out + ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
 
 
+def _proof_line(what: str, pf) -> str:
+    """One VERIFY.md line for an ``alpha_star_*_proof`` of :mod:`verification.ballproof`."""
+    if pf is None:
+        return f"- alpha\\* {what}: not run (quick subset)."
+    th = pf["theta_range"]
+    if pf["alpha_range"] is None:
+        return (f"- alpha\\* {what}: **none proven** on theta in [{_fmt(th[0])}, {_fmt(th[1])}] rad/sample "
+                f"({pf['method']}).")
+    return (f"- alpha\\* {what}: **{_fmt(pf['alpha_range'][1])}** — rho(G) < 1 and internal stability proven for "
+            f"every alpha_h in [{_fmt(pf['alpha_range'][0])}, {_fmt(pf['alpha_range'][1])}] and theta in "
+            f"[{_fmt(th[0])}, {_fmt(th[1])}] rad/sample (continuous in alpha: {pf['continuous_in_alpha']}; "
+            f"{pf['method']}; linear regime, no active constraint, chain outputs plan and acceleration).")
+
+
+def _robust_line(rb) -> str:
+    """VERIFY.md line for ``alpha_star_robust``."""
+    if rb is None:
+        return "- robust alpha\\* over the driver box: not run (quick subset)."
+    w = rb["witness"]
+    wt = "none (every sampled alpha_h holds)" if w is None else (
+        f"delay {w['reaction_delay_s']:.2g} s, q_v x {w['q_v_scale']:g}, q_g x {w['q_g_scale']:g} at alpha_h = "
+        f"{_fmt(w['alpha_h'])} (rho = {_fmt(w['rho'], 6)} at {_fmt(w['theta'])} rad/sample)")
+    return (f"- **robust alpha\\*** (SAMPLED, {rb['drivers']} drivers of the box {rb['box']}): band "
+            f"{_fmt(rb['value'])}, Case 2 frequency {_fmt(rb['theta0']['value'])}; worst driver (witness): {wt}.")
+
+
 def verify_markdown(res: dict) -> str:
     """The short ``VERIFY.md`` report."""
     a0 = res["alpha_star_analytic_detail"]
@@ -265,11 +310,15 @@ def verify_markdown(res: dict) -> str:
          f"**{_fmt(a0['value'])}** (bracket [{_fmt(a0['alpha_lo'])}, {_fmt(a0['alpha_hi'])}], "
          f"rho = {_fmt(a0['amplification_lo'], 6)} / {_fmt(a0['amplification_hi'], 6)}), "
          f"{a0['evaluations']} evaluations in {a0['seconds']:.2f} s.",
-         f"- **alpha\\* over the whole band**: **{_fmt(ab['value'])}**"
+         f"- **alpha\\* over the whole band at scan points** (each alpha proven separately, nothing between): **{_fmt(ab['value'])}**"
          + (f" — already at alpha_h = {_fmt(ab['alpha_hi'])} the amplification is {_fmt(ab['amplification_hi'], 6)} "
             f"at {_fmt(ab['witness_theta'])} rad/sample ({_fmt(ab['witness_theta'] / (2 * np.pi * dt))} Hz, "
             "a proven witness): some slower oscillations grow along a long platoon for every authority."
             if ab["value"] is None else f" (bracket [{_fmt(ab['alpha_lo'])}, {_fmt(ab['alpha_hi'])}])."),
+         _proof_line("over the band, proven for every alpha_h of an interval", res.get("alpha_star_band_proof")),
+         _proof_line("at the Case 2 frequency, proven for every alpha_h of an interval",
+                     res.get("alpha_star_theta0_proof")),
+         _robust_line(res.get("alpha_star_robust")),
          f"- strict bound ||G||_inf <= 1: alpha* = {_fmt(res['alpha_star_strict']['value'])} (smallest "
          f"sampled max sigma over alpha_h: {_fmt(res['alpha_star_strict']['min_sigma_max_over_alpha'])}).",
          f"- classical scalar criterion |T| <= 1 at the Case 2 frequency (ideal preview): alpha* = "
