@@ -1,0 +1,126 @@
+"""Ball-arithmetic proofs over alpha intervals (verification/ballproof.py) against the float chain."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("flint")
+
+from hm_controller.controller import condensed_cached  # noqa: E402
+from hm_controller.human import alpha_sequence  # noqa: E402
+from hm_controller.sim.presets import get_preset  # noqa: E402
+from hm_controller.verification import ballproof as bp  # noqa: E402
+from hm_controller.verification.agreement import loop_from_preset  # noqa: E402
+from hm_controller.verification.bounds import band_sup  # noqa: E402
+from hm_controller.verification.frequency import excitation_theta, response_at  # noqa: E402
+from hm_controller.verification.lti import follower_lti  # noqa: E402
+
+
+@pytest.fixture(scope="module", params=["paper", "headway"])
+def setup(request):
+    p = get_preset(request.param)
+    return p, p.controller, loop_from_preset(p)
+
+
+def _contains(M, X):
+    rows = M.tolist()
+    return all(rows[i][j].contains(float(X[i, j])) for i in range(X.shape[0]) for j in range(X.shape[1]))
+
+
+@pytest.mark.parametrize("box", [(0.2, 0.2), (0.19, 0.21), (0.5, 0.5005)])
+def test_balls_contain_float_gains_and_matrices(setup, box):
+    """The float gains and (A, B, C, D) at points of the interval lie in the balls."""
+    _, cfg, loop = setup
+    b = bp.ball_lti(cfg, box, loop)
+    for a in sorted({box[0], 0.5 * (box[0] + box[1]), box[1]}):
+        f = follower_lti(cfg, a, loop)
+        for M, X in zip((b.A, b.B, b.C, b.D), (f.A, f.B, f.C, f.D)):
+            assert _contains(M, X)
+        if box[0] == box[1]:
+            gain = condensed_cached(cfg, alpha_sequence(a, cfg.horizon)).gain
+            assert _contains(b.gain, gain)
+
+
+def test_ball_response_contains_float_response(setup):
+    """G(z) of the ball system (at one alpha, one theta) contains the float resolvent response."""
+    from flint import acb_mat
+    _, cfg, loop = setup
+    b = bp.ball_lti(cfg, 0.3, loop)
+    th = 0.2
+    R = bp._resolvent(b.A, th)
+    G = acb_mat(b.C) * R * acb_mat(b.B) + acb_mat(b.D)
+    Gf = response_at(follower_lti(cfg, 0.3, loop), [th])[0]
+    rows = G.tolist()
+    assert all(rows[i][j].contains(complex(Gf[i, j])) for i in range(Gf.shape[0]) for j in range(Gf.shape[1]))
+
+
+def test_unstable_alpha_interval_not_certified():
+    """Above alpha* (Case 2 frequency) the interval is not proven; below it is."""
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+    th0 = excitation_theta(p.case2.period, p.dt)
+    bad = bp.prove_box(cfg, loop, 0.34, 0.345, th0, th0)
+    assert bad.status != "proven"
+    good = bp.prove_box(cfg, loop, 0.1, 0.101, th0, th0)
+    assert good.status == "proven"
+    rho = [float(np.max(np.abs(np.linalg.eigvals(response_at(follower_lti(cfg, a, loop), [th0])[0]))))
+           for a in (0.1, 0.1005, 0.101)]
+    assert max(rho) < 1.0 and good.max_rho_mid < 1.0
+
+
+def test_band_certificate_agrees_with_dense_grid():
+    """A proven alpha x theta box has dense-grid rho < 1 at every alpha sampled in it."""
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+    res = bp.prove_box(cfg, loop, 0.0, 0.002, 0.5, np.pi, max_evaluations=400)
+    assert res.status == "proven"
+    grid = np.linspace(0.5, np.pi, 200)
+    for a in (0.0, 0.001, 0.002):
+        sup, _ = band_sup(follower_lti(cfg, a, loop), grid)
+        assert sup < 1.0
+    # the same band at alpha = 0 including the low frequencies where rho > 1: never proven
+    low = bp.prove_box(cfg, loop, 0.0, 0.0, 0.003, 0.006, max_evaluations=200)
+    assert low.status != "proven"
+    sup, _ = band_sup(follower_lti(cfg, 0.0, loop), np.linspace(0.003, 0.006, 50))
+    assert sup > 1.0
+
+
+def test_reported_range_is_what_was_proven():
+    """alpha_range is the union of proven boxes from 0 without a gap, and the failure lies above it."""
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+    th0 = excitation_theta(p.case2.period, p.dt)
+    r = bp.prove_alpha_range(cfg, loop, 0.02, th0, th0, width=0.01)
+    assert r.alpha_range is not None and r.alpha_range[0] == 0.0
+    proven = sorted((b["alpha_lo"], b["alpha_hi"]) for b in r.boxes if b["status"] == "proven")
+    top = 0.0
+    for lo, hi in proven:
+        assert lo <= top + 1e-15
+        top = max(top, hi)
+        if top >= r.alpha_range[1]:
+            break
+    assert top == pytest.approx(r.alpha_range[1]) and r.alpha_range[1] == pytest.approx(0.02)
+    d = bp.alpha_star_band_proof(cfg, loop, None, 0.01)
+    assert d["alpha_range"] is None and d["continuous_in_alpha"] is False and d["value"] is None
+
+
+def test_gap_ref_does_not_enter_the_matrices():
+    """The robust box's gap_ref +-20 % cannot change A, B, C, D (affine part only)."""
+    from dataclasses import replace
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+    cfg2 = replace(cfg, human=replace(cfg.human, gap_ref=cfg.human.gap_ref * 1.2))
+    a, b = follower_lti(cfg, 0.3, loop), follower_lti(cfg2, 0.3, loop)
+    for X, Y in zip((a.A, a.B, a.C, a.D), (b.A, b.B, b.C, b.D)):
+        assert np.array_equal(X, Y)
+
+
+def test_true_driver_equal_to_belief_reproduces_the_belief_model():
+    """Scales 1 give the belief's model; other scales change only the driver's delay-line row."""
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+    f = follower_lti(cfg, 0.4, loop)
+    d1 = bp.driver_lti(cfg, 0.4, loop, 1.0, 1.0)
+    assert np.max(np.abs(d1.A - f.A)) < 1e-12
+    d2 = bp.driver_lti(cfg, 0.4, loop, 2.0, 0.5)
+    diff = np.flatnonzero(np.max(np.abs(d2.A - f.A), axis=1) > 1e-12)
+    assert list(diff) == [3]            # h_1 = the true driver's command
