@@ -18,7 +18,7 @@ __all__ = ["add_parser"]
 
 #: Other suites: name -> module with ``main(argv) -> int``.
 SUITES = {"c-core": "hm_controller.benchmarks.bench_c_core", "fmu": "hm_controller.benchmarks.bench_fmu",
-          "alpha-star": "hm_controller.verification.bench"}
+          "alpha-star": "hm_controller.verification.bench", "ballproof": "hm_controller.benchmarks.bench_ballproof"}
 
 
 def _cmd(args) -> int:

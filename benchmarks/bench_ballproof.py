@@ -1,0 +1,60 @@
+"""Speed of the ball-arithmetic proofs over alpha intervals (verification/ballproof.py), printed as ratios.
+
+``python -m hm_controller.benchmarks.bench_ballproof [--preset paper]`` times, on one preset: the
+continuous-in-alpha proof at the Case 2 frequency on ``[0, alpha*]`` and the band proof
+(``alpha_star_band_proof``, target 60 s), and the sampled robust ``alpha*`` over the driver box
+(target 600 s, ``--robust``). A ratio below 1 meets the target. Each runs once (they take seconds to
+minutes); the boxes are independent, so ``mapper`` can distribute them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+__all__ = ["main", "TARGETS"]
+
+#: Targets [s].
+TARGETS = {"band_proof": 60.0, "theta0_proof": 60.0, "robust": 600.0}
+
+
+def main(argv=None) -> int:
+    """Print ``name: time [s] / target [s] = ratio`` and what was proven; exit 0."""
+    ap = argparse.ArgumentParser(prog="python -m hm_controller.benchmarks.bench_ballproof",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", default="paper")
+    ap.add_argument("--robust", action="store_true", help="also time the robust alpha* (minutes)")
+    ap.add_argument("--budget", type=float, default=None, help="time budget of each proof [s]")
+    args = ap.parse_args(argv)
+    from hm_controller.sim.presets import get_preset
+    from hm_controller.verification import ballproof as bp
+    from hm_controller.verification.agreement import loop_from_preset
+    from hm_controller.verification.bounds import alpha_star
+    from hm_controller.verification.frequency import excitation_theta
+    from hm_controller.verification.report import THETA_LO
+    p = get_preset(args.preset)
+    cfg, loop = p.controller, loop_from_preset(p)
+    th0 = excitation_theta(p.case2.period, p.dt)
+    rows = {}
+    t = time.perf_counter()
+    a_band = alpha_star(cfg, loop, "band", certify=False).value
+    r = bp.alpha_star_band_proof(cfg, loop, a_band, THETA_LO, budget_s=args.budget)
+    rows["band_proof"] = (time.perf_counter() - t, r["alpha_range"], r["theta_range"])
+    t = time.perf_counter()
+    a0 = alpha_star(cfg, loop, "theta0", th0).value
+    r = bp.alpha_star_band_proof(cfg, loop, a0, th0, th0, budget_s=args.budget)
+    rows["theta0_proof"] = (time.perf_counter() - t, r["alpha_range"], r["theta_range"])
+    if args.robust:
+        t = time.perf_counter()
+        rb = bp.alpha_star_robust(cfg, loop, th0)
+        rows["robust"] = (time.perf_counter() - t, rb["value"], rb["witness"])
+    for name, (sec, what, where) in rows.items():
+        tgt = TARGETS[name]
+        sys.stdout.write(f"{name} ({args.preset}): {sec:.1f} s / {tgt:.0f} s = {sec / tgt:.3f}; result {what} "
+                         f"({where})\n")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
