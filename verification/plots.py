@@ -99,8 +99,11 @@ def plot_amplification(alphas, rho0, far_rows, alpha_star, alpha_star_sim=None) 
     return _png(fig)
 
 
-def plot_odd(odd: dict) -> bytes:
-    """``alpha*`` over each parameter of the ODD map (:func:`verification.odd.odd_map`)."""
+def plot_odd(odd: dict, note: str | None = None) -> bytes:
+    """``alpha*`` over each parameter of the ODD map (:func:`verification.odd.odd_map`).
+
+    ``note``: a line under the title (the interval-proven band ``alpha*`` and the robust one).
+    """
     names = [k for k, v in odd.items() if isinstance(v, dict)]
     fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.6), sharey=True)
     axes = np.atleast_1d(axes)
@@ -112,5 +115,6 @@ def plot_odd(odd: dict) -> bytes:
         ax.set_xlabel(f"{name} [{d['unit']}]")
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("alpha* at the Case 2 frequency [-]")
-    fig.suptitle("ODD of string stability: critical human authority (red: preset)")
+    fig.suptitle("ODD of string stability: critical human authority (red: preset)"
+                 + ("" if note is None else "\n" + note), fontsize=10 if note else None)
     return _png(fig)

@@ -376,7 +376,11 @@ def write_outputs(res: dict, out_dir, plots: bool = True) -> list:
         files[out / "amplification.png"] = plot_amplification(
             [r["alpha_h"] for r in tab], [r["rho_theta0"] for r in tab], res["far_theta"]["rows"],
             res["alpha_star_analytic"], res["alpha_star_simulated"]["value"])
-        files[out / "odd.png"] = plot_odd(res["odd"])
+        pf, rb = res.get("alpha_star_band_proof") or {}, res.get("alpha_star_robust")
+        note = (f"alpha*_band proven for every alpha in {pf.get('alpha_range')} on theta in "
+                f"{[round(t, 4) for t in pf.get('theta_range', [])]} rad/sample; robust alpha* (sampled) "
+                f"{'not run' if rb is None else rb['value']}")
+        files[out / "odd.png"] = plot_odd(res["odd"], note)
     files[out / "verify.json"] = json_text(res)
     files[out / "VERIFY.md"] = verify_markdown(res)
     commit_files(files)
