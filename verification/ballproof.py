@@ -576,7 +576,7 @@ def certify_stability(bsys: BallLTI, max_intervals: int = 4000) -> bool:
     if not _lyapunov_stable(bsys.relative_A(bsys.centre[0])):
         return False
     A_box = bsys.relative_A()
-    if bsys.half_width == 0.0:
+    if bsys.half_width == 0.0 or _lyapunov_stable(A_box):     # one P for the whole box, when it exists
         return True
     stack = [(float(a), float(b)) for a, b in zip(np.linspace(0, math.pi, 33)[:-1], np.linspace(0, math.pi, 33)[1:])]
     stack.reverse()
@@ -602,7 +602,7 @@ def certify_stability(bsys: BallLTI, max_intervals: int = 4000) -> bool:
     return True
 
 
-def _point_bound(bsys: BallLTI, theta: float, h: float, Ac=None):
+def _point_bound(bsys: BallLTI, theta: float, h: float, balance: bool = True):
     """Certificate data at ``theta`` [rad/sample] for ``|theta' - theta| <= h``.
 
     Returns ``(status, rho_mid)``: ``status`` ``"proven"`` (``rho < 1`` on the whole box),
@@ -629,6 +629,12 @@ def _point_bound(bsys: BallLTI, theta: float, h: float, Ac=None):
     rho = float(np.max(np.abs(np.linalg.eigvals(Gc))))
     if rho > 1.0 + 1e-9:
         return "witness", rho
+    if balance:
+        # same spectrum, better-conditioned certificate: S^{-1} G S with S diagonal powers of 2 (exact)
+        sc = sla.matrix_balance(Gc, permute=False, separate=True)[1][0]
+        S, Si = _to_acb(np.diag(sc)), _to_acb(np.diag(1.0 / sc))
+        G, CR, RB = Si * G * S, Si * CR, RB * S
+        Gc = _mid(G).astype(complex)
     if h > 0:
         r_n = _norm_ub(R)
         if h * r_n >= 1.0:
@@ -720,16 +726,17 @@ def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int =
 
 
 def prove_box(config: ControllerConfig, loop: LoopParams, alpha_lo: float, alpha_hi: float, theta_lo: float,
-              theta_hi: float, driver_scale=None, max_evaluations: int = 4000) -> BoxResult:
+              theta_hi: float, driver_scale=None, max_evaluations: int = 4000, stability: bool = True) -> BoxResult:
     """Prove internal stability and ``rho < 1`` on one ``alpha`` x ``theta`` box (a map function).
 
     ``driver_scale``: ``((sv_lo, sv_hi), (sg_lo, sg_hi))`` multipliers of the true driver's
     ``q_v``, ``q_g`` or ``None`` (the belief). Independent boxes can be evaluated anywhere.
+    ``stability=False`` leaves internal stability to the caller (:func:`prove_stability`).
     """
     ds = None if driver_scale is None else (ball(*driver_scale[0]), ball(*driver_scale[1]))
     bsys = ball_lti(config, (alpha_lo, alpha_hi), loop, ds)
     st, wt, rmax, ne = certify_frequency(bsys, theta_lo, theta_hi, max_evaluations=max_evaluations)
-    if st == "proven" and not certify_stability(bsys):      # the costlier proof only when needed
+    if stability and st == "proven" and not certify_stability(bsys):   # the costlier proof only when needed
         st = "unstable"
     return BoxResult(alpha_lo, alpha_hi, theta_lo, theta_hi, st, wt, rmax, ne)
 
@@ -766,48 +773,85 @@ class BandProof:
                 "seconds": self.seconds, "evaluations": self.evaluations}
 
 
-def prove_alpha_range(config: ControllerConfig, loop: LoopParams, alpha_hi: float, theta_lo: float,
-                      theta_hi: float = math.pi, width: float = 0.02, min_width: float = 1e-3,
-                      driver_scale=None, mapper=map, max_evaluations: int = 4000,
-                      budget_s: float | None = None) -> BandProof:
-    """Cover ``[0, alpha_hi]`` by proven ``alpha`` boxes; boxes that fail are bisected.
+def prove_stability(config: ControllerConfig, loop: LoopParams, alpha_lo: float, alpha_hi: float,
+                    driver_scale=None) -> bool:
+    """Proof of internal stability for every ``alpha_h`` in ``[alpha_lo, alpha_hi]`` (:func:`certify_stability`)."""
+    ds = None if driver_scale is None else (ball(*driver_scale[0]), ball(*driver_scale[1]))
+    return certify_stability(ball_lti(config, (alpha_lo, alpha_hi), loop, ds))
 
-    The claim is the largest ``[0, a]`` covered without a gap. ``mapper`` evaluates a list of
-    independent boxes (``map``, or a distributed map with the same signature). ``budget_s`` [s]:
-    no new round of boxes starts after it (the claim is then what was proven so far).
+
+def _sweep(args) -> dict:
+    """Map function: prove ``[lo, hi]`` upwards from ``lo`` with an adaptive box width.
+
+    A proven box doubles the next width (up to ``width``), a box that is not proven is halved,
+    down to ``min_width``; the sweep stops at a box that fails at ``min_width`` (or a witness)
+    or when ``budget_s`` is spent. Returns ``{"top": a or None, "boxes": [...], "failure": ...}``:
+    ``[lo, a]`` is covered by proven boxes without a gap.
+    """
+    config, loop, lo, hi, theta_lo, theta_hi, width, min_width, driver_scale, max_ev, budget_s = args
+    t0 = time.perf_counter()
+    a, w, boxes, failure = lo, min(width, hi - lo), [], None
+    if hi == lo:
+        res = prove_box(config, loop, lo, lo, theta_lo, theta_hi, driver_scale, max_ev)
+        return {"top": lo if res.status == "proven" else None, "boxes": [res.to_dict()],
+                "failure": None if res.status == "proven" else res.to_dict()}
+    stable_to, ws = lo, min(width, hi - lo)     # internal stability: its own (wider) alpha boxes
+    while a < hi:
+        if budget_s is not None and time.perf_counter() - t0 > budget_s:
+            failure = {"alpha_lo": float(a), "alpha_hi": float(min(a + w, hi)), "status": "budget spent"}
+            break
+        b = min(a + w, hi)
+        if hi - b < 0.25 * min_width:
+            b = hi
+        res = prove_box(config, loop, a, b, theta_lo, theta_hi, driver_scale, max_ev, stability=False)
+        while res.status == "proven" and stable_to < b:
+            top = min(stable_to + ws, hi)
+            if prove_stability(config, loop, stable_to, top, driver_scale):
+                stable_to, ws = top, min(2.0 * ws, width)
+            elif ws > min_width:
+                ws = max(0.5 * ws, min_width)
+            else:
+                res = BoxResult(a, b, theta_lo, theta_hi, "unstable", None, res.max_rho_mid, res.evaluations)
+        boxes.append(res.to_dict())
+        if res.status == "proven":
+            a = b
+            w = min(2.0 * w, width)
+        elif res.status in ("witness", "unstable") or w <= min_width:
+            failure = res.to_dict()
+            break
+        else:
+            w = max(0.5 * w, min_width)
+    return {"top": float(a) if a > lo or (failure is None and boxes) else None, "boxes": boxes, "failure": failure}
+
+
+def prove_alpha_range(config: ControllerConfig, loop: LoopParams, alpha_hi: float, theta_lo: float,
+                      theta_hi: float = math.pi, width: float = 0.02, min_width: float = 2e-4,
+                      driver_scale=None, mapper=map, max_evaluations: int = 4000,
+                      budget_s: float | None = None, chunks: int = 1) -> BandProof:
+    """Cover ``[0, alpha_hi]`` by proven ``alpha`` boxes (an adaptive sweep upwards, :func:`_sweep`).
+
+    The claim is the largest ``[0, a]`` covered without a gap. ``chunks`` independent pieces of
+    ``[0, alpha_hi]`` are swept by ``mapper`` (``map``, or a distributed map with the same
+    signature); the claim joins them from 0 up to the first piece that stops early.
+    ``budget_s`` [s] bounds each piece (the claim is then what was proven in time).
     """
     _need_flint()
     alpha_hi = check_range("alpha_hi", alpha_hi, 0.0, 1.0)
     t0 = time.perf_counter()
-    edges = np.unique(np.append(np.arange(0.0, alpha_hi, width), alpha_hi)) if alpha_hi > 0 else np.array([0.0, 0.0])
-    pending = list(zip(edges[:-1], edges[1:])) if alpha_hi > 0 else [(0.0, 0.0)]
-    proven, boxes, failure, n_eval = [], [], None, 0
-    while pending:
-        results = list(mapper(lambda ab: prove_box(config, loop, ab[0], ab[1], theta_lo, theta_hi, driver_scale,
-                                                   max_evaluations), pending))
-        nxt = []
-        for res in results:
-            boxes.append(res.to_dict())
-            n_eval += res.evaluations
-            if res.status == "proven":
-                proven.append((res.alpha_lo, res.alpha_hi))
-            elif res.status != "witness" and res.alpha_hi - res.alpha_lo > min_width:
-                m = 0.5 * (res.alpha_lo + res.alpha_hi)
-                nxt += [(res.alpha_lo, m), (m, res.alpha_hi)]
-            elif failure is None or res.alpha_lo < failure["alpha_lo"]:
-                failure = res.to_dict()
-        # boxes above a final failure cannot extend the claim [0, a]
-        pending = [b for b in nxt if failure is None or b[0] < failure["alpha_lo"]]
-        if pending and budget_s is not None and time.perf_counter() - t0 > budget_s:
-            failure = {"alpha_lo": float(pending[0][0]), "alpha_hi": float(pending[0][1]), "status": "budget spent"}
-            break
-    proven.sort()
-    top = None
-    for lo, hi in proven:
-        if (top is None and lo == 0.0) or (top is not None and lo <= top):
-            top = max(hi, top or 0.0)
-        elif top is not None:
-            break
+    edges = np.linspace(0.0, alpha_hi, max(int(chunks), 1) + 1)
+    args = [(config, loop, float(a), float(b), theta_lo, theta_hi, width, min_width, driver_scale,
+             max_evaluations, budget_s) for a, b in zip(edges[:-1], edges[1:])]
+    parts = list(mapper(_sweep, args))
+    boxes, top, failure = [], None, None
+    for (_, _, a, b, *_), part in zip(args, parts):
+        boxes += part["boxes"]
+        if failure is not None:
+            continue
+        if part["top"] is not None and (top is None and a == 0.0 or top is not None and top >= a):
+            top = part["top"]
+        if part["failure"] is not None or part["top"] is None or part["top"] < b:
+            failure = part["failure"] or {"alpha_lo": a, "alpha_hi": b, "status": "not proven"}
+    n_eval = sum(bx["evaluations"] for bx in boxes)
     return BandProof(alpha_range=None if top is None else (0.0, float(top)), theta_range=(theta_lo, theta_hi),
                      boxes=boxes, failure=failure, seconds=time.perf_counter() - t0, evaluations=n_eval)
 
@@ -824,7 +868,7 @@ def alpha_star_band_proof(config: ControllerConfig, loop: LoopParams, alpha_targ
             "theta_range": [theta_lo, theta_hi], "continuous_in_alpha": bp.alpha_range is not None,
             "method": "arb ball arithmetic through Theorem 1 (2x2 recursion), the condensed Theorem 2 law, "
                       "the closed loop and G(z); resolvent bound in theta; Lyapunov/Stein certificate of "
-                      "rho(G) < 1 and of rho(A) < 1 per alpha x theta box; failing boxes bisected",
+                      "rho(G) < 1 and of rho(A) < 1 per alpha x theta box; adaptive alpha boxes from 0 upwards",
             "value": None if bp.alpha_range is None else bp.alpha_range[1], "detail": bp.to_dict()}
 
 

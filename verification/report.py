@@ -52,7 +52,7 @@ ALPHA_GRID = tuple(round(0.1 * i, 1) for i in range(11))
 #: Scan step [-] in alpha of the reported alpha* (the ODD map uses 0.05).
 SCAN_STEP = 0.01
 #: Band lower edge certified [rad/sample] (below it only samples: rho(G(1)) = 1 structurally).
-THETA_LO = 1e-2
+THETA_LO = 3e-2
 #: Time budget [s] of each ball-arithmetic proof over an alpha interval (what is proven is reported).
 BALL_BUDGET_S = 30.0
 
