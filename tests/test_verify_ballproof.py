@@ -124,3 +124,29 @@ def test_true_driver_equal_to_belief_reproduces_the_belief_model():
     d2 = bp.driver_lti(cfg, 0.4, loop, 2.0, 0.5)
     diff = np.flatnonzero(np.max(np.abs(d2.A - f.A), axis=1) > 1e-12)
     assert list(diff) == [3]            # h_1 = the true driver's command
+
+
+def test_chunks_for_a_distributed_map_give_the_same_claim():
+    """Independent pieces of the alpha range (a mapper can distribute them) join to the same claim."""
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+    th0 = excitation_theta(p.case2.period, p.dt)
+    one = bp.prove_alpha_range(cfg, loop, 0.02, th0, th0, width=0.01)
+    two = bp.prove_alpha_range(cfg, loop, 0.02, th0, th0, width=0.01, chunks=2, mapper=lambda f, xs: [f(x) for x in xs])
+    assert one.alpha_range == two.alpha_range == (0.0, 0.02)
+
+
+def test_robust_alpha_star_of_the_belief_alone_is_the_float_alpha_star():
+    """A driver box holding only the belief gives the float alpha* at the Case 2 frequency."""
+    from hm_controller.verification.bounds import alpha_star
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+    th0 = excitation_theta(p.case2.period, p.dt)
+    box = {"reaction_delay_s": (0.8, 0.8), "q_v_scale": (1.0,), "q_g_scale": (1.0,), "gap_ref_scale": (0.8, 1.2)}
+    rb = bp.alpha_star_robust(cfg, loop, th0, box, tol=2e-3)
+    ref = alpha_star(cfg, loop, "theta0", th0).value
+    assert rb["drivers"] == 1 and rb["sampled"] is True
+    assert abs(rb["theta0"]["value"] - ref) <= 2e-3
+    w = rb["theta0"]["witness"]
+    assert w["rho"] > 1.0 and w["alpha_h"] > ref
+    assert rb["value"] is None and rb["witness"]["alpha_h"] == 0.0      # paper: no alpha is band stable
