@@ -926,8 +926,12 @@ def alpha_star_robust(config: ControllerConfig, loop: LoopParams, theta0: float,
     corners = [(r, sv, sg) for r in delays for sv in box["q_v_scale"] for sg in box["q_g_scale"]]
     t0 = time.perf_counter()
 
+    memo: dict = {}
+
     def worst(a):
-        vals = list(mapper(_corner_value, [(config, loop, a, r, sv, sg, theta0) for r, sv, sg in corners]))
+        if a not in memo:     # both criteria come from the same evaluations
+            memo[a] = list(mapper(_corner_value, [(config, loop, a, r, sv, sg, theta0) for r, sv, sg in corners]))
+        vals = memo[a]
         i0 = int(np.argmax([v[0] for v in vals]))
         ib = int(np.argmax([v[1] for v in vals]))
         return vals, i0, ib

@@ -53,8 +53,10 @@ ALPHA_GRID = tuple(round(0.1 * i, 1) for i in range(11))
 SCAN_STEP = 0.01
 #: Band lower edge certified [rad/sample] (below it only samples: rho(G(1)) = 1 structurally).
 THETA_LO = 3e-2
-#: Time budget [s] of each ball-arithmetic proof over an alpha interval (what is proven is reported).
+#: Time budgets [s] of the ball-arithmetic proofs over an alpha interval, over the band and at the
+#: Case 2 frequency (full run only); what was proven in time is reported.
 BALL_BUDGET_S = 30.0
+THETA0_BUDGET_S = 180.0
 
 
 def _check(passed: bool, value, tolerance=None, note: str = "") -> dict:
@@ -137,7 +139,7 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
     if not quick and ballproof.available():
         with timed("alpha_star_theta0_proof"):
             out["alpha_star_theta0_proof"] = ballproof.alpha_star_band_proof(
-                cfg, loop, a0.value, theta0, theta0, budget_s=BALL_BUDGET_S)
+                cfg, loop, a0.value, theta0, theta0, budget_s=THETA0_BUDGET_S)
         with timed("alpha_star_robust"):
             out["alpha_star_robust"] = ballproof.alpha_star_robust(cfg, loop, theta0)
     band_ok = all(c.get("proven", True) for c in ab.certificate.values() if isinstance(c, dict))
