@@ -690,11 +690,12 @@ class BoxResult:
 
 
 def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int = 64, min_width: float = 1e-7,
-                      max_evaluations: int = 4000):
+                      max_evaluations: int = 4000, deadline: float | None = None):
     """Prove ``rho(G(exp(j theta))) < 1`` on ``[theta_lo, theta_hi]`` for every system of ``bsys``.
 
     Intervals (log-spaced edges below 0.05 rad/sample) are bisected until proven. Returns
-    ``(status, witness_theta, max_rho_mid, evaluations)``.
+    ``(status, witness_theta, max_rho_mid, evaluations)``; ``"undecided"`` when the budget
+    (``max_evaluations``, or ``deadline`` on :func:`time.perf_counter`) is spent.
     """
     if theta_hi == theta_lo:
         st, rho = _point_bound(bsys, theta_lo, 0.0)
@@ -709,7 +710,7 @@ def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int =
     n_eval, rho_max = 0, 0.0
     while stack:
         a, b = stack.pop()
-        if n_eval >= max_evaluations:
+        if n_eval >= max_evaluations or (deadline is not None and time.perf_counter() > deadline):
             return "undecided", float(a), rho_max, n_eval
         c, h = 0.5 * (a + b), 0.5 * (b - a)
         st, rho = _point_bound(bsys, c, h)
@@ -726,7 +727,8 @@ def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int =
 
 
 def prove_box(config: ControllerConfig, loop: LoopParams, alpha_lo: float, alpha_hi: float, theta_lo: float,
-              theta_hi: float, driver_scale=None, max_evaluations: int = 4000, stability: bool = True) -> BoxResult:
+              theta_hi: float, driver_scale=None, max_evaluations: int = 4000, stability: bool = True,
+              deadline: float | None = None) -> BoxResult:
     """Prove internal stability and ``rho < 1`` on one ``alpha`` x ``theta`` box (a map function).
 
     ``driver_scale``: ``((sv_lo, sv_hi), (sg_lo, sg_hi))`` multipliers of the true driver's
@@ -735,7 +737,7 @@ def prove_box(config: ControllerConfig, loop: LoopParams, alpha_lo: float, alpha
     """
     ds = None if driver_scale is None else (ball(*driver_scale[0]), ball(*driver_scale[1]))
     bsys = ball_lti(config, (alpha_lo, alpha_hi), loop, ds)
-    st, wt, rmax, ne = certify_frequency(bsys, theta_lo, theta_hi, max_evaluations=max_evaluations)
+    st, wt, rmax, ne = certify_frequency(bsys, theta_lo, theta_hi, max_evaluations=max_evaluations, deadline=deadline)
     if stability and st == "proven" and not certify_stability(bsys):   # the costlier proof only when needed
         st = "unstable"
     return BoxResult(alpha_lo, alpha_hi, theta_lo, theta_hi, st, wt, rmax, ne)
@@ -803,7 +805,8 @@ def _sweep(args) -> dict:
         b = min(a + w, hi)
         if hi - b < 0.25 * min_width:
             b = hi
-        res = prove_box(config, loop, a, b, theta_lo, theta_hi, driver_scale, max_ev, stability=False)
+        res = prove_box(config, loop, a, b, theta_lo, theta_hi, driver_scale, max_ev, stability=False,
+                        deadline=None if budget_s is None else t0 + budget_s)
         while res.status == "proven" and stable_to < b:
             top = min(stable_to + ws, hi)
             if prove_stability(config, loop, stable_to, top, driver_scale):

@@ -134,8 +134,10 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
             bpf = {"alpha_range": None, "theta_range": [THETA_LO, float(np.pi)], "continuous_in_alpha": False,
                    "method": "not run: python-flint is not installed", "value": None}
         out["alpha_star_band_proof"] = bpf
-        # the proven value; the scan value (floating point, per alpha) stays in alpha_star_band_detail
+        # the value proven for every alpha of [0, value]; the scan value (each scan alpha proven
+        # separately, floating point, nothing between) is alpha_star_band_scan
         out["alpha_star_band"] = bpf["value"]
+        out["alpha_star_band_scan"] = ab.value
     if not quick and ballproof.available():
         with timed("alpha_star_theta0_proof"):
             out["alpha_star_theta0_proof"] = ballproof.alpha_star_band_proof(
