@@ -126,6 +126,7 @@ def test_true_driver_equal_to_belief_reproduces_the_belief_model():
     assert list(diff) == [3]            # h_1 = the true driver's command
 
 
+@pytest.mark.slow
 def test_chunks_for_a_distributed_map_give_the_same_claim():
     """Independent pieces of the alpha range (a mapper can distribute them) join to the same claim."""
     p = get_preset("paper")
@@ -134,6 +135,24 @@ def test_chunks_for_a_distributed_map_give_the_same_claim():
     one = bp.prove_alpha_range(cfg, loop, 0.02, th0, th0, width=0.01)
     two = bp.prove_alpha_range(cfg, loop, 0.02, th0, th0, width=0.01, chunks=2, mapper=lambda f, xs: [f(x) for x in xs])
     assert one.alpha_range == two.alpha_range == (0.0, 0.02)
+
+
+def test_claim_stops_at_the_first_piece_not_proven():
+    """The join of independent pieces: a proven piece above a failed one does not extend the claim."""
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+
+    def fake(f, xs):              # pieces [0, .1], [.1, .2], [.2, .3]: the middle one fails at 0.15
+        return [{"top": 0.1, "boxes": [], "failure": None},
+                {"top": 0.15, "boxes": [], "failure": {"alpha_lo": 0.15, "alpha_hi": 0.16, "status": "undecided"}},
+                {"top": 0.3, "boxes": [], "failure": None}]
+    r = bp.prove_alpha_range(cfg, loop, 0.3, 0.1, 0.1, chunks=3, mapper=fake)
+    assert r.alpha_range == (0.0, 0.15) and r.failure["alpha_lo"] == 0.15
+
+    def first_fails(f, xs):
+        return [{"top": None, "boxes": [], "failure": {"alpha_lo": 0.0, "alpha_hi": 0.01, "status": "witness"}},
+                {"top": 0.2, "boxes": [], "failure": None}]
+    assert bp.prove_alpha_range(cfg, loop, 0.2, 0.1, 0.1, chunks=2, mapper=first_fails).alpha_range is None
 
 
 def test_robust_alpha_star_of_the_belief_alone_is_the_float_alpha_star():
