@@ -15,6 +15,11 @@ Checks
 ``far_theta``             far-pair Θ of a 12-CAV platoon within 3 % of ``rho``, in the linear regime
 ``crosscheck``            every cross-check error within its tolerance (``U_m`` 1e-6, human 1e-8)
 ``odd_certified``         every ``alpha*`` of the ODD map proven; ``alpha*`` independent of ``g_h^ref``
+
+Findings of :mod:`verification.ballproof`: ``alpha_star_band`` with ``alpha_star_band_proof``
+(every ``alpha_h`` of an interval, over ``[theta_lo, pi]``; also with ``--quick``),
+``alpha_star_theta0_proof`` (the same at the Case 2 frequency) and the sampled
+``alpha_star_robust`` over the driver box (full run only).
 """
 
 from __future__ import annotations
@@ -244,6 +249,11 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
                         "samples and a certified branch-and-bound upper bound",
         "alpha": f"alpha* is the first crossing on a scan grid of step {SCAN_STEP} (0.05 in the ODD map) "
                  "refined by bisection to 1e-3; between scan points nothing is claimed",
+        "alpha_interval": "alpha_star_band_proof / alpha_star_theta0_proof: arb ball arithmetic through the whole "
+                          "chain (verification/ballproof.py), proven for every alpha_h of alpha_range and every theta "
+                          "of theta_range (linear regime, no active constraint); alpha_star_band is that proven value",
+        "robust": "alpha_star_robust is sampled (driver corners x delays, frequency grid), with the worst driver "
+                  "as witness; not a proof",
         "theta_lo": THETA_LO,
     }
     out["excitation"] = {"period_s": preset.case2.period, "theta0": theta0, "dt": preset.dt,
