@@ -396,7 +396,7 @@ def ball_lti(config: ControllerConfig, alpha, loop: LoopParams | None = None, dr
     else:
         lo = hi = check_range("alpha_h", alpha, 0.0, 1.0)
     c, w = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    cen = _chain(config, _Dual(arb(c), arb(1)), loop, driver_scale)
+    cen = _chain(config, _Dual(arb(c), arb(1)) if w == 0.0 else arb(c), loop, driver_scale)
     sidx = cen[0].V.nrows() - 1 if getattr(config.machine, "headway", 0.0) > 0 else None
     if w == 0.0:
         mats = tuple(M.V for M in cen[:4])
@@ -501,18 +501,30 @@ def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan, with_speed=False
 
 # --- 4./5. frequency certificates --------------------------------------------------------------
 
-def _abs_ub(M) -> np.ndarray:
-    """Upper bounds of the entries' moduli of an arb_mat/acb_mat (float, rounded up)."""
-    return np.array([[float(x.abs_upper()) for x in row] for row in M.tolist()])
+#: Relative bound on the error of a floating-point largest singular value (the SVD is backward
+#: stable: the computed value is exact for a matrix within ``p(n) eps ||X||``; ``p(n) <= 1e5`` here).
+SVD_REL = 1e-10
 
 
 def _norm_ub(M) -> float:
-    """Rigorous upper bound of the spectral norm: ``min(||X||_F, sqrt(||X||_1 ||X||_inf))``."""
-    a = _abs_ub(M) if not isinstance(M, np.ndarray) else np.abs(M)
+    """Upper bound of the spectral norm of a ball matrix (or a float array).
+
+    ``min(||X||_F, sqrt(||X||_1 ||X||_inf))`` of the entries' upper moduli, and, for a ball
+    matrix, ``sigma_max(mid) (1 + SVD_REL) + ||rad||_F`` (Weyl), whichever is smaller.
+    """
+    if isinstance(M, np.ndarray):
+        a = np.abs(M)
+        best = math.inf
+    else:
+        ent = M.tolist()
+        mid = np.array([[complex(x.mid()) if isinstance(x, acb) else float(x.mid()) for x in row] for row in ent])
+        rad = np.array([[float(x.rad()) for x in row] for row in ent]) * (1.0 + 1e-12)
+        a = np.abs(mid) + rad
+        best = float(np.linalg.norm(mid, 2)) * (1.0 + SVD_REL) + math.sqrt(float(np.sum(rad * rad)))
     fro = math.sqrt(float(np.sum(a * a)))
     one = float(np.max(np.sum(a, axis=0)))
     inf = float(np.max(np.sum(a, axis=1)))
-    return (1.0 + 1e-12) * min(fro, math.sqrt(one * inf)) + 1e-300
+    return (1.0 + 1e-12) * min(fro, math.sqrt(one * inf), best) + 1e-300
 
 
 def _to_acb(X: np.ndarray):
@@ -818,7 +830,7 @@ def _sweep(args) -> dict:
         boxes.append(res.to_dict())
         if res.status == "proven":
             a = b
-            w = min(2.0 * w, width)
+            w = min(1.5 * w, width)
         elif res.status in ("witness", "unstable") or w <= min_width:
             failure = res.to_dict()
             break
