@@ -339,6 +339,7 @@ class BallLTI:
     alpha: object
     n: int
     speed_index: int | None = None
+    offset: object = None          # ball enclosing alpha - alpha_c over the interval
 
     def relative_A(self, A=None):
         """``A`` without the cruise-speed mode (with a speed state, :attr:`speed_index`).
@@ -403,10 +404,10 @@ def ball_lti(config: ControllerConfig, alpha, loop: LoopParams | None = None, dr
         return BallLTI(*mats, centre=mats, deriv=tuple(M.D for M in cen[:4]), half_width=0.0, gain=cen[4].V,
                        alpha=arb(c), n=config.horizon - 1, speed_index=sidx)
     box = _chain(config, _Dual(ball(lo, hi), arb(1)), loop, driver_scale)
-    rw = ball(-w, w)
+    rw = ball(lo, hi) - arb(c)                  # encloses alpha - alpha_c exactly
     mats = tuple(X.V + Y.D * rw for X, Y in zip(cen[:4], box[:4]))
     return BallLTI(*mats, centre=tuple(M.V for M in cen[:4]), deriv=tuple(M.D for M in box[:4]), half_width=w,
-                   gain=cen[4].V, alpha=ball(lo, hi), n=config.horizon - 1, speed_index=sidx)
+                   gain=cen[4].V, alpha=ball(lo, hi), n=config.horizon - 1, speed_index=sidx, offset=rw)
 
 
 def _chain(config, alpha, loop, driver_scale):
@@ -598,7 +599,8 @@ def certify_stability(bsys: BallLTI, max_intervals: int = 4000) -> bool:
         count += 1
         if count > max_intervals:
             return False
-        c, h = 0.5 * (a + b), 0.5 * (b - a)
+        # h slightly inflated: the float centre +- h covers [a, b] (and the true pi above the float pi)
+        c, h = 0.5 * (a + b), 0.5 * (b - a) * (1.0 + 1e-9) + 1e-15
         try:
             rn = _norm_ub(_resolvent(A_box, c))
         except ZeroDivisionError:
@@ -636,7 +638,7 @@ def _point_bound(bsys: BallLTI, theta: float, h: float, balance: bool = True):
         B_, C_ = acb_mat(bsys.B), acb_mat(bsys.C)
         CR, RB = C_ * R, R * B_
         dG = dC * RB + CR * dA * RB + CR * dB + dD
-        G = G + dG * acb(ball(-bsys.half_width, bsys.half_width))
+        G = G + dG * acb(bsys.offset)
     Gc = _mid(G).astype(complex)
     rho = float(np.max(np.abs(np.linalg.eigvals(Gc))))
     if rho > 1.0 + 1e-9:
@@ -724,7 +726,8 @@ def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int =
         a, b = stack.pop()
         if n_eval >= max_evaluations or (deadline is not None and time.perf_counter() > deadline):
             return "undecided", float(a), rho_max, n_eval
-        c, h = 0.5 * (a + b), 0.5 * (b - a)
+        # h slightly inflated: the float centre +- h covers [a, b] (and the true pi above the float pi)
+        c, h = 0.5 * (a + b), 0.5 * (b - a) * (1.0 + 1e-9) + 1e-15
         st, rho = _point_bound(bsys, c, h)
         n_eval += 1
         rho_max = max(rho_max, rho) if rho == rho else rho_max
