@@ -4,8 +4,9 @@ Without ``--suite`` only the controller benchmark runs
 (:mod:`hm_controller.benchmarks.bench_controller`): for the backend given by ``--backend``, or for
 both backends with their ratio side by side;
 ``--suite all`` also runs the C core (``hm_controller.benchmarks.bench_c_core``), the FMUs
-(``hm_controller.benchmarks.bench_fmu``) and the analytic alpha* timing
-(``hm_controller.verification.bench``), each with its defaults.
+(``hm_controller.benchmarks.bench_fmu``), the analytic alpha* timing
+(``hm_controller.verification.bench``) and the interval proofs
+(``hm_controller.benchmarks.bench_ballproof``), each with its defaults.
 """
 
 from __future__ import annotations
