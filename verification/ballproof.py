@@ -34,8 +34,14 @@ For the preset's parameters as binary64 numbers (``dt = 0.1`` is the double near
 linear regime (no active constraint of Theorem 2's QP, no actuator saturation, no speed clip;
 the follower of :mod:`verification.lti`), a constant authority ``alpha_h`` and the chain
 input/output ``w = [plan, a]`` (the monitors are not part of the claim): for every
-``alpha_h`` in ``alpha_range`` the follower is internally stable and ``rho(G(exp(j theta))) < 1``
-for every ``theta`` in ``theta_range``. The gap references enter only the affine part of the
+``alpha_h`` in ``alpha_range`` the follower is internally stable (with a time-headway machine:
+its relative dynamics; the cruise-speed mode, an eigenvalue exactly 1, is left out, see
+:meth:`BallLTI.relative_A`) and ``rho(G(exp(j theta))) < 1`` for every ``theta`` in
+``theta_range``. In ``alpha_h`` the enclosures use the mean-value form
+``X(alpha) in X(alpha_c) + X'([alpha]) (alpha - alpha_c)`` (forward derivatives in balls), for
+the matrices and for ``G``. Floating point enters only to *choose* certificates (``P``, Cholesky
+factors, balancing scales, the midpoint's largest singular value, with a stated backward-error
+allowance ``SVD_REL``); every inequality that proves is checked in ball arithmetic. The gap references enter only the affine part of the
 law (``p``), not ``A, B, C, D``: the claim does not depend on them.
 
 Low frequencies: ``G(1)`` has the eigenvalue 1 for a constant-spacing or headway platoon (a
