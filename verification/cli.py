@@ -31,8 +31,9 @@ def cmd_verify(args) -> int:
     paths = write_outputs(res, out, plots=not args.no_plots)
     for name, c in res["checks"].items():
         sys.stderr.write(f"  {'ok  ' if c['passed'] else 'FAIL'} {name}: {c['value']}\n")
-    sys.stderr.write(f"alpha* (Case 2 frequency) = {res['alpha_star_analytic']}, alpha* (band) = "
-                     f"{res['alpha_star_band']}; {res['n_failed']} failed check(s) in "
+    sys.stderr.write(f"alpha* (Case 2 frequency) = {res['alpha_star_analytic']}, alpha* (band, proven for every "
+                     f"alpha of [0, value]) = {res['alpha_star_band']} (at scan points: "
+                     f"{res.get('alpha_star_band_scan')}); {res['n_failed']} failed check(s) in "
                      f"{res['timings_s']['total']:.1f} s; wrote {', '.join(str(p) for p in paths)}\n")
     return int(res["n_failed"])
 
