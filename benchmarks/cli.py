@@ -5,8 +5,9 @@ Without ``--suite`` only the controller benchmark runs
 both backends with their ratio side by side;
 ``--suite all`` also runs the C core (``hm_controller.benchmarks.bench_c_core``), the FMUs
 (``hm_controller.benchmarks.bench_fmu``), the sweep throughput
-(``hm_controller.benchmarks.bench_sweep``) and the analytic alpha* timing
-(``hm_controller.verification.bench``), each with its defaults.
+(``hm_controller.benchmarks.bench_sweep``), the analytic alpha* timing
+(``hm_controller.verification.bench``) and the interval proofs
+(``hm_controller.benchmarks.bench_ballproof``), each with its defaults.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ __all__ = ["add_parser"]
 SUITES = {"c-core": "hm_controller.benchmarks.bench_c_core", "fmu": "hm_controller.benchmarks.bench_fmu",
           "alpha-star": "hm_controller.verification.bench", "sumo": "hm_controller.benchmarks.bench_sumo",
           "identify": "hm_controller.benchmarks.bench_identify",
-          "sweep": "hm_controller.benchmarks.bench_sweep"}
+          "sweep": "hm_controller.benchmarks.bench_sweep",
+          "ballproof": "hm_controller.benchmarks.bench_ballproof"}
 
 
 def _cmd(args) -> int:

@@ -16,6 +16,11 @@ Checks
 ``far_theta``             far-pair Θ of a 12-CAV platoon within 3 % of ``rho``, in the linear regime
 ``crosscheck``            every cross-check error within its tolerance (``U_m`` 1e-6, human 1e-8)
 ``odd_certified``         every ``alpha*`` of the ODD map proven; ``alpha*`` independent of ``g_h^ref``
+
+Findings of :mod:`verification.ballproof`: ``alpha_star_band`` with ``alpha_star_band_proof``
+(every ``alpha_h`` of an interval, over ``[theta_lo, pi]``; also with ``--quick``),
+``alpha_star_theta0_proof`` (the same at the Case 2 frequency) and the sampled
+``alpha_star_robust`` over the driver box (full run only).
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from hm_controller.sim.presets import Preset
 from hm_controller.files import commit_files
 from hm_controller.sim.output import json_text
 
+from . import ballproof
 from .agreement import (TOL_ALPHA, alpha_star_simulated, far_theta, far_theta_grid, loop_from_preset,
                         lti_vs_simulator_preset)
 from .bounds import alpha_star, band_certificate, band_sup, hinf_norm, rho_at
@@ -52,7 +58,11 @@ ALPHA_GRID = tuple(round(0.1 * i, 1) for i in range(11))
 #: Scan step [-] in alpha of the reported alpha* (the ODD map uses 0.05).
 SCAN_STEP = 0.01
 #: Band lower edge certified [rad/sample] (below it only samples: rho(G(1)) = 1 structurally).
-THETA_LO = 1e-3
+THETA_LO = 3e-2
+#: Time budgets [s] of the ball-arithmetic proofs over an alpha interval, over the band and at the
+#: Case 2 frequency (full run only); what was proven in time is reported.
+BALL_BUDGET_S = 30.0
+THETA0_BUDGET_S = 180.0
 
 
 def _check(passed: bool, value, tolerance=None, note: str = "") -> dict:
@@ -122,6 +132,24 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
     cert_ok = all(c.get("proven", True) for c in a0.certificate.values() if isinstance(c, dict))
     checks["alpha_star_certified"] = _check(cert_ok and a0.value is not None, a0.value, a0.tol,
                                             "bracket ends proven by Stein inertia at the Case 2 frequency")
+    # 2b. proofs for every alpha of an interval (ball arithmetic), and the robust alpha*
+    with timed("alpha_star_band_proof"):
+        if ballproof.available():
+            bpf = ballproof.alpha_star_band_proof(cfg, loop, ab.value, THETA_LO, budget_s=BALL_BUDGET_S)
+        else:
+            bpf = {"alpha_range": None, "theta_range": [THETA_LO, float(np.pi)], "continuous_in_alpha": False,
+                   "method": "not run: python-flint is not installed", "value": None}
+        out["alpha_star_band_proof"] = bpf
+        # the value proven for every alpha of [0, value]; the scan value (each scan alpha proven
+        # separately, floating point, nothing between) is alpha_star_band_scan
+        out["alpha_star_band"] = bpf["value"]
+        out["alpha_star_band_scan"] = ab.value
+    if not quick and ballproof.available():
+        with timed("alpha_star_theta0_proof"):
+            out["alpha_star_theta0_proof"] = ballproof.alpha_star_band_proof(
+                cfg, loop, a0.value, theta0, theta0, budget_s=THETA0_BUDGET_S)
+        with timed("alpha_star_robust"):
+            out["alpha_star_robust"] = ballproof.alpha_star_robust(cfg, loop, theta0)
     band_ok = all(c.get("proven", True) for c in ab.certificate.values() if isinstance(c, dict))
     checks["alpha_star_band_certified"] = _check(band_ok, ab.value, ab.tol,
                                                  "witness of violation / certificate on [theta_lo, pi]")
@@ -232,6 +260,11 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
                         "samples and a certified branch-and-bound upper bound",
         "alpha": f"alpha* is the first crossing on a scan grid of step {SCAN_STEP} (0.05 in the ODD map) "
                  "refined by bisection to 1e-3; between scan points nothing is claimed",
+        "alpha_interval": "alpha_star_band_proof / alpha_star_theta0_proof: arb ball arithmetic through the whole "
+                          "chain (verification/ballproof.py), proven for every alpha_h of alpha_range and every theta "
+                          "of theta_range (linear regime, no active constraint); alpha_star_band is that proven value",
+        "robust": "alpha_star_robust is sampled (driver corners x delays, frequency grid), with the worst driver "
+                  "as witness; not a proof",
         "theta_lo": THETA_LO,
     }
     out["excitation"] = {"period_s": preset.case2.period, "theta0": theta0, "dt": preset.dt,
@@ -262,6 +295,32 @@ def _table(header, rows) -> list:
     return out + ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
 
 
+def _proof_line(what: str, pf) -> str:
+    """One VERIFY.md line for an ``alpha_star_*_proof`` of :mod:`verification.ballproof`."""
+    if pf is None:
+        return f"- alpha\\* {what}: not run (quick subset)."
+    th = pf["theta_range"]
+    if pf["alpha_range"] is None:
+        return (f"- alpha\\* {what}: **none proven** on theta in [{_fmt(th[0])}, {_fmt(th[1])}] rad/sample "
+                f"({pf['method']}).")
+    return (f"- alpha\\* {what}: **{_fmt(pf['alpha_range'][1])}** — rho(G) < 1 and internal stability proven for "
+            f"every alpha_h in [{_fmt(pf['alpha_range'][0])}, {_fmt(pf['alpha_range'][1])}] and theta in "
+            f"[{_fmt(th[0])}, {_fmt(th[1])}] rad/sample (continuous in alpha: {pf['continuous_in_alpha']}; "
+            f"{pf['method']}; linear regime, no active constraint, chain outputs plan and acceleration).")
+
+
+def _robust_line(rb) -> str:
+    """VERIFY.md line for ``alpha_star_robust``."""
+    if rb is None:
+        return "- robust alpha\\* over the driver box: not run (quick subset)."
+    w = rb["witness"]
+    wt = "none (every sampled alpha_h holds)" if w is None else (
+        f"delay {w['reaction_delay_s']:.2g} s, q_v x {w['q_v_scale']:g}, q_g x {w['q_g_scale']:g} at alpha_h = "
+        f"{_fmt(w['alpha_h'])} (rho = {_fmt(w['rho'], 6)} at {_fmt(w['theta'])} rad/sample)")
+    return (f"- **robust alpha\\*** (SAMPLED, {rb['drivers']} drivers of the box {rb['box']}): band "
+            f"{_fmt(rb['value'])}, Case 2 frequency {_fmt(rb['theta0']['value'])}; worst driver (witness): {wt}.")
+
+
 def verify_markdown(res: dict) -> str:
     """The short ``VERIFY.md`` report."""
     a0 = res["alpha_star_analytic_detail"]
@@ -276,11 +335,15 @@ def verify_markdown(res: dict) -> str:
          f"**{_fmt(a0['value'])}** (bracket [{_fmt(a0['alpha_lo'])}, {_fmt(a0['alpha_hi'])}], "
          f"rho = {_fmt(a0['amplification_lo'], 6)} / {_fmt(a0['amplification_hi'], 6)}), "
          f"{a0['evaluations']} evaluations in {a0['seconds']:.2f} s.",
-         f"- **alpha\\* over the whole band**: **{_fmt(ab['value'])}**"
+         f"- **alpha\\* over the whole band at scan points** (each alpha proven separately, nothing between): **{_fmt(ab['value'])}**"
          + (f" — already at alpha_h = {_fmt(ab['alpha_hi'])} the amplification is {_fmt(ab['amplification_hi'], 6)} "
             f"at {_fmt(ab['witness_theta'])} rad/sample ({_fmt(ab['witness_theta'] / (2 * np.pi * dt))} Hz, "
             "a proven witness): some slower oscillations grow along a long platoon for every authority."
             if ab["value"] is None else f" (bracket [{_fmt(ab['alpha_lo'])}, {_fmt(ab['alpha_hi'])}])."),
+         _proof_line("over the band, proven for every alpha_h of an interval", res.get("alpha_star_band_proof")),
+         _proof_line("at the Case 2 frequency, proven for every alpha_h of an interval",
+                     res.get("alpha_star_theta0_proof")),
+         _robust_line(res.get("alpha_star_robust")),
          f"- strict bound ||G||_inf <= 1: alpha* = {_fmt(res['alpha_star_strict']['value'])} (smallest "
          f"sampled max sigma over alpha_h: {_fmt(res['alpha_star_strict']['min_sigma_max_over_alpha'])}).",
          f"- classical scalar criterion |T| <= 1 at the Case 2 frequency (ideal preview): alpha* = "
@@ -338,7 +401,11 @@ def write_outputs(res: dict, out_dir, plots: bool = True) -> list:
         files[out / "amplification.png"] = plot_amplification(
             [r["alpha_h"] for r in tab], [r["rho_theta0"] for r in tab], res["far_theta"]["rows"],
             res["alpha_star_analytic"], res["alpha_star_simulated"]["value"])
-        files[out / "odd.png"] = plot_odd(res["odd"])
+        pf, rb = res.get("alpha_star_band_proof") or {}, res.get("alpha_star_robust")
+        note = (f"alpha*_band proven for every alpha in {pf.get('alpha_range')} on theta in "
+                f"{[round(t, 4) for t in pf.get('theta_range', [])]} rad/sample; robust alpha* (sampled) "
+                f"{'not run' if rb is None else rb['value']}")
+        files[out / "odd.png"] = plot_odd(res["odd"], note)
     files[out / "verify.json"] = json_text(res)
     files[out / "VERIFY.md"] = verify_markdown(res)
     commit_files(files)
