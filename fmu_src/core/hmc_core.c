@@ -308,6 +308,7 @@ static void clear_runtime(hmc_controller *c)
 {
     c->have_cache = 0;
     c->qp_factor_valid = 0;
+    c->have_prev = 0;
     c->n_warm = 0;
     c->n_soft_warm = 0;
     c->n_last_active = 0;
@@ -677,11 +678,29 @@ static int alpha_horizon(hmc_controller *c, double t, double gap, const double *
     return HMC_OK;
 }
 
+/* Has the state x = (dv, gap, speed) advanced along the last step's prediction? The shift of
+ * the warm start (ConstrainedGMPC.shifted_sense) assumes that the plan moved on by one step; a
+ * master that holds its inputs (the state did not move, e.g. at a standstill) meets the last
+ * active set unshifted. Decided by the nearer of the last measured state and its one-step
+ * prediction (ties and the first step: shifted). Only the QP's starting point depends on it. */
+static int state_advanced(const hmc_controller *c, double dv, double gap, double speed)
+{
+    if (!c->have_prev) return 1;
+    const double x[3] = {dv, gap, speed};
+    double d_same = 0.0, d_pred = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        d_same += fabs(x[i] - c->prev_x[i]);
+        d_pred += fabs(x[i] - c->pred_x[i]);
+    }
+    return d_pred <= d_same;
+}
+
 /* SharedController.solver_for: the condensation for alpha (Theorem 1, Eqs. (19)-(26), and the
  * condensed Theorem 2, Eqs. (34)-(51); cache_build), rebuilt only when alpha changed, and the
  * warm starts of the hard and the softened QP copied into sw->warm_new / sw->soft_new, shifted
- * by one step when alpha changed (ConstrainedGMPC.shifted_sense). Message in c->msg. */
-static int solver_for(hmc_controller *c, const double *alpha, int *n_warm, int *n_soft)
+ * by one step when alpha changed (ConstrainedGMPC.shifted_sense) unless the state did not
+ * advance (state_advanced). Message in c->msg. */
+static int solver_for(hmc_controller *c, const double *alpha, int advanced, int *n_warm, int *n_soft)
 {
     hmc_step_work *sw = &c->sw;
     const int n = c->n;
@@ -693,8 +712,10 @@ static int solver_for(hmc_controller *c, const double *alpha, int *n_warm, int *
         if (cache_build(c, alpha))
             return hmc__fail(HMC_ERR_NUMERIC, c->msg, sizeof c->msg,
                              "condensed GMPC is not finite or not positive definite (extreme parameters)");
-        *n_warm = shift_codes(sw->warm_new, *n_warm);
-        *n_soft = shift_codes(sw->soft_new, *n_soft);
+        if (advanced) {
+            *n_warm = shift_codes(sw->warm_new, *n_warm);
+            *n_soft = shift_codes(sw->soft_new, *n_soft);
+        }
     }
     return HMC_OK;
 }
@@ -1037,7 +1058,8 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     hmc_schedule sched;
     double alpha[HMC_MAX_N];
     if ((rc = alpha_horizon(c, t, gap, alpha_in, &sched, alpha))) return rc;
-    if ((rc = solver_for(c, alpha, &n_warm, &n_soft))) return rc;
+    if ((rc = solver_for(c, alpha, state_advanced(c, pred_speed - speed, gap, speed), &n_warm, &n_soft)))
+        return rc;
     param_vector(c, alpha, speed, pred_speed, gap, preview);
     gradient(c);
     hmc_result out;
@@ -1049,6 +1071,13 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
         return hmc__fail(HMC_ERR_NUMERIC, c->msg, sizeof c->msg,
                          "controller output is not finite (extreme inputs)");
     commit(c, &sched, &o, n_viol);
+    c->have_prev = 1;
+    c->prev_x[0] = pred_speed - speed;
+    c->prev_x[1] = gap;
+    c->prev_x[2] = speed;
+    c->pred_x[0] = out.states_dv[1];
+    c->pred_x[1] = out.states_gap[1];
+    c->pred_x[2] = speed + c->cfg.dt * out.plan[0];
     *res = out;
     return HMC_OK;
 }

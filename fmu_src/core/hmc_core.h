@@ -259,6 +259,9 @@ typedef struct {
     int n_last_violated;         /* violated constraints of the last step (same codes) */
     int last_violated[HMC_QP_MAX_M];
     int qp_factor_valid;         /* qp's active set and factors belong to the cached condensation */
+    int have_prev;               /* the last step succeeded: prev_x, pred_x are set */
+    double prev_x[3];            /* its measured dv = v_p - v [m/s], gap [m], speed v [m/s] */
+    double pred_x[3];            /* and its prediction of them one step ahead */
     hmc_step_work sw;
     hmc_qp_work qp;
     char msg[HMC_MSG_LEN];       /* last error message */
