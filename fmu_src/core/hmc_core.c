@@ -406,19 +406,30 @@ static int cache_build(hmc_controller *c, const double *alpha)
     c->qp_factor_valid = 0;
     if (gains_build(g, dt, n, alpha, &cfg->human)) return -1;
     double *W = c->W;
-    double *Phi0 = c->sw.zy, *Phi1 = c->sw.fused;   /* running F-map Phi_{i+1} (2 x n) */
+    double *restrict Phi0 = c->sw.zy, *restrict Phi1 = c->sw.fused;   /* running F-map Phi_{i+1} (2 x n) */
     for (int j = 0; j < n; ++j) Phi0[j] = Phi1[j] = 0.0;
     for (int i = n - 1; i >= 0; --i) {
-        /* L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i + alpha_m e_i */
-        double *wi = W + (size_t)i * n;
+        /* L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i + alpha_m e_i, and
+         * Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (pairs of columns: packed
+         * by the SLP vectoriser) */
+        double *restrict wi = W + (size_t)i * n;
         const double a = alpha[i], aT = a * g->T[i];
+        const double n00 = g->n00[i], n01 = g->n01[i];
         for (int j = 0; j < i; ++j) wi[j] = 0.0;
         wi[i] = a * g->P[i] + (1.0 - a);
-        for (int j = i + 1; j < n; ++j) wi[j] = aT * Phi0[j];
-        /* Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)) */
-        const double n00 = g->n00[i], n01 = g->n01[i];
-        for (int j = i + 1; j < n; ++j) {
+        int j = i + 1;
+        for (; j + 2 <= n; j += 2) {
+            const double p0 = Phi0[j], p1 = Phi1[j], q0 = Phi0[j + 1], q1 = Phi1[j + 1];
+            wi[j] = aT * p0;
+            wi[j + 1] = aT * q0;
+            Phi0[j] = n00 * p0 + dt * p1;
+            Phi0[j + 1] = n00 * q0 + dt * q1;
+            Phi1[j] = n01 * p0 + p1;
+            Phi1[j + 1] = n01 * q0 + q1;
+        }
+        for (; j < n; ++j) {
             const double p0 = Phi0[j], p1 = Phi1[j];
+            wi[j] = aT * p0;
             Phi0[j] = n00 * p0 + dt * p1;
             Phi1[j] = n01 * p0 + p1;
         }
@@ -483,7 +494,19 @@ static int cache_build(hmc_controller *c, const double *alpha)
             }
         } else {
             const double n00 = g->n00[s], n01 = g->n01[s];
-            for (int j = 0; j < n; ++j) {
+            int j = 0;
+            for (; j + 2 <= n; j += 2) {     /* pairs: packed by the SLP vectoriser */
+                const double a0 = z0[j], a1 = z1[j], b0 = z0[j + 1], b1 = z1[j + 1];
+                const double y0 = qv * xd[j] + n00 * a0 + dt * a1;
+                const double y1 = qv * xd[j + 1] + n00 * b0 + dt * b1;
+                z0[j] = y0;
+                z0[j + 1] = y1;
+                z1[j] = qg * xe[j] + n01 * a0 + a1;
+                z1[j + 1] = qg * xe[j + 1] + n01 * b0 + b1;
+                vrow[j] = -dt * y0;
+                vrow[j + 1] = -dt * y1;
+            }
+            for (; j < n; ++j) {
                 const double a0 = z0[j], a1 = z1[j];
                 z0[j] = qv * xd[j] + n00 * a0 + dt * a1;
                 z1[j] = qg * xe[j] + n01 * a0 + a1;
