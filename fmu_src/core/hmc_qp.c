@@ -336,6 +336,26 @@ static void refine(const hmc_qp_problem *P, hmc_qp_work *w)
     for (int i = 0; i < nv; ++i) w->x[i] += g[i];
 }
 
+/* Does the final active set need the refinement step? Always for the softened form (the
+ * exact penalty rho makes the multipliers large) and for multipliers above REFINE_U; else only
+ * if an active constraint is off its bound by more than REFINE_TOL (1 + |b|): the row values
+ * are those of the last most_violated call (at the final x), so the check is free. */
+#define REFINE_U 1e3
+#define REFINE_TOL 1e-13
+static int needs_refine(const hmc_qp_problem *P, const hmc_qp_work *w)
+{
+    const int nv = nvars(P);
+    if (P->ns > 0) return 1;
+    for (int j = 0; j < w->q; ++j) {
+        const int code = w->active[j], k = code >> 1, side = code & 1;
+        if (!(w->u[j] <= REFINE_U)) return 1;
+        const double b = con_rhs(P, code);
+        const double val = k < nv ? w->x[k] : w->val[k - nv];
+        if (!(fabs((side ? -val : val) - b) <= REFINE_TOL * (1.0 + fabs(b)))) return 1;
+    }
+    return 0;
+}
+
 /* Evaluate all constraints not active at w->x; return the code of the most violated one
  * (largest normalised violation) or -1 if none is violated beyond tolerance. */
 static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
@@ -436,7 +456,7 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
             /* one step of iterative refinement on the final active set removes the rounding
              * accumulated by the steps x += t z (it matters when the multipliers are large,
              * e.g. the exact penalty rho of the softened problem) */
-            if (w->q > 0) refine(P, w);
+            if (w->q > 0 && needs_refine(P, w)) refine(P, w);
             w->status = HMC_QP_OPTIMAL;
             return w->status;
         }
