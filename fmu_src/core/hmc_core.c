@@ -410,8 +410,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
     for (int j = 0; j < n; ++j) Phi0[j] = Phi1[j] = 0.0;
     for (int i = n - 1; i >= 0; --i) {
         /* L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i + alpha_m e_i, and
-         * Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (pairs of columns: packed
-         * by the SLP vectoriser) */
+         * Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (pairs of columns) */
         double *restrict wi = W + (size_t)i * n;
         const double a = alpha[i], aT = a * g->T[i];
         const double n00 = g->n00[i], n01 = g->n01[i];
@@ -436,35 +435,33 @@ static int cache_build(hmc_controller *c, const double *alpha)
         Phi0[i] = g->c0[i];
         Phi1[i] = g->c1[i];
     }
-    /* forward: Uf_U[s] = alpha_h K_h[s] X_U[s] + w_s; X_U[s+1] = A X_U[s] + B Uf_U[s]; V_U */
-    double *XUd = c->scratch, *V = c->scratch + (size_t)(n + 1) * n;
+    /* forward: Uf_U[s] = alpha_h K_h[s] X_U[s] + w_s; X_U[s+1] = A X_U[s] + B Uf_U[s]; V_U.
+     * From X_U[0] = 0 the speed-difference row is the negated speed row (dv_{s+1} = dv_s - dt u_s,
+     * v_{s+1} = v_s + dt u_s), exactly in floating point: only V_U is kept, dv = -v. */
+    double *V = c->scratch + (size_t)(n + 1) * n;
     double *XUg = c->XUg, *XUv = c->XUv, *Uf = c->Uf;
-    for (int j = 0; j < n; ++j) XUd[j] = XUg[j] = XUv[j] = 0.0;
+    for (int j = 0; j < n; ++j) XUg[j] = XUv[j] = 0.0;
     for (int s = 0; s < n; ++s) {
         const double ak0 = alpha[s] * g->k0[s], ak1 = alpha[s] * g->k1[s];
-        const double *restrict xd = XUd + (size_t)s * n, *restrict xg = XUg + (size_t)s * n;
+        const double *restrict xg = XUg + (size_t)s * n;
         const double *restrict xv = XUv + (size_t)s * n, *restrict ws = W + (size_t)s * n;
         double *restrict uf = Uf + (size_t)s * n;
-        double *restrict xd1 = XUd + (size_t)(s + 1) * n, *restrict xg1 = XUg + (size_t)(s + 1) * n;
-        double *restrict xv1 = XUv + (size_t)(s + 1) * n;
+        double *restrict xg1 = XUg + (size_t)(s + 1) * n, *restrict xv1 = XUv + (size_t)(s + 1) * n;
         int j = 0;
-        for (; j + 2 <= n; j += 2) {      /* two columns per pass: packed by the SLP vectoriser */
-            const double f = ak0 * xd[j] + ak1 * xg[j] + ws[j];
-            const double f1 = ak0 * xd[j + 1] + ak1 * xg[j + 1] + ws[j + 1];
+        for (; j + 2 <= n; j += 2) {      /* two columns per pass */
+            const double f = (ak1 * xg[j] - ak0 * xv[j]) + ws[j];
+            const double f1 = (ak1 * xg[j + 1] - ak0 * xv[j + 1]) + ws[j + 1];
             uf[j] = f;
             uf[j + 1] = f1;
-            xd1[j] = xd[j] - dt * f;
-            xd1[j + 1] = xd[j + 1] - dt * f1;
-            xg1[j] = xg[j] + dt * xd[j];
-            xg1[j + 1] = xg[j + 1] + dt * xd[j + 1];
+            xg1[j] = xg[j] - dt * xv[j];
+            xg1[j + 1] = xg[j + 1] - dt * xv[j + 1];
             xv1[j] = xv[j] + dt * f;
             xv1[j + 1] = xv[j + 1] + dt * f1;
         }
         for (; j < n; ++j) {
-            const double f = ak0 * xd[j] + ak1 * xg[j] + ws[j];
+            const double f = (ak1 * xg[j] - ak0 * xv[j]) + ws[j];
             uf[j] = f;
-            xd1[j] = xd[j] - dt * f;
-            xg1[j] = xg[j] + dt * xd[j];
+            xg1[j] = xg[j] - dt * xv[j];
             xv1[j] = xv[j] + dt * f;
         }
     }
@@ -479,26 +476,26 @@ static int cache_build(hmc_controller *c, const double *alpha)
     for (int s = n; s >= 1; --s) {
         const double qv = s == n ? mw->q_v_terminal : mw->q_v;
         const double qg = s == n ? mw->q_g_terminal : mw->q_g;
-        const double *restrict xd = XUd + (size_t)s * n, *xe = XUg + (size_t)s * n;
+        /* the speed-difference row dv = -v (see the forward pass): q_v dv = -(q_v v) */
+        const double *restrict xv = XUv + (size_t)s * n, *xe = XUg + (size_t)s * n;
         double *restrict vrow = V + (size_t)(s - 1) * n;
         if (hp != 0.0) {
-            const double *restrict xv = XUv + (size_t)s * n;
             for (int j = 0; j < n; ++j) erow[j] = xe[j] - hp * xv[j];
             xe = erow;
         }
         if (s == n) {
             for (int j = 0; j < n; ++j) {
-                z0[j] = qv * xd[j];
+                z0[j] = -(qv * xv[j]);
                 z1[j] = qg * xe[j];
                 vrow[j] = -dt * z0[j];
             }
         } else {
             const double n00 = g->n00[s], n01 = g->n01[s];
             int j = 0;
-            for (; j + 2 <= n; j += 2) {     /* pairs: packed by the SLP vectoriser */
+            for (; j + 2 <= n; j += 2) {     /* pairs of columns */
                 const double a0 = z0[j], a1 = z1[j], b0 = z0[j + 1], b1 = z1[j + 1];
-                const double y0 = qv * xd[j] + n00 * a0 + dt * a1;
-                const double y1 = qv * xd[j + 1] + n00 * b0 + dt * b1;
+                const double y0 = (n00 * a0 - qv * xv[j]) + dt * a1;
+                const double y1 = (n00 * b0 - qv * xv[j + 1]) + dt * b1;
                 z0[j] = y0;
                 z0[j + 1] = y1;
                 z1[j] = qg * xe[j] + n01 * a0 + a1;
@@ -508,7 +505,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
             }
             for (; j < n; ++j) {
                 const double a0 = z0[j], a1 = z1[j];
-                z0[j] = qv * xd[j] + n00 * a0 + dt * a1;
+                z0[j] = (n00 * a0 - qv * xv[j]) + dt * a1;
                 z1[j] = qg * xe[j] + n01 * a0 + a1;
                 vrow[j] = -dt * z0[j];
             }
