@@ -388,6 +388,50 @@ static const double *row_ptr(const hmc_controller *c, int kind, int step)
     return c->XUv + (size_t)(step + 1) * n;
 }
 
+/* One step of cache_build's forward pass over the columns j < n: Uf_U[s] = alpha_h K_h[s]
+ * X_U[s] + w_s, X_U[s+1] = A X_U[s] + B Uf_U[s] with the speed-difference row dv = -v. The
+ * rows do not overlap (restrict parameters, and an even trip count before the odd last
+ * column: the loop that gcc -O2 packs into 16-byte vectors). */
+static void forward_row(int n, double ak0, double ak1, double dt, const double *restrict xg,
+                        const double *restrict xv, const double *restrict ws, double *restrict uf,
+                        double *restrict xg1, double *restrict xv1)
+{
+    const int n2 = 2 * (n / 2);
+    for (int j = 0; j < n2; ++j) {
+        const double f = (ak1 * xg[j] - ak0 * xv[j]) + ws[j];
+        uf[j] = f;
+        xg1[j] = xg[j] - dt * xv[j];
+        xv1[j] = xv[j] + dt * f;
+    }
+    for (int j = n2; j < n; ++j) {
+        const double f = (ak1 * xg[j] - ak0 * xv[j]) + ws[j];
+        uf[j] = f;
+        xg1[j] = xg[j] - dt * xv[j];
+        xv1[j] = xv[j] + dt * f;
+    }
+}
+
+/* One step i of cache_build's backward pass over the columns j = i+1..n-1 (m = n - i - 1 of
+ * them, from index 0 of the pointers): w_i[j] = alpha_h T_i Phi_{i+1}[0, j] (Eq. (44)) and
+ * Phi_i = N_i^T Phi_{i+1} (Eq. (26)) in place (vectorised as forward_row). */
+static void fmap_row(int m, double aT, double n00, double n01, double dt, double *restrict wi,
+                     double *restrict phi0, double *restrict phi1)
+{
+    const int m2 = 2 * (m / 2);
+    for (int j = 0; j < m2; ++j) {
+        const double p0 = phi0[j], p1 = phi1[j];
+        wi[j] = aT * p0;
+        phi0[j] = n00 * p0 + dt * p1;
+        phi1[j] = n01 * p0 + p1;
+    }
+    for (int j = m2; j < m; ++j) {
+        const double p0 = phi0[j], p1 = phi1[j];
+        wi[j] = aT * p0;
+        phi0[j] = n00 * p0 + dt * p1;
+        phi1[j] = n01 * p0 + p1;
+    }
+}
+
 /* Condensation of the GMPC for one authority sequence (CondensedGMPC.from_reaction,
  * Eqs. (34)-(51) with X eliminated), exploiting the structure: with w_i = alpha_h L_i +
  * alpha_m e_i (W upper triangular, L from Eq. (44)), the shared dynamics (40) give
@@ -410,28 +454,13 @@ static int cache_build(hmc_controller *c, const double *alpha)
     for (int j = 0; j < n; ++j) Phi0[j] = Phi1[j] = 0.0;
     for (int i = n - 1; i >= 0; --i) {
         /* L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i + alpha_m e_i, and
-         * Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (pairs of columns) */
+         * Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (fmap_row) */
         double *restrict wi = W + (size_t)i * n;
         const double a = alpha[i], aT = a * g->T[i];
         const double n00 = g->n00[i], n01 = g->n01[i];
         for (int j = 0; j < i; ++j) wi[j] = 0.0;
         wi[i] = a * g->P[i] + (1.0 - a);
-        int j = i + 1;
-        for (; j + 2 <= n; j += 2) {
-            const double p0 = Phi0[j], p1 = Phi1[j], q0 = Phi0[j + 1], q1 = Phi1[j + 1];
-            wi[j] = aT * p0;
-            wi[j + 1] = aT * q0;
-            Phi0[j] = n00 * p0 + dt * p1;
-            Phi0[j + 1] = n00 * q0 + dt * q1;
-            Phi1[j] = n01 * p0 + p1;
-            Phi1[j + 1] = n01 * q0 + q1;
-        }
-        for (; j < n; ++j) {
-            const double p0 = Phi0[j], p1 = Phi1[j];
-            wi[j] = aT * p0;
-            Phi0[j] = n00 * p0 + dt * p1;
-            Phi1[j] = n01 * p0 + p1;
-        }
+        fmap_row(n - i - 1, aT, n00, n01, dt, wi + i + 1, Phi0 + i + 1, Phi1 + i + 1);
         Phi0[i] = g->c0[i];
         Phi1[i] = g->c1[i];
     }
@@ -447,23 +476,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
         const double *restrict xv = XUv + (size_t)s * n, *restrict ws = W + (size_t)s * n;
         double *restrict uf = Uf + (size_t)s * n;
         double *restrict xg1 = XUg + (size_t)(s + 1) * n, *restrict xv1 = XUv + (size_t)(s + 1) * n;
-        int j = 0;
-        for (; j + 2 <= n; j += 2) {      /* two columns per pass */
-            const double f = (ak1 * xg[j] - ak0 * xv[j]) + ws[j];
-            const double f1 = (ak1 * xg[j + 1] - ak0 * xv[j + 1]) + ws[j + 1];
-            uf[j] = f;
-            uf[j + 1] = f1;
-            xg1[j] = xg[j] - dt * xv[j];
-            xg1[j + 1] = xg[j + 1] - dt * xv[j + 1];
-            xv1[j] = xv[j] + dt * f;
-            xv1[j + 1] = xv[j + 1] + dt * f1;
-        }
-        for (; j < n; ++j) {
-            const double f = (ak1 * xg[j] - ak0 * xv[j]) + ws[j];
-            uf[j] = f;
-            xg1[j] = xg[j] - dt * xv[j];
-            xv1[j] = xv[j] + dt * f;
-        }
+        forward_row(n, ak0, ak1, dt, xg, xv, ws, uf, xg1, xv1);
     }
     /* adjoint: Z_s = Q_s X_U[s] + N_s^T Z_{s+1}, s = n..1; V_{s-1} = B^T Z_s = -dt Z_s[0].
      * Predicted headway h (docs/conventions.md, section 9): the gap error is e = g - h v, and the
