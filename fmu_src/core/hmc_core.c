@@ -411,6 +411,31 @@ static void forward_row(int n, double ak0, double ak1, double dt, const double *
     }
 }
 
+/* One step s of cache_build's adjoint pass over the columns j < n:
+ * Z_s = Q_s X_U[s] + N_s^T Z_{s+1} in place of (z0, z1), with dv = -v (n00 = n01 = 0 and
+ * Z = 0 for s = n), and V_{s-1} = -dt Z_s[0] into vrow. The rows do not overlap (restrict
+ * parameters, an even trip count: vectorised as forward_row). */
+static void adjoint_row(int n, double qv, double qg, double n00, double n01, double dt,
+                        const double *restrict xv, const double *restrict xe, double *restrict z0,
+                        double *restrict z1, double *restrict vrow)
+{
+    const int n2 = 2 * (n / 2);
+    for (int j = 0; j < n2; ++j) {
+        const double a0 = z0[j], a1 = z1[j];
+        const double y0 = (n00 * a0 - qv * xv[j]) + dt * a1;
+        z0[j] = y0;
+        z1[j] = qg * xe[j] + n01 * a0 + a1;
+        vrow[j] = -dt * y0;
+    }
+    for (int j = n2; j < n; ++j) {
+        const double a0 = z0[j], a1 = z1[j];
+        const double y0 = (n00 * a0 - qv * xv[j]) + dt * a1;
+        z0[j] = y0;
+        z1[j] = qg * xe[j] + n01 * a0 + a1;
+        vrow[j] = -dt * y0;
+    }
+}
+
 /* One step i of cache_build's backward pass over the columns j = i+1..n-1 (m = n - i - 1 of
  * them, from index 0 of the pointers): w_i[j] = alpha_h T_i Phi_{i+1}[0, j] (Eq. (44)) and
  * Phi_i = N_i^T Phi_{i+1} (Eq. (26)) in place (vectorised as forward_row). */
@@ -484,8 +509,9 @@ static int cache_build(hmc_controller *c, const double *alpha)
      * h q_g e_s there (h = 0: the paper's cost). The frozen form leaves the Hessian unchanged. */
     const hmc_weights *mw = &cfg->machine;
     const double hp = mw->headway_form == HMC_HEADWAY_PREDICTED ? mw->headway : 0.0;
-    double *restrict z0 = c->sw.zy, *restrict z1 = c->sw.fused;
+    double *z0 = c->sw.zy, *z1 = c->sw.fused;
     double *erow = V + (size_t)n * n;                  /* gap-error row g - h v (headway only) */
+    for (int j = 0; j < n; ++j) z0[j] = z1[j] = 0.0;   /* Z_{n+1} = 0: s = n is one more step */
     for (int s = n; s >= 1; --s) {
         const double qv = s == n ? mw->q_v_terminal : mw->q_v;
         const double qg = s == n ? mw->q_g_terminal : mw->q_g;
@@ -496,33 +522,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
             for (int j = 0; j < n; ++j) erow[j] = xe[j] - hp * xv[j];
             xe = erow;
         }
-        if (s == n) {
-            for (int j = 0; j < n; ++j) {
-                z0[j] = -(qv * xv[j]);
-                z1[j] = qg * xe[j];
-                vrow[j] = -dt * z0[j];
-            }
-        } else {
-            const double n00 = g->n00[s], n01 = g->n01[s];
-            int j = 0;
-            for (; j + 2 <= n; j += 2) {     /* pairs of columns */
-                const double a0 = z0[j], a1 = z1[j], b0 = z0[j + 1], b1 = z1[j + 1];
-                const double y0 = (n00 * a0 - qv * xv[j]) + dt * a1;
-                const double y1 = (n00 * b0 - qv * xv[j + 1]) + dt * b1;
-                z0[j] = y0;
-                z0[j + 1] = y1;
-                z1[j] = qg * xe[j] + n01 * a0 + a1;
-                z1[j + 1] = qg * xe[j + 1] + n01 * b0 + b1;
-                vrow[j] = -dt * y0;
-                vrow[j + 1] = -dt * y1;
-            }
-            for (; j < n; ++j) {
-                const double a0 = z0[j], a1 = z1[j];
-                z0[j] = (n00 * a0 - qv * xv[j]) + dt * a1;
-                z1[j] = qg * xe[j] + n01 * a0 + a1;
-                vrow[j] = -dt * z0[j];
-            }
-        }
+        adjoint_row(n, qv, qg, s < n ? g->n00[s] : 0.0, s < n ? g->n01[s] : 0.0, dt, xv, xe, z0, z1, vrow);
         if (hp != 0.0) {                                /* the speed adjoint, folded into Z_s[0] */
             const double hq = hp * qg;
             for (int j = 0; j < n; ++j) {
