@@ -388,22 +388,25 @@ static const double *row_ptr(const hmc_controller *c, int kind, int step)
     return c->XUv + (size_t)(step + 1) * n;
 }
 
-/* One step of cache_build's forward pass over the columns j < n: Uf_U[s] = alpha_h K_h[s]
- * X_U[s] + w_s, X_U[s+1] = A X_U[s] + B Uf_U[s] with the speed-difference row dv = -v. The
- * rows do not overlap (restrict parameters, and an even trip count before the odd last
- * column: the loop that gcc -O2 packs into 16-byte vectors). */
-static void forward_row(int n, double ak0, double ak1, double dt, const double *restrict xg,
-                        const double *restrict xv, const double *restrict ws, double *restrict uf,
-                        double *restrict xg1, double *restrict xv1)
+/* The three O(n^2) passes of cache_build go row by row through helpers over the columns
+ * j < n whose rows do not overlap (restrict parameters). gcc -O2 (its "very cheap" vectoriser
+ * cost model) packs a loop into 16-byte vectors only when no scalar epilogue is needed: each
+ * pass runs over an even number of columns, then over the odd last one (HMC_ROW_SPLIT),
+ * computing the same values as one loop. */
+#define HMC_ROW_SPLIT(fn, n, ...)                 \
+    do {                                          \
+        const int n2_ = 2 * ((n) / 2);            \
+        fn(0, n2_, __VA_ARGS__);                  \
+        if (n2_ < (n)) fn(n2_, (n), __VA_ARGS__); \
+    } while (0)
+
+/* Forward pass, columns j0 <= j < j1: Uf_U[s] = alpha_h K_h[s] X_U[s] + w_s,
+ * X_U[s+1] = A X_U[s] + B Uf_U[s], with the speed-difference row dv = -v. */
+static void forward_cols(int j0, int j1, double ak0, double ak1, double dt, const double *restrict xg,
+                         const double *restrict xv, const double *restrict ws, double *restrict uf,
+                         double *restrict xg1, double *restrict xv1)
 {
-    const int n2 = 2 * (n / 2);
-    for (int j = 0; j < n2; ++j) {
-        const double f = (ak1 * xg[j] - ak0 * xv[j]) + ws[j];
-        uf[j] = f;
-        xg1[j] = xg[j] - dt * xv[j];
-        xv1[j] = xv[j] + dt * f;
-    }
-    for (int j = n2; j < n; ++j) {
+    for (int j = j0; j < j1; ++j) {
         const double f = (ak1 * xg[j] - ak0 * xv[j]) + ws[j];
         uf[j] = f;
         xg1[j] = xg[j] - dt * xv[j];
@@ -411,23 +414,13 @@ static void forward_row(int n, double ak0, double ak1, double dt, const double *
     }
 }
 
-/* One step s of cache_build's adjoint pass over the columns j < n:
- * Z_s = Q_s X_U[s] + N_s^T Z_{s+1} in place of (z0, z1), with dv = -v (n00 = n01 = 0 and
- * Z = 0 for s = n), and V_{s-1} = -dt Z_s[0] into vrow. The rows do not overlap (restrict
- * parameters, an even trip count: vectorised as forward_row). */
-static void adjoint_row(int n, double qv, double qg, double n00, double n01, double dt,
-                        const double *restrict xv, const double *restrict xe, double *restrict z0,
-                        double *restrict z1, double *restrict vrow)
+/* Adjoint pass, columns j0 <= j < j1: Z_s = Q_s X_U[s] + N_s^T Z_{s+1} in place of (z0, z1),
+ * with dv = -v (n00 = n01 = 0 and Z = 0 for s = n), and V_{s-1} = -dt Z_s[0] into vrow. */
+static void adjoint_cols(int j0, int j1, double qv, double qg, double n00, double n01, double dt,
+                         const double *restrict xv, const double *restrict xe, double *restrict z0,
+                         double *restrict z1, double *restrict vrow)
 {
-    const int n2 = 2 * (n / 2);
-    for (int j = 0; j < n2; ++j) {
-        const double a0 = z0[j], a1 = z1[j];
-        const double y0 = (n00 * a0 - qv * xv[j]) + dt * a1;
-        z0[j] = y0;
-        z1[j] = qg * xe[j] + n01 * a0 + a1;
-        vrow[j] = -dt * y0;
-    }
-    for (int j = n2; j < n; ++j) {
+    for (int j = j0; j < j1; ++j) {
         const double a0 = z0[j], a1 = z1[j];
         const double y0 = (n00 * a0 - qv * xv[j]) + dt * a1;
         z0[j] = y0;
@@ -436,20 +429,13 @@ static void adjoint_row(int n, double qv, double qg, double n00, double n01, dou
     }
 }
 
-/* One step i of cache_build's backward pass over the columns j = i+1..n-1 (m = n - i - 1 of
- * them, from index 0 of the pointers): w_i[j] = alpha_h T_i Phi_{i+1}[0, j] (Eq. (44)) and
- * Phi_i = N_i^T Phi_{i+1} (Eq. (26)) in place (vectorised as forward_row). */
-static void fmap_row(int m, double aT, double n00, double n01, double dt, double *restrict wi,
-                     double *restrict phi0, double *restrict phi1)
+/* Backward pass of the F-map, columns j0 <= j < j1 (of the pointers, which start at column
+ * i + 1): w_i[j] = alpha_h T_i Phi_{i+1}[0, j] (Eq. (44)), Phi_i = N_i^T Phi_{i+1} (Eq. (26))
+ * in place. */
+static void fmap_cols(int j0, int j1, double aT, double n00, double n01, double dt, double *restrict wi,
+                      double *restrict phi0, double *restrict phi1)
 {
-    const int m2 = 2 * (m / 2);
-    for (int j = 0; j < m2; ++j) {
-        const double p0 = phi0[j], p1 = phi1[j];
-        wi[j] = aT * p0;
-        phi0[j] = n00 * p0 + dt * p1;
-        phi1[j] = n01 * p0 + p1;
-    }
-    for (int j = m2; j < m; ++j) {
+    for (int j = j0; j < j1; ++j) {
         const double p0 = phi0[j], p1 = phi1[j];
         wi[j] = aT * p0;
         phi0[j] = n00 * p0 + dt * p1;
@@ -479,13 +465,13 @@ static int cache_build(hmc_controller *c, const double *alpha)
     for (int j = 0; j < n; ++j) Phi0[j] = Phi1[j] = 0.0;
     for (int i = n - 1; i >= 0; --i) {
         /* L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i + alpha_m e_i, and
-         * Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (fmap_row) */
+         * Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (fmap_cols) */
         double *restrict wi = W + (size_t)i * n;
         const double a = alpha[i], aT = a * g->T[i];
         const double n00 = g->n00[i], n01 = g->n01[i];
         for (int j = 0; j < i; ++j) wi[j] = 0.0;
         wi[i] = a * g->P[i] + (1.0 - a);
-        fmap_row(n - i - 1, aT, n00, n01, dt, wi + i + 1, Phi0 + i + 1, Phi1 + i + 1);
+        HMC_ROW_SPLIT(fmap_cols, n - i - 1, aT, n00, n01, dt, wi + i + 1, Phi0 + i + 1, Phi1 + i + 1);
         Phi0[i] = g->c0[i];
         Phi1[i] = g->c1[i];
     }
@@ -501,7 +487,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
         const double *restrict xv = XUv + (size_t)s * n, *restrict ws = W + (size_t)s * n;
         double *restrict uf = Uf + (size_t)s * n;
         double *restrict xg1 = XUg + (size_t)(s + 1) * n, *restrict xv1 = XUv + (size_t)(s + 1) * n;
-        forward_row(n, ak0, ak1, dt, xg, xv, ws, uf, xg1, xv1);
+        HMC_ROW_SPLIT(forward_cols, n, ak0, ak1, dt, xg, xv, ws, uf, xg1, xv1);
     }
     /* adjoint: Z_s = Q_s X_U[s] + N_s^T Z_{s+1}, s = n..1; V_{s-1} = B^T Z_s = -dt Z_s[0].
      * Predicted headway h (docs/conventions.md, section 9): the gap error is e = g - h v, and the
@@ -522,7 +508,8 @@ static int cache_build(hmc_controller *c, const double *alpha)
             for (int j = 0; j < n; ++j) erow[j] = xe[j] - hp * xv[j];
             xe = erow;
         }
-        adjoint_row(n, qv, qg, s < n ? g->n00[s] : 0.0, s < n ? g->n01[s] : 0.0, dt, xv, xe, z0, z1, vrow);
+        const double n00 = s < n ? g->n00[s] : 0.0, n01 = s < n ? g->n01[s] : 0.0;
+        HMC_ROW_SPLIT(adjoint_cols, n, qv, qg, n00, n01, dt, xv, xe, z0, z1, vrow);
         if (hp != 0.0) {                                /* the speed adjoint, folded into Z_s[0] */
             const double hq = hp * qg;
             for (int j = 0; j < n; ++j) {
