@@ -1037,6 +1037,32 @@ static int result_finite(const hmc_result *out)
            all_finite(out->states_gap, n + 1);
 }
 
+/* *dst = *src for the entries a step sets (hmc_result: entries beyond n are unspecified), not
+ * the whole HMC_MAX_HORIZON-sized arrays. */
+static void result_copy(hmc_result *dst, const hmc_result *src)
+{
+    const size_t n = (size_t)src->n, b = sizeof(double);
+    dst->n = src->n;
+    dst->u_m = src->u_m;
+    dst->u_h_pred = src->u_h_pred;
+    dst->u_driver = src->u_driver;
+    dst->u = src->u;
+    dst->alpha_h = src->alpha_h;
+    memcpy(dst->plan, src->plan, n * b);
+    memcpy(dst->machine_plan, src->machine_plan, n * b);
+    memcpy(dst->human_plan, src->human_plan, n * b);
+    memcpy(dst->alphas, src->alphas, n * b);
+    memcpy(dst->states_dv, src->states_dv, (n + 1) * b);
+    memcpy(dst->states_gap, src->states_gap, (n + 1) * b);
+    dst->status = src->status;
+    dst->n_active = src->n_active;
+    dst->n_violated = src->n_violated;
+    dst->iterations = src->iterations;
+    dst->slack_a = src->slack_a;
+    dst->slack_gap = src->slack_gap;
+    dst->slack_v = src->slack_v;
+}
+
 /* Commit a successful step: the schedule's latch, the warm starts of the next step (qp.py
  * resets the hard working set after a failed hard solve), the active and violated lists. */
 static void commit(hmc_controller *c, const hmc_schedule *sched, const qp_outcome *o, int n_viol)
@@ -1082,8 +1108,7 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
         return rc;
     param_vector(c, alpha, speed, pred_speed, gap, preview);
     gradient(c);
-    hmc_result out;
-    memset(&out, 0, sizeof out);
+    hmc_result out;           /* every field and the first n (n + 1) entries of the arrays set */
     qp_outcome o;
     const int n_viol = solve(c, n_warm, n_soft, speed, gap, preview, &out, &o);
     fuse(c, alpha, u_driver, have_driver, &o, n_viol, &out);
@@ -1098,7 +1123,7 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     c->pred_x[0] = out.states_dv[1];
     c->pred_x[1] = out.states_gap[1];
     c->pred_x[2] = speed + c->cfg.dt * out.plan[0];
-    *res = out;
+    result_copy(res, &out);
     return HMC_OK;
 }
 
