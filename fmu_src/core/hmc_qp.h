@@ -18,7 +18,9 @@
  * factors are kept, keep_factor), their multipliers computed, negative ones dropped until dual
  * feasible, then the dual iterations start there. The solves L^{-1} n of the warm constraints
  * are done together (one pass over L for all right-hand sides). At the end the solution is corrected by one
- * step of iterative refinement of the KKT system on the final active set.
+ * step of iterative refinement of the KKT system on the final active set when it can matter: in
+ * the softened form, for multipliers above 1e3, or when an active constraint is off its bound
+ * by more than 1e-13 (1 + |b|).
  *
  * Bounds may be +-INFINITY. No allocation: the workspace is a fixed-size struct.
  */
