@@ -489,6 +489,10 @@ static int cache_build(hmc_controller *c, const double *alpha)
         double *restrict xg1 = XUg + (size_t)(s + 1) * n, *restrict xv1 = XUv + (size_t)(s + 1) * n;
         HMC_ROW_SPLIT(forward_cols, n, ak0, ak1, dt, xg, xv, ws, uf, xg1, xv1);
     }
+    /* every row finite: a non-finite entry of Uf_U[s] or V_U[s] stays non-finite in V_U[n] and
+     * in the gap rows after it, so the last speed and gap rows decide (IEEE: +, - and the
+     * products by dt keep inf and nan) */
+    if (!all_finite(XUv + (size_t)n * n, n) || !all_finite(XUg + (size_t)n * n, n)) return -1;
     /* adjoint: Z_s = Q_s X_U[s] + N_s^T Z_{s+1}, s = n..1; V_{s-1} = B^T Z_s = -dt Z_s[0].
      * Predicted headway h (docs/conventions.md, section 9): the gap error is e = g - h v, and the
      * speed v_{s+1} = v_s + dt u_s is a third state; its adjoint folded into Z_s[0] adds
@@ -553,23 +557,14 @@ static int cache_build(hmc_controller *c, const double *alpha)
         for (int i = 0; i < n; ++i) {
             c->row_of[k][i] = -1;
             if (!c->kind_on[k]) continue;
+            /* max |a_j| < DROP_TOL: dropped (the scan stops at the first larger entry) */
             const double *a = row_ptr(c, k, i);
-            const double ss = hmc__dot(a, a, n);
-            if (!isfinite(ss)) return -1;
-            /* max |a_j| < DROP_TOL is possible only if |a|^2 < n DROP_TOL^2 (factor 4 for the
-             * rounding of ss): only then is the maximum needed */
-            if (!(ss > 4.0 * n * DROP_TOL * DROP_TOL)) {
-                double amax = 0.0;
-                for (int j = 0; j < n; ++j) {
-                    const double aj = fabs(a[j]);
-                    if (aj > amax) amax = aj;
-                }
-                if (amax < DROP_TOL) continue;
-            }
+            int j = 0;
+            while (j < n && fabs(a[j]) < DROP_TOL) ++j;
+            if (j == n) continue;
             c->row_of[k][i] = c->m;
             c->row_kind[c->m] = k;
             c->row_step[c->m] = i;
-            c->row_norm[c->m] = sqrt(ss);
             c->m++;
             live_rows++;
         }
@@ -965,7 +960,7 @@ static int solve(hmc_controller *c, int n_warm, int n_soft, double speed, double
     P.ub = sw->ub;
     P.m = c->m;
     P.rows = rows;
-    P.row_norm = c->row_norm;
+    P.row_norm = NULL;          /* |a_j| only for the violated rows (most_violated) */
     P.lo = sw->lo;
     P.hi = sw->hi;
     P.row_slack = NULL;

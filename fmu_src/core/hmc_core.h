@@ -245,7 +245,6 @@ typedef struct {
     int row_kind[HMC_QP_MAX_M];  /* 0 fused accel, 1 gap, 2 speed */
     int row_step[HMC_QP_MAX_M];  /* step index i (control i, or state i + 1) */
     int row_of[3][HMC_MAX_N];    /* QP row of (kind, step), or -1 if dropped / absent */
-    double row_norm[HMC_QP_MAX_M];
     int kind_on[3];              /* kind has a finite bound */
     int n_kinds;                 /* number of distinct row kinds present (slacks when softened) */
     int kind_slack[3];           /* slack index of each kind or -1 */

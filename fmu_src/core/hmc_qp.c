@@ -391,7 +391,9 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
             double s = (side ? -w->val[j] : w->val[j]) + sl - b;
             if (!(s < -HMC_QP_FEAS_TOL * (1.0 + fabs(b)))) continue;
             /* the norm of the row (with its slack) only for a violated row */
-            const double nrm = P->row_slack ? sqrt(P->row_norm[j] * P->row_norm[j] + 1.0) : P->row_norm[j];
+            const double rn2 = P->row_norm ? P->row_norm[j] * P->row_norm[j]
+                                           : hmc__dot(P->rows[j], P->rows[j], P->nb);
+            const double nrm = sqrt(P->row_slack ? rn2 + 1.0 : rn2);
             if (s / nrm < worst) {
                 worst = s / nrm;
                 best = HMC_QP_CODE(nv + j, side);

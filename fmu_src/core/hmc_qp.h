@@ -61,7 +61,7 @@ typedef struct {
     const double *lb, *ub;      /* simple bounds, nv (may be infinite) */
     int m;                      /* general rows, <= HMC_QP_MAX_M */
     const double *const *rows;  /* rows[j] points at a_j (nb values) */
-    const double *row_norm;     /* |a_j|, m */
+    const double *row_norm;     /* |a_j|, m; or NULL: computed for the violated rows only */
     const double *lo, *hi;      /* row bounds, m (may be infinite) */
     const int *row_slack;       /* slack index of each row (softened form) or NULL */
     hmc_qp_rowval_fn rowval;    /* fast evaluation of all rows, or NULL (dense product) */
