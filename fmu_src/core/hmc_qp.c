@@ -183,13 +183,16 @@ static void con_solve_batch(const hmc_qp_problem *P, const int *codes, int cnt, 
 }
 
 /* d = Q1^T v, y = v - Q1 d (classical Gram-Schmidt), repeated once when |y| < |v| / sqrt(2)
- * (the Daniel-Gragg-Kaufman-Stewart criterion: "twice is enough"). */
-static void project(hmc_qp_work *w, int nv, const double *v)
+ * (the Daniel-Gragg-Kaufman-Stewart criterion: "twice is enough"). Returns |y|^2, and |v|^2
+ * in *vv (the callers' dependence test). */
+static double project(hmc_qp_work *w, int nv, const double *v, double *vv_out)
 {
     const int q = w->q;
-    memcpy(w->y, v, sizeof(double) * (size_t)nv);
-    if (q == 0) return;
     const double vv = hmc__dot(v, v, nv);
+    double yy = vv;
+    *vv_out = vv;
+    memcpy(w->y, v, sizeof(double) * (size_t)nv);
+    if (q == 0) return yy;
     for (int j = 0; j < q; ++j) w->d[j] = 0.0;
     for (int pass = 0; pass < 2; ++pass) {
         /* four columns per pass over y (hmc__dot4, hmc__axpy4: the same sums as one at a time) */
@@ -206,8 +209,10 @@ static void project(hmc_qp_work *w, int nv, const double *v)
             hmc__axpy4(w->y, a, qj, qj + nv, qj + 2 * nv, qj + 3 * nv, nv);
         }
         for (; j < q; ++j) hmc__axpy(w->y, -w->t[j], w->Q + (size_t)j * nv, nv);
-        if (2.0 * hmc__dot(w->y, w->y, nv) > vv) break;
+        yy = hmc__dot(w->y, w->y, nv);
+        if (2.0 * yy > vv) break;
     }
+    return yy;
 }
 
 /* r = R^{-1} d (upper triangular back substitution, q x q). */
@@ -434,8 +439,8 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
             const int code = cand[i];
             if (w->state[code >> 1] || w->q >= nv) continue;
             for (int e = 0; e < nv; ++e) w->v[e] = w->Vw[(size_t)e * n_cand + i];
-            project(w, nv, w->v);
-            double ny = sqrt(hmc__dot(w->y, w->y, nv)), nvv = sqrt(hmc__dot(w->v, w->v, nv));
+            double vv;
+            const double ny = sqrt(project(w, nv, w->v, &vv)), nvv = sqrt(vv);
             if (!(ny > HMC_QP_DEP_TOL * nvv)) continue;
             add_active(w, nv, code, ny, 0.0);
         }
@@ -463,12 +468,11 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
             return w->status;
         }
         con_solve(P, p, w->v);
-        const double nvv = sqrt(hmc__dot(w->v, w->v, nv));
         double up = 0.0;
         for (;;) {
             if (++w->iterations > max_iter) { w->status = HMC_QP_MAXITER; return w->status; }
-            project(w, nv, w->v);
-            const double ny2 = hmc__dot(w->y, w->y, nv);
+            double vv;
+            const double ny2 = project(w, nv, w->v, &vv);
             r_solve(w, nv, w->d, w->r);
             double rmax = 0.0;
             for (int j = 0; j < w->q; ++j) rmax = fmax(rmax, fabs(w->r[j]));
@@ -480,7 +484,7 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
                     if (ratio < t1) { t1 = ratio; l = j; }
                 }
             }
-            const int dependent = !(sqrt(ny2) > HMC_QP_DEP_TOL * nvv);
+            const int dependent = !(sqrt(ny2) > HMC_QP_DEP_TOL * sqrt(vv));
             double t2 = INFINITY;
             if (!dependent) {
                 memcpy(w->z, w->y, sizeof(double) * (size_t)nv);
