@@ -604,10 +604,16 @@ static void sem_decode(int code, int *kind, int *step, int *side)
     *step = (code >> 1) % HMC_MAX_N;
 }
 
-static int cmp_int(const void *a, const void *b)
+/* Sort codes[0..count-1] ascending by insertion (the active sets are short and come nearly
+ * sorted from the QP: cheaper than qsort's calls of a comparison function). */
+static void sort_codes(int *codes, int count)
 {
-    const int x = *(const int *)a, y = *(const int *)b;
-    return (x > y) - (x < y);
+    for (int i = 1; i < count; ++i) {
+        const int x = codes[i];
+        int j = i - 1;
+        for (; j >= 0 && codes[j] > x; --j) codes[j + 1] = codes[j];
+        codes[j + 1] = x;
+    }
 }
 
 /* ConstrainedGMPC.shifted_sense: step i takes the flag of step i + 1 (in place; returns count). */
@@ -1064,7 +1070,7 @@ static void commit(hmc_controller *c, const hmc_schedule *sched, const qp_outcom
 {
     hmc_step_work *sw = &c->sw;
     int *act = sw->act;
-    qsort(act, (size_t)o->n_act, sizeof(int), cmp_int);
+    sort_codes(act, o->n_act);
     c->sched = *sched;
     if (o->status == HMC_STATUS_OPTIMAL || o->status == HMC_STATUS_UNENFORCEABLE) {
         memcpy(c->warm, act, sizeof(int) * (size_t)o->n_act);
