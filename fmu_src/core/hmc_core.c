@@ -469,7 +469,6 @@ static int cache_build(hmc_controller *c, const double *alpha)
         double *restrict wi = W + (size_t)i * n;
         const double a = alpha[i], aT = a * g->T[i];
         const double n00 = g->n00[i], n01 = g->n01[i];
-        for (int j = 0; j < i; ++j) wi[j] = 0.0;
         wi[i] = a * g->P[i] + (1.0 - a);
         HMC_ROW_SPLIT(fmap_cols, n - i - 1, aT, n00, n01, dt, wi + i + 1, Phi0 + i + 1, Phi1 + i + 1);
         Phi0[i] = g->c0[i];
