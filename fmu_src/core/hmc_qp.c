@@ -60,7 +60,7 @@ static void fwd_solve(const hmc_qp_problem *P, double *v, int first)
     const int nb = P->nb;
     for (int k = first; k < nb; ++k) {
         const double *rk = P->R + (size_t)k * P->ldr;
-        const double xk = v[k] / rk[k];
+        const double xk = v[k] * (1.0 / rk[k]);    /* as con_solve_batch (a reciprocal per row) */
         v[k] = xk;
         if (xk != 0.0) hmc__axpy(v + k + 1, -xk, rk + k + 1, nb - k - 1);
     }
@@ -176,7 +176,8 @@ static void con_solve_batch(const hmc_qp_problem *P, const int *codes, int cnt, 
                        X + (size_t)(k + 3) * cnt, cnt);
         }
         for (; k < i; ++k) hmc__axpy(xi, -R[k * ld + i], X + (size_t)k * cnt, cnt);
-        for (int c = 0; c < cnt; ++c) xi[c] /= R[i * ld + i];
+        const double inv = 1.0 / R[i * ld + i];     /* one division per row, not per column */
+        for (int c = 0; c < cnt; ++c) xi[c] *= inv;
     }
     const double sw = sqrt(P->slack_w);
     for (size_t e = (size_t)nb * cnt; e < (size_t)nv * cnt; ++e) X[e] /= sw;
@@ -241,7 +242,8 @@ static void add_active(hmc_qp_work *w, int nv, int code, double ny, double u)
 {
     const int q = w->q;
     double *qc = w->Q + (size_t)q * nv;
-    for (int i = 0; i < nv; ++i) qc[i] = w->y[i] / ny;
+    const double inv = 1.0 / ny;
+    for (int i = 0; i < nv; ++i) qc[i] = w->y[i] * inv;
     double *rc = w->R + (size_t)q * nv;
     for (int i = 0; i < q; ++i) rc[i] = w->d[i];
     rc[q] = ny;
