@@ -544,6 +544,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
     }
     for (int mcol = 0; mcol < n; ++mcol) H[(size_t)mcol * n + mcol] += mw->r;
     if (hmc_cholesky_upper(H, n, n)) return -1;
+    for (int k = 0; k < n; ++k) c->Lh_inv[k] = 1.0 / H[(size_t)k * n + k];
     /* constraint rows (ConstraintMatrices.build): fused acceleration, gap, speed */
     const hmc_constraints *cn = &cfg->cons;
     c->kind_on[KIND_A] = isfinite(cn->a_min) || isfinite(cn->a_max);
@@ -959,6 +960,7 @@ static int solve(hmc_controller *c, int n_warm, int n_soft, double speed, double
     P.ns = 0;
     P.R = c->Lh;
     P.ldr = n;
+    P.rinv = c->Lh_inv;
     P.slack_w = SLACK_QUAD;
     P.c = sw->c;
     P.lb = sw->lb;

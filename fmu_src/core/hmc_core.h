@@ -238,6 +238,7 @@ typedef struct {
     double W[HMC_MAX_N * HMC_MAX_N];      /* w_i = alpha_h L_i + alpha_m e_i (row-major, ld n;
                                              upper triangular: the strict lower part is not set) */
     double Lh[HMC_MAX_N * HMC_MAX_N];     /* Cholesky factor R of the condensed Hessian, H = R^T R (upper) */
+    double Lh_inv[HMC_MAX_N];             /* 1 / R_kk (the QP's triangular solves multiply) */
     double Uf[HMC_MAX_N * HMC_MAX_N];     /* fused-acceleration rows Uf_U (row-major, ld n) */
     double XUg[HMC_MAX_HORIZON * HMC_MAX_N]; /* gap rows X_U[s][1], s = 0..n (ld n) */
     double XUv[HMC_MAX_HORIZON * HMC_MAX_N]; /* speed rows V_U[s], s = 0..n (ld n) */

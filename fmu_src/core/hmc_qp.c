@@ -60,7 +60,7 @@ static void fwd_solve(const hmc_qp_problem *P, double *v, int first)
     const int nb = P->nb;
     for (int k = first; k < nb; ++k) {
         const double *rk = P->R + (size_t)k * P->ldr;
-        const double xk = v[k] * (1.0 / rk[k]);    /* as con_solve_batch (a reciprocal per row) */
+        const double xk = v[k] * (P->rinv ? P->rinv[k] : 1.0 / rk[k]);
         v[k] = xk;
         if (xk != 0.0) hmc__axpy(v + k + 1, -xk, rk + k + 1, nb - k - 1);
     }
@@ -74,7 +74,7 @@ static void bwd_solve(const hmc_qp_problem *P, double *v)
     const int nb = P->nb;
     for (int i = nb - 1; i >= 0; --i) {
         const double *ri = P->R + (size_t)i * P->ldr;
-        v[i] = (v[i] - hmc__dot(ri + i + 1, v + i + 1, nb - i - 1)) / ri[i];
+        v[i] = (v[i] - hmc__dot(ri + i + 1, v + i + 1, nb - i - 1)) * (P->rinv ? P->rinv[i] : 1.0 / ri[i]);
     }
     const double sw = sqrt(P->slack_w);
     for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
@@ -176,7 +176,7 @@ static void con_solve_batch(const hmc_qp_problem *P, const int *codes, int cnt, 
                        X + (size_t)(k + 3) * cnt, cnt);
         }
         for (; k < i; ++k) hmc__axpy(xi, -R[k * ld + i], X + (size_t)k * cnt, cnt);
-        const double inv = 1.0 / R[i * ld + i];     /* one division per row, not per column */
+        const double inv = P->rinv ? P->rinv[i] : 1.0 / R[i * ld + i];   /* as fwd_solve */
         for (int c = 0; c < cnt; ++c) xi[c] *= inv;
     }
     const double sw = sqrt(P->slack_w);

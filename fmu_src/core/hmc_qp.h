@@ -56,6 +56,7 @@ typedef struct {
     int nb, ns;                 /* base and slack variables; nv = nb + ns <= HMC_QP_MAX_NV */
     const double *R;            /* upper Cholesky factor of the base Hessian (H = R^T R), row-major */
     int ldr;                    /* leading dimension of R */
+    const double *rinv;         /* 1 / R_kk, nb values, or NULL (then computed where needed) */
     double slack_w;             /* Hessian diagonal of the slacks, > 0 */
     const double *c;            /* linear term, nv */
     const double *lb, *ub;      /* simple bounds, nv (may be infinite) */
