@@ -106,11 +106,7 @@ static double con_dot(const hmc_qp_problem *P, int code, const double *z, double
     const int k = code >> 1, side = code & 1, nv = nvars(P);
     if (k < nv) return side ? -z[k] : z[k];
     const int j = k - nv;
-    if (isnan(rowv)) {
-        const double *a = P->rows[j];
-        rowv = 0.0;
-        for (int i = 0; i < P->nb; ++i) rowv += a[i] * z[i];
-    }
+    if (isnan(rowv)) rowv = hmc__dot(P->rows[j], z, P->nb);
     double s = side ? -rowv : rowv;
     if (P->row_slack) s += z[P->nb + P->row_slack[j]];
     return s;
@@ -237,15 +233,23 @@ static void rt_solve(const hmc_qp_work *w, int nv, const double *b, double *t)
     }
 }
 
+/* dst = a src over an even count, then the odd last entry (the form gcc -O2 vectorises;
+ * dst and src do not overlap). */
+static void scale_copy(double *restrict dst, double a, const double *restrict src, int n)
+{
+    const int n2 = 2 * (n / 2);
+    for (int i = 0; i < n2; ++i) dst[i] = a * src[i];
+    if (n2 < n) dst[n2] = a * src[n2];
+}
+
 /* Append constraint `code` with projection (w->d, w->y, |y| = ny) and multiplier u. */
 static void add_active(hmc_qp_work *w, int nv, int code, double ny, double u)
 {
     const int q = w->q;
     double *qc = w->Q + (size_t)q * nv;
-    const double inv = 1.0 / ny;
-    for (int i = 0; i < nv; ++i) qc[i] = w->y[i] * inv;
+    scale_copy(qc, 1.0 / ny, w->y, nv);
     double *rc = w->R + (size_t)q * nv;
-    for (int i = 0; i < q; ++i) rc[i] = w->d[i];
+    memcpy(rc, w->d, sizeof(double) * (size_t)q);
     rc[q] = ny;
     w->active[q] = code;
     w->u[q] = u;
