@@ -133,6 +133,28 @@ def test_step_matches_python(rng, K):
         assert len(seen["rows"]) >= 2, seen
 
 
+
+def test_held_inputs_keep_the_active_set_unshifted(rng):
+    """A master that holds the inputs while the authority moves (bench_fmu's scenario): the last
+    active set, met unshifted, is the optimum again (no QP iterations after the first step), and
+    every step still equals Python's."""
+    cfg = ControllerConfig(dt=0.1, horizon=30, human=Weights(1.0, 0.1, 1.0, 14.0, name="human"),
+                           machine=Weights(0.5, 0.01, 8.0, 7.0, name="machine"),
+                           constraints=Constraints(u_min=-8.0, u_max=4.0, a_min=-8.0, a_max=4.0, gap_min=4.0))
+    sched = SequenceSchedule()
+    py, c = SharedController(cfg, sched, backend="python"), cb.CController(cfg)
+    preview = np.r_[np.full(14, -7.0), np.zeros(15)]
+    base = rng.uniform(0.0, 0.2)
+    for k in range(8):
+        alpha = np.full(29, base + 1e-4 * k) + 1e-5 * np.arange(29)    # a new authority every step
+        sched.next = alpha
+        a = py.step(0.1 * k, 12.0, 10.0, 7.0, -1.0, preview)
+        b = c.step(0.1 * k, 12.0, 10.0, 7.0, -1.0, preview, alpha=alpha)
+        assert b.status == a.status == "optimal" and len(a.active) > 0
+        assert set(b.active) == set(a.active) and _diff(a, b) < TOL
+        if k > 0:
+            assert b.iterations == 0, (k, b.iterations)
+
 def test_c_solution_satisfies_kkt_of_python_qp(rng):
     """Independent of DAQP: the C solution is the KKT point of the Python-built condensed QP.
 
