@@ -10,6 +10,7 @@
 #include "hmc_internal.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -1044,25 +1045,15 @@ static int result_finite(const hmc_result *out)
 static void result_copy(hmc_result *dst, const hmc_result *src)
 {
     const size_t n = (size_t)src->n, b = sizeof(double);
-    dst->n = src->n;
-    dst->u_m = src->u_m;
-    dst->u_h_pred = src->u_h_pred;
-    dst->u_driver = src->u_driver;
-    dst->u = src->u;
-    dst->alpha_h = src->alpha_h;
+    /* the scalars before the arrays and after them, then the entries set of each array */
+    memcpy(dst, src, offsetof(hmc_result, plan));
+    memcpy(&dst->status, &src->status, sizeof *dst - offsetof(hmc_result, status));
     memcpy(dst->plan, src->plan, n * b);
     memcpy(dst->machine_plan, src->machine_plan, n * b);
     memcpy(dst->human_plan, src->human_plan, n * b);
     memcpy(dst->alphas, src->alphas, n * b);
     memcpy(dst->states_dv, src->states_dv, (n + 1) * b);
     memcpy(dst->states_gap, src->states_gap, (n + 1) * b);
-    dst->status = src->status;
-    dst->n_active = src->n_active;
-    dst->n_violated = src->n_violated;
-    dst->iterations = src->iterations;
-    dst->slack_a = src->slack_a;
-    dst->slack_gap = src->slack_gap;
-    dst->slack_v = src->slack_v;
 }
 
 /* Commit a successful step: the schedule's latch, the warm starts of the next step (qp.py
