@@ -10,6 +10,7 @@
 #include "hmc_internal.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -308,6 +309,7 @@ static void clear_runtime(hmc_controller *c)
 {
     c->have_cache = 0;
     c->qp_factor_valid = 0;
+    c->have_prev = 0;
     c->n_warm = 0;
     c->n_soft_warm = 0;
     c->n_last_active = 0;
@@ -387,6 +389,61 @@ static const double *row_ptr(const hmc_controller *c, int kind, int step)
     return c->XUv + (size_t)(step + 1) * n;
 }
 
+/* The three O(n^2) passes of cache_build go row by row through helpers over the columns
+ * j < n whose rows do not overlap (restrict parameters). gcc -O2 (its "very cheap" vectoriser
+ * cost model) packs a loop into 16-byte vectors only when no scalar epilogue is needed: each
+ * pass runs over an even number of columns, then over the odd last one (HMC_ROW_SPLIT),
+ * computing the same values as one loop. */
+#define HMC_ROW_SPLIT(fn, n, ...)                 \
+    do {                                          \
+        const int n2_ = 2 * ((n) / 2);            \
+        fn(0, n2_, __VA_ARGS__);                  \
+        if (n2_ < (n)) fn(n2_, (n), __VA_ARGS__); \
+    } while (0)
+
+/* Forward pass, columns j0 <= j < j1: Uf_U[s] = alpha_h K_h[s] X_U[s] + w_s,
+ * X_U[s+1] = A X_U[s] + B Uf_U[s], with the speed-difference row dv = -v. */
+static void forward_cols(int j0, int j1, double ak0, double ak1, double dt, const double *restrict xg,
+                         const double *restrict xv, const double *restrict ws, double *restrict uf,
+                         double *restrict xg1, double *restrict xv1)
+{
+    for (int j = j0; j < j1; ++j) {
+        const double f = (ak1 * xg[j] - ak0 * xv[j]) + ws[j];
+        uf[j] = f;
+        xg1[j] = xg[j] - dt * xv[j];
+        xv1[j] = xv[j] + dt * f;
+    }
+}
+
+/* Adjoint pass, columns j0 <= j < j1: Z_s = Q_s X_U[s] + N_s^T Z_{s+1} in place of (z0, z1),
+ * with dv = -v (n00 = n01 = 0 and Z = 0 for s = n), and V_{s-1} = -dt Z_s[0] into vrow. */
+static void adjoint_cols(int j0, int j1, double qv, double qg, double n00, double n01, double dt,
+                         const double *restrict xv, const double *restrict xe, double *restrict z0,
+                         double *restrict z1, double *restrict vrow)
+{
+    for (int j = j0; j < j1; ++j) {
+        const double a0 = z0[j], a1 = z1[j];
+        const double y0 = (n00 * a0 - qv * xv[j]) + dt * a1;
+        z0[j] = y0;
+        z1[j] = qg * xe[j] + n01 * a0 + a1;
+        vrow[j] = -dt * y0;
+    }
+}
+
+/* Backward pass of the F-map, columns j0 <= j < j1 (of the pointers, which start at column
+ * i + 1): w_i[j] = alpha_h T_i Phi_{i+1}[0, j] (Eq. (44)), Phi_i = N_i^T Phi_{i+1} (Eq. (26))
+ * in place. */
+static void fmap_cols(int j0, int j1, double aT, double n00, double n01, double dt, double *restrict wi,
+                      double *restrict phi0, double *restrict phi1)
+{
+    for (int j = j0; j < j1; ++j) {
+        const double p0 = phi0[j], p1 = phi1[j];
+        wi[j] = aT * p0;
+        phi0[j] = n00 * p0 + dt * p1;
+        phi1[j] = n01 * p0 + p1;
+    }
+}
+
 /* Condensation of the GMPC for one authority sequence (CondensedGMPC.from_reaction,
  * Eqs. (34)-(51) with X eliminated), exploiting the structure: with w_i = alpha_h L_i +
  * alpha_m e_i (W upper triangular, L from Eq. (44)), the shared dynamics (40) give
@@ -405,90 +462,58 @@ static int cache_build(hmc_controller *c, const double *alpha)
     c->qp_factor_valid = 0;
     if (gains_build(g, dt, n, alpha, &cfg->human)) return -1;
     double *W = c->W;
-    double *Phi0 = c->sw.zy, *Phi1 = c->sw.fused;   /* running F-map Phi_{i+1} (2 x n) */
+    double *restrict Phi0 = c->sw.zy, *restrict Phi1 = c->sw.fused;   /* running F-map Phi_{i+1} (2 x n) */
     for (int j = 0; j < n; ++j) Phi0[j] = Phi1[j] = 0.0;
     for (int i = n - 1; i >= 0; --i) {
-        /* L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i + alpha_m e_i */
-        double *wi = W + (size_t)i * n;
+        /* L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i + alpha_m e_i, and
+         * Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (fmap_cols) */
+        double *restrict wi = W + (size_t)i * n;
         const double a = alpha[i], aT = a * g->T[i];
-        for (int j = 0; j < i; ++j) wi[j] = 0.0;
-        wi[i] = a * g->P[i] + (1.0 - a);
-        for (int j = i + 1; j < n; ++j) wi[j] = aT * Phi0[j];
-        /* Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)) */
         const double n00 = g->n00[i], n01 = g->n01[i];
-        for (int j = i + 1; j < n; ++j) {
-            const double p0 = Phi0[j], p1 = Phi1[j];
-            Phi0[j] = n00 * p0 + dt * p1;
-            Phi1[j] = n01 * p0 + p1;
-        }
+        wi[i] = a * g->P[i] + (1.0 - a);
+        HMC_ROW_SPLIT(fmap_cols, n - i - 1, aT, n00, n01, dt, wi + i + 1, Phi0 + i + 1, Phi1 + i + 1);
         Phi0[i] = g->c0[i];
         Phi1[i] = g->c1[i];
     }
-    /* forward: Uf_U[s] = alpha_h K_h[s] X_U[s] + w_s; X_U[s+1] = A X_U[s] + B Uf_U[s]; V_U */
-    double *XUd = c->scratch, *V = c->scratch + (size_t)(n + 1) * n;
+    /* forward: Uf_U[s] = alpha_h K_h[s] X_U[s] + w_s; X_U[s+1] = A X_U[s] + B Uf_U[s]; V_U.
+     * From X_U[0] = 0 the speed-difference row is the negated speed row (dv_{s+1} = dv_s - dt u_s,
+     * v_{s+1} = v_s + dt u_s), exactly in floating point: only V_U is kept, dv = -v. */
+    double *V = c->scratch + (size_t)(n + 1) * n;
     double *XUg = c->XUg, *XUv = c->XUv, *Uf = c->Uf;
-    for (int j = 0; j < n; ++j) XUd[j] = XUg[j] = XUv[j] = 0.0;
+    for (int j = 0; j < n; ++j) XUg[j] = XUv[j] = 0.0;
     for (int s = 0; s < n; ++s) {
         const double ak0 = alpha[s] * g->k0[s], ak1 = alpha[s] * g->k1[s];
-        const double *restrict xd = XUd + (size_t)s * n, *restrict xg = XUg + (size_t)s * n;
+        const double *restrict xg = XUg + (size_t)s * n;
         const double *restrict xv = XUv + (size_t)s * n, *restrict ws = W + (size_t)s * n;
         double *restrict uf = Uf + (size_t)s * n;
-        double *restrict xd1 = XUd + (size_t)(s + 1) * n, *restrict xg1 = XUg + (size_t)(s + 1) * n;
-        double *restrict xv1 = XUv + (size_t)(s + 1) * n;
-        int j = 0;
-        for (; j + 2 <= n; j += 2) {      /* two columns per pass: packed by the SLP vectoriser */
-            const double f = ak0 * xd[j] + ak1 * xg[j] + ws[j];
-            const double f1 = ak0 * xd[j + 1] + ak1 * xg[j + 1] + ws[j + 1];
-            uf[j] = f;
-            uf[j + 1] = f1;
-            xd1[j] = xd[j] - dt * f;
-            xd1[j + 1] = xd[j + 1] - dt * f1;
-            xg1[j] = xg[j] + dt * xd[j];
-            xg1[j + 1] = xg[j + 1] + dt * xd[j + 1];
-            xv1[j] = xv[j] + dt * f;
-            xv1[j + 1] = xv[j + 1] + dt * f1;
-        }
-        for (; j < n; ++j) {
-            const double f = ak0 * xd[j] + ak1 * xg[j] + ws[j];
-            uf[j] = f;
-            xd1[j] = xd[j] - dt * f;
-            xg1[j] = xg[j] + dt * xd[j];
-            xv1[j] = xv[j] + dt * f;
-        }
+        double *restrict xg1 = XUg + (size_t)(s + 1) * n, *restrict xv1 = XUv + (size_t)(s + 1) * n;
+        HMC_ROW_SPLIT(forward_cols, n, ak0, ak1, dt, xg, xv, ws, uf, xg1, xv1);
     }
+    /* every row finite: a non-finite entry of Uf_U[s] or V_U[s] stays non-finite in V_U[n] and
+     * in the gap rows after it, so the last speed and gap rows decide (IEEE: +, - and the
+     * products by dt keep inf and nan) */
+    if (!all_finite(XUv + (size_t)n * n, n) || !all_finite(XUg + (size_t)n * n, n)) return -1;
     /* adjoint: Z_s = Q_s X_U[s] + N_s^T Z_{s+1}, s = n..1; V_{s-1} = B^T Z_s = -dt Z_s[0].
      * Predicted headway h (docs/conventions.md, section 9): the gap error is e = g - h v, and the
      * speed v_{s+1} = v_s + dt u_s is a third state; its adjoint folded into Z_s[0] adds
      * h q_g e_s there (h = 0: the paper's cost). The frozen form leaves the Hessian unchanged. */
     const hmc_weights *mw = &cfg->machine;
     const double hp = mw->headway_form == HMC_HEADWAY_PREDICTED ? mw->headway : 0.0;
-    double *restrict z0 = c->sw.zy, *restrict z1 = c->sw.fused;
+    double *z0 = c->sw.zy, *z1 = c->sw.fused;
     double *erow = V + (size_t)n * n;                  /* gap-error row g - h v (headway only) */
+    for (int j = 0; j < n; ++j) z0[j] = z1[j] = 0.0;   /* Z_{n+1} = 0: s = n is one more step */
     for (int s = n; s >= 1; --s) {
         const double qv = s == n ? mw->q_v_terminal : mw->q_v;
         const double qg = s == n ? mw->q_g_terminal : mw->q_g;
-        const double *restrict xd = XUd + (size_t)s * n, *xe = XUg + (size_t)s * n;
+        /* the speed-difference row dv = -v (see the forward pass): q_v dv = -(q_v v) */
+        const double *restrict xv = XUv + (size_t)s * n, *xe = XUg + (size_t)s * n;
         double *restrict vrow = V + (size_t)(s - 1) * n;
         if (hp != 0.0) {
-            const double *restrict xv = XUv + (size_t)s * n;
             for (int j = 0; j < n; ++j) erow[j] = xe[j] - hp * xv[j];
             xe = erow;
         }
-        if (s == n) {
-            for (int j = 0; j < n; ++j) {
-                z0[j] = qv * xd[j];
-                z1[j] = qg * xe[j];
-                vrow[j] = -dt * z0[j];
-            }
-        } else {
-            const double n00 = g->n00[s], n01 = g->n01[s];
-            for (int j = 0; j < n; ++j) {
-                const double a0 = z0[j], a1 = z1[j];
-                z0[j] = qv * xd[j] + n00 * a0 + dt * a1;
-                z1[j] = qg * xe[j] + n01 * a0 + a1;
-                vrow[j] = -dt * z0[j];
-            }
-        }
+        const double n00 = s < n ? g->n00[s] : 0.0, n01 = s < n ? g->n01[s] : 0.0;
+        HMC_ROW_SPLIT(adjoint_cols, n, qv, qg, n00, n01, dt, xv, xe, z0, z1, vrow);
         if (hp != 0.0) {                                /* the speed adjoint, folded into Z_s[0] */
             const double hq = hp * qg;
             for (int j = 0; j < n; ++j) {
@@ -520,6 +545,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
     }
     for (int mcol = 0; mcol < n; ++mcol) H[(size_t)mcol * n + mcol] += mw->r;
     if (hmc_cholesky_upper(H, n, n)) return -1;
+    for (int k = 0; k < n; ++k) c->Lh_inv[k] = 1.0 / H[(size_t)k * n + k];
     /* constraint rows (ConstraintMatrices.build): fused acceleration, gap, speed */
     const hmc_constraints *cn = &cfg->cons;
     c->kind_on[KIND_A] = isfinite(cn->a_min) || isfinite(cn->a_max);
@@ -532,23 +558,14 @@ static int cache_build(hmc_controller *c, const double *alpha)
         for (int i = 0; i < n; ++i) {
             c->row_of[k][i] = -1;
             if (!c->kind_on[k]) continue;
+            /* max |a_j| < DROP_TOL: dropped (the scan stops at the first larger entry) */
             const double *a = row_ptr(c, k, i);
-            const double ss = hmc__dot(a, a, n);
-            if (!isfinite(ss)) return -1;
-            /* max |a_j| < DROP_TOL is possible only if |a|^2 < n DROP_TOL^2 (factor 4 for the
-             * rounding of ss): only then is the maximum needed */
-            if (!(ss > 4.0 * n * DROP_TOL * DROP_TOL)) {
-                double amax = 0.0;
-                for (int j = 0; j < n; ++j) {
-                    const double aj = fabs(a[j]);
-                    if (aj > amax) amax = aj;
-                }
-                if (amax < DROP_TOL) continue;
-            }
+            int j = 0;
+            while (j < n && fabs(a[j]) < DROP_TOL) ++j;
+            if (j == n) continue;
             c->row_of[k][i] = c->m;
             c->row_kind[c->m] = k;
             c->row_step[c->m] = i;
-            c->row_norm[c->m] = sqrt(ss);
             c->m++;
             live_rows++;
         }
@@ -588,10 +605,16 @@ static void sem_decode(int code, int *kind, int *step, int *side)
     *step = (code >> 1) % HMC_MAX_N;
 }
 
-static int cmp_int(const void *a, const void *b)
+/* Sort codes[0..count-1] ascending by insertion (the active sets are short and come nearly
+ * sorted from the QP: cheaper than qsort's calls of a comparison function). */
+static void sort_codes(int *codes, int count)
 {
-    const int x = *(const int *)a, y = *(const int *)b;
-    return (x > y) - (x < y);
+    for (int i = 1; i < count; ++i) {
+        const int x = codes[i];
+        int j = i - 1;
+        for (; j >= 0 && codes[j] > x; --j) codes[j + 1] = codes[j];
+        codes[j + 1] = x;
+    }
 }
 
 /* ConstrainedGMPC.shifted_sense: step i takes the flag of step i + 1 (in place; returns count). */
@@ -677,11 +700,29 @@ static int alpha_horizon(hmc_controller *c, double t, double gap, const double *
     return HMC_OK;
 }
 
+/* Has the state x = (dv, gap, speed) advanced along the last step's prediction? The shift of
+ * the warm start (ConstrainedGMPC.shifted_sense) assumes that the plan moved on by one step; a
+ * master that holds its inputs (the state did not move, e.g. at a standstill) meets the last
+ * active set unshifted. Decided by the nearer of the last measured state and its one-step
+ * prediction (ties and the first step: shifted). Only the QP's starting point depends on it. */
+static int state_advanced(const hmc_controller *c, double dv, double gap, double speed)
+{
+    if (!c->have_prev) return 1;
+    const double x[3] = {dv, gap, speed};
+    double d_same = 0.0, d_pred = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        d_same += fabs(x[i] - c->prev_x[i]);
+        d_pred += fabs(x[i] - c->pred_x[i]);
+    }
+    return d_pred <= d_same;
+}
+
 /* SharedController.solver_for: the condensation for alpha (Theorem 1, Eqs. (19)-(26), and the
  * condensed Theorem 2, Eqs. (34)-(51); cache_build), rebuilt only when alpha changed, and the
  * warm starts of the hard and the softened QP copied into sw->warm_new / sw->soft_new, shifted
- * by one step when alpha changed (ConstrainedGMPC.shifted_sense). Message in c->msg. */
-static int solver_for(hmc_controller *c, const double *alpha, int *n_warm, int *n_soft)
+ * by one step when alpha changed (ConstrainedGMPC.shifted_sense) unless the state did not
+ * advance (state_advanced). Message in c->msg. */
+static int solver_for(hmc_controller *c, const double *alpha, int advanced, int *n_warm, int *n_soft)
 {
     hmc_step_work *sw = &c->sw;
     const int n = c->n;
@@ -693,8 +734,10 @@ static int solver_for(hmc_controller *c, const double *alpha, int *n_warm, int *
         if (cache_build(c, alpha))
             return hmc__fail(HMC_ERR_NUMERIC, c->msg, sizeof c->msg,
                              "condensed GMPC is not finite or not positive definite (extreme parameters)");
-        *n_warm = shift_codes(sw->warm_new, *n_warm);
-        *n_soft = shift_codes(sw->soft_new, *n_soft);
+        if (advanced) {
+            *n_warm = shift_codes(sw->warm_new, *n_warm);
+            *n_soft = shift_codes(sw->soft_new, *n_soft);
+        }
     }
     return HMC_OK;
 }
@@ -918,13 +961,14 @@ static int solve(hmc_controller *c, int n_warm, int n_soft, double speed, double
     P.ns = 0;
     P.R = c->Lh;
     P.ldr = n;
+    P.rinv = c->Lh_inv;
     P.slack_w = SLACK_QUAD;
     P.c = sw->c;
     P.lb = sw->lb;
     P.ub = sw->ub;
     P.m = c->m;
     P.rows = rows;
-    P.row_norm = c->row_norm;
+    P.row_norm = NULL;          /* |a_j| only for the violated rows (most_violated) */
     P.lo = sw->lo;
     P.hi = sw->hi;
     P.row_slack = NULL;
@@ -996,13 +1040,29 @@ static int result_finite(const hmc_result *out)
            all_finite(out->states_gap, n + 1);
 }
 
+/* *dst = *src for the entries a step sets (hmc_result: entries beyond n are unspecified), not
+ * the whole HMC_MAX_HORIZON-sized arrays. */
+static void result_copy(hmc_result *dst, const hmc_result *src)
+{
+    const size_t n = (size_t)src->n, b = sizeof(double);
+    /* the scalars before the arrays and after them, then the entries set of each array */
+    memcpy(dst, src, offsetof(hmc_result, plan));
+    memcpy(&dst->status, &src->status, sizeof *dst - offsetof(hmc_result, status));
+    memcpy(dst->plan, src->plan, n * b);
+    memcpy(dst->machine_plan, src->machine_plan, n * b);
+    memcpy(dst->human_plan, src->human_plan, n * b);
+    memcpy(dst->alphas, src->alphas, n * b);
+    memcpy(dst->states_dv, src->states_dv, (n + 1) * b);
+    memcpy(dst->states_gap, src->states_gap, (n + 1) * b);
+}
+
 /* Commit a successful step: the schedule's latch, the warm starts of the next step (qp.py
  * resets the hard working set after a failed hard solve), the active and violated lists. */
 static void commit(hmc_controller *c, const hmc_schedule *sched, const qp_outcome *o, int n_viol)
 {
     hmc_step_work *sw = &c->sw;
     int *act = sw->act;
-    qsort(act, (size_t)o->n_act, sizeof(int), cmp_int);
+    sort_codes(act, o->n_act);
     c->sched = *sched;
     if (o->status == HMC_STATUS_OPTIMAL || o->status == HMC_STATUS_UNENFORCEABLE) {
         memcpy(c->warm, act, sizeof(int) * (size_t)o->n_act);
@@ -1037,11 +1097,11 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
     hmc_schedule sched;
     double alpha[HMC_MAX_N];
     if ((rc = alpha_horizon(c, t, gap, alpha_in, &sched, alpha))) return rc;
-    if ((rc = solver_for(c, alpha, &n_warm, &n_soft))) return rc;
+    if ((rc = solver_for(c, alpha, state_advanced(c, pred_speed - speed, gap, speed), &n_warm, &n_soft)))
+        return rc;
     param_vector(c, alpha, speed, pred_speed, gap, preview);
     gradient(c);
-    hmc_result out;
-    memset(&out, 0, sizeof out);
+    hmc_result out;           /* every field and the first n (n + 1) entries of the arrays set */
     qp_outcome o;
     const int n_viol = solve(c, n_warm, n_soft, speed, gap, preview, &out, &o);
     fuse(c, alpha, u_driver, have_driver, &o, n_viol, &out);
@@ -1049,7 +1109,14 @@ int hmc_step_alpha(hmc_controller *c, double t, double speed, double pred_speed,
         return hmc__fail(HMC_ERR_NUMERIC, c->msg, sizeof c->msg,
                          "controller output is not finite (extreme inputs)");
     commit(c, &sched, &o, n_viol);
-    *res = out;
+    c->have_prev = 1;
+    c->prev_x[0] = pred_speed - speed;
+    c->prev_x[1] = gap;
+    c->prev_x[2] = speed;
+    c->pred_x[0] = out.states_dv[1];
+    c->pred_x[1] = out.states_gap[1];
+    c->pred_x[2] = speed + c->cfg.dt * out.plan[0];
+    result_copy(res, &out);
     return HMC_OK;
 }
 

@@ -235,8 +235,10 @@ typedef struct {
     /* --- cache for one alpha sequence (rebuilt when alpha changes) --- */
     int have_cache;
     hmc_gains g;
-    double W[HMC_MAX_N * HMC_MAX_N];      /* w_i = alpha_h L_i + alpha_m e_i (row-major, ld n) */
+    double W[HMC_MAX_N * HMC_MAX_N];      /* w_i = alpha_h L_i + alpha_m e_i (row-major, ld n;
+                                             upper triangular: the strict lower part is not set) */
     double Lh[HMC_MAX_N * HMC_MAX_N];     /* Cholesky factor R of the condensed Hessian, H = R^T R (upper) */
+    double Lh_inv[HMC_MAX_N];             /* 1 / R_kk (the QP's triangular solves multiply) */
     double Uf[HMC_MAX_N * HMC_MAX_N];     /* fused-acceleration rows Uf_U (row-major, ld n) */
     double XUg[HMC_MAX_HORIZON * HMC_MAX_N]; /* gap rows X_U[s][1], s = 0..n (ld n) */
     double XUv[HMC_MAX_HORIZON * HMC_MAX_N]; /* speed rows V_U[s], s = 0..n (ld n) */
@@ -245,7 +247,6 @@ typedef struct {
     int row_kind[HMC_QP_MAX_M];  /* 0 fused accel, 1 gap, 2 speed */
     int row_step[HMC_QP_MAX_M];  /* step index i (control i, or state i + 1) */
     int row_of[3][HMC_MAX_N];    /* QP row of (kind, step), or -1 if dropped / absent */
-    double row_norm[HMC_QP_MAX_M];
     int kind_on[3];              /* kind has a finite bound */
     int n_kinds;                 /* number of distinct row kinds present (slacks when softened) */
     int kind_slack[3];           /* slack index of each kind or -1 */
@@ -259,6 +260,9 @@ typedef struct {
     int n_last_violated;         /* violated constraints of the last step (same codes) */
     int last_violated[HMC_QP_MAX_M];
     int qp_factor_valid;         /* qp's active set and factors belong to the cached condensation */
+    int have_prev;               /* the last step succeeded: prev_x, pred_x are set */
+    double prev_x[3];            /* its measured dv = v_p - v [m/s], gap [m], speed v [m/s] */
+    double pred_x[3];            /* and its prediction of them one step ahead */
     hmc_step_work sw;
     hmc_qp_work qp;
     char msg[HMC_MSG_LEN];       /* last error message */

@@ -60,7 +60,7 @@ static void fwd_solve(const hmc_qp_problem *P, double *v, int first)
     const int nb = P->nb;
     for (int k = first; k < nb; ++k) {
         const double *rk = P->R + (size_t)k * P->ldr;
-        const double xk = v[k] / rk[k];
+        const double xk = v[k] * (P->rinv ? P->rinv[k] : 1.0 / rk[k]);
         v[k] = xk;
         if (xk != 0.0) hmc__axpy(v + k + 1, -xk, rk + k + 1, nb - k - 1);
     }
@@ -74,7 +74,7 @@ static void bwd_solve(const hmc_qp_problem *P, double *v)
     const int nb = P->nb;
     for (int i = nb - 1; i >= 0; --i) {
         const double *ri = P->R + (size_t)i * P->ldr;
-        v[i] = (v[i] - hmc__dot(ri + i + 1, v + i + 1, nb - i - 1)) / ri[i];
+        v[i] = (v[i] - hmc__dot(ri + i + 1, v + i + 1, nb - i - 1)) * (P->rinv ? P->rinv[i] : 1.0 / ri[i]);
     }
     const double sw = sqrt(P->slack_w);
     for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
@@ -106,11 +106,7 @@ static double con_dot(const hmc_qp_problem *P, int code, const double *z, double
     const int k = code >> 1, side = code & 1, nv = nvars(P);
     if (k < nv) return side ? -z[k] : z[k];
     const int j = k - nv;
-    if (isnan(rowv)) {
-        const double *a = P->rows[j];
-        rowv = 0.0;
-        for (int i = 0; i < P->nb; ++i) rowv += a[i] * z[i];
-    }
+    if (isnan(rowv)) rowv = hmc__dot(P->rows[j], z, P->nb);
     double s = side ? -rowv : rowv;
     if (P->row_slack) s += z[P->nb + P->row_slack[j]];
     return s;
@@ -176,20 +172,24 @@ static void con_solve_batch(const hmc_qp_problem *P, const int *codes, int cnt, 
                        X + (size_t)(k + 3) * cnt, cnt);
         }
         for (; k < i; ++k) hmc__axpy(xi, -R[k * ld + i], X + (size_t)k * cnt, cnt);
-        for (int c = 0; c < cnt; ++c) xi[c] /= R[i * ld + i];
+        const double inv = P->rinv ? P->rinv[i] : 1.0 / R[i * ld + i];   /* as fwd_solve */
+        for (int c = 0; c < cnt; ++c) xi[c] *= inv;
     }
     const double sw = sqrt(P->slack_w);
     for (size_t e = (size_t)nb * cnt; e < (size_t)nv * cnt; ++e) X[e] /= sw;
 }
 
 /* d = Q1^T v, y = v - Q1 d (classical Gram-Schmidt), repeated once when |y| < |v| / sqrt(2)
- * (the Daniel-Gragg-Kaufman-Stewart criterion: "twice is enough"). */
-static void project(hmc_qp_work *w, int nv, const double *v)
+ * (the Daniel-Gragg-Kaufman-Stewart criterion: "twice is enough"). Returns |y|^2, and |v|^2
+ * in *vv (the callers' dependence test). */
+static double project(hmc_qp_work *w, int nv, const double *v, double *vv_out)
 {
     const int q = w->q;
-    memcpy(w->y, v, sizeof(double) * (size_t)nv);
-    if (q == 0) return;
     const double vv = hmc__dot(v, v, nv);
+    double yy = vv;
+    *vv_out = vv;
+    memcpy(w->y, v, sizeof(double) * (size_t)nv);
+    if (q == 0) return yy;
     for (int j = 0; j < q; ++j) w->d[j] = 0.0;
     for (int pass = 0; pass < 2; ++pass) {
         /* four columns per pass over y (hmc__dot4, hmc__axpy4: the same sums as one at a time) */
@@ -206,8 +206,10 @@ static void project(hmc_qp_work *w, int nv, const double *v)
             hmc__axpy4(w->y, a, qj, qj + nv, qj + 2 * nv, qj + 3 * nv, nv);
         }
         for (; j < q; ++j) hmc__axpy(w->y, -w->t[j], w->Q + (size_t)j * nv, nv);
-        if (2.0 * hmc__dot(w->y, w->y, nv) > vv) break;
+        yy = hmc__dot(w->y, w->y, nv);
+        if (2.0 * yy > vv) break;
     }
+    return yy;
 }
 
 /* r = R^{-1} d (upper triangular back substitution, q x q). */
@@ -231,14 +233,23 @@ static void rt_solve(const hmc_qp_work *w, int nv, const double *b, double *t)
     }
 }
 
+/* dst = a src over an even count, then the odd last entry (the form gcc -O2 vectorises;
+ * dst and src do not overlap). */
+static void scale_copy(double *restrict dst, double a, const double *restrict src, int n)
+{
+    const int n2 = 2 * (n / 2);
+    for (int i = 0; i < n2; ++i) dst[i] = a * src[i];
+    if (n2 < n) dst[n2] = a * src[n2];
+}
+
 /* Append constraint `code` with projection (w->d, w->y, |y| = ny) and multiplier u. */
 static void add_active(hmc_qp_work *w, int nv, int code, double ny, double u)
 {
     const int q = w->q;
     double *qc = w->Q + (size_t)q * nv;
-    for (int i = 0; i < nv; ++i) qc[i] = w->y[i] / ny;
+    scale_copy(qc, 1.0 / ny, w->y, nv);
     double *rc = w->R + (size_t)q * nv;
-    for (int i = 0; i < q; ++i) rc[i] = w->d[i];
+    memcpy(rc, w->d, sizeof(double) * (size_t)q);
     rc[q] = ny;
     w->active[q] = code;
     w->u[q] = u;
@@ -336,6 +347,26 @@ static void refine(const hmc_qp_problem *P, hmc_qp_work *w)
     for (int i = 0; i < nv; ++i) w->x[i] += g[i];
 }
 
+/* Does the final active set need the refinement step? Always for the softened form (the
+ * exact penalty rho makes the multipliers large) and for multipliers above REFINE_U; else only
+ * if an active constraint is off its bound by more than REFINE_TOL (1 + |b|): the row values
+ * are those of the last most_violated call (at the final x), so the check is free. */
+#define REFINE_U 1e3
+#define REFINE_TOL 1e-13
+static int needs_refine(const hmc_qp_problem *P, const hmc_qp_work *w)
+{
+    const int nv = nvars(P);
+    if (P->ns > 0) return 1;
+    for (int j = 0; j < w->q; ++j) {
+        const int code = w->active[j], k = code >> 1, side = code & 1;
+        if (!(w->u[j] <= REFINE_U)) return 1;
+        const double b = con_rhs(P, code);
+        const double val = k < nv ? w->x[k] : w->val[k - nv];
+        if (!(fabs((side ? -val : val) - b) <= REFINE_TOL * (1.0 + fabs(b)))) return 1;
+    }
+    return 0;
+}
+
 /* Evaluate all constraints not active at w->x; return the code of the most violated one
  * (largest normalised violation) or -1 if none is violated beyond tolerance. */
 static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
@@ -371,7 +402,9 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
             double s = (side ? -w->val[j] : w->val[j]) + sl - b;
             if (!(s < -HMC_QP_FEAS_TOL * (1.0 + fabs(b)))) continue;
             /* the norm of the row (with its slack) only for a violated row */
-            const double nrm = P->row_slack ? sqrt(P->row_norm[j] * P->row_norm[j] + 1.0) : P->row_norm[j];
+            const double rn2 = P->row_norm ? P->row_norm[j] * P->row_norm[j]
+                                           : hmc__dot(P->rows[j], P->rows[j], P->nb);
+            const double nrm = sqrt(P->row_slack ? rn2 + 1.0 : rn2);
             if (s / nrm < worst) {
                 worst = s / nrm;
                 best = HMC_QP_CODE(nv + j, side);
@@ -412,8 +445,8 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
             const int code = cand[i];
             if (w->state[code >> 1] || w->q >= nv) continue;
             for (int e = 0; e < nv; ++e) w->v[e] = w->Vw[(size_t)e * n_cand + i];
-            project(w, nv, w->v);
-            double ny = sqrt(hmc__dot(w->y, w->y, nv)), nvv = sqrt(hmc__dot(w->v, w->v, nv));
+            double vv;
+            const double ny = sqrt(project(w, nv, w->v, &vv)), nvv = sqrt(vv);
             if (!(ny > HMC_QP_DEP_TOL * nvv)) continue;
             add_active(w, nv, code, ny, 0.0);
         }
@@ -436,17 +469,16 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
             /* one step of iterative refinement on the final active set removes the rounding
              * accumulated by the steps x += t z (it matters when the multipliers are large,
              * e.g. the exact penalty rho of the softened problem) */
-            if (w->q > 0) refine(P, w);
+            if (w->q > 0 && needs_refine(P, w)) refine(P, w);
             w->status = HMC_QP_OPTIMAL;
             return w->status;
         }
         con_solve(P, p, w->v);
-        const double nvv = sqrt(hmc__dot(w->v, w->v, nv));
         double up = 0.0;
         for (;;) {
             if (++w->iterations > max_iter) { w->status = HMC_QP_MAXITER; return w->status; }
-            project(w, nv, w->v);
-            const double ny2 = hmc__dot(w->y, w->y, nv);
+            double vv;
+            const double ny2 = project(w, nv, w->v, &vv);
             r_solve(w, nv, w->d, w->r);
             double rmax = 0.0;
             for (int j = 0; j < w->q; ++j) rmax = fmax(rmax, fabs(w->r[j]));
@@ -458,7 +490,7 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
                     if (ratio < t1) { t1 = ratio; l = j; }
                 }
             }
-            const int dependent = !(sqrt(ny2) > HMC_QP_DEP_TOL * nvv);
+            const int dependent = !(sqrt(ny2) > HMC_QP_DEP_TOL * sqrt(vv));
             double t2 = INFINITY;
             if (!dependent) {
                 memcpy(w->z, w->y, sizeof(double) * (size_t)nv);

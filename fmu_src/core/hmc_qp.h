@@ -18,7 +18,9 @@
  * factors are kept, keep_factor), their multipliers computed, negative ones dropped until dual
  * feasible, then the dual iterations start there. The solves L^{-1} n of the warm constraints
  * are done together (one pass over L for all right-hand sides). At the end the solution is corrected by one
- * step of iterative refinement of the KKT system on the final active set.
+ * step of iterative refinement of the KKT system on the final active set when it can matter: in
+ * the softened form, for multipliers above 1e3, or when an active constraint is off its bound
+ * by more than 1e-13 (1 + |b|).
  *
  * Bounds may be +-INFINITY. No allocation: the workspace is a fixed-size struct.
  */
@@ -54,12 +56,13 @@ typedef struct {
     int nb, ns;                 /* base and slack variables; nv = nb + ns <= HMC_QP_MAX_NV */
     const double *R;            /* upper Cholesky factor of the base Hessian (H = R^T R), row-major */
     int ldr;                    /* leading dimension of R */
+    const double *rinv;         /* 1 / R_kk, nb values, or NULL (then computed where needed) */
     double slack_w;             /* Hessian diagonal of the slacks, > 0 */
     const double *c;            /* linear term, nv */
     const double *lb, *ub;      /* simple bounds, nv (may be infinite) */
     int m;                      /* general rows, <= HMC_QP_MAX_M */
     const double *const *rows;  /* rows[j] points at a_j (nb values) */
-    const double *row_norm;     /* |a_j|, m */
+    const double *row_norm;     /* |a_j|, m; or NULL: computed for the violated rows only */
     const double *lo, *hi;      /* row bounds, m (may be infinite) */
     const int *row_slack;       /* slack index of each row (softened form) or NULL */
     hmc_qp_rowval_fn rowval;    /* fast evaluation of all rows, or NULL (dense product) */
