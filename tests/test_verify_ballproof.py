@@ -169,3 +169,35 @@ def test_robust_alpha_star_of_the_belief_alone_is_the_float_alpha_star():
     w = rb["theta0"]["witness"]
     assert w["rho"] > 1.0 and w["alpha_h"] > ref
     assert rb["value"] is None and rb["witness"]["alpha_h"] == 0.0      # paper: no alpha is band stable
+
+
+def _rho_grid(sys, thetas):
+    return np.array([float(np.max(np.abs(np.linalg.eigvals(G)))) for G in response_at(sys, thetas)])
+
+
+def test_taylor_bound_refuses_an_interval_that_crosses_rho_one():
+    """A theta interval whose centre has rho < 1 but which holds rho > 1 (paper, alpha_h = 0) is not proven."""
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+    f = follower_lti(cfg, 0.0, loop)
+    c, h = 0.0095, 0.001
+    rho = _rho_grid(f, np.linspace(c - h, c + h, 41))
+    assert rho[20] < 1.0 < rho.max()                  # the centre is fine, the interval is not
+    b = bp.ball_lti(cfg, 0.0, loop)
+    assert bp._taylor_bound(b, c, h)[0] != "proven"
+    assert bp._box_bound(b, c, h)[0] != "proven"
+
+
+def test_taylor_bound_proves_wide_theta_intervals_that_hold():
+    """Where rho < 1 on a dense grid, the first-order form proves theta intervals the resolvent form
+    cannot, at one alpha_h and over an alpha box."""
+    p = get_preset("headway")
+    cfg, loop = p.controller, loop_from_preset(p)
+    c, h = 2.0, 0.04
+    grid = np.linspace(c - h, c + h, 21)
+    for box in ((0.0, 0.0), (0.3, 0.3001)):
+        b = bp.ball_lti(cfg, box, loop)
+        assert bp._taylor_bound(b, c, h)[0] == "proven"
+        assert bp._point_bound(b, c, h)[0] != "proven"          # the resolvent form needs narrower ones
+        for a in box:
+            assert _rho_grid(follower_lti(cfg, a, loop), grid).max() < 1.0

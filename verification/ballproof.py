@@ -678,6 +678,104 @@ def _point_bound(bsys: BallLTI, theta: float, h: float, balance: bool = True):
     return ("proven" if _psd_at_least(Q, _mid(Q).astype(complex), tau) else "open"), rho
 
 
+def _resolvent_box(bsys: BallLTI, R0):
+    """``(z I - A)^{-1}`` over the ``alpha`` box from the centre's ``R0``: ``R0 (I - Delta R0)^{-1}``.
+
+    ``z I - A = (I - Delta R0)(z I - A_c)`` with ``Delta = A - A_c`` (a ball around 0); the factor
+    is near the identity, so its ball inverse stays tight where inverting ``z I - A`` directly
+    would not (raises ZeroDivisionError if not proven invertible).
+    """
+    dA = acb_mat(bsys.deriv[0]) * acb(bsys.offset)
+    M = -(dA * R0)
+    for i in range(M.nrows()):
+        M[i, i] = M[i, i] + 1
+    return R0 * M.inv()
+
+
+def _taylor_bound(bsys: BallLTI, theta: float, h: float, balance: bool = True):
+    """Stein certificate with first-order expansions in ``theta`` and ``alpha_h`` (one box).
+
+    With ``s = theta' - theta`` (``|s| <= h``) and ``t = alpha - alpha_c`` (``|t| <= w``),
+    ``G(alpha, theta') = G_0 + t D + s G_s + r`` where ``G_0 = G(alpha_c, theta)``, ``D`` encloses
+    ``dG/d alpha = C' R B + C R A' R B + C R B' + D'`` at ``theta`` over the ``alpha`` box (mean value
+    form per real component, as :func:`_point_bound`), ``G_s`` encloses ``dG/d theta = -j z C R^2 B``
+    at ``theta`` over the ``alpha`` box and the remainder is bounded in norm through the resolvent
+    identity ``R(z') = R - delta R^2 + delta^2 R^3 - delta^3 R^3 R(z')`` (``delta = z' - z``,
+    ``|delta| <= |s|``, ``|delta - j z s| <= s^2 / 2``):
+    ``||r|| <= s^2 (||C R^2 B|| / 2 + ||C R^3 B|| + h ||C R^3|| ||R B|| / (1 - h ||R||))``.
+    For the exact ``P`` (float Lyapunov solution of the balanced ``G_0``),
+    ``Q = P - G^H P G = Q_0 - (Delta^H P G_0 + G_0^H P Delta) - Delta^H P Delta``; the first-order part
+    uses the symmetric sensitivities ``S_X = X^H P G_0 + G_0^H P X`` (balls), which are much
+    smaller than ``2 ||P G_0|| ||X||`` for the non-normal ``G`` of the platoon:
+    ``tau = w ||S_D|| + h ||S_s|| + h^2 (2 ||P G_0|| rho_2) + ||P|| (w ||D|| + h ||G_s|| + h^2 rho_2)^2``.
+    ``Q_0 >= tau I`` (proven in balls) and ``P > 0`` prove ``rho(G) < 1`` on the box.
+
+    Returns ``(status, rho_mid)`` as :func:`_point_bound`.
+    """
+    B0, C0, D0 = (acb_mat(X) for X in bsys.centre[1:])
+    try:
+        R0 = _resolvent(bsys.centre[0], theta)
+        R = R0 if bsys.half_width == 0.0 else _resolvent_box(bsys, R0)
+    except ZeroDivisionError:
+        return "open", float("nan")
+    G0 = C0 * R0 * B0 + D0
+    Gc = _mid(G0).astype(complex)
+    rho = float(np.max(np.abs(np.linalg.eigvals(Gc))))
+    if rho > 1.0 + 1e-9:
+        return "witness", rho
+    w = 0.0 if bsys.half_width == 0.0 else (float(abs(bsys.offset.mid())) + float(bsys.offset.rad())) * (1 + 1e-12)
+    B_, C_ = (B0, C0) if w == 0.0 else (acb_mat(bsys.B), acb_mat(bsys.C))
+    CR, RB = C_ * R, R * B_
+    terms, rem = [], 0.0                         # (X, radius): Delta = sum radius X + r
+    if w > 0:
+        dA, dB, dC, dD = (acb_mat(X) for X in bsys.deriv)
+        terms.append((dC * RB + CR * dA * RB + CR * dB + dD, w))
+    if h > 0:
+        th = arb(theta)
+        z = acb(th.cos(), th.sin())
+        CR2 = CR * R
+        CR3 = CR2 * R
+        terms.append(((-z * acb(0, 1)) * (CR2 * B_), h))
+        r_n = _norm_ub(R)
+        if h * r_n >= 1.0:
+            return "open", rho
+        rem = h * h * (0.5 * _norm_ub(CR2 * B_) + _norm_ub(CR3 * B_)
+                       + h * _norm_ub(CR3) * _norm_ub(RB) / (1.0 - h * r_n)) * (1 + 1e-12)
+    if balance:
+        # same spectrum, better-conditioned certificate: S^{-1} G S with S diagonal powers of 2 (exact);
+        # the norm bound of the remainder is scaled by cond(S)
+        sc = sla.matrix_balance(Gc, permute=False, separate=True)[1][0]
+        S, Si = _to_acb(np.diag(sc)), _to_acb(np.diag(1.0 / sc))
+        G0 = Si * G0 * S
+        terms = [(Si * X * S, r) for X, r in terms]
+        rem *= float(np.max(sc) / np.min(sc))
+        Gc = _mid(G0).astype(complex)
+    m = Gc.shape[0]
+    try:
+        P = sla.solve_discrete_lyapunov(Gc.conj().T, np.eye(m))
+    except (np.linalg.LinAlgError, ValueError):
+        return "open", rho
+    P = 0.5 * (P + P.conj().T)
+    if not np.all(np.isfinite(P)) or not _psd_at_least(_to_acb(P), P, 0.0):
+        return "open", rho
+    Pb = _to_acb(P)
+    PG = Pb * G0
+    Q = Pb - G0.transpose().conjugate() * PG
+    lin, delta = 2.0 * _norm_ub(PG) * rem, rem
+    for X, r in terms:
+        XPG = X.transpose().conjugate() * PG
+        lin += r * _norm_ub(XPG + XPG.transpose().conjugate())
+        delta += r * _norm_ub(X)
+    tau = (lin + _norm_ub(P) * delta * delta) * (1 + 1e-12)
+    return ("proven" if _psd_at_least(Q, _mid(Q).astype(complex), tau) else "open"), rho
+
+def _box_bound(bsys: BallLTI, theta: float, h: float):
+    """The two certificates of one box: :func:`_taylor_bound` (wide ``theta`` intervals), then, if
+    it stays open, :func:`_point_bound` (its entrywise ball form is tighter for some ``alpha`` boxes)."""
+    st, rho = _taylor_bound(bsys, theta, h)
+    return (st, rho) if st != "open" else _point_bound(bsys, theta, h)
+
+
 @dataclass(frozen=True)
 class BoxResult:
     """Outcome of :func:`prove_box` on ``alpha in [alpha_lo, alpha_hi]``, ``theta in [theta_lo, theta_hi]``.
@@ -718,7 +816,7 @@ def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int =
     (``max_evaluations``, or ``deadline`` on :func:`time.perf_counter`) is spent.
     """
     if theta_hi == theta_lo:
-        st, rho = _point_bound(bsys, theta_lo, 0.0)
+        st, rho = _box_bound(bsys, theta_lo, 0.0)
         return ("proven" if st == "proven" else st if st == "witness" else "undecided"), \
             (None if st == "proven" else theta_lo), rho, 1
     lo_edge = max(theta_lo, 1e-6)
@@ -734,7 +832,7 @@ def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int =
             return "undecided", float(a), rho_max, n_eval
         # h slightly inflated: the float centre +- h covers [a, b] (and the true pi above the float pi)
         c, h = 0.5 * (a + b), 0.5 * (b - a) * (1.0 + 1e-9) + 1e-15
-        st, rho = _point_bound(bsys, c, h)
+        st, rho = _box_bound(bsys, c, h)
         n_eval += 1
         rho_max = max(rho_max, rho) if rho == rho else rho_max
         if st == "proven":
