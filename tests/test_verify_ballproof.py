@@ -201,3 +201,38 @@ def test_taylor_bound_proves_wide_theta_intervals_that_hold():
         assert bp._point_bound(b, c, h)[0] != "proven"          # the resolvent form needs narrower ones
         for a in box:
             assert _rho_grid(follower_lti(cfg, a, loop), grid).max() < 1.0
+
+
+def test_pieces_tighten_the_derivative_and_keep_the_enclosure():
+    """Joining the derivative over sub-intervals keeps the float matrices inside and is tighter."""
+    p = get_preset("headway")
+    cfg, loop = p.controller, loop_from_preset(p)
+    box = (0.3, 0.302)
+    one, four = bp.ball_lti(cfg, box, loop), bp.ball_lti(cfg, box, loop, pieces=4)
+    for a in (box[0], 0.3013, box[1]):
+        f = follower_lti(cfg, a, loop)
+        for M, X in zip((four.A, four.B, four.C, four.D), (f.A, f.B, f.C, f.D)):
+            assert _contains(M, X)
+    # the float derivative (central difference) lies in the joined enclosure, which is narrower
+    d = 1e-6
+    fd = (follower_lti(cfg, 0.301 + d, loop).A - follower_lti(cfg, 0.301 - d, loop).A) / (2 * d)
+    rows = four.deriv[0].tolist()
+    assert all(rows[i][j].overlaps(type(rows[i][j])(float(fd[i, j]), 1e-4)) for i in range(fd.shape[0])
+               for j in range(fd.shape[1]))
+    assert bp._norm_ub(four.deriv[0]) < bp._norm_ub(one.deriv[0])
+
+
+def test_proven_theta_partition_covers_the_band_and_can_be_reused():
+    """The proven leaves tile [theta_lo, theta_hi] without a gap; restarting from them proves each at once."""
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+    b = bp.ball_lti(cfg, (0.0, 0.002), loop)
+    leaves: list = []
+    st, _, _, n1 = bp.certify_frequency(b, 0.5, np.pi, max_evaluations=400, leaves=leaves)
+    assert st == "proven"
+    leaves.sort()
+    assert leaves[0][0] == 0.5 and leaves[-1][1] == np.pi
+    assert all(x[1] == y[0] for x, y in zip(leaves[:-1], leaves[1:]))
+    again: list = []
+    st2, _, _, n2 = bp.certify_frequency(b, 0.5, np.pi, edges=[lo for lo, _ in leaves][1:], leaves=again)
+    assert st2 == "proven" and n2 == len(leaves) <= n1 and sorted(again) == leaves

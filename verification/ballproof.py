@@ -28,6 +28,16 @@ through the whole chain, an implementation independent of the floating-point one
 6. **internal stability**: the same certificate for ``A`` (``rho(A) < 1`` for every ``alpha_h``
    of the interval).
 
+A box that item 5 leaves open on a ``theta`` interval is tried with the **first-order form** of
+:func:`_taylor_bound`: ``G`` expanded to first order in ``theta`` and ``alpha_h`` around the box
+centre (ball coefficients), remainders by norm bounds, and the Stein inequality tested with the
+*symmetric* sensitivities ``X^H P G_0 + G_0^H P X`` instead of ``2 ||P G_0|| ||X||``; for the
+non-normal ``G`` of the platoon (``||P||`` ~ 10-30) these are 5-50 times smaller, so ``theta``
+intervals may be that much wider. The ``alpha_h`` width of a box is limited by the enclosure of ``dG/d alpha`` at low frequency,
+where ``||(z I - A)^{-1}||`` ~ 60 (the slow modes: eigenvalues 0.95 and the cruise-speed 1):
+products of norms, or of entrywise balls, overestimate the second-order variation in
+``alpha_h`` by orders of magnitude (a few 1e-5 to 1e-4 wide boxes near ``theta = 0.03``).
+
 What is proven, and under which assumptions
 -------------------------------------------
 For the preset's parameters as binary64 numbers (``dt = 0.1`` is the double nearest 0.1), the
@@ -377,7 +387,13 @@ def _mid(M) -> np.ndarray:
     return out
 
 
-def ball_lti(config: ControllerConfig, alpha, loop: LoopParams | None = None, driver_scale=None) -> BallLTI:
+def _union(X, Y):
+    """Entrywise union of two arb_mat of one shape."""
+    return arb_mat([[x.union(y) for x, y in zip(rx, ry)] for rx, ry in zip(X.tolist(), Y.tolist())])
+
+
+def ball_lti(config: ControllerConfig, alpha, loop: LoopParams | None = None, driver_scale=None,
+             pieces: int = 1) -> BallLTI:
     """The follower over a ball of ``alpha_h`` (and of true drivers), independent of the float chain.
 
     Parameters
@@ -392,6 +408,11 @@ def ball_lti(config: ControllerConfig, alpha, loop: LoopParams | None = None, dr
         The true driver (docs/conventions.md, section 8.1): multipliers (balls) of the belief's
         ``q_v`` and ``q_g`` [-]; the driver commands the first element of its own Theorem 1
         reaction to the machine's plan. ``None``: the driver is the machine's belief.
+    pieces : int
+        The derivative in ``alpha_h`` is enclosed over the interval as the union of its enclosures
+        over ``pieces`` equal sub-intervals: the ball chain overestimates the derivative over a
+        wide interval (the dependency effect of the condensed solve grows with the width), each
+        narrow piece is tight, so the mean-value form of a wide box stays tight.
     """
     _need_flint()
     if not isinstance(config, ControllerConfig):
@@ -409,10 +430,15 @@ def ball_lti(config: ControllerConfig, alpha, loop: LoopParams | None = None, dr
         mats = tuple(M.V for M in cen[:4])
         return BallLTI(*mats, centre=mats, deriv=tuple(M.D for M in cen[:4]), half_width=0.0, gain=cen[4].V,
                        alpha=arb(c), n=config.horizon - 1, speed_index=sidx)
-    box = _chain(config, _Dual(ball(lo, hi), arb(1)), loop, driver_scale)
+    edges = np.linspace(lo, hi, max(int(pieces), 1) + 1)
+    edges[0], edges[-1] = lo, hi
+    deriv = None
+    for a, b in zip(edges[:-1], edges[1:]):     # derivative enclosure: union over the sub-boxes
+        d = tuple(M.D for M in _chain(config, _Dual(ball(a, b), arb(1)), loop, driver_scale)[:4])
+        deriv = d if deriv is None else tuple(_union(X, Y) for X, Y in zip(deriv, d))
     rw = ball(lo, hi) - arb(c)                  # encloses alpha - alpha_c exactly
-    mats = tuple(X.V + Y.D * rw for X, Y in zip(cen[:4], box[:4]))
-    return BallLTI(*mats, centre=tuple(M.V for M in cen[:4]), deriv=tuple(M.D for M in box[:4]), half_width=w,
+    mats = tuple(X.V + Y * rw for X, Y in zip(cen[:4], deriv))
+    return BallLTI(*mats, centre=tuple(M.V for M in cen[:4]), deriv=deriv, half_width=w,
                    gain=cen[4].V, alpha=ball(lo, hi), n=config.horizon - 1, speed_index=sidx, offset=rw)
 
 
@@ -678,69 +704,82 @@ def _point_bound(bsys: BallLTI, theta: float, h: float, balance: bool = True):
     return ("proven" if _psd_at_least(Q, _mid(Q).astype(complex), tau) else "open"), rho
 
 
-def _resolvent_box(bsys: BallLTI, R0):
-    """``(z I - A)^{-1}`` over the ``alpha`` box from the centre's ``R0``: ``R0 (I - Delta R0)^{-1}``.
-
-    ``z I - A = (I - Delta R0)(z I - A_c)`` with ``Delta = A - A_c`` (a ball around 0); the factor
-    is near the identity, so its ball inverse stays tight where inverting ``z I - A`` directly
-    would not (raises ZeroDivisionError if not proven invertible).
-    """
-    dA = acb_mat(bsys.deriv[0]) * acb(bsys.offset)
-    M = -(dA * R0)
-    for i in range(M.nrows()):
-        M[i, i] = M[i, i] + 1
-    return R0 * M.inv()
-
-
 def _taylor_bound(bsys: BallLTI, theta: float, h: float, balance: bool = True):
     """Stein certificate with first-order expansions in ``theta`` and ``alpha_h`` (one box).
 
-    With ``s = theta' - theta`` (``|s| <= h``) and ``t = alpha - alpha_c`` (``|t| <= w``),
-    ``G(alpha, theta') = G_0 + t D + s G_s + r`` where ``G_0 = G(alpha_c, theta)``, ``D`` encloses
-    ``dG/d alpha = C' R B + C R A' R B + C R B' + D'`` at ``theta`` over the ``alpha`` box (mean value
-    form per real component, as :func:`_point_bound`), ``G_s`` encloses ``dG/d theta = -j z C R^2 B``
-    at ``theta`` over the ``alpha`` box and the remainder is bounded in norm through the resolvent
-    identity ``R(z') = R - delta R^2 + delta^2 R^3 - delta^3 R^3 R(z')`` (``delta = z' - z``,
-    ``|delta| <= |s|``, ``|delta - j z s| <= s^2 / 2``):
-    ``||r|| <= s^2 (||C R^2 B|| / 2 + ||C R^3 B|| + h ||C R^3|| ||R B|| / (1 - h ||R||))``.
+    With ``s = theta' - theta`` (``|s| <= h``), ``t = alpha - alpha_c`` (``|t| <= w``) and the
+    centre's ``R = (z I - A_c)^{-1}``, ``G(alpha, theta') = G_0 + t D + s G_s + r``:
+
+    * ``G_0 = C_c R B_c + D_c`` and ``G_s = -j z C_c R^2 B_c`` (tight balls at the centre);
+    * ``D = C' R B + C R A' R B + C R B' + D'`` with the centre's ``C, R, B`` and the derivative
+      balls ``X'`` over the box (mean value form per real component); the deviation of the
+      factors over the box (``||R(xi) - R|| <= ||R||^2 e_A / (1 - ||R|| e_A)``, ``e_A = w ||A'||``)
+      enters ``r`` through ``prod(||X_i|| + e_i) - prod(||X_i||)``;
+    * ``r`` also holds ``t s dG_s/d alpha`` (norm bound) and the ``theta`` remainder from the
+      resolvent identity ``R(z') = R - delta R^2 + delta^2 R^3 - delta^3 R^3 R(z')`` (``delta = z' - z``,
+      ``|delta| <= |s|``, ``|delta - j z s| <= s^2 / 2``):
+      ``s^2 (||C R^2 B|| / 2 + ||C R^3 B|| + h ||C R^3|| ||R B|| / (1 - h ||R||))`` at every ``alpha``.
+
     For the exact ``P`` (float Lyapunov solution of the balanced ``G_0``),
     ``Q = P - G^H P G = Q_0 - (Delta^H P G_0 + G_0^H P Delta) - Delta^H P Delta``; the first-order part
-    uses the symmetric sensitivities ``S_X = X^H P G_0 + G_0^H P X`` (balls), which are much
-    smaller than ``2 ||P G_0|| ||X||`` for the non-normal ``G`` of the platoon:
-    ``tau = w ||S_D|| + h ||S_s|| + h^2 (2 ||P G_0|| rho_2) + ||P|| (w ||D|| + h ||G_s|| + h^2 rho_2)^2``.
-    ``Q_0 >= tau I`` (proven in balls) and ``P > 0`` prove ``rho(G) < 1`` on the box.
+    uses the symmetric sensitivities ``S_X = X^H P G_0 + G_0^H P X`` (balls), much smaller than
+    ``2 ||P G_0|| ||X||`` for the non-normal ``G`` of the platoon:
+    ``tau = w ||S_D|| + h ||S_s|| + 2 ||P G_0|| rho_r + ||P|| (w ||D|| + h ||G_s|| + rho_r)^2``
+    (``rho_r >= ||r||``). ``Q_0 >= tau I`` (proven in balls) and ``P > 0`` prove ``rho(G) < 1`` on
+    the box.
 
     Returns ``(status, rho_mid)`` as :func:`_point_bound`.
     """
     B0, C0, D0 = (acb_mat(X) for X in bsys.centre[1:])
     try:
         R0 = _resolvent(bsys.centre[0], theta)
-        R = R0 if bsys.half_width == 0.0 else _resolvent_box(bsys, R0)
     except ZeroDivisionError:
         return "open", float("nan")
-    G0 = C0 * R0 * B0 + D0
+    CR, RB = C0 * R0, R0 * B0
+    G0 = CR * B0 + D0
     Gc = _mid(G0).astype(complex)
     rho = float(np.max(np.abs(np.linalg.eigvals(Gc))))
     if rho > 1.0 + 1e-9:
         return "witness", rho
     w = 0.0 if bsys.half_width == 0.0 else (float(abs(bsys.offset.mid())) + float(bsys.offset.rad())) * (1 + 1e-12)
-    B_, C_ = (B0, C0) if w == 0.0 else (acb_mat(bsys.B), acb_mat(bsys.C))
-    CR, RB = C_ * R, R * B_
-    terms, rem = [], 0.0                         # (X, radius): Delta = sum radius X + r
+    nR, nB, nC = _norm_ub(R0), _norm_ub(B0), _norm_ub(C0)
+    eR = eB = eC = 0.0
+    terms, rem = [], 0.0                         # (X, radius): Delta = sum radius X + r, ||r|| <= rem
+
+    def pd(fs):                                  # ||prod X_i(xi) - prod X_i|| from ||X_i|| and ||X_i(xi) - X_i||
+        return math.prod(a + e for a, e in fs) - math.prod(a for a, _ in fs)
+
     if w > 0:
         dA, dB, dC, dD = (acb_mat(X) for X in bsys.deriv)
+        ndA, ndB, ndC = _norm_ub(dA), _norm_ub(dB), _norm_ub(dC)
+        eA = w * ndA
+        if nR * eA >= 0.5:
+            return "open", rho
+        eR, eB, eC = nR * nR * eA / (1.0 - nR * eA), w * ndB, w * ndC
         terms.append((dC * RB + CR * dA * RB + CR * dB + dD, w))
+        rem += w * (pd([(ndC, 0.0), (nR, eR), (nB, eB)]) + pd([(nC, eC), (nR, eR), (ndA, 0.0), (nR, eR), (nB, eB)])
+                    + pd([(nC, eC), (nR, eR), (ndB, 0.0)]))
     if h > 0:
         th = arb(theta)
-        z = acb(th.cos(), th.sin())
-        CR2 = CR * R
-        CR3 = CR2 * R
-        terms.append(((-z * acb(0, 1)) * (CR2 * B_), h))
-        r_n = _norm_ub(R)
-        if h * r_n >= 1.0:
+        jz = acb(th.cos(), th.sin()) * acb(0, 1)
+        CR2 = CR * R0
+        CR3 = CR2 * R0
+        terms.append((-jz * (CR2 * B0), h))
+        nRx = nR + eR
+        if h * nRx >= 0.5:
             return "open", rho
-        rem = h * h * (0.5 * _norm_ub(CR2 * B_) + _norm_ub(CR3 * B_)
-                       + h * _norm_ub(CR3) * _norm_ub(RB) / (1.0 - h * r_n)) * (1 + 1e-12)
+        if w > 0:                                # t s dG_s/d alpha: centre factors (ball) + deviation (norms)
+            RdAR = R0 * dA * R0
+            terms.append((-jz * (dC * R0 * RB + C0 * RdAR * RB + CR * RdAR * B0 + CR2 * dB), w * h))
+            rem += w * h * (pd([(ndC, 0.0), (nR, eR), (nR, eR), (nB, eB)])
+                            + 2.0 * pd([(nC, eC), (nR, eR), (ndA, 0.0), (nR, eR), (nR, eR), (nB, eB)])
+                            + pd([(nC, eC), (nR, eR), (nR, eR), (ndB, 0.0)]))
+        c2 = _norm_ub(CR2 * B0) + pd([(nC, eC), (nR, eR), (nR, eR), (nB, eB)])
+        c3 = _norm_ub(CR3 * B0) + pd([(nC, eC), (nR, eR), (nR, eR), (nR, eR), (nB, eB)])
+        c3r = _norm_ub(CR3) + pd([(nC, eC), (nR, eR), (nR, eR), (nR, eR)])
+        crb = _norm_ub(RB) + pd([(nR, eR), (nB, eB)])
+        rem += h * h * (0.5 * c2 + c3 + h * c3r * crb / (1.0 - h * nRx))
+    rem *= 1 + 1e-12
     if balance:
         # same spectrum, better-conditioned certificate: S^{-1} G S with S diagonal powers of 2 (exact);
         # the norm bound of the remainder is scaled by cond(S)
@@ -770,11 +809,11 @@ def _taylor_bound(bsys: BallLTI, theta: float, h: float, balance: bool = True):
     return ("proven" if _psd_at_least(Q, _mid(Q).astype(complex), tau) else "open"), rho
 
 def _box_bound(bsys: BallLTI, theta: float, h: float):
-    """The two certificates of one box: :func:`_taylor_bound` (wide ``theta`` intervals), then, if
-    it stays open, :func:`_point_bound` (its entrywise ball form is tighter for some ``alpha`` boxes)."""
-    st, rho = _taylor_bound(bsys, theta, h)
-    return (st, rho) if st != "open" else _point_bound(bsys, theta, h)
-
+    """The two certificates of one box: the entrywise ball form :func:`_point_bound`, then, if it
+    stays open on a ``theta`` interval, the first-order form :func:`_taylor_bound` (which proves
+    wider ``theta`` intervals where the margin is large; at a single ``theta`` it adds nothing)."""
+    st, rho = _point_bound(bsys, theta, h)
+    return (st, rho) if st != "open" or h == 0.0 else _taylor_bound(bsys, theta, h)
 
 @dataclass(frozen=True)
 class BoxResult:
@@ -807,23 +846,35 @@ class BoxResult:
         return dict(vars(self))
 
 
+#: Relative ``theta`` half-width below which an open interval of an ``alpha`` box is tested at its
+#: centre frequency alone (:func:`certify_frequency`).
+ALPHA_LIMITED = 0.02
+
+
 def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int = 64, min_width: float = 1e-7,
-                      max_evaluations: int = 4000, deadline: float | None = None):
+                      max_evaluations: int = 4000, deadline: float | None = None, edges=None,
+                      leaves: list | None = None):
     """Prove ``rho(G(exp(j theta))) < 1`` on ``[theta_lo, theta_hi]`` for every system of ``bsys``.
 
     Intervals (log-spaced edges below 0.05 rad/sample) are bisected until proven. Returns
     ``(status, witness_theta, max_rho_mid, evaluations)``; ``"undecided"`` when the budget
-    (``max_evaluations``, or ``deadline`` on :func:`time.perf_counter`) is spent.
+    (``max_evaluations``, or ``deadline`` on :func:`time.perf_counter`) is spent. ``edges``: an
+    initial partition of ``[theta_lo, theta_hi]`` instead (e.g. the proven intervals of a
+    neighbouring ``alpha`` box: fewer intervals fail before they are split); the proven intervals
+    are appended to ``leaves``.
     """
     if theta_hi == theta_lo:
         st, rho = _box_bound(bsys, theta_lo, 0.0)
         return ("proven" if st == "proven" else st if st == "witness" else "undecided"), \
             (None if st == "proven" else theta_lo), rho, 1
-    lo_edge = max(theta_lo, 1e-6)
-    k_log = n0 // 3 if lo_edge < 0.05 else 0
-    e_log = np.geomspace(lo_edge, min(0.05, theta_hi), k_log + 1) if k_log else np.array([theta_lo])
-    e_lin = np.linspace(max(0.05, theta_lo), theta_hi, n0 - k_log + 1) if theta_hi > 0.05 else np.array([theta_hi])
-    edges = np.unique(np.clip(np.concatenate([[theta_lo], e_log, e_lin, [theta_hi]]), theta_lo, theta_hi))
+    if edges is None:
+        lo_edge = max(theta_lo, 1e-6)
+        k_log = n0 // 3 if lo_edge < 0.05 else 0
+        e_log = np.geomspace(lo_edge, min(0.05, theta_hi), k_log + 1) if k_log else np.array([theta_lo])
+        e_lin = np.linspace(max(0.05, theta_lo), theta_hi, n0 - k_log + 1) if theta_hi > 0.05 else np.array([theta_hi])
+        edges = np.concatenate([e_log, e_lin])
+    edges = np.unique(np.clip(np.concatenate([[theta_lo], np.asarray(edges, dtype=float), [theta_hi]]),
+                              theta_lo, theta_hi))
     stack = list(zip(edges[:-1], edges[1:]))[::-1]
     n_eval, rho_max = 0, 0.0
     while stack:
@@ -836,27 +887,37 @@ def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int =
         n_eval += 1
         rho_max = max(rho_max, rho) if rho == rho else rho_max
         if st == "proven":
+            if leaves is not None:
+                leaves.append((float(a), float(b)))
             continue
         if st == "witness":
             return "witness", float(c), rho_max, n_eval
         if h < min_width:
             return "undecided", float(c), rho_max, n_eval
+        if bsys.half_width > 0.0 and h < ALPHA_LIMITED * c:
+            # narrow in theta and still open: if even the single frequency c is not proven for the
+            # alpha box, splitting theta cannot help (the alpha box is too wide), so stop early
+            n_eval += 1
+            if _point_bound(bsys, c, 0.0)[0] != "proven":
+                return "undecided", float(c), rho_max, n_eval
         stack += [(c, b), (a, c)]
     return "proven", None, rho_max, n_eval
 
 
 def prove_box(config: ControllerConfig, loop: LoopParams, alpha_lo: float, alpha_hi: float, theta_lo: float,
               theta_hi: float, driver_scale=None, max_evaluations: int = 4000, stability: bool = True,
-              deadline: float | None = None) -> BoxResult:
+              deadline: float | None = None, theta_edges=None, leaves: list | None = None) -> BoxResult:
     """Prove internal stability and ``rho < 1`` on one ``alpha`` x ``theta`` box (a map function).
 
     ``driver_scale``: ``((sv_lo, sv_hi), (sg_lo, sg_hi))`` multipliers of the true driver's
     ``q_v``, ``q_g`` or ``None`` (the belief). Independent boxes can be evaluated anywhere.
     ``stability=False`` leaves internal stability to the caller (:func:`prove_stability`).
+    ``theta_edges``, ``leaves``: as ``edges``, ``leaves`` of :func:`certify_frequency`.
     """
     ds = None if driver_scale is None else (ball(*driver_scale[0]), ball(*driver_scale[1]))
     bsys = ball_lti(config, (alpha_lo, alpha_hi), loop, ds)
-    st, wt, rmax, ne = certify_frequency(bsys, theta_lo, theta_hi, max_evaluations=max_evaluations, deadline=deadline)
+    st, wt, rmax, ne = certify_frequency(bsys, theta_lo, theta_hi, max_evaluations=max_evaluations, deadline=deadline,
+                                         edges=theta_edges, leaves=leaves)
     if stability and st == "proven" and not certify_stability(bsys):   # the costlier proof only when needed
         st = "unstable"
     return BoxResult(alpha_lo, alpha_hi, theta_lo, theta_hi, st, wt, rmax, ne)
@@ -917,6 +978,7 @@ def _sweep(args) -> dict:
         return {"top": lo if res.status == "proven" else None, "boxes": [res.to_dict()],
                 "failure": None if res.status == "proven" else res.to_dict()}
     stable_to, ws = lo, min(width, hi - lo)     # internal stability: its own (wider) alpha boxes
+    edges = None
     while a < hi:
         if budget_s is not None and time.perf_counter() - t0 > budget_s:
             failure = {"alpha_lo": float(a), "alpha_hi": float(min(a + w, hi)), "status": "budget spent"}
@@ -924,8 +986,11 @@ def _sweep(args) -> dict:
         b = min(a + w, hi)
         if hi - b < 0.25 * min_width:
             b = hi
+        leaves: list = []
         res = prove_box(config, loop, a, b, theta_lo, theta_hi, driver_scale, max_ev, stability=False,
-                        deadline=None if budget_s is None else t0 + budget_s)
+                        deadline=None if budget_s is None else t0 + budget_s, theta_edges=edges, leaves=leaves)
+        if res.status == "proven" and theta_hi > theta_lo:   # the next box starts from this partition
+            edges = [lo_ for lo_, _ in sorted(leaves)][1:]
         while res.status == "proven" and stable_to < b:
             top = min(stable_to + ws, hi)
             if prove_stability(config, loop, stable_to, top, driver_scale):
@@ -989,8 +1054,9 @@ def alpha_star_band_proof(config: ControllerConfig, loop: LoopParams, alpha_targ
     return {"alpha_range": None if bp.alpha_range is None else list(bp.alpha_range),
             "theta_range": [theta_lo, theta_hi], "continuous_in_alpha": bp.alpha_range is not None,
             "method": "arb ball arithmetic through Theorem 1 (2x2 recursion), the condensed Theorem 2 law, "
-                      "the closed loop and G(z); resolvent bound in theta; Lyapunov/Stein certificate of "
-                      "rho(G) < 1 and of rho(A) < 1 per alpha x theta box; adaptive alpha boxes from 0 upwards",
+                      "the closed loop and G(z); resolvent bound in theta, else a first-order form in theta and "
+                      "alpha with symmetric Stein sensitivities; Lyapunov/Stein certificate of rho(G) < 1 and of "
+                      "rho(A) < 1 per alpha x theta box; adaptive alpha boxes from 0 upwards",
             "value": None if bp.alpha_range is None else bp.alpha_range[1], "detail": bp.to_dict()}
 
 
