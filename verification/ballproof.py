@@ -648,6 +648,21 @@ def certify_stability(bsys: BallLTI, max_intervals: int = 4000) -> bool:
     return True
 
 
+def _stein(G, Gc: np.ndarray):
+    """``(P, P G, P - G^H P G)`` for the exact ``P`` of the float Lyapunov equation of ``Gc`` (the
+    midpoint of the ball ``G``), with ``P > 0`` proven; ``None`` if it cannot be had."""
+    try:
+        P = sla.solve_discrete_lyapunov(Gc.conj().T, np.eye(Gc.shape[0]))
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    P = 0.5 * (P + P.conj().T)
+    if not np.all(np.isfinite(P)) or not _psd_at_least(_to_acb(P), P, 0.0):
+        return None
+    Pb = _to_acb(P)
+    PG = Pb * G
+    return P, PG, Pb - G.transpose().conjugate() * PG
+
+
 def _point_bound(bsys: BallLTI, theta: float, h: float, balance: bool = True):
     """Certificate data at ``theta`` [rad/sample] for ``|theta' - theta| <= h``.
 
@@ -688,17 +703,10 @@ def _point_bound(bsys: BallLTI, theta: float, h: float, balance: bool = True):
         eps = h * _norm_ub(CR) * _norm_ub(RB) / (1.0 - h * r_n) * (1 + 1e-12)
     else:
         eps = 0.0
-    m = Gc.shape[0]
-    try:
-        P = sla.solve_discrete_lyapunov(Gc.conj().T, np.eye(m))
-    except (np.linalg.LinAlgError, ValueError):
+    st = _stein(G, Gc)
+    if st is None:
         return "open", rho
-    P = 0.5 * (P + P.conj().T)
-    if not np.all(np.isfinite(P)) or not _psd_at_least(_to_acb(P), P, 0.0):
-        return "open", rho
-    Pb = _to_acb(P)
-    PG = Pb * G
-    Q = Pb - G.transpose().conjugate() * PG
+    P, PG, Q = st
     tau = 2.0 * _norm_ub(PG) * eps + _norm_ub(P) * eps * eps
     tau = tau * (1 + 1e-12)
     return ("proven" if _psd_at_least(Q, _mid(Q).astype(complex), tau) else "open"), rho
@@ -789,17 +797,10 @@ def _taylor_bound(bsys: BallLTI, theta: float, h: float, balance: bool = True):
         terms = [(Si * X * S, r) for X, r in terms]
         rem *= float(np.max(sc) / np.min(sc))
         Gc = _mid(G0).astype(complex)
-    m = Gc.shape[0]
-    try:
-        P = sla.solve_discrete_lyapunov(Gc.conj().T, np.eye(m))
-    except (np.linalg.LinAlgError, ValueError):
+    st = _stein(G0, Gc)
+    if st is None:
         return "open", rho
-    P = 0.5 * (P + P.conj().T)
-    if not np.all(np.isfinite(P)) or not _psd_at_least(_to_acb(P), P, 0.0):
-        return "open", rho
-    Pb = _to_acb(P)
-    PG = Pb * G0
-    Q = Pb - G0.transpose().conjugate() * PG
+    P, PG, Q = st
     lin, delta = 2.0 * _norm_ub(PG) * rem, rem
     for X, r in terms:
         XPG = X.transpose().conjugate() * PG
