@@ -492,24 +492,24 @@ def reproduce(preset: Preset, out: Path, plots: bool = True,
             files[Path(out) / rob["figure"]] = fig_robustness(name, rob)
     ev.runtime_s = time.perf_counter() - t0
     summ = summary(ev)
-    report = report_markdown(ev, figures=plots)
+    sections = [report_markdown(ev, figures=plots)]      # REPORT.md: the evaluation, then the extras
     if mismatch is not None:
-        from ..fmu.mismatch import json_rows, mismatch_markdown
+        from ..fmu.mismatch import json_rows
         summ["vehicle_mismatch"] = json_rows(mismatch)
-        report += "\n" + mismatch_markdown(mismatch, level=2)
+        sections.append(mismatch_markdown(mismatch, level=2))
     if base is not None:
         summ["sumo_toc_baseline"] = base
-        report = report.rstrip("\n") + "\n\n" + base_md + "\n"
+        sections.append(base_md)
     if ev.plan.identify:
         summ["identify"] = True
-        report = report.rstrip("\n") + ("\n\nEvery run identified its drivers online and let the controller adopt "
-                                        "the estimate (`--identify`, docs/identification.md).\n")
+        sections.append("Every run identified its drivers online and let the controller adopt the estimate "
+                        "(`--identify`, docs/identification.md).")
     if drv_rows is not None:
         from .driver_evaluation import drivers_csv, drivers_section
         summ["drivers_evaluation"] = drv_rows
         files[Path(out) / "drivers_evaluation.csv"] = drivers_csv(drv_rows)
-        report = report.rstrip("\n") + "\n\n" + drivers_section(drv_rows)
+        sections.append(drivers_section(drv_rows))
     files[Path(out) / "summary.json"] = json_text(summ)
-    files[Path(out) / "REPORT.md"] = report
+    files[Path(out) / "REPORT.md"] = "\n\n".join(sec.strip("\n") for sec in sections) + "\n"
     commit_files(files)
     return summ
