@@ -195,3 +195,41 @@ def test_baseline_command_writes_the_side_by_side_table(sumo, tmp_path, capsys):
     assert len((out / "sumo_toc.csv").read_text().splitlines()) == 1 + 2 * 4 * P.n_cav
     assert main(["baseline", "sumo-toc", "--out", str(tmp_path / "b2"), "--awareness", "0"]) == 2
     assert "toc.initial_awareness must lie in (0.0, 1.0]" in capsys.readouterr().err
+
+
+# -- libsumo and pyarrow in one process -------------------------------------------------------
+def test_pyarrow_is_the_arrow_that_libsumo_bundles(sumo):
+    """libsumo ships its own libarrow; a pyarrow of another major version in the same process
+    (sweep results next to a sumo run) mixes two Arrow runtimes."""
+    import pathlib
+    import re
+    pa = pytest.importorskip("pyarrow")
+    libs = pathlib.Path(sumo.__file__).resolve().parent.parent / "libsumo.libs"
+    bundled = [int(m.group(1)) for p in libs.glob("libarrow*.so*")
+               if (m := re.search(r"\.so\.(\d+)", p.name))]
+    if not bundled:
+        pytest.skip("this libsumo build bundles no libarrow")
+    major = int(pa.__version__.split(".")[0])
+    assert {b // 100 for b in bundled} == {major}, (pa.__version__, bundled)
+
+
+def test_sumo_run_and_parquet_in_one_process_exit_cleanly(sumo, tmp_path):
+    """A sumo-engine run and a Parquet table written and read in one interpreter, which then
+    exits: return code 0 and no heap-corruption message from the C runtime."""
+    pytest.importorskip("pyarrow")
+    out = tmp_path / "v.parquet"
+    code = ("import sys\n"
+            "import pyarrow as pa, pyarrow.parquet as pq\n"
+            "from hm_controller.sim.presets import get_preset\n"
+            "from hm_controller.sim.scenarios import case2, run_scenario\n"
+            "P = get_preset()\n"
+            "r = run_scenario(P, case2(P, 0.3), engine='sumo')\n"
+            "pq.write_table(pa.table({'v': r.v[:, 0]}), sys.argv[1])\n"
+            "assert pq.read_table(sys.argv[1]).num_rows == r.v.shape[0]\n")
+    res = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    for bad in ("corrupted", "double free", "free(): invalid", "Segmentation"):
+        assert bad not in res.stderr
+    import pyarrow.parquet as pq
+    ref = run_scenario(P, case2(P, 0.3), engine="sumo")
+    np.testing.assert_array_equal(pq.read_table(out).column("v").to_numpy(), ref.v[:, 0])
