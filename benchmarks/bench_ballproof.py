@@ -26,6 +26,9 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", default="paper")
     ap.add_argument("--robust", action="store_true", help="also time the robust alpha* (minutes)")
     ap.add_argument("--budget", type=float, default=None, help="time budget of each proof [s]")
+    ap.add_argument("--workers", type=int, default=0,
+                    help="also time the Case 2 frequency proof and the robust alpha* on a local Dask cluster "
+                         "of this many workers, as 'hmcacc verify' runs them (0: one per core; 1: skip)")
     args = ap.parse_args(argv)
     from hm_controller.sim.presets import get_preset
     from hm_controller.verification import ballproof as bp
@@ -49,10 +52,36 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         rb = bp.alpha_star_robust(cfg, loop, th0)
         rows["robust"] = (time.perf_counter() - t, rb["value"], rb["witness"])
+    if args.workers != 1:
+        from hm_controller.sim.sweep import make_client
+        from hm_controller.verification.cli import CHUNKS_PER_WORKER
+        client = make_client(None, None if args.workers == 0 else args.workers)
+        try:
+            n = max(len(client.scheduler_info().get("workers", {})), 1)
+
+            def mapper(f, xs):
+                return client.gather(client.map(f, list(xs), pure=False))
+            t = time.perf_counter()
+            r = bp.alpha_star_band_proof(cfg, loop, a0, th0, th0, budget_s=args.budget,
+                                         chunks=CHUNKS_PER_WORKER * n, mapper=mapper, spacing="top")
+            rows[f"theta0_proof_{n}_workers"] = (time.perf_counter() - t, r["alpha_range"], r["theta_range"])
+            if args.robust:
+                t = time.perf_counter()
+                rb = bp.alpha_star_robust(cfg, loop, th0, mapper=mapper)
+                rows[f"robust_{n}_workers"] = (time.perf_counter() - t, rb["value"], rb["witness"])
+        finally:
+            cluster = client.cluster
+            client.close()
+            cluster.close()
     for name, (sec, what, where) in rows.items():
-        tgt = TARGETS[name]
+        tgt = TARGETS[name.split("_workers")[0].rsplit("_", 1)[0] if name.endswith("_workers") else name]
         sys.stdout.write(f"{name} ({args.preset}): {sec:.1f} s / {tgt:.0f} s = {sec / tgt:.3f}; result {what} "
                          f"({where})\n")
+    for base in ("theta0_proof", "robust"):
+        par = [k for k in rows if k.startswith(base + "_") and k.endswith("_workers")]
+        if base in rows and par:
+            sys.stdout.write(f"{base}: speed-up on the cluster {rows[base][0] / rows[par[0]][0]:.2f} "
+                             f"(same result: {rows[base][1] == rows[par[0]][1]})\n")
     return 0
 
 

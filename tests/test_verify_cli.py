@@ -54,3 +54,33 @@ def test_unreadable_summary_exits_2_before_running(tmp_path):
     bad.write_text("{\"claims\": {}}")
     assert main(["verify", "--quick", "--summary", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert not (tmp_path / "o").exists()
+
+
+def test_bad_workers_exits_2_naming_it(tmp_path, capsys):
+    assert main(["verify", "--workers", "-1", "--out", str(tmp_path / "o")]) == 2
+    assert "--workers" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_proof_pieces_on_a_local_dask_cluster_give_the_serial_claim():
+    """The Case 2 frequency proof in pieces on two Dask worker processes (as ``verify`` sends it)
+    proves the same alpha range as the serial sweep."""
+    pytest.importorskip("flint")
+    from hm_controller.sim.presets import get_preset
+    from hm_controller.sim.sweep import make_client
+    from hm_controller.verification import ballproof as bp
+    from hm_controller.verification.agreement import loop_from_preset
+    from hm_controller.verification.frequency import excitation_theta
+    p = get_preset("paper")
+    cfg, loop = p.controller, loop_from_preset(p)
+    th0 = excitation_theta(p.case2.period, p.dt)
+    serial = bp.alpha_star_band_proof(cfg, loop, 0.03, th0, th0, width=0.01)
+    client = make_client(None, 2)
+    try:
+        dist = bp.alpha_star_band_proof(cfg, loop, 0.03, th0, th0, width=0.01, chunks=3,
+                                        mapper=lambda f, xs: client.gather(client.map(f, list(xs), pure=False)))
+    finally:
+        cluster = client.cluster
+        client.close()
+        cluster.close()
+    assert serial["alpha_range"] == dist["alpha_range"] == [0.0, 0.03]

@@ -1015,18 +1015,28 @@ def _sweep(args) -> dict:
 def prove_alpha_range(config: ControllerConfig, loop: LoopParams, alpha_hi: float, theta_lo: float,
                       theta_hi: float = math.pi, width: float = 0.02, min_width: float = 2e-4,
                       driver_scale=None, mapper=map, max_evaluations: int = 4000,
-                      budget_s: float | None = None, chunks: int = 1) -> BandProof:
+                      budget_s: float | None = None, chunks: int = 1, spacing: str = "uniform") -> BandProof:
     """Cover ``[0, alpha_hi]`` by proven ``alpha`` boxes (an adaptive sweep upwards, :func:`_sweep`).
 
     The claim is the largest ``[0, a]`` covered without a gap. ``chunks`` independent pieces of
     ``[0, alpha_hi]`` are swept by ``mapper`` (``map``, or a distributed map with the same
     signature); the claim joins them from 0 up to the first piece that stops early.
     ``budget_s`` [s] bounds each piece (the claim is then what was proven in time).
+    ``spacing``: ``"uniform"`` pieces, or ``"top"``: pieces narrower towards ``alpha_hi`` (equal
+    steps in the square root of the distance to it), where the boxes that a proof near ``alpha*``
+    needs are narrower, so that the pieces take similar times.
     """
     _need_flint()
     alpha_hi = check_range("alpha_hi", alpha_hi, 0.0, 1.0)
+    if spacing not in ("uniform", "top"):
+        raise ParameterError(f"spacing must be 'uniform' or 'top', got {spacing!r}")
     t0 = time.perf_counter()
-    edges = np.linspace(0.0, alpha_hi, max(int(chunks), 1) + 1)
+    k = max(int(chunks), 1)
+    if spacing == "top":
+        edges = alpha_hi * (1.0 - (1.0 - np.arange(k + 1) / k) ** 2)
+    else:
+        edges = np.linspace(0.0, alpha_hi, k + 1)
+    edges[0], edges[-1] = 0.0, alpha_hi
     args = [(config, loop, float(a), float(b), theta_lo, theta_hi, width, min_width, driver_scale,
              max_evaluations, budget_s) for a, b in zip(edges[:-1], edges[1:])]
     parts = list(mapper(_sweep, args))

@@ -8,13 +8,18 @@ from __future__ import annotations
 
 import sys
 
-__all__ = ["add_parser", "cmd_verify"]
+__all__ = ["add_parser", "cmd_verify", "CHUNKS_PER_WORKER"]
+
+#: Pieces of ``[0, alpha*]`` per worker for the Case 2 frequency proof: the boxes near ``alpha*``
+#: are narrower and slower, so a few pieces per worker keep both cores busy to the end.
+CHUNKS_PER_WORKER = 3
 
 
 def cmd_verify(args) -> int:
     """Run :func:`verification.report.run_verify` and write its outputs into ``--out``."""
     from hm_controller.files import check_dir_destination
     from hm_controller.sim.presets import get_preset
+    from hm_controller.validation import ParameterError
 
     from .report import run_verify, write_outputs
     out = check_dir_destination("--out", args.out)
@@ -27,7 +32,26 @@ def cmd_verify(args) -> int:
         sys.stderr.write(f"verify: {label} ...\n")
         sys.stderr.flush()
 
-    res = run_verify(preset, quick=args.quick, summary_path=args.summary, progress=progress)
+    if args.workers < 0:
+        raise ParameterError(f"--workers must be an integer >= 0 (0: one per core), got {args.workers}")
+    client = None
+    if not args.quick and (args.workers != 1 or args.scheduler is not None):   # the quick subset maps nothing
+        from hm_controller.sim.sweep import make_client
+        client = make_client(args.scheduler, None if args.workers == 0 else args.workers)
+    try:
+        if client is None:
+            res = run_verify(preset, quick=args.quick, summary_path=args.summary, progress=progress)
+        else:
+            n = max(len(client.scheduler_info().get("workers", {})), 1)
+            res = run_verify(preset, quick=args.quick, summary_path=args.summary, progress=progress,
+                             mapper=lambda f, xs: client.gather(client.map(f, list(xs), pure=False)),
+                             chunks=CHUNKS_PER_WORKER * n)
+    finally:
+        if client is not None:
+            cluster = getattr(client, "cluster", None)
+            client.close()
+            if cluster is not None and args.scheduler is None:
+                cluster.close()
     paths = write_outputs(res, out, plots=not args.no_plots)
     for name, c in res["checks"].items():
         sys.stderr.write(f"  {'ok  ' if c['passed'] else 'FAIL'} {name}: {c['value']}\n")
@@ -49,4 +73,10 @@ def add_parser(subparsers) -> None:
                    help="summary.json of 'hmcacc reproduce' to take alpha_star_simulated from "
                         "(default: recompute it)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--workers", type=int, default=0,
+                   help="worker processes of a local Dask cluster for the proof at the Case 2 frequency "
+                        "and the robust alpha* of the full run (default 0: one per core; 1: in this process)")
+    p.add_argument("--scheduler", default=None,
+                   help="address of a running Dask scheduler (tcp://host:port) to send that work to")
     p.set_defaults(func=cmd_verify)
+

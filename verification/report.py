@@ -70,7 +70,7 @@ def _check(passed: bool, value, tolerance=None, note: str = "") -> dict:
 
 
 def run_verify(preset: Preset, quick: bool = False, summary_path=None,
-               progress: Callable[[str], None] | None = None) -> dict:
+               progress: Callable[[str], None] | None = None, mapper=map, chunks: int = 1) -> dict:
     """Run all verifications on ``preset``.
 
     Parameters
@@ -83,6 +83,13 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
         value is recomputed with the reproduce module's Case 2 measure.
     progress : callable(str), optional
         Called with a label before each stage.
+    mapper : callable, optional
+        ``map`` (default: in this process) or a distributed map with its signature (e.g. over a
+        Dask client): the independent pieces of the Case 2 frequency proof (``chunks`` of
+        ``[0, alpha*]``) and the drivers of the robust ``alpha*`` go through it.
+    chunks : int
+        Pieces of ``[0, alpha*]`` for the Case 2 frequency proof (:func:`ballproof.prove_alpha_range`);
+        a few per worker balance the narrow boxes near ``alpha*`` against the wide ones below.
 
     Returns
     -------
@@ -147,9 +154,10 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
     if not quick and ballproof.available():
         with timed("alpha_star_theta0_proof"):
             out["alpha_star_theta0_proof"] = ballproof.alpha_star_band_proof(
-                cfg, loop, a0.value, theta0, theta0, budget_s=THETA0_BUDGET_S)
+                cfg, loop, a0.value, theta0, theta0, budget_s=THETA0_BUDGET_S, chunks=chunks, mapper=mapper,
+                spacing="top")
         with timed("alpha_star_robust"):
-            out["alpha_star_robust"] = ballproof.alpha_star_robust(cfg, loop, theta0)
+            out["alpha_star_robust"] = ballproof.alpha_star_robust(cfg, loop, theta0, mapper=mapper)
     band_ok = all(c.get("proven", True) for c in ab.certificate.values() if isinstance(c, dict))
     checks["alpha_star_band_certified"] = _check(band_ok, ab.value, ab.tol,
                                                  "witness of violation / certificate on [theta_lo, pi]")
