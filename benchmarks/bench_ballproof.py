@@ -81,7 +81,8 @@ def main(argv=None) -> int:
         par = [k for k in rows if k.startswith(base + "_") and k.endswith("_workers")]
         if base in rows and par:
             sys.stdout.write(f"{base}: speed-up on the cluster {rows[base][0] / rows[par[0]][0]:.2f} "
-                             f"(same result: {rows[base][1] == rows[par[0]][1]})\n")
+                             f"(results: {rows[base][1]} in one process, {rows[par[0]][1]} on the cluster; the "
+                             f"pieces' edges move the last box)\n")
     return 0
 
 
