@@ -33,10 +33,15 @@ A box that item 5 leaves open on a ``theta`` interval is tried with the **first-
 centre (ball coefficients), remainders by norm bounds, and the Stein inequality tested with the
 *symmetric* sensitivities ``X^H P G_0 + G_0^H P X`` instead of ``2 ||P G_0|| ||X||``; for the
 non-normal ``G`` of the platoon (``||P||`` ~ 10-30) these are 5-50 times smaller, so ``theta``
-intervals may be that much wider. The ``alpha_h`` width of a box is limited by the enclosure of ``dG/d alpha`` at low frequency,
+intervals may be that much wider. With balls the ``alpha_h`` width of a box is limited by the enclosure of ``dG/d alpha`` at low frequency,
 where ``||(z I - A)^{-1}||`` ~ 60 (the slow modes: eigenvalues 0.95 and the cruise-speed 1):
 products of norms, or of entrywise balls, overestimate the second-order variation in
 ``alpha_h`` by orders of magnitude (a few 1e-5 to 1e-4 wide boxes near ``theta = 0.03``).
+
+The default ``method`` of :func:`prove_box` and :func:`prove_alpha_range` is therefore
+``"taylor-model"``: the same chain (items 1-3) on Taylor models in ``alpha_h``
+(:mod:`verification.tmproof`), whose boxes can be 0.04 wide over the whole band; ``"ball"`` is
+the method above (faster at a single ``theta``, where the boxes near ``alpha*`` are narrow anyway).
 
 What is proven, and under which assumptions
 -------------------------------------------
@@ -241,7 +246,7 @@ def _reaction(dt, alpha, qv, qg, r, qvK, qgK, n):
 
 # --- 2. Theorem 2 (unconstrained) in balls ---------------------------------------------------
 
-def _condensed(dt, alpha, K_h, L, ell, mq, n, headway=None):
+def _condensed(dt, alpha, K_h, L, ell, mq, n, headway=None, mat=None):
     """Condensed machine QP by step-by-step substitution of (40) and the law ``U_m = gain p``.
 
     Returns ``(gain, Uh)``: ``gain`` (n, 5+n) arb_mat and ``Uh`` the rows of Eq. (44) over
@@ -249,6 +254,7 @@ def _condensed(dt, alpha, K_h, L, ell, mq, n, headway=None):
     ``headway = (h, form)``: the machine's gap error ``g_k - g0 - h s_k`` with ``s_k = v_k``
     (``"predicted"``) or ``v_1`` (``"frozen"``) (docs/conventions.md, section 8.3).
     """
+    mat = _DMat if mat is None else mat
     npar = _P_AP + n
     nz = n + npar
     zero = arb(0)
@@ -290,16 +296,16 @@ def _condensed(dt, alpha, K_h, L, ell, mq, n, headway=None):
                 r_[n + _P_V] = r_[n + _P_V] - h
         else:
             rows_g = [[a - h * b for a, b in zip(rg, rv)] for rg, rv in zip(rows_g, rows_v)]
-    Zu = _DMat.of([r_[:n] for r_ in rows_dv] + [r_[:n] for r_ in rows_g])          # (2n, n)
+    Zu = mat.of([r_[:n] for r_ in rows_dv] + [r_[:n] for r_ in rows_g])          # (2n, n)
     Zp_rows = [r_[n:] for r_ in rows_dv] + [list(r_[n:]) for r_ in rows_g]
     for k in range(n):
         Zp_rows[n + k][_P_GM] = Zp_rows[n + k][_P_GM] - 1                       # g - g_m^ref
-    Zp = _DMat.of(Zp_rows)
+    Zp = mat.of(Zp_rows)
     Wd = [[zero] * (2 * n) for _ in range(2 * n)]
     for k in range(n):
         Wd[k][k] = wv[k]
         Wd[n + k][n + k] = wg[k]
-    W = _DMat.of(Wd)
+    W = mat.of(Wd)
     ZuT = Zu.T()
     H = ZuT * W * Zu
     for k in range(n):
@@ -374,6 +380,14 @@ class BallLTI:
             for j in range(m):
                 out[i, j] = A[i, j] - A[i, m] if j == 0 else A[i, j]
         return out
+
+    def bound(self, theta: float, h: float):
+        """``(status, rho_mid)`` of the box ``|theta' - theta| <= h`` (:func:`_box_bound`)."""
+        return _box_bound(self, theta, h)
+
+    def point(self, theta: float) -> str:
+        """Status at ``theta`` alone (:func:`_point_bound` with ``h = 0``)."""
+        return _point_bound(self, theta, 0.0)[0]
 
     def midpoints(self) -> tuple:
         """Float midpoints of ``(A, B, C, D)``."""
@@ -452,23 +466,24 @@ def _chain(config, alpha, loop, driver_scale):
           arb(mw.q_g if mw.q_g_terminal is None else mw.q_g_terminal), arb(mw.r))
     K_h, L, ell = _reaction(dt, alpha, hw[0], hw[1], hw[2], hw[3], hw[4], n)
     hw_m = (getattr(mw, "headway", 0.0), getattr(mw, "headway_form", "frozen"))
-    gain, Uh = _condensed(dt, alpha, K_h, L, ell, mq, n, hw_m)
+    mat = getattr(alpha, "MATRIX", _DMat)           # a Taylor-model alpha names its matrix class
+    gain, Uh = _condensed(dt, alpha, K_h, L, ell, mq, n, hw_m, mat)
     G = gain.tolist()
     # rows over p: u_m = gain[0]; u_h,k (Eq. (44)); plan u_k = alpha u_h,k + (1 - alpha) u_m,k (Eq. (6))
-    rows_uh = (_DMat.of([uh[:n] for uh in Uh]) * gain + _DMat.of([uh[n:] for uh in Uh])).tolist()
+    rows_uh = (mat.of([uh[:n] for uh in Uh]) * gain + mat.of([uh[n:] for uh in Uh])).tolist()
     rows_plan = [[alpha * a + (1 - alpha) * b for a, b in zip(rows_uh[k], G[k])] for k in range(n)]
     if driver_scale is None:
         row_drv = rows_uh[0]
     else:
         dw = _weights_balls(config.human, *driver_scale)
         Kd, Ld, _ = _reaction(dt, alpha, dw[0], dw[1], dw[2], dw[3], dw[4], n)
-        row_drv = (_DMat.of([Ld[0]]) * gain).tolist()[0]
+        row_drv = (mat.of([Ld[0]]) * gain).tolist()[0]
         row_drv[_P_DV] = row_drv[_P_DV] + Kd[0][0]
         row_drv[_P_GAP] = row_drv[_P_GAP] + Kd[0][1]
-    return _assemble(config.dt, alpha, loop, n, G[0], row_drv, rows_plan, hw_m[0] > 0) + (gain,)
+    return _assemble(config.dt, alpha, loop, n, G[0], row_drv, rows_plan, hw_m[0] > 0, mat) + (gain,)
 
 
-def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan, with_speed=False):
+def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan, with_speed=False, mat=None):
     """``(A, B, C, D)`` of docs/simulation_loop.md from the closed-loop rows over ``p`` (balls).
 
     State ``[dv, g, a, h_1..h_r, P^(1)..P^(d)]``, input ``[P_{i-1} (n), a_{i-1}]``, output
@@ -476,6 +491,7 @@ def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan, with_speed=False
     ``v`` is the last state (``v(k+1) = v(k) + dt a(k+1)``) and feeds the column ``P_V`` of ``p``;
     without it that column is not used (the constant-spacing law does not depend on the speed).
     """
+    mat = _DMat if mat is None else mat
     r, d, tau = loop.driver_delay, loop.v2v_delay, loop.tau_a
     dt = arb(dt_f)
     beta = arb(1) if tau == 0.0 else dt / arb(tau)
@@ -528,8 +544,8 @@ def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan, with_speed=False
         N[I_V] = [dt * v for v in z_an]
         N[I_V][I_V] = N[I_V][I_V] + 1
     Y = [over_z(rp) for rp in rows_plan] + [z_an]
-    return (_DMat.of([row[:ns] for row in N]), _DMat.of([row[ns:] for row in N]),
-            _DMat.of([row[:ns] for row in Y]), _DMat.of([row[ns:] for row in Y]))
+    return (mat.of([row[:ns] for row in N]), mat.of([row[ns:] for row in N]),
+            mat.of([row[:ns] for row in Y]), mat.of([row[ns:] for row in Y]))
 
 
 # --- 4./5. frequency certificates --------------------------------------------------------------
@@ -852,7 +868,7 @@ class BoxResult:
 ALPHA_LIMITED = 0.02
 
 
-def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int = 64, min_width: float = 1e-7,
+def certify_frequency(bsys, theta_lo: float, theta_hi: float, n0: int = 64, min_width: float = 1e-7,
                       max_evaluations: int = 4000, deadline: float | None = None, edges=None,
                       leaves: list | None = None):
     """Prove ``rho(G(exp(j theta))) < 1`` on ``[theta_lo, theta_hi]`` for every system of ``bsys``.
@@ -865,7 +881,7 @@ def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int =
     are appended to ``leaves``.
     """
     if theta_hi == theta_lo:
-        st, rho = _box_bound(bsys, theta_lo, 0.0)
+        st, rho = bsys.bound(theta_lo, 0.0)
         return ("proven" if st == "proven" else st if st == "witness" else "undecided"), \
             (None if st == "proven" else theta_lo), rho, 1
     if edges is None:
@@ -884,7 +900,7 @@ def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int =
             return "undecided", float(a), rho_max, n_eval
         # h slightly inflated: the float centre +- h covers [a, b] (and the true pi above the float pi)
         c, h = 0.5 * (a + b), 0.5 * (b - a) * (1.0 + 1e-9) + 1e-15
-        st, rho = _box_bound(bsys, c, h)
+        st, rho = bsys.bound(c, h)
         n_eval += 1
         rho_max = max(rho_max, rho) if rho == rho else rho_max
         if st == "proven":
@@ -899,29 +915,61 @@ def certify_frequency(bsys: BallLTI, theta_lo: float, theta_hi: float, n0: int =
             # narrow in theta and still open: if even the single frequency c is not proven for the
             # alpha box, splitting theta cannot help (the alpha box is too wide), so stop early
             n_eval += 1
-            if _point_bound(bsys, c, 0.0)[0] != "proven":
+            if bsys.point(c) != "proven":
                 return "undecided", float(c), rho_max, n_eval
         stack += [(c, b), (a, c)]
     return "proven", None, rho_max, n_eval
 
 
+#: Methods of :func:`prove_box`: Taylor models in ``alpha_h`` (:mod:`verification.tmproof`, the
+#: default) or the ball chain with the mean-value form of this module.
+METHODS = ("taylor-model", "ball")
+#: Degree of the Taylor models in ``alpha_h`` [-].
+TM_DEGREE = 8
+
+
+def _system(config, loop, alpha_lo, alpha_hi, driver_scale, method):
+    """The follower over ``[alpha_lo, alpha_hi]`` for ``method`` (None if the Taylor models cannot
+    be had on so wide a box: a divisor or the condensed Hessian not proven away from 0)."""
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method == "ball":
+        return ball_lti(config, (alpha_lo, alpha_hi), loop, _driver_balls(driver_scale))
+    from .tmproof import TMLTI
+    try:
+        return TMLTI(config, loop, alpha_lo, alpha_hi, TM_DEGREE, _driver_balls(driver_scale))
+    except ZeroDivisionError:
+        return None
+
+
+def _driver_balls(driver_scale):
+    return None if driver_scale is None else (ball(*driver_scale[0]), ball(*driver_scale[1]))
+
+
 def prove_box(config: ControllerConfig, loop: LoopParams, alpha_lo: float, alpha_hi: float, theta_lo: float,
               theta_hi: float, driver_scale=None, max_evaluations: int = 4000, stability: bool = True,
-              deadline: float | None = None, theta_edges=None, leaves: list | None = None) -> BoxResult:
+              deadline: float | None = None, theta_edges=None, leaves: list | None = None,
+              method: str = "taylor-model") -> BoxResult:
     """Prove internal stability and ``rho < 1`` on one ``alpha`` x ``theta`` box (a map function).
 
     ``driver_scale``: ``((sv_lo, sv_hi), (sg_lo, sg_hi))`` multipliers of the true driver's
     ``q_v``, ``q_g`` or ``None`` (the belief). Independent boxes can be evaluated anywhere.
     ``stability=False`` leaves internal stability to the caller (:func:`prove_stability`).
     ``theta_edges``, ``leaves``: as ``edges``, ``leaves`` of :func:`certify_frequency`.
+    ``method``: one of :data:`METHODS`.
     """
-    ds = None if driver_scale is None else (ball(*driver_scale[0]), ball(*driver_scale[1]))
-    bsys = ball_lti(config, (alpha_lo, alpha_hi), loop, ds)
+    bsys = _system(config, loop, alpha_lo, alpha_hi, driver_scale, method)
+    if bsys is None:
+        return BoxResult(alpha_lo, alpha_hi, theta_lo, theta_hi, "undecided", theta_lo, float("nan"), 0)
     st, wt, rmax, ne = certify_frequency(bsys, theta_lo, theta_hi, max_evaluations=max_evaluations, deadline=deadline,
                                          edges=theta_edges, leaves=leaves)
-    if stability and st == "proven" and not certify_stability(bsys):   # the costlier proof only when needed
+    if stability and st == "proven" and not _stable(bsys):   # the costlier proof only when needed
         st = "unstable"
     return BoxResult(alpha_lo, alpha_hi, theta_lo, theta_hi, st, wt, rmax, ne)
+
+
+def _stable(bsys) -> bool:
+    return certify_stability(bsys) if isinstance(bsys, BallLTI) else bsys.stable()
 
 
 @dataclass(frozen=True)
@@ -957,10 +1005,11 @@ class BandProof:
 
 
 def prove_stability(config: ControllerConfig, loop: LoopParams, alpha_lo: float, alpha_hi: float,
-                    driver_scale=None) -> bool:
-    """Proof of internal stability for every ``alpha_h`` in ``[alpha_lo, alpha_hi]`` (:func:`certify_stability`)."""
-    ds = None if driver_scale is None else (ball(*driver_scale[0]), ball(*driver_scale[1]))
-    return certify_stability(ball_lti(config, (alpha_lo, alpha_hi), loop, ds))
+                    driver_scale=None, method: str = "taylor-model") -> bool:
+    """Proof of internal stability for every ``alpha_h`` in ``[alpha_lo, alpha_hi]`` (:func:`certify_stability`
+    or :meth:`verification.tmproof.TMLTI.stable`)."""
+    bsys = _system(config, loop, alpha_lo, alpha_hi, driver_scale, method)
+    return bsys is not None and _stable(bsys)
 
 
 def _sweep(args) -> dict:
@@ -971,11 +1020,13 @@ def _sweep(args) -> dict:
     or when ``budget_s`` is spent. Returns ``{"top": a or None, "boxes": [...], "failure": ...}``:
     ``[lo, a]`` is covered by proven boxes without a gap.
     """
-    config, loop, lo, hi, theta_lo, theta_hi, width, min_width, driver_scale, max_ev, budget_s = args
+    config, loop, lo, hi, theta_lo, theta_hi, width, min_width, driver_scale, max_ev, until, method = args
+    # ``until``: wall-clock deadline (time.time) shared by all pieces, wherever they run
+    budget_s = None if until is None else until - time.time()
     t0 = time.perf_counter()
     a, w, boxes, failure = lo, min(width, hi - lo), [], None
     if hi == lo:
-        res = prove_box(config, loop, lo, lo, theta_lo, theta_hi, driver_scale, max_ev)
+        res = prove_box(config, loop, lo, lo, theta_lo, theta_hi, driver_scale, max_ev, method=method)
         return {"top": lo if res.status == "proven" else None, "boxes": [res.to_dict()],
                 "failure": None if res.status == "proven" else res.to_dict()}
     stable_to, ws = lo, min(width, hi - lo)     # internal stability: its own (wider) alpha boxes
@@ -989,12 +1040,13 @@ def _sweep(args) -> dict:
             b = hi
         leaves: list = []
         res = prove_box(config, loop, a, b, theta_lo, theta_hi, driver_scale, max_ev, stability=False,
-                        deadline=None if budget_s is None else t0 + budget_s, theta_edges=edges, leaves=leaves)
+                        deadline=None if budget_s is None else t0 + budget_s, theta_edges=edges, leaves=leaves,
+                        method=method)
         if res.status == "proven" and theta_hi > theta_lo:   # the next box starts from this partition
             edges = [lo_ for lo_, _ in sorted(leaves)][1:]
         while res.status == "proven" and stable_to < b:
             top = min(stable_to + ws, hi)
-            if prove_stability(config, loop, stable_to, top, driver_scale):
+            if prove_stability(config, loop, stable_to, top, driver_scale, method):
                 stable_to, ws = top, min(2.0 * ws, width)
             elif ws > min_width:
                 ws = max(0.5 * ws, min_width)
@@ -1013,15 +1065,19 @@ def _sweep(args) -> dict:
 
 
 def prove_alpha_range(config: ControllerConfig, loop: LoopParams, alpha_hi: float, theta_lo: float,
-                      theta_hi: float = math.pi, width: float = 0.02, min_width: float = 2e-4,
+                      theta_hi: float = math.pi, width: float | None = None, min_width: float = 2e-4,
                       driver_scale=None, mapper=map, max_evaluations: int = 4000,
-                      budget_s: float | None = None, chunks: int = 1, spacing: str = "uniform") -> BandProof:
+                      budget_s: float | None = None, chunks: int = 1, spacing: str = "uniform",
+                      method: str = "taylor-model") -> BandProof:
     """Cover ``[0, alpha_hi]`` by proven ``alpha`` boxes (an adaptive sweep upwards, :func:`_sweep`).
 
     The claim is the largest ``[0, a]`` covered without a gap. ``chunks`` independent pieces of
     ``[0, alpha_hi]`` are swept by ``mapper`` (``map``, or a distributed map with the same
     signature); the claim joins them from 0 up to the first piece that stops early.
-    ``budget_s`` [s] bounds each piece (the claim is then what was proven in time).
+    ``budget_s`` [s] bounds the whole proof, all pieces together (a wall-clock deadline: pieces
+    that start after it stop at once; the claim is then what was proven in time).
+    ``width``: the widest ``alpha`` box (default 0.04 with Taylor models, 0.02 with balls);
+    ``method``: one of :data:`METHODS`.
     ``spacing``: ``"uniform"`` pieces, or ``"top"``: pieces narrower towards ``alpha_hi`` (equal
     steps in the square root of the distance to it), where the boxes that a proof near ``alpha*``
     needs are narrower, so that the pieces take similar times.
@@ -1037,8 +1093,12 @@ def prove_alpha_range(config: ControllerConfig, loop: LoopParams, alpha_hi: floa
     else:
         edges = np.linspace(0.0, alpha_hi, k + 1)
     edges[0], edges[-1] = 0.0, alpha_hi
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    width = (0.04 if method == "taylor-model" else 0.02) if width is None else width
     args = [(config, loop, float(a), float(b), theta_lo, theta_hi, width, min_width, driver_scale,
-             max_evaluations, budget_s) for a, b in zip(edges[:-1], edges[1:])]
+             max_evaluations, None if budget_s is None else time.time() + budget_s, method)
+            for a, b in zip(edges[:-1], edges[1:])]
     parts = list(mapper(_sweep, args))
     boxes, top, failure = [], None, None
     for (_, _, a, b, *_), part in zip(args, parts):
@@ -1054,6 +1114,20 @@ def prove_alpha_range(config: ControllerConfig, loop: LoopParams, alpha_hi: floa
                      boxes=boxes, failure=failure, seconds=time.perf_counter() - t0, evaluations=n_eval)
 
 
+_METHOD_TEXT = {
+    "ball": "arb ball arithmetic through Theorem 1 (2x2 recursion), the condensed Theorem 2 law, "
+            "the closed loop and G(z); resolvent bound in theta, else a first-order form in theta and "
+            "alpha with symmetric Stein sensitivities; Lyapunov/Stein certificate of rho(G) < 1 and of "
+            "rho(A) < 1 per alpha x theta box; adaptive alpha boxes from 0 upwards",
+    "taylor-model": "Taylor models of degree 8 in alpha_h (arb coefficients, rigorous remainders) through "
+                    "Theorem 1 (2x2 recursion), the condensed Theorem 2 law and the closed loop; per "
+                    "alpha x theta box the resolvent as a series in alpha with a residual bound, the resolvent "
+                    "identity in theta, binary64 products with rounding-error bounds; the affine part of G "
+                    "tested at the box corners with a Stein certificate of rho(G) < 1, the rest by norms; "
+                    "rho(A) < 1 by a Lyapunov certificate at the corners; adaptive alpha boxes from 0 upwards",
+}
+
+
 def alpha_star_band_proof(config: ControllerConfig, loop: LoopParams, alpha_target: float | None,
                           theta_lo: float, theta_hi: float = math.pi, **kw) -> dict:
     """``alpha_star_band_proof`` of ``verify.json`` for the float ``alpha_target`` (or ``None``)."""
@@ -1064,10 +1138,7 @@ def alpha_star_band_proof(config: ControllerConfig, loop: LoopParams, alpha_targ
     bp = prove_alpha_range(config, loop, alpha_target, theta_lo, theta_hi, **kw)
     return {"alpha_range": None if bp.alpha_range is None else list(bp.alpha_range),
             "theta_range": [theta_lo, theta_hi], "continuous_in_alpha": bp.alpha_range is not None,
-            "method": "arb ball arithmetic through Theorem 1 (2x2 recursion), the condensed Theorem 2 law, "
-                      "the closed loop and G(z); resolvent bound in theta, else a first-order form in theta and "
-                      "alpha with symmetric Stein sensitivities; Lyapunov/Stein certificate of rho(G) < 1 and of "
-                      "rho(A) < 1 per alpha x theta box; adaptive alpha boxes from 0 upwards",
+            "method": _METHOD_TEXT[kw.get("method", "taylor-model")],
             "value": None if bp.alpha_range is None else bp.alpha_range[1], "detail": bp.to_dict()}
 
 

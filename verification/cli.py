@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import sys
 
-__all__ = ["add_parser", "cmd_verify", "CHUNKS_PER_WORKER"]
+__all__ = ["add_parser", "cmd_verify", "CHUNKS_PER_WORKER", "BAND_CHUNKS_PER_WORKER"]
 
 #: Pieces of ``[0, alpha*]`` per worker for the Case 2 frequency proof: the boxes near ``alpha*``
 #: are narrower and slower, so a few pieces per worker keep both cores busy to the end.
 CHUNKS_PER_WORKER = 3
+#: Pieces of ``[0, alpha*_band]`` per worker for the band proof (Taylor models: similar cost per alpha).
+BAND_CHUNKS_PER_WORKER = 2
 
 
 def cmd_verify(args) -> int:
@@ -45,7 +47,7 @@ def cmd_verify(args) -> int:
             n = max(len(client.scheduler_info().get("workers", {})), 1)
             res = run_verify(preset, quick=args.quick, summary_path=args.summary, progress=progress,
                              mapper=lambda f, xs: client.gather(client.map(f, list(xs), pure=False)),
-                             chunks=CHUNKS_PER_WORKER * n)
+                             chunks=CHUNKS_PER_WORKER * n, band_chunks=BAND_CHUNKS_PER_WORKER * n)
     finally:
         if client is not None:
             cluster = getattr(client, "cluster", None)
@@ -74,8 +76,9 @@ def add_parser(subparsers) -> None:
                         "(default: recompute it)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--workers", type=int, default=0,
-                   help="worker processes of a local Dask cluster for the proof at the Case 2 frequency "
-                        "and the robust alpha* of the full run (default 0: one per core; 1: in this process)")
+                   help="worker processes of a local Dask cluster for the proofs over the band and at the "
+                        "Case 2 frequency and the robust alpha* of the full run (default 0: one per core; 1: in "
+                        "this process)")
     p.add_argument("--scheduler", default=None,
                    help="address of a running Dask scheduler (tcp://host:port) to send that work to")
     p.set_defaults(func=cmd_verify)

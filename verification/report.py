@@ -59,9 +59,9 @@ ALPHA_GRID = tuple(round(0.1 * i, 1) for i in range(11))
 SCAN_STEP = 0.01
 #: Band lower edge certified [rad/sample] (below it only samples: rho(G(1)) = 1 structurally).
 THETA_LO = 3e-2
-#: Time budgets [s] of the ball-arithmetic proofs over an alpha interval, over the band and at the
+#: Time budgets [s] of the proofs over an alpha interval, over the band (each piece) and at the
 #: Case 2 frequency (full run only); what was proven in time is reported.
-BALL_BUDGET_S = 30.0
+BALL_BUDGET_S = 60.0
 THETA0_BUDGET_S = 180.0
 
 
@@ -70,7 +70,8 @@ def _check(passed: bool, value, tolerance=None, note: str = "") -> dict:
 
 
 def run_verify(preset: Preset, quick: bool = False, summary_path=None,
-               progress: Callable[[str], None] | None = None, mapper=map, chunks: int = 1) -> dict:
+               progress: Callable[[str], None] | None = None, mapper=map, chunks: int = 1,
+               band_chunks: int = 1) -> dict:
     """Run all verifications on ``preset``.
 
     Parameters
@@ -90,6 +91,9 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
     chunks : int
         Pieces of ``[0, alpha*]`` for the Case 2 frequency proof (:func:`ballproof.prove_alpha_range`);
         a few per worker balance the narrow boxes near ``alpha*`` against the wide ones below.
+    band_chunks : int
+        Pieces of ``[0, alpha*_band]`` for the band proof (Taylor models, about equal cost per
+        ``alpha``), through ``mapper``.
 
     Returns
     -------
@@ -139,10 +143,11 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
     cert_ok = all(c.get("proven", True) for c in a0.certificate.values() if isinstance(c, dict))
     checks["alpha_star_certified"] = _check(cert_ok and a0.value is not None, a0.value, a0.tol,
                                             "bracket ends proven by Stein inertia at the Case 2 frequency")
-    # 2b. proofs for every alpha of an interval (ball arithmetic), and the robust alpha*
+    # 2b. proofs for every alpha of an interval (Taylor models in alpha), and the robust alpha*
     with timed("alpha_star_band_proof"):
         if ballproof.available():
-            bpf = ballproof.alpha_star_band_proof(cfg, loop, ab.value, THETA_LO, budget_s=BALL_BUDGET_S)
+            bpf = ballproof.alpha_star_band_proof(cfg, loop, ab.value, THETA_LO, budget_s=BALL_BUDGET_S,
+                                                  chunks=band_chunks, mapper=mapper)
         else:
             bpf = {"alpha_range": None, "theta_range": [THETA_LO, float(np.pi)], "continuous_in_alpha": False,
                    "method": "not run: python-flint is not installed", "value": None}
@@ -268,9 +273,10 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
                         "samples and a certified branch-and-bound upper bound",
         "alpha": f"alpha* is the first crossing on a scan grid of step {SCAN_STEP} (0.05 in the ODD map) "
                  "refined by bisection to 1e-3; between scan points nothing is claimed",
-        "alpha_interval": "alpha_star_band_proof / alpha_star_theta0_proof: arb ball arithmetic through the whole "
-                          "chain (verification/ballproof.py), proven for every alpha_h of alpha_range and every theta "
-                          "of theta_range (linear regime, no active constraint); alpha_star_band is that proven value",
+        "alpha_interval": "alpha_star_band_proof / alpha_star_theta0_proof: Taylor models in alpha_h through the "
+                          "whole chain (verification/tmproof.py, on the chain of verification/ballproof.py), proven "
+                          "for every alpha_h of alpha_range and every theta of theta_range (linear regime, no active "
+                          "constraint); alpha_star_band is that proven value",
         "robust": "alpha_star_robust is sampled (driver corners x delays, frequency grid), with the worst driver "
                   "as witness; not a proof",
         "theta_lo": THETA_LO,
