@@ -146,6 +146,28 @@ static inline void hmc__axpy(double *y, double a, const double *x, int n)
     for (; i < n; ++i) y[i] += a * x[i];
 }
 
+/* y = a x (y and x do not overlap), unrolled by two (vectorised by the SLP pass at -O2). */
+static inline void hmc__scal_copy(double *restrict y, double a, const double *restrict x, int n)
+{
+    int i = 0;
+    for (; i + 2 <= n; i += 2) {
+        y[i] = a * x[i];
+        y[i + 1] = a * x[i + 1];
+    }
+    if (i < n) y[i] = a * x[i];
+}
+
+/* y = a y in place, unrolled by two (vectorised by the SLP pass at -O2). */
+static inline void hmc__scal(double *y, double a, int n)
+{
+    int i = 0;
+    for (; i + 2 <= n; i += 2) {
+        y[i] *= a;
+        y[i + 1] *= a;
+    }
+    if (i < n) y[i] *= a;
+}
+
 /* y += a0 x0 + a1 x1 + a2 x2 + a3 x3, evaluated per element as (((y + a0 x0) + a1 x1) + a2 x2)
  * + a3 x3: bit for bit four hmc__axpy calls in that order, with y loaded and stored once
  * instead of four times (the register blocking of the rank-k updates of a Cholesky

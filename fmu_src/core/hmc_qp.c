@@ -173,7 +173,7 @@ static void con_solve_batch(const hmc_qp_problem *P, const int *codes, int cnt, 
         }
         for (; k < i; ++k) hmc__axpy(xi, -R[k * ld + i], X + (size_t)k * cnt, cnt);
         const double inv = P->rinv ? P->rinv[i] : 1.0 / R[i * ld + i];   /* as fwd_solve */
-        for (int c = 0; c < cnt; ++c) xi[c] *= inv;
+        hmc__scal(xi, inv, cnt);
     }
     const double sw = sqrt(P->slack_w);
     for (size_t e = (size_t)nb * cnt; e < (size_t)nv * cnt; ++e) X[e] /= sw;
@@ -190,22 +190,24 @@ static double project(hmc_qp_work *w, int nv, const double *v, double *vv_out)
     *vv_out = vv;
     memcpy(w->y, v, sizeof(double) * (size_t)nv);
     if (q == 0) return yy;
-    for (int j = 0; j < q; ++j) w->d[j] = 0.0;
     for (int pass = 0; pass < 2; ++pass) {
-        /* four columns per pass over y (hmc__dot4, hmc__axpy4: the same sums as one at a time) */
+        /* four columns per pass over y (hmc__dot4, hmc__axpy4: the same sums as one at a time);
+         * the first pass's coefficients go straight into d, the second's into t, added to d */
+        double *t = pass ? w->t : w->d;
         int j = 0;
         for (; j + 4 <= q; j += 4) {
             const double *qj = w->Q + (size_t)j * nv;
-            hmc__dot4(qj, qj + nv, qj + 2 * nv, qj + 3 * nv, w->y, nv, w->t + j);
+            hmc__dot4(qj, qj + nv, qj + 2 * nv, qj + 3 * nv, w->y, nv, t + j);
         }
-        for (; j < q; ++j) w->t[j] = hmc__dot(w->Q + (size_t)j * nv, w->y, nv);
-        for (j = 0; j < q; ++j) w->d[j] += w->t[j];
+        for (; j < q; ++j) t[j] = hmc__dot(w->Q + (size_t)j * nv, w->y, nv);
+        if (pass)
+            for (j = 0; j < q; ++j) w->d[j] += t[j];
         for (j = 0; j + 4 <= q; j += 4) {
             const double *qj = w->Q + (size_t)j * nv;
-            const double a[4] = {-w->t[j], -w->t[j + 1], -w->t[j + 2], -w->t[j + 3]};
+            const double a[4] = {-t[j], -t[j + 1], -t[j + 2], -t[j + 3]};
             hmc__axpy4(w->y, a, qj, qj + nv, qj + 2 * nv, qj + 3 * nv, nv);
         }
-        for (; j < q; ++j) hmc__axpy(w->y, -w->t[j], w->Q + (size_t)j * nv, nv);
+        for (; j < q; ++j) hmc__axpy(w->y, -t[j], w->Q + (size_t)j * nv, nv);
         yy = hmc__dot(w->y, w->y, nv);
         if (2.0 * yy > vv) break;
     }
@@ -233,21 +235,12 @@ static void rt_solve(const hmc_qp_work *w, int nv, const double *b, double *t)
     }
 }
 
-/* dst = a src over an even count, then the odd last entry (the form gcc -O2 vectorises;
- * dst and src do not overlap). */
-static void scale_copy(double *restrict dst, double a, const double *restrict src, int n)
-{
-    const int n2 = 2 * (n / 2);
-    for (int i = 0; i < n2; ++i) dst[i] = a * src[i];
-    if (n2 < n) dst[n2] = a * src[n2];
-}
-
 /* Append constraint `code` with projection (w->d, w->y, |y| = ny) and multiplier u. */
 static void add_active(hmc_qp_work *w, int nv, int code, double ny, double u)
 {
     const int q = w->q;
     double *qc = w->Q + (size_t)q * nv;
-    scale_copy(qc, 1.0 / ny, w->y, nv);
+    hmc__scal_copy(qc, 1.0 / ny, w->y, nv);
     double *rc = w->R + (size_t)q * nv;
     memcpy(rc, w->d, sizeof(double) * (size_t)q);
     rc[q] = ny;
