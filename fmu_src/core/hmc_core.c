@@ -732,7 +732,9 @@ static int solver_for(hmc_controller *c, const double *alpha, int advanced, int 
     *n_soft = c->n_soft_warm;
     memcpy(sw->warm_new, c->warm, sizeof(int) * (size_t)*n_warm);
     memcpy(sw->soft_new, c->soft_warm, sizeof(int) * (size_t)*n_soft);
+    sw->rebuilt = 0;
     if (!c->have_cache || memcmp(alpha, c->g.alpha, sizeof(double) * (size_t)n) != 0) {
+        sw->rebuilt = 1;
         if (cache_build(c, alpha))
             return hmc__fail(HMC_ERR_NUMERIC, c->msg, sizeof c->msg,
                              "condensed GMPC is not finite or not positive definite (extreme parameters)");
@@ -981,8 +983,11 @@ static int solve(hmc_controller *c, int n_warm, int n_soft, double speed, double
     /* alpha unchanged and the last hard solve optimal: its factorised active set is the warm
      * start (DAQP's workspace update in qp.py), else the (shifted) active-set list */
     P.keep_factor = c->qp_factor_valid;
+    /* a new condensation: the direct warm start (Gram matrix) may end the solve; alpha
+     * unchanged: the Gram-Schmidt factors, kept for the next step */
+    P.direct_warm = sw->rebuilt && qp->iterations == 0;
     hmc_qp_solve(&P, qp, sw->warm_qp, nq);
-    c->qp_factor_valid = qp->status == HMC_QP_OPTIMAL;
+    c->qp_factor_valid = qp->status == HMC_QP_OPTIMAL && qp->factor_ok;
     o->n_act = 0;
     o->n_soft = 0;
     o->slack[0] = o->slack[1] = o->slack[2] = 0.0;

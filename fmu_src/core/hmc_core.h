@@ -221,6 +221,7 @@ typedef struct {
     int soft_new[HMC_QP_MAX_NV];
     int viol[HMC_QP_MAX_M];
     int act[HMC_QP_MAX_NV];
+    int rebuilt;                 /* this step rebuilt the condensation (a new alpha) */
 } hmc_step_work;
 
 /* The controller: configuration, schedule state, the condensation cached for the last alpha

@@ -408,11 +408,92 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
     return best;
 }
 
+/* Tolerance of the direct warm start: each warm constraint's L^{-1} n keeps at least this share
+ * of its squared norm off the span of the others (the Gram pivot over the diagonal entry), so
+ * that the Gram matrix (condition number squared) loses few digits. */
+#define DIRECT_PIVOT_TOL 1e-4
+
+/* Direct warm start for a problem whose factors are not kept (a new Hessian): when the warm
+ * constraints cand[0..cnt-1] (V = L^{-1} N in w->Vw, row-major nv x cnt) are distinct and well
+ * separated, their equality-constrained minimiser follows from the Cholesky factor of the Gram
+ * matrix M = V^T V = N^T G^{-1} N: M u = b - N^T x0, x = x0 + L^{-T} V u (the Schur complement
+ * form of solve_on_active, about a third of the Gram-Schmidt factorisation's work). Accepted
+ * only if the result is the classic path's end point as well -- every multiplier >= 0 (no drop),
+ * no constraint violated (no iteration), no refinement needed (the active constraints hold to
+ * REFINE_TOL, which also bounds the error of the Gram solve) -- and then the solve is OPTIMAL
+ * without the Q1, R factors (w->factor_ok = 0). Otherwise returns 0 with the workspace as
+ * before (the caller factorises the warm constraints from w->Vw as usual). */
+static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand, int cnt)
+{
+    const int nv = nvars(P);
+    if (cnt > nv) return 0;
+    int ok = 1;
+    for (int i = 0; i < cnt && ok; ++i) {
+        const int k = cand[i] >> 1;
+        if (w->state[k]) ok = 0;                           /* duplicate: the classic path skips it */
+        w->state[k] = (signed char)(1 + (cand[i] & 1));
+    }
+    double *Vt = w->Q, *M = w->R, *e = w->v, *t = w->t, *u = w->u, *y = w->y;
+    if (ok) {
+        /* the columns of V contiguous (Vt, ld nv), then the upper triangle of M (ld cnt) */
+        for (int c = 0; c < cnt; ++c)
+            for (int i = 0; i < nv; ++i) Vt[(size_t)c * nv + i] = w->Vw[(size_t)i * cnt + c];
+        for (int i = 0; i < cnt; ++i) {
+            const double *vi = Vt + (size_t)i * nv;
+            int j = i;
+            for (; j + 4 <= cnt; j += 4) {
+                const double *vj = Vt + (size_t)j * nv;
+                hmc__dot4(vj, vj + nv, vj + 2 * nv, vj + 3 * nv, vi, nv, M + (size_t)i * cnt + j);
+            }
+            for (; j < cnt; ++j) M[(size_t)i * cnt + j] = hmc__dot(Vt + (size_t)j * nv, vi, nv);
+            w->z[i] = M[(size_t)i * cnt + i];
+        }
+        ok = hmc_cholesky_upper(M, cnt, cnt) == 0;
+    }
+    for (int i = 0; i < cnt && ok; ++i) {
+        const double rii = M[(size_t)i * cnt + i];
+        if (!(rii * rii >= DIRECT_PIVOT_TOL * w->z[i])) ok = 0;
+    }
+    if (ok) {
+        /* M u = e by R^T t = e, R u = t */
+        for (int i = 0; i < cnt; ++i) e[i] = con_rhs(P, cand[i]) - con_dot(P, cand[i], w->x0, NAN);
+        for (int i = 0; i < cnt; ++i) {
+            double s = e[i];
+            for (int k = 0; k < i; ++k) s -= M[(size_t)k * cnt + i] * t[k];
+            t[i] = s / M[(size_t)i * cnt + i];
+        }
+        for (int i = cnt - 1; i >= 0; --i) {
+            const double *ri = M + (size_t)i * cnt;
+            u[i] = (t[i] - hmc__dot(ri + i + 1, u + i + 1, cnt - i - 1)) / ri[i];
+            if (!(u[i] >= 0.0)) ok = 0;
+        }
+    }
+    if (ok) {
+        for (int i = 0; i < nv; ++i) y[i] = hmc__dot(w->Vw + (size_t)i * cnt, u, cnt);
+        bwd_solve(P, y);
+        for (int i = 0; i < nv; ++i) w->x[i] = w->x0[i] + y[i];
+        memcpy(w->active, cand, sizeof(int) * (size_t)cnt);
+        w->q = cnt;
+        double sp = 0.0;
+        ok = most_violated(P, w, &sp) < 0 && !needs_refine(P, w);
+    }
+    if (ok) {
+        w->factor_ok = 0;
+        w->status = HMC_QP_OPTIMAL;
+        return 1;
+    }
+    memset(w->state, 0, (size_t)(nv + P->m));
+    w->q = 0;
+    memcpy(w->x, w->x0, sizeof(double) * (size_t)nv);
+    return 0;
+}
+
 int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n_warm)
 {
     const int nv = nvars(P);
     const int max_iter = P->max_iter > 0 ? P->max_iter : 10 * (nv + P->m) + 100;
     w->iterations = 0;
+    w->factor_ok = 1;
     memset(w->state, 0, (size_t)(nv + P->m));
     if (P->keep_factor) {
         for (int j = 0; j < w->q; ++j) w->state[w->active[j] >> 1] = (signed char)(1 + (w->active[j] & 1));
@@ -434,6 +515,9 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
         for (; i0 < n_warm && n_cand < HMC_QP_MAX_NV; ++i0)
             if (con_exists(P, warm[i0])) cand[n_cand++] = warm[i0];
         if (n_cand > 0) con_solve_batch(P, cand, n_cand, w->Vw);
+        if (P->direct_warm && P->ns == 0 && n_cand > 0 && n_cand == i0 && i0 == n_warm &&
+            warm_direct(P, w, cand, n_cand))
+            return w->status;
         for (int i = 0; i < n_cand; ++i) {
             const int code = cand[i];
             if (w->state[code >> 1] || w->q >= nv) continue;

@@ -71,6 +71,9 @@ typedef struct {
     int keep_factor;            /* nonzero: the workspace's active set and factors (w->q, w->active,
                                    w->Q, w->R) come from the last solve of a problem with the same
                                    nb, ns, L and rows: start from them (the warm list is ignored) */
+    int direct_warm;            /* nonzero (hard form, a new L): try the direct warm start (Gram
+                                   matrix of the warm constraints); a solve that ends there keeps
+                                   no Q1, R factors (w->factor_ok = 0) */
 } hmc_qp_problem;
 
 /* Workspace and solution (fixed size, no pointers: copyable). */
@@ -81,6 +84,8 @@ typedef struct {
     int q;                                    /* number of active constraints */
     int iterations;
     int status;                               /* HMC_QP_* */
+    int factor_ok;                            /* Q, R factorise the final active set (a start
+                                                 for keep_factor); 0 after a direct warm start */
     double Q[HMC_QP_MAX_NV * HMC_QP_MAX_NV];  /* Q1 columns (column-major, ld nv) */
     double R[HMC_QP_MAX_NV * HMC_QP_MAX_NV];  /* R (column-major, ld nv) */
     double x0[HMC_QP_MAX_NV], v[HMC_QP_MAX_NV], y[HMC_QP_MAX_NV], z[HMC_QP_MAX_NV];
