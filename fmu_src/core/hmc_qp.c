@@ -29,13 +29,7 @@ int hmc_cholesky_upper(double *A, int n, int lda)
             if (!(d > 0.0) || !isfinite(d)) return -1;
             const double rjj = sqrt(d), inv = 1.0 / rjj;
             rr[r] = rjj;
-            int k = r + 1;
-            for (; k + 2 <= n; k += 2) {     /* pairs: packed by the SLP vectoriser */
-                rr[k] *= inv;
-                rr[k + 1] *= inv;
-            }
-            for (; k < n; ++k) rr[k] *= inv;
-            for (int k = 0; k < r; ++k) rr[k] = 0.0;
+            hmc__scal(rr + r + 1, inv, n - r - 1);
         }
         const double *r0 = A + (size_t)j * lda;
         for (int i = j + b; i < n; ++i) {

@@ -102,7 +102,7 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
 
 /* Cholesky factorisation A = R^T R in place of the symmetric positive definite n x n matrix A
  * (row-major, leading dimension lda; the upper triangle is read and overwritten with R, the
- * strict lower triangle is zeroed). Returns 0, or -1 if not positive definite / not finite. */
+ * strict lower triangle is neither read nor written). Returns 0, or -1 if not positive definite / not finite. */
 int hmc_cholesky_upper(double *A, int n, int lda);
 
 #endif /* HMC_QP_H */
