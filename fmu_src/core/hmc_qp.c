@@ -364,9 +364,10 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
     for (int k = 0; k < nv; ++k) {
         if (w->state[k]) continue;
         for (int side = 0; side < 2; ++side) {
-            double b = side ? -P->ub[k] : P->lb[k];
-            if (!isfinite(b)) continue;
-            double s = (side ? -w->x[k] : w->x[k]) - b;
+            /* an infinite b never counts (s = +inf, or s = -inf against a threshold of -inf,
+             * or nan): no isfinite test needed */
+            const double b = side ? -P->ub[k] : P->lb[k];
+            const double s = (side ? -w->x[k] : w->x[k]) - b;
             if (s < -HMC_QP_FEAS_TOL * (1.0 + fabs(b)) && s < worst) {
                 worst = s;
                 best = HMC_QP_CODE(k, side);
@@ -384,9 +385,8 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
         if (w->state[nv + j]) continue;
         const double sl = P->row_slack ? w->x[P->nb + P->row_slack[j]] : 0.0;
         for (int side = 0; side < 2; ++side) {
-            double b = side ? -P->hi[j] : P->lo[j];
-            if (!isfinite(b)) continue;
-            double s = (side ? -w->val[j] : w->val[j]) + sl - b;
+            const double b = side ? -P->hi[j] : P->lo[j];   /* infinite: never counts (above) */
+            const double s = (side ? -w->val[j] : w->val[j]) + sl - b;
             if (!(s < -HMC_QP_FEAS_TOL * (1.0 + fabs(b)))) continue;
             /* the norm of the row (with its slack) only for a violated row */
             const double rn2 = P->row_norm ? P->row_norm[j] * P->row_norm[j]
