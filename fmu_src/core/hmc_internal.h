@@ -185,4 +185,29 @@ static inline void hmc__axpy4(double *restrict y, const double a[4], const doubl
     for (; i < n; ++i) y[i] = (((y[i] + a0 * x0[i]) + a1 * x1[i]) + a2 * x2[i]) + a3 * x3[i];
 }
 
+/* hmc__axpy4 on two rows y (coefficients a) and z (coefficients b) over the same x0..x3: each
+ * row bit for bit as hmc__axpy4 alone, with the x loaded once for both rows (the register
+ * blocking of two trailing rows of a factorisation or a triangular solve). */
+static inline void hmc__axpy4x2(double *restrict y, double *restrict z, const double a[4],
+                                const double b[4], const double *restrict x0,
+                                const double *restrict x1, const double *restrict x2,
+                                const double *restrict x3, int n)
+{
+    const double a0 = a[0], a1 = a[1], a2 = a[2], a3 = a[3];
+    const double b0 = b[0], b1 = b[1], b2 = b[2], b3 = b[3];
+    int i = 0;
+    for (; i + 2 <= n; i += 2) {
+        const double p0 = x0[i], p1 = x1[i], p2 = x2[i], p3 = x3[i];
+        const double q0 = x0[i + 1], q1 = x1[i + 1], q2 = x2[i + 1], q3 = x3[i + 1];
+        y[i] = (((y[i] + a0 * p0) + a1 * p1) + a2 * p2) + a3 * p3;
+        y[i + 1] = (((y[i + 1] + a0 * q0) + a1 * q1) + a2 * q2) + a3 * q3;
+        z[i] = (((z[i] + b0 * p0) + b1 * p1) + b2 * p2) + b3 * p3;
+        z[i + 1] = (((z[i + 1] + b0 * q0) + b1 * q1) + b2 * q2) + b3 * q3;
+    }
+    if (i < n) {
+        y[i] = (((y[i] + a0 * x0[i]) + a1 * x1[i]) + a2 * x2[i]) + a3 * x3[i];
+        z[i] = (((z[i] + b0 * x0[i]) + b1 * x1[i]) + b2 * x2[i]) + b3 * x3[i];
+    }
+}
+
 #endif /* HMC_INTERNAL_H */

@@ -32,7 +32,20 @@ int hmc_cholesky_upper(double *A, int n, int lda)
             hmc__scal(rr + r + 1, inv, n - r - 1);
         }
         const double *r0 = A + (size_t)j * lda;
-        for (int i = j + b; i < n; ++i) {
+        int i = j + b;
+        if (b == 4) {
+            /* two trailing rows per pass: row i's diagonal entry alone, then rows i and i + 1
+             * over the columns i + 1.. together (hmc__axpy4x2: the same sums) */
+            const double *r1 = r0 + lda, *r2 = r1 + lda, *r3 = r2 + lda;
+            for (; i + 2 <= n; i += 2) {
+                double *ai = A + (size_t)i * lda + i, *ai1 = ai + lda + 1;
+                const double a[4] = {-r0[i], -r1[i], -r2[i], -r3[i]};
+                const double a1[4] = {-r0[i + 1], -r1[i + 1], -r2[i + 1], -r3[i + 1]};
+                ai[0] = (((ai[0] + a[0] * r0[i]) + a[1] * r1[i]) + a[2] * r2[i]) + a[3] * r3[i];
+                hmc__axpy4x2(ai + 1, ai1, a, a1, r0 + i + 1, r1 + i + 1, r2 + i + 1, r3 + i + 1, n - i - 1);
+            }
+        }
+        for (; i < n; ++i) {
             double *ai = A + (size_t)i * lda + i;
             if (b == 4) {
                 const double a[4] = {-r0[i], -r0[lda + i], -r0[2 * lda + i], -r0[3 * lda + i]};
