@@ -524,23 +524,31 @@ static int cache_build(hmc_controller *c, const double *alpha)
     }
     /* H = R_m I + W^T V (upper triangle; W upper triangular), then H = R^T R */
     double *H = c->Lh;
-    for (int mcol = 0; mcol < n; ++mcol) {
-        /* row mcol of H: sum over i <= mcol of W[i][mcol] V[i][mcol..] in increasing i, four
-         * terms per pass over the row (hmc__axpy4, the same sums as one term at a time) */
-        double *hm = H + (size_t)mcol * n + mcol;     /* the upper triangle: all Cholesky reads */
-        const double *vm = V + mcol;
-        for (int k = 0; k < n - mcol; ++k) hm[k] = 0.0;
-        int i = 0;
-        for (; i + 4 <= mcol + 1; i += 4) {
-            const double a[4] = {W[(size_t)i * n + mcol], W[(size_t)(i + 1) * n + mcol],
-                                 W[(size_t)(i + 2) * n + mcol], W[(size_t)(i + 3) * n + mcol]};
-            if (a[0] == 0.0 || a[1] == 0.0 || a[2] == 0.0 || a[3] == 0.0) break;
-            hmc__axpy4(hm, a, vm + (size_t)i * n, vm + (size_t)(i + 1) * n, vm + (size_t)(i + 2) * n,
-                       vm + (size_t)(i + 3) * n, n - mcol);
+    for (int m = 0; m < n; m += 2) {
+        /* rows m and m + 1 of H, H[r][k] = sum_{i <= r} W[i][r] V[i][k] for k >= r, as 2 x 4
+         * blocks held in registers over i <= m (hmc__atb2x4; hmc__atb2x1 at the edge), row
+         * m + 1 then taking its term i = m + 1 (W's strict lower triangle is not read) */
+        double *h0 = H + (size_t)m * n;
+        if (m + 1 == n) {                        /* the last row alone: its diagonal entry */
+            double sum = 0.0;
+            for (int i = 0; i <= m; ++i) sum += W[(size_t)i * n + m] * V[(size_t)i * n + m];
+            h0[m] = sum;
+            break;
         }
-        for (; i <= mcol; ++i) {
-            const double wv = W[(size_t)i * n + mcol];
-            if (wv != 0.0) hmc__axpy(hm, wv, vm + (size_t)i * n, n - mcol);
+        double *h1 = h0 + n;
+        const double w11 = W[(size_t)(m + 1) * n + m + 1], *v1 = V + (size_t)(m + 1) * n;
+        int k = m;
+        for (; k + 4 <= n; k += 4) {
+            double s0[4], s1[4];
+            hmc__atb2x4(W + m, V + k, (size_t)n, m + 1, s0, s1);
+            for (int q = 0; q < 4; ++q) h0[k + q] = s0[q];
+            for (int q = k > m ? 0 : 1; q < 4; ++q) h1[k + q] = s1[q] + w11 * v1[k + q];
+        }
+        for (; k < n; ++k) {
+            double s2[2];
+            hmc__atb2x1(W + m, V + k, (size_t)n, m + 1, s2);
+            h0[k] = s2[0];
+            if (k > m) h1[k] = s2[1] + w11 * v1[k];
         }
     }
     for (int mcol = 0; mcol < n; ++mcol) H[(size_t)mcol * n + mcol] += mw->r;
