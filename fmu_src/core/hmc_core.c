@@ -540,13 +540,13 @@ static int cache_build(hmc_controller *c, const double *alpha)
         int k = m;
         for (; k + 4 <= n; k += 4) {
             double s0[4], s1[4];
-            hmc__atb2x4(W + m, V + k, (size_t)n, m + 1, s0, s1);
+            hmc__atb2x4(W + m, (size_t)n, V + k, (size_t)n, m + 1, s0, s1);
             for (int q = 0; q < 4; ++q) h0[k + q] = s0[q];
             for (int q = k > m ? 0 : 1; q < 4; ++q) h1[k + q] = s1[q] + w11 * v1[k + q];
         }
         for (; k < n; ++k) {
             double s2[2];
-            hmc__atb2x1(W + m, V + k, (size_t)n, m + 1, s2);
+            hmc__atb2x1(W + m, (size_t)n, V + k, (size_t)n, m + 1, s2);
             h0[k] = s2[0];
             if (k > m) h1[k] = s2[1] + w11 * v1[k];
         }

@@ -211,16 +211,16 @@ static inline void hmc__axpy4x2(double *restrict y, double *restrict z, const do
 }
 
 /* The 2 x 4 block of A^T B for the columns m, m + 1 of A and k..k + 3 of B (row-major, leading
- * dimension ld; a = &A[0][m], b = &B[0][k]) over the rows i < ni:
+ * dimensions lda, ldb; a = &A[0][m], b = &B[0][k]) over the rows i < ni:
  * out0[c] = sum_i A[i][m] B[i][k + c], out1[c] = sum_i A[i][m + 1] B[i][k + c], in increasing i.
  * The eight sums stay in registers over the whole loop (packed in pairs by the SLP vectoriser):
  * the micro-kernel of the Hessian product and of the left-looking Cholesky factorisation. */
-static inline void hmc__atb2x4(const double *a, const double *b, size_t ld, int ni, double out0[4],
-                               double out1[4])
+static inline void hmc__atb2x4(const double *a, size_t lda, const double *b, size_t ldb, int ni,
+                               double out0[4], double out1[4])
 {
     double s00 = 0.0, s01 = 0.0, s02 = 0.0, s03 = 0.0, s10 = 0.0, s11 = 0.0, s12 = 0.0, s13 = 0.0;
     for (int i = 0; i < ni; ++i) {
-        const double *ai = a + (size_t)i * ld, *bi = b + (size_t)i * ld;
+        const double *ai = a + (size_t)i * lda, *bi = b + (size_t)i * ldb;
         const double a0 = ai[0], a1 = ai[1], b0 = bi[0], b1 = bi[1], b2 = bi[2], b3 = bi[3];
         s00 += a0 * b0;
         s01 += a0 * b1;
@@ -243,13 +243,14 @@ static inline void hmc__atb2x4(const double *a, const double *b, size_t ld, int 
 
 /* As hmc__atb2x4 for one column k of B (the edge of a block row): out[r] = sum_{i < ni}
  * A[i][m + r] B[i][k], r = 0, 1. */
-static inline void hmc__atb2x1(const double *a, const double *b, size_t ld, int ni, double out[2])
+static inline void hmc__atb2x1(const double *a, size_t lda, const double *b, size_t ldb, int ni,
+                               double out[2])
 {
     double s0 = 0.0, s1 = 0.0;
     for (int i = 0; i < ni; ++i) {
-        const double bi = b[(size_t)i * ld];
-        s0 += a[(size_t)i * ld] * bi;
-        s1 += a[(size_t)i * ld + 1] * bi;
+        const double bi = b[(size_t)i * ldb];
+        s0 += a[(size_t)i * lda] * bi;
+        s1 += a[(size_t)i * lda + 1] * bi;
     }
     out[0] = s0;
     out[1] = s1;

@@ -440,21 +440,36 @@ static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand,
         if (w->state[k]) ok = 0;                           /* duplicate: the classic path skips it */
         w->state[k] = (signed char)(1 + (cand[i] & 1));
     }
-    double *Vt = w->Q, *M = w->R, *e = w->v, *t = w->t, *u = w->u, *y = w->y;
+    double *M = w->R, *e = w->v, *t = w->t, *u = w->u, *y = w->y;
     if (ok) {
-        /* the columns of V contiguous (Vt, ld nv), then the upper triangle of M (ld cnt) */
-        for (int c = 0; c < cnt; ++c)
-            for (int i = 0; i < nv; ++i) Vt[(size_t)c * nv + i] = w->Vw[(size_t)i * cnt + c];
-        for (int i = 0; i < cnt; ++i) {
-            const double *vi = Vt + (size_t)i * nv;
+        /* the upper triangle of M (ld cnt) from the rows of V: 2 x 4 blocks of V^T V held in
+         * registers over the nv rows (hmc__atb2x4; hmc__atb2x1 at the edge) */
+        const double *V = w->Vw;
+        const size_t lv = (size_t)cnt;
+        for (int i = 0; i < cnt; i += 2) {
+            double *m0 = M + (size_t)i * cnt;
+            if (i + 1 == cnt) {                  /* the last column alone: its squared norm */
+                double sum = 0.0;
+                for (int r = 0; r < nv; ++r) sum += V[(size_t)r * cnt + i] * V[(size_t)r * cnt + i];
+                m0[i] = sum;
+                break;
+            }
+            double *m1 = m0 + cnt;
             int j = i;
             for (; j + 4 <= cnt; j += 4) {
-                const double *vj = Vt + (size_t)j * nv;
-                hmc__dot4(vj, vj + nv, vj + 2 * nv, vj + 3 * nv, vi, nv, M + (size_t)i * cnt + j);
+                double s0[4], s1[4];
+                hmc__atb2x4(V + i, lv, V + j, lv, nv, s0, s1);
+                for (int q = 0; q < 4; ++q) m0[j + q] = s0[q];
+                for (int q = j > i ? 0 : 1; q < 4; ++q) m1[j + q] = s1[q];
             }
-            for (; j < cnt; ++j) M[(size_t)i * cnt + j] = hmc__dot(Vt + (size_t)j * nv, vi, nv);
-            w->z[i] = M[(size_t)i * cnt + i];
+            for (; j < cnt; ++j) {
+                double s2[2];
+                hmc__atb2x1(V + i, lv, V + j, lv, nv, s2);
+                m0[j] = s2[0];
+                if (j > i) m1[j] = s2[1];
+            }
         }
+        for (int i = 0; i < cnt; ++i) w->z[i] = M[(size_t)i * cnt + i];
         ok = hmc_cholesky_upper(M, cnt, cnt) == 0;
     }
     for (int i = 0; i < cnt && ok; ++i) {
