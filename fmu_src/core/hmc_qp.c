@@ -424,12 +424,13 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
  * constraints cand[0..cnt-1] (V = L^{-1} N in w->Vw, row-major nv x cnt) are distinct and well
  * separated, their equality-constrained minimiser follows from the Cholesky factor of the Gram
  * matrix M = V^T V = N^T G^{-1} N: M u = b - N^T x0, x = x0 + L^{-T} V u (the Schur complement
- * form of solve_on_active, about a third of the Gram-Schmidt factorisation's work). Accepted
- * only if the result is the classic path's end point as well -- every multiplier >= 0 (no drop),
- * no constraint violated (no iteration), no refinement needed (the active constraints hold to
- * REFINE_TOL, which also bounds the error of the Gram solve) -- and then the solve is OPTIMAL
- * without the Q1, R factors (w->factor_ok = 0). Otherwise returns 0 with the workspace as
- * before (the caller factorises the warm constraints from w->Vw as usual). */
+ * form of solve_on_active, without the Gram-Schmidt factorisation). As on the classic path, the
+ * most negative multiplier's constraint is dropped and the rest solved again (the Gram matrix of
+ * the kept constraints factorised anew) until all are >= 0. Accepted only where the result is
+ * the optimum -- no constraint violated (no iteration), no refinement needed (the active
+ * constraints hold to REFINE_TOL, which also bounds the error of the Gram solve) -- and then
+ * the solve is OPTIMAL without the Q1, R factors (w->factor_ok = 0). Otherwise returns 0 with
+ * the workspace as before (the caller factorises the warm constraints from w->Vw as usual). */
 static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand, int cnt)
 {
     const int nv = nvars(P);
@@ -440,14 +441,17 @@ static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand,
         if (w->state[k]) ok = 0;                           /* duplicate: the classic path skips it */
         w->state[k] = (signed char)(1 + (cand[i] & 1));
     }
-    double *M = w->R, *e = w->v, *t = w->t, *u = w->u, *y = w->y;
+    /* G: the Gram matrix of all warm constraints (ld cnt); M: the factor of the kept ones (ld q);
+     * keep: their indices into cand (in w->active until the end) */
+    double *G = w->Q, *M = w->R, *e = w->v, *t = w->t, *u = w->u, *y = w->y, *uf = w->r, *dg = w->z;
+    int *keep = w->active, q = cnt;
     if (ok) {
-        /* the upper triangle of M (ld cnt) from the rows of V: 2 x 4 blocks of V^T V held in
-         * registers over the nv rows (hmc__atb2x4; hmc__atb2x1 at the edge) */
+        /* the upper triangle of G from the rows of V: 2 x 4 blocks of V^T V held in registers
+         * over the nv rows (hmc__atb2x4; hmc__atb2x1 at the edge) */
         const double *V = w->Vw;
         const size_t lv = (size_t)cnt;
         for (int i = 0; i < cnt; i += 2) {
-            double *m0 = M + (size_t)i * cnt;
+            double *m0 = G + (size_t)i * cnt;
             if (i + 1 == cnt) {                  /* the last column alone: its squared norm */
                 double sum = 0.0;
                 for (int r = 0; r < nv; ++r) sum += V[(size_t)r * cnt + i] * V[(size_t)r * cnt + i];
@@ -459,8 +463,8 @@ static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand,
             for (; j + 4 <= cnt; j += 4) {
                 double s0[4], s1[4];
                 hmc__atb2x4(V + i, lv, V + j, lv, nv, s0, s1);
-                for (int q = 0; q < 4; ++q) m0[j + q] = s0[q];
-                for (int q = j > i ? 0 : 1; q < 4; ++q) m1[j + q] = s1[q];
+                for (int c = 0; c < 4; ++c) m0[j + c] = s0[c];
+                for (int c = j > i ? 0 : 1; c < 4; ++c) m1[j + c] = s1[c];
             }
             for (; j < cnt; ++j) {
                 double s2[2];
@@ -469,33 +473,51 @@ static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand,
                 if (j > i) m1[j] = s2[1];
             }
         }
-        for (int i = 0; i < cnt; ++i) w->z[i] = M[(size_t)i * cnt + i];
-        ok = hmc_cholesky_upper(M, cnt, cnt) == 0;
-    }
-    for (int i = 0; i < cnt && ok; ++i) {
-        const double rii = M[(size_t)i * cnt + i];
-        if (!(rii * rii >= DIRECT_PIVOT_TOL * w->z[i])) ok = 0;
-    }
-    if (ok) {
-        /* M u = e by R^T t = e, R u = t */
-        for (int i = 0; i < cnt; ++i) e[i] = con_rhs(P, cand[i]) - con_dot(P, cand[i], w->x0, NAN);
         for (int i = 0; i < cnt; ++i) {
-            double s = e[i];
-            for (int k = 0; k < i; ++k) s -= M[(size_t)k * cnt + i] * t[k];
-            t[i] = s / M[(size_t)i * cnt + i];
-        }
-        for (int i = cnt - 1; i >= 0; --i) {
-            const double *ri = M + (size_t)i * cnt;
-            u[i] = (t[i] - hmc__dot(ri + i + 1, u + i + 1, cnt - i - 1)) / ri[i];
-            if (!(u[i] >= 0.0)) ok = 0;
+            e[i] = con_rhs(P, cand[i]) - con_dot(P, cand[i], w->x0, NAN);
+            keep[i] = i;
         }
     }
+    while (ok && q > 0) {
+        for (int a = 0; a < q; ++a) {
+            const double *ga = G + (size_t)keep[a] * cnt;
+            for (int b2 = a; b2 < q; ++b2) M[(size_t)a * q + b2] = ga[keep[b2]];
+            dg[a] = M[(size_t)a * q + a];
+        }
+        if (hmc_cholesky_upper(M, q, q)) { ok = 0; break; }
+        for (int a = 0; a < q && ok; ++a) {
+            const double raa = M[(size_t)a * q + a];
+            if (!(raa * raa >= DIRECT_PIVOT_TOL * dg[a])) ok = 0;
+        }
+        if (!ok) break;
+        /* M u = e by R^T t = e, R u = t */
+        for (int a = 0; a < q; ++a) {
+            double sum = e[keep[a]];
+            for (int k = 0; k < a; ++k) sum -= M[(size_t)k * q + a] * t[k];
+            t[a] = sum / M[(size_t)a * q + a];
+        }
+        int l = -1;
+        double umin = 0.0;
+        for (int a = q - 1; a >= 0; --a) {
+            const double *ra = M + (size_t)a * q;
+            u[a] = (t[a] - hmc__dot(ra + a + 1, u + a + 1, q - a - 1)) / ra[a];
+            if (!(u[a] == u[a])) ok = 0;                   /* nan */
+        }
+        for (int a = 0; a < q; ++a)                         /* the classic path's choice */
+            if (u[a] < umin) { umin = u[a]; l = a; }
+        if (!ok || l < 0) break;
+        w->state[cand[keep[l]] >> 1] = 0;                   /* drop it, solve the rest again */
+        for (int a = l; a < q - 1; ++a) keep[a] = keep[a + 1];
+        --q;
+    }
     if (ok) {
-        for (int i = 0; i < nv; ++i) y[i] = hmc__dot(w->Vw + (size_t)i * cnt, u, cnt);
+        for (int i = 0; i < cnt; ++i) uf[i] = 0.0;
+        for (int a = 0; a < q; ++a) uf[keep[a]] = u[a];
+        for (int i = 0; i < nv; ++i) y[i] = hmc__dot(w->Vw + (size_t)i * cnt, uf, cnt);
         bwd_solve(P, y);
         for (int i = 0; i < nv; ++i) w->x[i] = w->x0[i] + y[i];
-        memcpy(w->active, cand, sizeof(int) * (size_t)cnt);
-        w->q = cnt;
+        for (int a = 0; a < q; ++a) w->active[a] = cand[keep[a]];
+        w->q = q;
         double sp = 0.0;
         ok = most_violated(P, w, &sp) < 0 && !needs_refine(P, w);
     }
