@@ -61,12 +61,35 @@ int hmc_cholesky_upper(double *A, int n, int lda)
 
 /* ---- triangular solves with G = blockdiag(R^T R, w I), L = R^T --------------------------- */
 
-/* v := L^{-1} v = R^{-T} v in place on the base part, starting at the first nonzero index. */
+/* v := L^{-1} v = R^{-T} v in place on the base part, starting at the first nonzero index. By
+ * blocks of four unknowns: the 4 x 4 diagonal block solved, then the rest of v updated by the
+ * four rows at once (hmc__axpy4), so that the chain of dependent steps is a quarter as long. */
 static void fwd_solve(const hmc_qp_problem *P, double *v, int first)
 {
     const int nb = P->nb;
-    for (int k = first; k < nb; ++k) {
-        const double *rk = P->R + (size_t)k * P->ldr;
+    const size_t ld = (size_t)P->ldr;
+    const double *R = P->R;
+    int k = first;
+    for (; k + 4 <= nb; k += 4) {
+        const double *r0 = R + (size_t)k * ld, *r1 = r0 + ld, *r2 = r1 + ld, *r3 = r2 + ld;
+        const double x0 = v[k] * (P->rinv ? P->rinv[k] : 1.0 / r0[k]);
+        const double x1 = (v[k + 1] - x0 * r0[k + 1]) * (P->rinv ? P->rinv[k + 1] : 1.0 / r1[k + 1]);
+        const double x2 = ((v[k + 2] - x0 * r0[k + 2]) - x1 * r1[k + 2]) *
+                          (P->rinv ? P->rinv[k + 2] : 1.0 / r2[k + 2]);
+        const double x3 = (((v[k + 3] - x0 * r0[k + 3]) - x1 * r1[k + 3]) - x2 * r2[k + 3]) *
+                          (P->rinv ? P->rinv[k + 3] : 1.0 / r3[k + 3]);
+        v[k] = x0;
+        v[k + 1] = x1;
+        v[k + 2] = x2;
+        v[k + 3] = x3;
+        if (x0 != 0.0 || x1 != 0.0 || x2 != 0.0 || x3 != 0.0) {
+            const double a[4] = {-x0, -x1, -x2, -x3};
+            const int o = k + 4;
+            hmc__axpy4(v + o, a, r0 + o, r1 + o, r2 + o, r3 + o, nb - o);
+        }
+    }
+    for (; k < nb; ++k) {
+        const double *rk = R + (size_t)k * ld;
         const double xk = v[k] * (P->rinv ? P->rinv[k] : 1.0 / rk[k]);
         v[k] = xk;
         if (xk != 0.0) hmc__axpy(v + k + 1, -xk, rk + k + 1, nb - k - 1);
@@ -75,16 +98,36 @@ static void fwd_solve(const hmc_qp_problem *P, double *v, int first)
     for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
 }
 
-/* v := L^{-T} v = R^{-1} v in place. */
+/* v := L^{-T} v = R^{-1} v in place. By blocks of four unknowns from the bottom: the four rows'
+ * products with the solved part at once (hmc__dot4), then the 4 x 4 diagonal block. */
 static void bwd_solve(const hmc_qp_problem *P, double *v)
 {
     const int nb = P->nb;
-    for (int i = nb - 1; i >= 0; --i) {
-        const double *ri = P->R + (size_t)i * P->ldr;
+    const size_t ld = (size_t)P->ldr;
+    const double *R = P->R;
+    int i = nb - 1;
+    for (; i >= 3; i -= 4) {
+        const double *r0 = R + (size_t)(i - 3) * ld, *r1 = r0 + ld, *r2 = r1 + ld, *r3 = r2 + ld;
+        double s[4];
+        const int o = i + 1;
+        hmc__dot4(r0 + o, r1 + o, r2 + o, r3 + o, v + o, nb - o, s);
+        const double x3 = (v[i] - s[3]) * (P->rinv ? P->rinv[i] : 1.0 / r3[i]);
+        const double x2 = (v[i - 1] - (s[2] + r2[i] * x3)) * (P->rinv ? P->rinv[i - 1] : 1.0 / r2[i - 1]);
+        const double x1 = (v[i - 2] - ((s[1] + r1[i] * x3) + r1[i - 1] * x2)) *
+                          (P->rinv ? P->rinv[i - 2] : 1.0 / r1[i - 2]);
+        const double x0 = (v[i - 3] - (((s[0] + r0[i] * x3) + r0[i - 1] * x2) + r0[i - 2] * x1)) *
+                          (P->rinv ? P->rinv[i - 3] : 1.0 / r0[i - 3]);
+        v[i] = x3;
+        v[i - 1] = x2;
+        v[i - 2] = x1;
+        v[i - 3] = x0;
+    }
+    for (; i >= 0; --i) {
+        const double *ri = R + (size_t)i * ld;
         v[i] = (v[i] - hmc__dot(ri + i + 1, v + i + 1, nb - i - 1)) * (P->rinv ? P->rinv[i] : 1.0 / ri[i]);
     }
     const double sw = sqrt(P->slack_w);
-    for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
+    for (int i2 = nb; i2 < nb + P->ns; ++i2) v[i2] /= sw;
 }
 
 /* ---- constraints ------------------------------------------------------------------------ */
