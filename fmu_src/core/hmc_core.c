@@ -584,24 +584,30 @@ static int cache_build(hmc_controller *c, const double *alpha)
     return 0;
 }
 
-/* Linear part of all QP rows at U (hmc_qp_rowval_fn): the fused accelerations Uf_U U, the gaps
- * X_U[.][1] U and the speeds V_U U, in O(n) from the structure of the condensation instead of
- * O(m n) products with the stored rows: gains_rollout from x_1 = 0 with x_h^ref = 0 and no
- * preview is the same linear map as the rows of cache_build (Theorem 1's reaction, Eqs. (18),
- * (22), (26), then the shared dynamics (40)), summed in another order. */
+/* Linear part of all QP rows at U (hmc_qp_rowval_fn): the fused accelerations Uf_U U, four rows
+ * per pass over U (hmc__dot4: independent sums, no chain of dependent steps as in Theorem 1's
+ * recursion), then the pair dynamics (12) from zero for the gap and speed rows (O(n^2) instead of
+ * O(m n)). */
 static void rowval(const void *ctx, const double *U, double *val)
 {
     const hmc_controller *c = ctx;
     const int n = c->n;
     const double dt = c->cfg.dt;
-    double Uh[HMC_MAX_N], Xg[HMC_MAX_HORIZON], f[HMC_MAX_N];
-    gains_rollout(&c->g, 0.0, 0.0, U, 0.0, NULL, Uh, NULL, Xg, f);
-    double v = 0.0;
-    for (int s = 0; s < n; ++s) {
+    double f[HMC_MAX_N];
+    int s = 0;
+    for (; s + 4 <= n; s += 4) {
+        const double *u0 = c->Uf + (size_t)s * n;
+        hmc__dot4(u0, u0 + n, u0 + 2 * n, u0 + 3 * n, U, n, f + s);
+    }
+    for (; s < n; ++s) f[s] = hmc__dot(c->Uf + (size_t)s * n, U, n);
+    double dv = 0.0, gp = 0.0, v = 0.0;
+    for (s = 0; s < n; ++s) {
+        gp += dt * dv;
+        dv -= dt * f[s];
         v += dt * f[s];
         int j;
         if ((j = c->row_of[KIND_A][s]) >= 0) val[j] = f[s];
-        if ((j = c->row_of[KIND_GAP][s]) >= 0) val[j] = Xg[s + 1];
+        if ((j = c->row_of[KIND_GAP][s]) >= 0) val[j] = gp;
         if ((j = c->row_of[KIND_V][s]) >= 0) val[j] = v;
     }
 }
