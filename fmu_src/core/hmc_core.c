@@ -166,7 +166,18 @@ static int check_finite_input(const char *name, double x, char *msg, size_t len)
  * (docs/conventions.md, section 3), so Eq. (26) reads
  * F_k = -Q x_ref + N_k^T (D_{k+1} B_{m,k} u_{m,k} + F_{k+1}).
  * Returns 0, or -1 if a gain is not finite. */
-static int gains_build(hmc_gains *g, double dt, int n, const double *alpha, const hmc_weights *w)
+/* The F-map pass of cache_build run inside gains_build's loop (the W rows and Phi of Eq. (26)):
+ * the recursion of the gains is a chain of dependent scalar steps, the F-map row of the same
+ * step independent vector work that fills the time the chain waits. */
+typedef struct {
+    double *W;                     /* w_i rows (ld n) */
+    double *Phi0, *Phi1;           /* running F-map Phi_{i+1} (2 x n) */
+} fmap_pass;
+
+static void fmap_row(const fmap_pass *fm, const hmc_gains *g, int i);
+
+static int gains_build(hmc_gains *g, double dt, int n, const double *alpha, const hmc_weights *w,
+                       const fmap_pass *fm)
 {
     const double r = w->r, qv = w->q_v, qg = w->q_g;
     double d00 = w->q_v_terminal, d01 = 0.0, d11 = w->q_g_terminal;   /* D_K = Q_{h,K} */
@@ -209,6 +220,7 @@ static int gains_build(hmc_gains *g, double dt, int n, const double *alpha, cons
         if (!isfinite(H) || !isfinite(k0) || !isfinite(k1) || !isfinite(d00) || !isfinite(d01) ||
             !isfinite(d11) || !isfinite(phi0) || !isfinite(phi1))
             return -1;
+        if (fm) fmap_row(fm, g, i);
     }
     return 0;
 }
@@ -272,7 +284,7 @@ int hmc_human_rollout(double dt, int horizon, const hmc_weights *human, const do
     if ((rc = check_finite_input("gap_ref", gap_ref, msg, len))) return rc;
     if (a_p && (rc = check_array("a_p", a_p, n, -INFINITY, INFINITY, msg, len))) return rc;
     hmc_gains g;
-    if (gains_build(&g, dt, n, alpha_h, human))
+    if (gains_build(&g, dt, n, alpha_h, human, NULL))
         return hmc__fail(HMC_ERR_NUMERIC, msg, len, "Theorem 1 gains are not finite (extreme weights or dt)");
     double Xd[HMC_MAX_HORIZON], Xg[HMC_MAX_HORIZON], Uh[HMC_MAX_N];
     gains_rollout(&g, dv, gap, U_m, gap_ref, a_p, Uh, Xd, Xg, NULL);
@@ -444,6 +456,21 @@ static void fmap_cols(int j0, int j1, double aT, double n00, double n01, double 
     }
 }
 
+/* Row i of the F-map pass: L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i +
+ * alpha_m e_i, and Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (fmap_cols), from
+ * the gains of step i (gains_build calls it once they are set). */
+static void fmap_row(const fmap_pass *fm, const hmc_gains *g, int i)
+{
+    const int n = g->n;
+    double *restrict wi = fm->W + (size_t)i * n;
+    double *restrict Phi0 = fm->Phi0, *restrict Phi1 = fm->Phi1;
+    const double a = g->alpha[i], aT = a * g->T[i];
+    wi[i] = a * g->P[i] + (1.0 - a);
+    HMC_ROW_SPLIT(fmap_cols, n - i - 1, aT, g->n00[i], g->n01[i], g->dt, wi + i + 1, Phi0 + i + 1, Phi1 + i + 1);
+    Phi0[i] = g->c0[i];
+    Phi1[i] = g->c1[i];
+}
+
 /* Condensation of the GMPC for one authority sequence (CondensedGMPC.from_reaction,
  * Eqs. (34)-(51) with X eliminated), exploiting the structure: with w_i = alpha_h L_i +
  * alpha_m e_i (W upper triangular, L from Eq. (44)), the shared dynamics (40) give
@@ -460,21 +487,11 @@ static int cache_build(hmc_controller *c, const double *alpha)
     hmc_gains *g = &c->g;
     c->have_cache = 0;
     c->qp_factor_valid = 0;
-    if (gains_build(g, dt, n, alpha, &cfg->human)) return -1;
     double *W = c->W;
-    double *restrict Phi0 = c->sw.zy, *restrict Phi1 = c->sw.fused;   /* running F-map Phi_{i+1} (2 x n) */
-    for (int j = 0; j < n; ++j) Phi0[j] = Phi1[j] = 0.0;
-    for (int i = n - 1; i >= 0; --i) {
-        /* L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i + alpha_m e_i, and
-         * Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (fmap_cols) */
-        double *restrict wi = W + (size_t)i * n;
-        const double a = alpha[i], aT = a * g->T[i];
-        const double n00 = g->n00[i], n01 = g->n01[i];
-        wi[i] = a * g->P[i] + (1.0 - a);
-        HMC_ROW_SPLIT(fmap_cols, n - i - 1, aT, n00, n01, dt, wi + i + 1, Phi0 + i + 1, Phi1 + i + 1);
-        Phi0[i] = g->c0[i];
-        Phi1[i] = g->c1[i];
-    }
+    /* Theorem 1's gains and, in the same backward loop, the F-map rows (fmap_row) */
+    const fmap_pass fm = {W, c->sw.zy, c->sw.fused};
+    for (int j = 0; j < n; ++j) fm.Phi0[j] = fm.Phi1[j] = 0.0;
+    if (gains_build(g, dt, n, alpha, &cfg->human, &fm)) return -1;
     /* forward: Uf_U[s] = alpha_h K_h[s] X_U[s] + w_s; X_U[s+1] = A X_U[s] + B Uf_U[s]; V_U.
      * From X_U[0] = 0 the speed-difference row is the negated speed row (dv_{s+1} = dv_s - dt u_s,
      * v_{s+1} = v_s + dt u_s), exactly in floating point: only V_U is kept, dv = -v. */
