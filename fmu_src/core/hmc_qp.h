@@ -19,11 +19,11 @@
  * feasible, then the dual iterations start there. The solves L^{-1} n of the warm constraints
  * are done together (one pass over L for all right-hand sides). With a new L (direct_warm),
  * the warm constraints are first solved through the Cholesky factor of their Gram matrix
- * N^T G^{-1} N; that ends the solve when it is the classic path's end point as well (no drop, no
- * violation, no refinement), without Q1 and T. At the end the solution is corrected by one
- * step of iterative refinement of the KKT system on the final active set when it can matter: in
- * the softened form, for multipliers above 1e3, or when an active constraint is off its bound
- * by more than 1e-13 (1 + |b|).
+ * N^T G^{-1} N, negative multipliers dropped one at a time; that ends the solve when its end
+ * point is the optimum (nothing violated, no refinement needed), without Q1 and T. At the end
+ * the solution is corrected by one step of iterative refinement of the KKT system on the final
+ * active set when it can matter: in the softened form, for multipliers above 1e3, or when an
+ * active constraint is off its bound by more than 1e-13 (1 + |b|).
  *
  * Bounds may be +-INFINITY. No allocation: the workspace is a fixed-size struct.
  */
