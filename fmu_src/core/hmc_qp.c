@@ -486,7 +486,7 @@ static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand,
     }
     /* G: the Gram matrix of all warm constraints (ld cnt); M: the factor of the kept ones (ld q);
      * keep: their indices into cand (in w->active until the end) */
-    double *G = w->Q, *M = w->R, *e = w->v, *t = w->t, *u = w->u, *y = w->y, *uf = w->r, *dg = w->z;
+    double *G = w->Q, *M = w->R, *e = w->v, *u = w->u, *y = w->y, *uf = w->r, *dg = w->z;
     int *keep = w->active, q = cnt;
     if (ok) {
         /* the upper triangle of G from the rows of V: 2 x 4 blocks of V^T V held in registers
@@ -533,19 +533,20 @@ static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand,
             if (!(raa * raa >= DIRECT_PIVOT_TOL * dg[a])) ok = 0;
         }
         if (!ok) break;
-        /* M u = e by R^T t = e, R u = t */
+        /* M u = e by R^T t = e, R u = t: the blocked triangular solves of the QP's own factor
+         * (fwd_solve, bwd_solve) on a problem whose factor is M's, with its 1 / R_aa */
+        double *rinv = w->d;
         for (int a = 0; a < q; ++a) {
-            double sum = e[keep[a]];
-            for (int k = 0; k < a; ++k) sum -= M[(size_t)k * q + a] * t[k];
-            t[a] = sum / M[(size_t)a * q + a];
+            rinv[a] = 1.0 / M[(size_t)a * q + a];
+            u[a] = e[keep[a]];
         }
+        const hmc_qp_problem Pm = {.nb = q, .R = M, .ldr = q, .rinv = rinv, .slack_w = 1.0};
+        fwd_solve(&Pm, u, 0);
+        bwd_solve(&Pm, u);
         int l = -1;
         double umin = 0.0;
-        for (int a = q - 1; a >= 0; --a) {
-            const double *ra = M + (size_t)a * q;
-            u[a] = (t[a] - hmc__dot(ra + a + 1, u + a + 1, q - a - 1)) / ra[a];
+        for (int a = 0; a < q; ++a)
             if (!(u[a] == u[a])) ok = 0;                   /* nan */
-        }
         for (int a = 0; a < q; ++a)                         /* the classic path's choice */
             if (u[a] < umin) { umin = u[a]; l = a; }
         if (!ok || l < 0) break;
