@@ -14,20 +14,28 @@ int hmc_cholesky_upper(double *A, int n, int lda)
 {
     /* right-looking: row j of R, then the trailing rows i > j lose R[j][i] R[j][i..]. Blocked
      * by panels of four rows: a panel row first takes the updates of the panel rows above it,
-     * then the rows below the panel take the four updates at once (hmc__axpy4). Every element
-     * sees the same operations in the same order as one row at a time (bit for bit the same
-     * factor), with the trailing rows loaded and stored once per panel instead of four times. */
+     * then the rows below the panel take the four updates at once (hmc__axpy4), with the
+     * trailing rows loaded and stored once per panel instead of four times. */
     for (int j = 0; j < n;) {
         const int b = n - j >= 4 ? 4 : n - j;
+        /* the panel rows unscaled first (u_r = sqrt(d_r) R_r; a later panel row loses
+         * (u_s[r] / d_s) u_s), so that the next row waits for one division, not for a square
+         * root, a division and the scaling; then the four square roots and scalings, off that
+         * chain of dependent steps (1 / sqrt(d) = sqrt(d) / d) */
+        double dinv[4];
         for (int r = j; r < j + b; ++r) {
             double *rr = A + (size_t)r * lda;
             for (int s = j; s < r; ++s) {
                 const double *rs = A + (size_t)s * lda;
-                hmc__axpy(rr + r, -rs[r], rs + r, n - r);
+                hmc__axpy(rr + r, -(rs[r] * dinv[s - j]), rs + r, n - r);
             }
             const double d = rr[r];
             if (!(d > 0.0) || !isfinite(d)) return -1;
-            const double rjj = sqrt(d), inv = 1.0 / rjj;
+            dinv[r - j] = 1.0 / d;
+        }
+        for (int r = j; r < j + b; ++r) {
+            double *rr = A + (size_t)r * lda;
+            const double rjj = sqrt(rr[r]), inv = rjj * dinv[r - j];
             rr[r] = rjj;
             hmc__scal(rr + r + 1, inv, n - r - 1);
         }
