@@ -103,7 +103,9 @@ static double base_alpha(int kind, const hmc_schedule_config *c, double t)
         return t >= c->t_takeover - DIRECT_TIME_TOL ? 1.0 : 0.0;
     case HMC_SCHED_LINEAR: {
         double sfrac = (t - c->t_takeover) / c->ramp_time;
-        sfrac = fmin(fmax(sfrac, 0.0), 1.0);
+        /* fmin(fmax(sfrac, 0), 1) (nan: 0) without the two library calls per alpha */
+        if (!(sfrac > 0.0)) sfrac = 0.0;
+        else if (sfrac > 1.0) sfrac = 1.0;
         return c->start + (c->end - c->start) * sfrac;
     }
     case HMC_SCHED_CONSTANT:
