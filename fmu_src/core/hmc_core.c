@@ -166,7 +166,18 @@ static int check_finite_input(const char *name, double x, char *msg, size_t len)
  * (docs/conventions.md, section 3), so Eq. (26) reads
  * F_k = -Q x_ref + N_k^T (D_{k+1} B_{m,k} u_{m,k} + F_{k+1}).
  * Returns 0, or -1 if a gain is not finite. */
-static int gains_build(hmc_gains *g, double dt, int n, const double *alpha, const hmc_weights *w)
+/* The F-map pass of cache_build run inside gains_build's loop (the W rows and Phi of Eq. (26)):
+ * the recursion of the gains is a chain of dependent scalar steps, the F-map row of the same
+ * step independent vector work that fills the time the chain waits. */
+typedef struct {
+    double *W;                     /* w_i rows (ld n) */
+    double *Phi0, *Phi1;           /* running F-map Phi_{i+1} (2 x n) */
+} fmap_pass;
+
+static void fmap_row(const fmap_pass *fm, const hmc_gains *g, int i);
+
+static int gains_build(hmc_gains *g, double dt, int n, const double *alpha, const hmc_weights *w,
+                       const fmap_pass *fm)
 {
     const double r = w->r, qv = w->q_v, qg = w->q_g;
     double d00 = w->q_v_terminal, d01 = 0.0, d11 = w->q_g_terminal;   /* D_K = Q_{h,K} */
@@ -209,6 +220,7 @@ static int gains_build(hmc_gains *g, double dt, int n, const double *alpha, cons
         if (!isfinite(H) || !isfinite(k0) || !isfinite(k1) || !isfinite(d00) || !isfinite(d01) ||
             !isfinite(d11) || !isfinite(phi0) || !isfinite(phi1))
             return -1;
+        if (fm) fmap_row(fm, g, i);
     }
     return 0;
 }
@@ -272,7 +284,7 @@ int hmc_human_rollout(double dt, int horizon, const hmc_weights *human, const do
     if ((rc = check_finite_input("gap_ref", gap_ref, msg, len))) return rc;
     if (a_p && (rc = check_array("a_p", a_p, n, -INFINITY, INFINITY, msg, len))) return rc;
     hmc_gains g;
-    if (gains_build(&g, dt, n, alpha_h, human))
+    if (gains_build(&g, dt, n, alpha_h, human, NULL))
         return hmc__fail(HMC_ERR_NUMERIC, msg, len, "Theorem 1 gains are not finite (extreme weights or dt)");
     double Xd[HMC_MAX_HORIZON], Xg[HMC_MAX_HORIZON], Uh[HMC_MAX_N];
     gains_rollout(&g, dv, gap, U_m, gap_ref, a_p, Uh, Xd, Xg, NULL);
@@ -444,6 +456,21 @@ static void fmap_cols(int j0, int j1, double aT, double n00, double n01, double 
     }
 }
 
+/* Row i of the F-map pass: L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i +
+ * alpha_m e_i, and Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (fmap_cols), from
+ * the gains of step i (gains_build calls it once they are set). */
+static void fmap_row(const fmap_pass *fm, const hmc_gains *g, int i)
+{
+    const int n = g->n;
+    double *restrict wi = fm->W + (size_t)i * n;
+    double *restrict Phi0 = fm->Phi0, *restrict Phi1 = fm->Phi1;
+    const double a = g->alpha[i], aT = a * g->T[i];
+    wi[i] = a * g->P[i] + (1.0 - a);
+    HMC_ROW_SPLIT(fmap_cols, n - i - 1, aT, g->n00[i], g->n01[i], g->dt, wi + i + 1, Phi0 + i + 1, Phi1 + i + 1);
+    Phi0[i] = g->c0[i];
+    Phi1[i] = g->c1[i];
+}
+
 /* Condensation of the GMPC for one authority sequence (CondensedGMPC.from_reaction,
  * Eqs. (34)-(51) with X eliminated), exploiting the structure: with w_i = alpha_h L_i +
  * alpha_m e_i (W upper triangular, L from Eq. (44)), the shared dynamics (40) give
@@ -460,21 +487,11 @@ static int cache_build(hmc_controller *c, const double *alpha)
     hmc_gains *g = &c->g;
     c->have_cache = 0;
     c->qp_factor_valid = 0;
-    if (gains_build(g, dt, n, alpha, &cfg->human)) return -1;
     double *W = c->W;
-    double *restrict Phi0 = c->sw.zy, *restrict Phi1 = c->sw.fused;   /* running F-map Phi_{i+1} (2 x n) */
-    for (int j = 0; j < n; ++j) Phi0[j] = Phi1[j] = 0.0;
-    for (int i = n - 1; i >= 0; --i) {
-        /* L_i = T_i Phi_{i+1}[0, :] + P_i e_i (Eq. (44)); w_i = alpha_h L_i + alpha_m e_i, and
-         * Phi_i = N_i^T Phi_{i+1} + c_i e_i^T (Eq. (26)), in one pass (fmap_cols) */
-        double *restrict wi = W + (size_t)i * n;
-        const double a = alpha[i], aT = a * g->T[i];
-        const double n00 = g->n00[i], n01 = g->n01[i];
-        wi[i] = a * g->P[i] + (1.0 - a);
-        HMC_ROW_SPLIT(fmap_cols, n - i - 1, aT, n00, n01, dt, wi + i + 1, Phi0 + i + 1, Phi1 + i + 1);
-        Phi0[i] = g->c0[i];
-        Phi1[i] = g->c1[i];
-    }
+    /* Theorem 1's gains and, in the same backward loop, the F-map rows (fmap_row) */
+    const fmap_pass fm = {W, c->sw.zy, c->sw.fused};
+    for (int j = 0; j < n; ++j) fm.Phi0[j] = fm.Phi1[j] = 0.0;
+    if (gains_build(g, dt, n, alpha, &cfg->human, &fm)) return -1;
     /* forward: Uf_U[s] = alpha_h K_h[s] X_U[s] + w_s; X_U[s+1] = A X_U[s] + B Uf_U[s]; V_U.
      * From X_U[0] = 0 the speed-difference row is the negated speed row (dv_{s+1} = dv_s - dt u_s,
      * v_{s+1} = v_s + dt u_s), exactly in floating point: only V_U is kept, dv = -v. */
@@ -524,23 +541,31 @@ static int cache_build(hmc_controller *c, const double *alpha)
     }
     /* H = R_m I + W^T V (upper triangle; W upper triangular), then H = R^T R */
     double *H = c->Lh;
-    for (int mcol = 0; mcol < n; ++mcol) {
-        /* row mcol of H: sum over i <= mcol of W[i][mcol] V[i][mcol..] in increasing i, four
-         * terms per pass over the row (hmc__axpy4, the same sums as one term at a time) */
-        double *hm = H + (size_t)mcol * n + mcol;     /* the upper triangle: all Cholesky reads */
-        const double *vm = V + mcol;
-        for (int k = 0; k < n - mcol; ++k) hm[k] = 0.0;
-        int i = 0;
-        for (; i + 4 <= mcol + 1; i += 4) {
-            const double a[4] = {W[(size_t)i * n + mcol], W[(size_t)(i + 1) * n + mcol],
-                                 W[(size_t)(i + 2) * n + mcol], W[(size_t)(i + 3) * n + mcol]};
-            if (a[0] == 0.0 || a[1] == 0.0 || a[2] == 0.0 || a[3] == 0.0) break;
-            hmc__axpy4(hm, a, vm + (size_t)i * n, vm + (size_t)(i + 1) * n, vm + (size_t)(i + 2) * n,
-                       vm + (size_t)(i + 3) * n, n - mcol);
+    for (int m = 0; m < n; m += 2) {
+        /* rows m and m + 1 of H, H[r][k] = sum_{i <= r} W[i][r] V[i][k] for k >= r, as 2 x 4
+         * blocks held in registers over i <= m (hmc__atb2x4; hmc__atb2x1 at the edge), row
+         * m + 1 then taking its term i = m + 1 (W's strict lower triangle is not read) */
+        double *h0 = H + (size_t)m * n;
+        if (m + 1 == n) {                        /* the last row alone: its diagonal entry */
+            double sum = 0.0;
+            for (int i = 0; i <= m; ++i) sum += W[(size_t)i * n + m] * V[(size_t)i * n + m];
+            h0[m] = sum;
+            break;
         }
-        for (; i <= mcol; ++i) {
-            const double wv = W[(size_t)i * n + mcol];
-            if (wv != 0.0) hmc__axpy(hm, wv, vm + (size_t)i * n, n - mcol);
+        double *h1 = h0 + n;
+        const double w11 = W[(size_t)(m + 1) * n + m + 1], *v1 = V + (size_t)(m + 1) * n;
+        int k = m;
+        for (; k + 4 <= n; k += 4) {
+            double s0[4], s1[4];
+            hmc__atb2x4(W + m, (size_t)n, V + k, (size_t)n, m + 1, s0, s1);
+            for (int q = 0; q < 4; ++q) h0[k + q] = s0[q];
+            for (int q = k > m ? 0 : 1; q < 4; ++q) h1[k + q] = s1[q] + w11 * v1[k + q];
+        }
+        for (; k < n; ++k) {
+            double s2[2];
+            hmc__atb2x1(W + m, (size_t)n, V + k, (size_t)n, m + 1, s2);
+            h0[k] = s2[0];
+            if (k > m) h1[k] = s2[1] + w11 * v1[k];
         }
     }
     for (int mcol = 0; mcol < n; ++mcol) H[(size_t)mcol * n + mcol] += mw->r;
@@ -576,21 +601,29 @@ static int cache_build(hmc_controller *c, const double *alpha)
     return 0;
 }
 
-/* Linear part of all QP rows at U (hmc_qp_rowval_fn): the fused accelerations Uf_U U, then the
- * pair dynamics (12) from zero for the gap and speed rows (O(n^2) instead of O(m n)). */
+/* Linear part of all QP rows at U (hmc_qp_rowval_fn): the fused accelerations Uf_U U, four rows
+ * per pass over U (hmc__dot4: independent sums, no chain of dependent steps as in Theorem 1's
+ * recursion), then the pair dynamics (12) from zero for the gap and speed rows (O(n^2) instead of
+ * O(m n)). */
 static void rowval(const void *ctx, const double *U, double *val)
 {
     const hmc_controller *c = ctx;
     const int n = c->n;
     const double dt = c->cfg.dt;
+    double f[HMC_MAX_N];
+    int s = 0;
+    for (; s + 4 <= n; s += 4) {
+        const double *u0 = c->Uf + (size_t)s * n;
+        hmc__dot4(u0, u0 + n, u0 + 2 * n, u0 + 3 * n, U, n, f + s);
+    }
+    for (; s < n; ++s) f[s] = hmc__dot(c->Uf + (size_t)s * n, U, n);
     double dv = 0.0, gp = 0.0, v = 0.0;
-    for (int s = 0; s < n; ++s) {
-        const double f = hmc__dot(c->Uf + (size_t)s * n, U, n);
+    for (s = 0; s < n; ++s) {
         gp += dt * dv;
-        dv -= dt * f;
-        v += dt * f;
+        dv -= dt * f[s];
+        v += dt * f[s];
         int j;
-        if ((j = c->row_of[KIND_A][s]) >= 0) val[j] = f;
+        if ((j = c->row_of[KIND_A][s]) >= 0) val[j] = f[s];
         if ((j = c->row_of[KIND_GAP][s]) >= 0) val[j] = gp;
         if ((j = c->row_of[KIND_V][s]) >= 0) val[j] = v;
     }
@@ -730,7 +763,9 @@ static int solver_for(hmc_controller *c, const double *alpha, int advanced, int 
     *n_soft = c->n_soft_warm;
     memcpy(sw->warm_new, c->warm, sizeof(int) * (size_t)*n_warm);
     memcpy(sw->soft_new, c->soft_warm, sizeof(int) * (size_t)*n_soft);
+    sw->rebuilt = 0;
     if (!c->have_cache || memcmp(alpha, c->g.alpha, sizeof(double) * (size_t)n) != 0) {
+        sw->rebuilt = 1;
         if (cache_build(c, alpha))
             return hmc__fail(HMC_ERR_NUMERIC, c->msg, sizeof c->msg,
                              "condensed GMPC is not finite or not positive definite (extreme parameters)");
@@ -979,8 +1014,11 @@ static int solve(hmc_controller *c, int n_warm, int n_soft, double speed, double
     /* alpha unchanged and the last hard solve optimal: its factorised active set is the warm
      * start (DAQP's workspace update in qp.py), else the (shifted) active-set list */
     P.keep_factor = c->qp_factor_valid;
+    /* a new condensation: the direct warm start (Gram matrix) may end the solve; alpha
+     * unchanged: the Gram-Schmidt factors, kept for the next step */
+    P.direct_warm = sw->rebuilt && qp->iterations == 0;
     hmc_qp_solve(&P, qp, sw->warm_qp, nq);
-    c->qp_factor_valid = qp->status == HMC_QP_OPTIMAL;
+    c->qp_factor_valid = qp->status == HMC_QP_OPTIMAL && qp->factor_ok;
     o->n_act = 0;
     o->n_soft = 0;
     o->slack[0] = o->slack[1] = o->slack[2] = 0.0;

@@ -146,6 +146,28 @@ static inline void hmc__axpy(double *y, double a, const double *x, int n)
     for (; i < n; ++i) y[i] += a * x[i];
 }
 
+/* y = a x (y and x do not overlap), unrolled by two (vectorised by the SLP pass at -O2). */
+static inline void hmc__scal_copy(double *restrict y, double a, const double *restrict x, int n)
+{
+    int i = 0;
+    for (; i + 2 <= n; i += 2) {
+        y[i] = a * x[i];
+        y[i + 1] = a * x[i + 1];
+    }
+    if (i < n) y[i] = a * x[i];
+}
+
+/* y = a y in place, unrolled by two (vectorised by the SLP pass at -O2). */
+static inline void hmc__scal(double *y, double a, int n)
+{
+    int i = 0;
+    for (; i + 2 <= n; i += 2) {
+        y[i] *= a;
+        y[i + 1] *= a;
+    }
+    if (i < n) y[i] *= a;
+}
+
 /* y += a0 x0 + a1 x1 + a2 x2 + a3 x3, evaluated per element as (((y + a0 x0) + a1 x1) + a2 x2)
  * + a3 x3: bit for bit four hmc__axpy calls in that order, with y loaded and stored once
  * instead of four times (the register blocking of the rank-k updates of a Cholesky
@@ -161,6 +183,77 @@ static inline void hmc__axpy4(double *restrict y, const double a[4], const doubl
         y[i + 1] = (((y[i + 1] + a0 * x0[i + 1]) + a1 * x1[i + 1]) + a2 * x2[i + 1]) + a3 * x3[i + 1];
     }
     for (; i < n; ++i) y[i] = (((y[i] + a0 * x0[i]) + a1 * x1[i]) + a2 * x2[i]) + a3 * x3[i];
+}
+
+/* hmc__axpy4 on two rows y (coefficients a) and z (coefficients b) over the same x0..x3: each
+ * row bit for bit as hmc__axpy4 alone, with the x loaded once for both rows (the register
+ * blocking of two trailing rows of a factorisation or a triangular solve). */
+static inline void hmc__axpy4x2(double *restrict y, double *restrict z, const double a[4],
+                                const double b[4], const double *restrict x0,
+                                const double *restrict x1, const double *restrict x2,
+                                const double *restrict x3, int n)
+{
+    const double a0 = a[0], a1 = a[1], a2 = a[2], a3 = a[3];
+    const double b0 = b[0], b1 = b[1], b2 = b[2], b3 = b[3];
+    int i = 0;
+    for (; i + 2 <= n; i += 2) {
+        const double p0 = x0[i], p1 = x1[i], p2 = x2[i], p3 = x3[i];
+        const double q0 = x0[i + 1], q1 = x1[i + 1], q2 = x2[i + 1], q3 = x3[i + 1];
+        y[i] = (((y[i] + a0 * p0) + a1 * p1) + a2 * p2) + a3 * p3;
+        y[i + 1] = (((y[i + 1] + a0 * q0) + a1 * q1) + a2 * q2) + a3 * q3;
+        z[i] = (((z[i] + b0 * p0) + b1 * p1) + b2 * p2) + b3 * p3;
+        z[i + 1] = (((z[i + 1] + b0 * q0) + b1 * q1) + b2 * q2) + b3 * q3;
+    }
+    if (i < n) {
+        y[i] = (((y[i] + a0 * x0[i]) + a1 * x1[i]) + a2 * x2[i]) + a3 * x3[i];
+        z[i] = (((z[i] + b0 * x0[i]) + b1 * x1[i]) + b2 * x2[i]) + b3 * x3[i];
+    }
+}
+
+/* The 2 x 4 block of A^T B for the columns m, m + 1 of A and k..k + 3 of B (row-major, leading
+ * dimensions lda, ldb; a = &A[0][m], b = &B[0][k]) over the rows i < ni:
+ * out0[c] = sum_i A[i][m] B[i][k + c], out1[c] = sum_i A[i][m + 1] B[i][k + c], in increasing i.
+ * The eight sums stay in registers over the whole loop (packed in pairs by the SLP vectoriser):
+ * the micro-kernel of the Hessian product and of the left-looking Cholesky factorisation. */
+static inline void hmc__atb2x4(const double *a, size_t lda, const double *b, size_t ldb, int ni,
+                               double out0[4], double out1[4])
+{
+    double s00 = 0.0, s01 = 0.0, s02 = 0.0, s03 = 0.0, s10 = 0.0, s11 = 0.0, s12 = 0.0, s13 = 0.0;
+    for (int i = 0; i < ni; ++i) {
+        const double *ai = a + (size_t)i * lda, *bi = b + (size_t)i * ldb;
+        const double a0 = ai[0], a1 = ai[1], b0 = bi[0], b1 = bi[1], b2 = bi[2], b3 = bi[3];
+        s00 += a0 * b0;
+        s01 += a0 * b1;
+        s02 += a0 * b2;
+        s03 += a0 * b3;
+        s10 += a1 * b0;
+        s11 += a1 * b1;
+        s12 += a1 * b2;
+        s13 += a1 * b3;
+    }
+    out0[0] = s00;
+    out0[1] = s01;
+    out0[2] = s02;
+    out0[3] = s03;
+    out1[0] = s10;
+    out1[1] = s11;
+    out1[2] = s12;
+    out1[3] = s13;
+}
+
+/* As hmc__atb2x4 for one column k of B (the edge of a block row): out[r] = sum_{i < ni}
+ * A[i][m + r] B[i][k], r = 0, 1. */
+static inline void hmc__atb2x1(const double *a, size_t lda, const double *b, size_t ldb, int ni,
+                               double out[2])
+{
+    double s0 = 0.0, s1 = 0.0;
+    for (int i = 0; i < ni; ++i) {
+        const double bi = b[(size_t)i * ldb];
+        s0 += a[(size_t)i * lda] * bi;
+        s1 += a[(size_t)i * lda + 1] * bi;
+    }
+    out[0] = s0;
+    out[1] = s1;
 }
 
 #endif /* HMC_INTERNAL_H */

@@ -14,31 +14,46 @@ int hmc_cholesky_upper(double *A, int n, int lda)
 {
     /* right-looking: row j of R, then the trailing rows i > j lose R[j][i] R[j][i..]. Blocked
      * by panels of four rows: a panel row first takes the updates of the panel rows above it,
-     * then the rows below the panel take the four updates at once (hmc__axpy4). Every element
-     * sees the same operations in the same order as one row at a time (bit for bit the same
-     * factor), with the trailing rows loaded and stored once per panel instead of four times. */
+     * then the rows below the panel take the four updates at once (hmc__axpy4), with the
+     * trailing rows loaded and stored once per panel instead of four times. */
     for (int j = 0; j < n;) {
         const int b = n - j >= 4 ? 4 : n - j;
+        /* the panel rows unscaled first (u_r = sqrt(d_r) R_r; a later panel row loses
+         * (u_s[r] / d_s) u_s), so that the next row waits for one division, not for a square
+         * root, a division and the scaling; then the four square roots and scalings, off that
+         * chain of dependent steps (1 / sqrt(d) = sqrt(d) / d) */
+        double dinv[4];
         for (int r = j; r < j + b; ++r) {
             double *rr = A + (size_t)r * lda;
             for (int s = j; s < r; ++s) {
                 const double *rs = A + (size_t)s * lda;
-                hmc__axpy(rr + r, -rs[r], rs + r, n - r);
+                hmc__axpy(rr + r, -(rs[r] * dinv[s - j]), rs + r, n - r);
             }
             const double d = rr[r];
             if (!(d > 0.0) || !isfinite(d)) return -1;
-            const double rjj = sqrt(d), inv = 1.0 / rjj;
+            dinv[r - j] = 1.0 / d;
+        }
+        for (int r = j; r < j + b; ++r) {
+            double *rr = A + (size_t)r * lda;
+            const double rjj = sqrt(rr[r]), inv = rjj * dinv[r - j];
             rr[r] = rjj;
-            int k = r + 1;
-            for (; k + 2 <= n; k += 2) {     /* pairs: packed by the SLP vectoriser */
-                rr[k] *= inv;
-                rr[k + 1] *= inv;
-            }
-            for (; k < n; ++k) rr[k] *= inv;
-            for (int k = 0; k < r; ++k) rr[k] = 0.0;
+            hmc__scal(rr + r + 1, inv, n - r - 1);
         }
         const double *r0 = A + (size_t)j * lda;
-        for (int i = j + b; i < n; ++i) {
+        int i = j + b;
+        if (b == 4) {
+            /* two trailing rows per pass: row i's diagonal entry alone, then rows i and i + 1
+             * over the columns i + 1.. together (hmc__axpy4x2: the same sums) */
+            const double *r1 = r0 + lda, *r2 = r1 + lda, *r3 = r2 + lda;
+            for (; i + 2 <= n; i += 2) {
+                double *ai = A + (size_t)i * lda + i, *ai1 = ai + lda + 1;
+                const double a[4] = {-r0[i], -r1[i], -r2[i], -r3[i]};
+                const double a1[4] = {-r0[i + 1], -r1[i + 1], -r2[i + 1], -r3[i + 1]};
+                ai[0] = (((ai[0] + a[0] * r0[i]) + a[1] * r1[i]) + a[2] * r2[i]) + a[3] * r3[i];
+                hmc__axpy4x2(ai + 1, ai1, a, a1, r0 + i + 1, r1 + i + 1, r2 + i + 1, r3 + i + 1, n - i - 1);
+            }
+        }
+        for (; i < n; ++i) {
             double *ai = A + (size_t)i * lda + i;
             if (b == 4) {
                 const double a[4] = {-r0[i], -r0[lda + i], -r0[2 * lda + i], -r0[3 * lda + i]};
@@ -54,12 +69,35 @@ int hmc_cholesky_upper(double *A, int n, int lda)
 
 /* ---- triangular solves with G = blockdiag(R^T R, w I), L = R^T --------------------------- */
 
-/* v := L^{-1} v = R^{-T} v in place on the base part, starting at the first nonzero index. */
+/* v := L^{-1} v = R^{-T} v in place on the base part, starting at the first nonzero index. By
+ * blocks of four unknowns: the 4 x 4 diagonal block solved, then the rest of v updated by the
+ * four rows at once (hmc__axpy4), so that the chain of dependent steps is a quarter as long. */
 static void fwd_solve(const hmc_qp_problem *P, double *v, int first)
 {
     const int nb = P->nb;
-    for (int k = first; k < nb; ++k) {
-        const double *rk = P->R + (size_t)k * P->ldr;
+    const size_t ld = (size_t)P->ldr;
+    const double *R = P->R;
+    int k = first;
+    for (; k + 4 <= nb; k += 4) {
+        const double *r0 = R + (size_t)k * ld, *r1 = r0 + ld, *r2 = r1 + ld, *r3 = r2 + ld;
+        const double x0 = v[k] * (P->rinv ? P->rinv[k] : 1.0 / r0[k]);
+        const double x1 = (v[k + 1] - x0 * r0[k + 1]) * (P->rinv ? P->rinv[k + 1] : 1.0 / r1[k + 1]);
+        const double x2 = ((v[k + 2] - x0 * r0[k + 2]) - x1 * r1[k + 2]) *
+                          (P->rinv ? P->rinv[k + 2] : 1.0 / r2[k + 2]);
+        const double x3 = (((v[k + 3] - x0 * r0[k + 3]) - x1 * r1[k + 3]) - x2 * r2[k + 3]) *
+                          (P->rinv ? P->rinv[k + 3] : 1.0 / r3[k + 3]);
+        v[k] = x0;
+        v[k + 1] = x1;
+        v[k + 2] = x2;
+        v[k + 3] = x3;
+        if (x0 != 0.0 || x1 != 0.0 || x2 != 0.0 || x3 != 0.0) {
+            const double a[4] = {-x0, -x1, -x2, -x3};
+            const int o = k + 4;
+            hmc__axpy4(v + o, a, r0 + o, r1 + o, r2 + o, r3 + o, nb - o);
+        }
+    }
+    for (; k < nb; ++k) {
+        const double *rk = R + (size_t)k * ld;
         const double xk = v[k] * (P->rinv ? P->rinv[k] : 1.0 / rk[k]);
         v[k] = xk;
         if (xk != 0.0) hmc__axpy(v + k + 1, -xk, rk + k + 1, nb - k - 1);
@@ -68,16 +106,36 @@ static void fwd_solve(const hmc_qp_problem *P, double *v, int first)
     for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
 }
 
-/* v := L^{-T} v = R^{-1} v in place. */
+/* v := L^{-T} v = R^{-1} v in place. By blocks of four unknowns from the bottom: the four rows'
+ * products with the solved part at once (hmc__dot4), then the 4 x 4 diagonal block. */
 static void bwd_solve(const hmc_qp_problem *P, double *v)
 {
     const int nb = P->nb;
-    for (int i = nb - 1; i >= 0; --i) {
-        const double *ri = P->R + (size_t)i * P->ldr;
+    const size_t ld = (size_t)P->ldr;
+    const double *R = P->R;
+    int i = nb - 1;
+    for (; i >= 3; i -= 4) {
+        const double *r0 = R + (size_t)(i - 3) * ld, *r1 = r0 + ld, *r2 = r1 + ld, *r3 = r2 + ld;
+        double s[4];
+        const int o = i + 1;
+        hmc__dot4(r0 + o, r1 + o, r2 + o, r3 + o, v + o, nb - o, s);
+        const double x3 = (v[i] - s[3]) * (P->rinv ? P->rinv[i] : 1.0 / r3[i]);
+        const double x2 = (v[i - 1] - (s[2] + r2[i] * x3)) * (P->rinv ? P->rinv[i - 1] : 1.0 / r2[i - 1]);
+        const double x1 = (v[i - 2] - ((s[1] + r1[i] * x3) + r1[i - 1] * x2)) *
+                          (P->rinv ? P->rinv[i - 2] : 1.0 / r1[i - 2]);
+        const double x0 = (v[i - 3] - (((s[0] + r0[i] * x3) + r0[i - 1] * x2) + r0[i - 2] * x1)) *
+                          (P->rinv ? P->rinv[i - 3] : 1.0 / r0[i - 3]);
+        v[i] = x3;
+        v[i - 1] = x2;
+        v[i - 2] = x1;
+        v[i - 3] = x0;
+    }
+    for (; i >= 0; --i) {
+        const double *ri = R + (size_t)i * ld;
         v[i] = (v[i] - hmc__dot(ri + i + 1, v + i + 1, nb - i - 1)) * (P->rinv ? P->rinv[i] : 1.0 / ri[i]);
     }
     const double sw = sqrt(P->slack_w);
-    for (int i = nb; i < nb + P->ns; ++i) v[i] /= sw;
+    for (int i2 = nb; i2 < nb + P->ns; ++i2) v[i2] /= sw;
 }
 
 /* ---- constraints ------------------------------------------------------------------------ */
@@ -173,7 +231,7 @@ static void con_solve_batch(const hmc_qp_problem *P, const int *codes, int cnt, 
         }
         for (; k < i; ++k) hmc__axpy(xi, -R[k * ld + i], X + (size_t)k * cnt, cnt);
         const double inv = P->rinv ? P->rinv[i] : 1.0 / R[i * ld + i];   /* as fwd_solve */
-        for (int c = 0; c < cnt; ++c) xi[c] *= inv;
+        hmc__scal(xi, inv, cnt);
     }
     const double sw = sqrt(P->slack_w);
     for (size_t e = (size_t)nb * cnt; e < (size_t)nv * cnt; ++e) X[e] /= sw;
@@ -190,22 +248,24 @@ static double project(hmc_qp_work *w, int nv, const double *v, double *vv_out)
     *vv_out = vv;
     memcpy(w->y, v, sizeof(double) * (size_t)nv);
     if (q == 0) return yy;
-    for (int j = 0; j < q; ++j) w->d[j] = 0.0;
     for (int pass = 0; pass < 2; ++pass) {
-        /* four columns per pass over y (hmc__dot4, hmc__axpy4: the same sums as one at a time) */
+        /* four columns per pass over y (hmc__dot4, hmc__axpy4: the same sums as one at a time);
+         * the first pass's coefficients go straight into d, the second's into t, added to d */
+        double *t = pass ? w->t : w->d;
         int j = 0;
         for (; j + 4 <= q; j += 4) {
             const double *qj = w->Q + (size_t)j * nv;
-            hmc__dot4(qj, qj + nv, qj + 2 * nv, qj + 3 * nv, w->y, nv, w->t + j);
+            hmc__dot4(qj, qj + nv, qj + 2 * nv, qj + 3 * nv, w->y, nv, t + j);
         }
-        for (; j < q; ++j) w->t[j] = hmc__dot(w->Q + (size_t)j * nv, w->y, nv);
-        for (j = 0; j < q; ++j) w->d[j] += w->t[j];
+        for (; j < q; ++j) t[j] = hmc__dot(w->Q + (size_t)j * nv, w->y, nv);
+        if (pass)
+            for (j = 0; j < q; ++j) w->d[j] += t[j];
         for (j = 0; j + 4 <= q; j += 4) {
             const double *qj = w->Q + (size_t)j * nv;
-            const double a[4] = {-w->t[j], -w->t[j + 1], -w->t[j + 2], -w->t[j + 3]};
+            const double a[4] = {-t[j], -t[j + 1], -t[j + 2], -t[j + 3]};
             hmc__axpy4(w->y, a, qj, qj + nv, qj + 2 * nv, qj + 3 * nv, nv);
         }
-        for (; j < q; ++j) hmc__axpy(w->y, -w->t[j], w->Q + (size_t)j * nv, nv);
+        for (; j < q; ++j) hmc__axpy(w->y, -t[j], w->Q + (size_t)j * nv, nv);
         yy = hmc__dot(w->y, w->y, nv);
         if (2.0 * yy > vv) break;
     }
@@ -233,21 +293,12 @@ static void rt_solve(const hmc_qp_work *w, int nv, const double *b, double *t)
     }
 }
 
-/* dst = a src over an even count, then the odd last entry (the form gcc -O2 vectorises;
- * dst and src do not overlap). */
-static void scale_copy(double *restrict dst, double a, const double *restrict src, int n)
-{
-    const int n2 = 2 * (n / 2);
-    for (int i = 0; i < n2; ++i) dst[i] = a * src[i];
-    if (n2 < n) dst[n2] = a * src[n2];
-}
-
 /* Append constraint `code` with projection (w->d, w->y, |y| = ny) and multiplier u. */
 static void add_active(hmc_qp_work *w, int nv, int code, double ny, double u)
 {
     const int q = w->q;
     double *qc = w->Q + (size_t)q * nv;
-    scale_copy(qc, 1.0 / ny, w->y, nv);
+    hmc__scal_copy(qc, 1.0 / ny, w->y, nv);
     double *rc = w->R + (size_t)q * nv;
     memcpy(rc, w->d, sizeof(double) * (size_t)q);
     rc[q] = ny;
@@ -377,9 +428,10 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
     for (int k = 0; k < nv; ++k) {
         if (w->state[k]) continue;
         for (int side = 0; side < 2; ++side) {
-            double b = side ? -P->ub[k] : P->lb[k];
-            if (!isfinite(b)) continue;
-            double s = (side ? -w->x[k] : w->x[k]) - b;
+            /* an infinite b never counts (s = +inf, or s = -inf against a threshold of -inf,
+             * or nan): no isfinite test needed */
+            const double b = side ? -P->ub[k] : P->lb[k];
+            const double s = (side ? -w->x[k] : w->x[k]) - b;
             if (s < -HMC_QP_FEAS_TOL * (1.0 + fabs(b)) && s < worst) {
                 worst = s;
                 best = HMC_QP_CODE(k, side);
@@ -397,9 +449,8 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
         if (w->state[nv + j]) continue;
         const double sl = P->row_slack ? w->x[P->nb + P->row_slack[j]] : 0.0;
         for (int side = 0; side < 2; ++side) {
-            double b = side ? -P->hi[j] : P->lo[j];
-            if (!isfinite(b)) continue;
-            double s = (side ? -w->val[j] : w->val[j]) + sl - b;
+            const double b = side ? -P->hi[j] : P->lo[j];   /* infinite: never counts (above) */
+            const double s = (side ? -w->val[j] : w->val[j]) + sl - b;
             if (!(s < -HMC_QP_FEAS_TOL * (1.0 + fabs(b)))) continue;
             /* the norm of the row (with its slack) only for a violated row */
             const double rn2 = P->row_norm ? P->row_norm[j] * P->row_norm[j]
@@ -415,11 +466,130 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
     return best;
 }
 
+/* Tolerance of the direct warm start: each warm constraint's L^{-1} n keeps at least this share
+ * of its squared norm off the span of the others (the Gram pivot over the diagonal entry), so
+ * that the Gram matrix (condition number squared) loses few digits. */
+#define DIRECT_PIVOT_TOL 1e-4
+
+/* Direct warm start for a problem whose factors are not kept (a new Hessian): when the warm
+ * constraints cand[0..cnt-1] (V = L^{-1} N in w->Vw, row-major nv x cnt) are distinct and well
+ * separated, their equality-constrained minimiser follows from the Cholesky factor of the Gram
+ * matrix M = V^T V = N^T G^{-1} N: M u = b - N^T x0, x = x0 + L^{-T} V u (the Schur complement
+ * form of solve_on_active, without the Gram-Schmidt factorisation). As on the classic path, the
+ * most negative multiplier's constraint is dropped and the rest solved again (the Gram matrix of
+ * the kept constraints factorised anew) until all are >= 0. Accepted only where the result is
+ * the optimum -- no constraint violated (no iteration), no refinement needed (the active
+ * constraints hold to REFINE_TOL, which also bounds the error of the Gram solve) -- and then
+ * the solve is OPTIMAL without the Q1, R factors (w->factor_ok = 0). Otherwise returns 0 with
+ * the workspace as before (the caller factorises the warm constraints from w->Vw as usual). */
+static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand, int cnt)
+{
+    const int nv = nvars(P);
+    if (cnt > nv) return 0;
+    int ok = 1;
+    for (int i = 0; i < cnt && ok; ++i) {
+        const int k = cand[i] >> 1;
+        if (w->state[k]) ok = 0;                           /* duplicate: the classic path skips it */
+        w->state[k] = (signed char)(1 + (cand[i] & 1));
+    }
+    /* G: the Gram matrix of all warm constraints (ld cnt); M: the factor of the kept ones (ld q);
+     * keep: their indices into cand (in w->active until the end) */
+    double *G = w->Q, *M = w->R, *e = w->v, *u = w->u, *y = w->y, *uf = w->r, *dg = w->z;
+    int *keep = w->active, q = cnt;
+    if (ok) {
+        /* the upper triangle of G from the rows of V: 2 x 4 blocks of V^T V held in registers
+         * over the nv rows (hmc__atb2x4; hmc__atb2x1 at the edge) */
+        const double *V = w->Vw;
+        const size_t lv = (size_t)cnt;
+        for (int i = 0; i < cnt; i += 2) {
+            double *m0 = G + (size_t)i * cnt;
+            if (i + 1 == cnt) {                  /* the last column alone: its squared norm */
+                double sum = 0.0;
+                for (int r = 0; r < nv; ++r) sum += V[(size_t)r * cnt + i] * V[(size_t)r * cnt + i];
+                m0[i] = sum;
+                break;
+            }
+            double *m1 = m0 + cnt;
+            int j = i;
+            for (; j + 4 <= cnt; j += 4) {
+                double s0[4], s1[4];
+                hmc__atb2x4(V + i, lv, V + j, lv, nv, s0, s1);
+                for (int c = 0; c < 4; ++c) m0[j + c] = s0[c];
+                for (int c = j > i ? 0 : 1; c < 4; ++c) m1[j + c] = s1[c];
+            }
+            for (; j < cnt; ++j) {
+                double s2[2];
+                hmc__atb2x1(V + i, lv, V + j, lv, nv, s2);
+                m0[j] = s2[0];
+                if (j > i) m1[j] = s2[1];
+            }
+        }
+        for (int i = 0; i < cnt; ++i) {
+            e[i] = con_rhs(P, cand[i]) - con_dot(P, cand[i], w->x0, NAN);
+            keep[i] = i;
+        }
+    }
+    while (ok && q > 0) {
+        for (int a = 0; a < q; ++a) {
+            const double *ga = G + (size_t)keep[a] * cnt;
+            for (int b2 = a; b2 < q; ++b2) M[(size_t)a * q + b2] = ga[keep[b2]];
+            dg[a] = M[(size_t)a * q + a];
+        }
+        if (hmc_cholesky_upper(M, q, q)) { ok = 0; break; }
+        for (int a = 0; a < q && ok; ++a) {
+            const double raa = M[(size_t)a * q + a];
+            if (!(raa * raa >= DIRECT_PIVOT_TOL * dg[a])) ok = 0;
+        }
+        if (!ok) break;
+        /* M u = e by R^T t = e, R u = t: the blocked triangular solves of the QP's own factor
+         * (fwd_solve, bwd_solve) on a problem whose factor is M's, with its 1 / R_aa */
+        double *rinv = w->d;
+        for (int a = 0; a < q; ++a) {
+            rinv[a] = 1.0 / M[(size_t)a * q + a];
+            u[a] = e[keep[a]];
+        }
+        const hmc_qp_problem Pm = {.nb = q, .R = M, .ldr = q, .rinv = rinv, .slack_w = 1.0};
+        fwd_solve(&Pm, u, 0);
+        bwd_solve(&Pm, u);
+        int l = -1;
+        double umin = 0.0;
+        for (int a = 0; a < q; ++a)
+            if (!(u[a] == u[a])) ok = 0;                   /* nan */
+        for (int a = 0; a < q; ++a)                         /* the classic path's choice */
+            if (u[a] < umin) { umin = u[a]; l = a; }
+        if (!ok || l < 0) break;
+        w->state[cand[keep[l]] >> 1] = 0;                   /* drop it, solve the rest again */
+        for (int a = l; a < q - 1; ++a) keep[a] = keep[a + 1];
+        --q;
+    }
+    if (ok) {
+        for (int i = 0; i < cnt; ++i) uf[i] = 0.0;
+        for (int a = 0; a < q; ++a) uf[keep[a]] = u[a];
+        for (int i = 0; i < nv; ++i) y[i] = hmc__dot(w->Vw + (size_t)i * cnt, uf, cnt);
+        bwd_solve(P, y);
+        for (int i = 0; i < nv; ++i) w->x[i] = w->x0[i] + y[i];
+        for (int a = 0; a < q; ++a) w->active[a] = cand[keep[a]];
+        w->q = q;
+        double sp = 0.0;
+        ok = most_violated(P, w, &sp) < 0 && !needs_refine(P, w);
+    }
+    if (ok) {
+        w->factor_ok = 0;
+        w->status = HMC_QP_OPTIMAL;
+        return 1;
+    }
+    memset(w->state, 0, (size_t)(nv + P->m));
+    w->q = 0;
+    memcpy(w->x, w->x0, sizeof(double) * (size_t)nv);
+    return 0;
+}
+
 int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n_warm)
 {
     const int nv = nvars(P);
     const int max_iter = P->max_iter > 0 ? P->max_iter : 10 * (nv + P->m) + 100;
     w->iterations = 0;
+    w->factor_ok = 1;
     memset(w->state, 0, (size_t)(nv + P->m));
     if (P->keep_factor) {
         for (int j = 0; j < w->q; ++j) w->state[w->active[j] >> 1] = (signed char)(1 + (w->active[j] & 1));
@@ -441,6 +611,9 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
         for (; i0 < n_warm && n_cand < HMC_QP_MAX_NV; ++i0)
             if (con_exists(P, warm[i0])) cand[n_cand++] = warm[i0];
         if (n_cand > 0) con_solve_batch(P, cand, n_cand, w->Vw);
+        if (P->direct_warm && P->ns == 0 && n_cand > 0 && n_cand == i0 && i0 == n_warm &&
+            warm_direct(P, w, cand, n_cand))
+            return w->status;
         for (int i = 0; i < n_cand; ++i) {
             const int code = cand[i];
             if (w->state[code >> 1] || w->q >= nv) continue;

@@ -17,10 +17,13 @@
  * Warm start: the constraints of a previous active set are factorised first (or the previous
  * factors are kept, keep_factor), their multipliers computed, negative ones dropped until dual
  * feasible, then the dual iterations start there. The solves L^{-1} n of the warm constraints
- * are done together (one pass over L for all right-hand sides). At the end the solution is corrected by one
- * step of iterative refinement of the KKT system on the final active set when it can matter: in
- * the softened form, for multipliers above 1e3, or when an active constraint is off its bound
- * by more than 1e-13 (1 + |b|).
+ * are done together (one pass over L for all right-hand sides). With a new L (direct_warm),
+ * the warm constraints are first solved through the Cholesky factor of their Gram matrix
+ * N^T G^{-1} N, negative multipliers dropped one at a time; that ends the solve when its end
+ * point is the optimum (nothing violated, no refinement needed), without Q1 and T. At the end
+ * the solution is corrected by one step of iterative refinement of the KKT system on the final
+ * active set when it can matter: in the softened form, for multipliers above 1e3, or when an
+ * active constraint is off its bound by more than 1e-13 (1 + |b|).
  *
  * Bounds may be +-INFINITY. No allocation: the workspace is a fixed-size struct.
  */
@@ -71,6 +74,9 @@ typedef struct {
     int keep_factor;            /* nonzero: the workspace's active set and factors (w->q, w->active,
                                    w->Q, w->R) come from the last solve of a problem with the same
                                    nb, ns, L and rows: start from them (the warm list is ignored) */
+    int direct_warm;            /* nonzero (hard form, a new L): try the direct warm start (Gram
+                                   matrix of the warm constraints); a solve that ends there keeps
+                                   no Q1, R factors (w->factor_ok = 0) */
 } hmc_qp_problem;
 
 /* Workspace and solution (fixed size, no pointers: copyable). */
@@ -81,6 +87,8 @@ typedef struct {
     int q;                                    /* number of active constraints */
     int iterations;
     int status;                               /* HMC_QP_* */
+    int factor_ok;                            /* Q, R factorise the final active set (a start
+                                                 for keep_factor); 0 after a direct warm start */
     double Q[HMC_QP_MAX_NV * HMC_QP_MAX_NV];  /* Q1 columns (column-major, ld nv) */
     double R[HMC_QP_MAX_NV * HMC_QP_MAX_NV];  /* R (column-major, ld nv) */
     double x0[HMC_QP_MAX_NV], v[HMC_QP_MAX_NV], y[HMC_QP_MAX_NV], z[HMC_QP_MAX_NV];
@@ -97,7 +105,7 @@ int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n
 
 /* Cholesky factorisation A = R^T R in place of the symmetric positive definite n x n matrix A
  * (row-major, leading dimension lda; the upper triangle is read and overwritten with R, the
- * strict lower triangle is zeroed). Returns 0, or -1 if not positive definite / not finite. */
+ * strict lower triangle is neither read nor written). Returns 0, or -1 if not positive definite / not finite. */
 int hmc_cholesky_upper(double *A, int n, int lda);
 
 #endif /* HMC_QP_H */
