@@ -1,10 +1,11 @@
 """Speed of the ball-arithmetic proofs over alpha intervals (verification/ballproof.py), printed as ratios.
 
-``python -m hm_controller.benchmarks.bench_ballproof [--preset paper]`` times, on one preset: the
-continuous-in-alpha proof at the Case 2 frequency on ``[0, alpha*]`` and the band proof
-(``alpha_star_band_proof``, target 60 s), and the sampled robust ``alpha*`` over the driver box
-(target 600 s, ``--robust``). A ratio below 1 meets the target. Each runs once (they take seconds to
-minutes); the boxes are independent, so ``mapper`` can distribute them.
+``python -m hm_controller.benchmarks.bench_ballproof [--preset headway]`` times, on one preset: the
+band proof (``alpha_star_band_proof``, target 60 s), the continuous-in-alpha proof at the Case 2
+frequency on ``[0, alpha*]``, and the sampled robust ``alpha*`` over the driver box (target 600 s,
+``--robust``), in this process and (``--workers``, default one per core) on a local Dask cluster as
+``hmcacc verify`` runs them, side by side. A ratio below 1 meets the target. Each runs once (they
+take seconds to minutes).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ def main(argv=None) -> int:
     """Print ``name: time [s] / target [s] = ratio`` and what was proven; exit 0."""
     ap = argparse.ArgumentParser(prog="python -m hm_controller.benchmarks.bench_ballproof",
                                  description=__doc__.splitlines()[0])
-    ap.add_argument("--preset", default="paper")
+    ap.add_argument("--preset", default="headway")
     ap.add_argument("--robust", action="store_true", help="also time the robust alpha* (minutes)")
     ap.add_argument("--budget", type=float, default=None, help="time budget of each proof [s]")
     ap.add_argument("--workers", type=int, default=0,
@@ -54,13 +55,17 @@ def main(argv=None) -> int:
         rows["robust"] = (time.perf_counter() - t, rb["value"], rb["witness"])
     if args.workers != 1:
         from hm_controller.sim.sweep import make_client
-        from hm_controller.verification.cli import CHUNKS_PER_WORKER
+        from hm_controller.verification.cli import BAND_CHUNKS_PER_WORKER, CHUNKS_PER_WORKER
         client = make_client(None, None if args.workers == 0 else args.workers)
         try:
             n = max(len(client.scheduler_info().get("workers", {})), 1)
 
             def mapper(f, xs):
                 return client.gather(client.map(f, list(xs), pure=False))
+            t = time.perf_counter()
+            r = bp.alpha_star_band_proof(cfg, loop, a_band, THETA_LO, budget_s=args.budget,
+                                         chunks=BAND_CHUNKS_PER_WORKER * n, mapper=mapper)
+            rows[f"band_proof_{n}_workers"] = (time.perf_counter() - t, r["alpha_range"], r["theta_range"])
             t = time.perf_counter()
             r = bp.alpha_star_band_proof(cfg, loop, a0, th0, th0, budget_s=args.budget,
                                          chunks=CHUNKS_PER_WORKER * n, mapper=mapper, spacing="top")
@@ -77,7 +82,7 @@ def main(argv=None) -> int:
         tgt = TARGETS[name.split("_workers")[0].rsplit("_", 1)[0] if name.endswith("_workers") else name]
         sys.stdout.write(f"{name} ({args.preset}): {sec:.1f} s / {tgt:.0f} s = {sec / tgt:.3f}; result {what} "
                          f"({where})\n")
-    for base in ("theta0_proof", "robust"):
+    for base in ("band_proof", "theta0_proof", "robust"):
         par = [k for k in rows if k.startswith(base + "_") and k.endswith("_workers")]
         if base in rows and par:
             sys.stdout.write(f"{base}: speed-up on the cluster {rows[base][0] / rows[par[0]][0]:.2f} "
