@@ -85,7 +85,7 @@ from .lti import LoopParams
 
 __all__ = ["BallLTI", "ball_lti", "ball", "certify_frequency", "certify_stability", "prove_box",
            "BoxResult", "BandProof", "prove_alpha_range", "alpha_star_band_proof", "available", "DRIVER_BOX",
-           "driver_lti", "alpha_star_robust"]
+           "driver_lti", "alpha_star_robust", "no_crossing", "METHODS", "TM_DEGREE"]
 
 log = logging.getLogger(__name__)
 
@@ -639,6 +639,21 @@ def certify_stability(bsys: BallLTI, max_intervals: int = 4000) -> bool:
     A_box = bsys.relative_A()
     if bsys.half_width == 0.0 or _lyapunov_stable(A_box):     # one P for the whole box, when it exists
         return True
+
+    def norm(theta):
+        try:
+            return _norm_ub(_resolvent(A_box, theta))
+        except ZeroDivisionError:
+            return math.inf
+    return no_crossing(norm, max_intervals)
+
+
+def no_crossing(resolvent_norm, max_intervals: int = 4000) -> bool:
+    """True if ``z I - A`` is proven invertible on the whole unit half circle: ``resolvent_norm(theta)``
+    bounds ``||(exp(j theta) I - A)^{-1}||`` above (for every ``A`` of an enclosure; ``inf`` if not
+    proven), and the arcs ``|theta' - theta| <= h`` with ``h ||R|| < 1`` cover ``[0, pi]``. With
+    ``A`` real the whole circle follows, so no eigenvalue crosses it.
+    """
     stack = [(float(a), float(b)) for a, b in zip(np.linspace(0, math.pi, 33)[:-1], np.linspace(0, math.pi, 33)[1:])]
     stack.reverse()
     count = 0
@@ -649,10 +664,7 @@ def certify_stability(bsys: BallLTI, max_intervals: int = 4000) -> bool:
             return False
         # h slightly inflated: the float centre +- h covers [a, b] (and the true pi above the float pi)
         c, h = 0.5 * (a + b), 0.5 * (b - a) * (1.0 + 1e-9) + 1e-15
-        try:
-            rn = _norm_ub(_resolvent(A_box, c))
-        except ZeroDivisionError:
-            rn = math.inf
+        rn = resolvent_norm(c)
         if h * rn < 1.0:
             continue
         if h < 1e-9:

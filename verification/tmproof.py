@@ -61,7 +61,7 @@ try:
 except ImportError:  # pragma: no cover - exercised only without python-flint
     arb = arb_mat = None
 
-__all__ = ["TM", "TMat", "domain", "alpha_model", "chain_models", "ALLOWANCE"]
+__all__ = ["TM", "TMat", "TMLTI", "domain", "alpha_model", "chain_models", "ALLOWANCE", "EIG_REL"]
 
 #: Relative allowance on the floating-point sums that bound remainders (rounding of < 1e4 terms).
 ALLOWANCE = 1e-12
@@ -542,26 +542,13 @@ class TMLTI:
             return True
         if not self._lyapunov(A[:1], rA, 0.0):
             return False
+        from .ballproof import no_crossing
         Ac = A.astype(complex)
-        stack = [(float(a), float(b)) for a, b in zip(np.linspace(0, math.pi, 33)[:-1], np.linspace(0, math.pi, 33)[1:])]
-        stack.reverse()
-        count = 0
-        while stack:
-            a, b = stack.pop()
-            count += 1
-            if count > max_intervals:
-                return False
-            c, h = 0.5 * (a + b), 0.5 * (b - a) * (1.0 + 1e-9) + 1e-15
-            R = self._resolvent(complex(math.cos(c), math.sin(c)), Ac, rA)
-            rn = math.inf if R is None else R.bound()
-            if h * rn < 1.0:
-                continue
-            if h < 1e-9:
-                return False
-            k = int(min(max(2, math.ceil(2 * h * rn)), 64)) if rn < math.inf else 2
-            e = np.linspace(a, b, k + 1)
-            stack += [(float(x), float(y)) for x, y in zip(e[:-1], e[1:])][::-1]
-        return True
+
+        def norm(theta):
+            R = self._resolvent(complex(math.cos(theta), math.sin(theta)), Ac, rA)
+            return math.inf if R is None else R.bound()
+        return no_crossing(norm, max_intervals)
 
     def _lyapunov(self, A, rA, w) -> bool:
         """``P - A(t)^T P A(t) > 0`` for ``|t| <= w`` with the Lyapunov ``P`` of ``A_0`` (corners)."""
