@@ -11,7 +11,7 @@ polynomial and bounds ``1 - b d`` over the box; a linear solve ``H X = -F`` take
 coefficients from the coefficient recursion and bounds ``X - X_poly = -H^{-1} (H X_poly + F)``
 with ``||H(t)^{-1}||_inf <= ||H_0^{-1}||_inf / (1 - ||H_0^{-1}||_inf ||H(t) - H_0||_inf)``.
 
-The whole chain of :mod:`verification.ballproof` (Theorem 1, the condensed Theorem 2 law, the
+The whole chain of :mod:`verification.ballchain` (Theorem 1, the condensed Theorem 2 law, the
 closed loop) runs unchanged on them: ``alpha_h = alpha_c + t`` is the model ``[alpha_c, 1, 0, ...]``
 with remainder 0. The result, ``A(t) = sum_k A_k t^k + E_A`` with ``|E_A| <= r_A`` entrywise, has
 point-like coefficients: a plain ball chain over an ``alpha`` box of half-width 1e-2 gives ``A``
@@ -289,9 +289,9 @@ def alpha_model(alpha_c: float):
 
 
 def chain_models(config, loop, alpha_lo: float, alpha_hi: float, degree: int = 4, driver_scale=None):
-    """``(A, B, C, D, gain)`` of :func:`verification.ballproof._chain` as :class:`TMat` on
+    """``(A, B, C, D, gain)`` of :func:`verification.ballchain._chain` as :class:`TMat` on
     ``alpha_h in [alpha_lo, alpha_hi]`` (``t`` around the centre, half-width as the domain)."""
-    from .ballproof import _chain, _need_flint
+    from .ballchain import _chain, _need_flint
     _need_flint()
     c, w = 0.5 * (alpha_lo + alpha_hi), 0.5 * (alpha_hi - alpha_lo)
     domain(w * (1 + 1e-12), degree)
@@ -542,7 +542,7 @@ class TMLTI:
             return True
         if not self._lyapunov(A[:1], rA, 0.0):
             return False
-        from .ballproof import no_crossing
+        from .ballchain import no_crossing
         Ac = A.astype(complex)
 
         def norm(theta):
