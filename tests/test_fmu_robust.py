@@ -238,6 +238,36 @@ def test_state_rollback_and_serialisation_rerun_bit_identically(model, params, i
         s.free()
 
 
+def _fnv1a(data: bytes, h: int = 1469598103934665603) -> int:
+    for b in data:
+        h = ((h ^ b) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_state_of_another_build_is_refused_naming_it(version):
+    """A serialised state whose checksum holds but whose layout id (bytes 16-23, after magic, size
+    and checksum) is another build's is refused with a message saying so; the genuine one loads."""
+    import sys
+    model, params, inputs, outputs = MODELS_STATE[-1]
+    s = make(model, version, params)
+    try:
+        _run(s, 3, inputs, outputs)
+        st = s.get_state()
+        blob = bytearray(s.serialize(st))
+        order = sys.byteorder
+        blob[16:24] = (int.from_bytes(blob[16:24], order) ^ 1).to_bytes(8, order)
+        blob[8:16] = _fnv1a(bytes(blob[:8]) + bytes(blob[16:])).to_bytes(8, order)
+        with pytest.raises(FMUError) as exc:
+            s.deserialize(bytes(blob))
+        assert "another build of this FMU" in exc.value.fmu_message
+        st2 = s.deserialize(s.serialize(st))
+        s.free_state(st2)
+        s.free_state(st)
+    finally:
+        s.free()
+
+
 @pytest.mark.parametrize("version", VERSIONS)
 def test_several_instances_do_not_interfere(version):
     """Two controllers and two vehicles stepped interleaved equal the same ones run alone."""

@@ -11,11 +11,18 @@
 #include <string.h>
 
 #define HM_SNAPSHOT_MAGIC 0x484d4346u /* "HMCF" */
+/* Version of the snapshot layout: bump it when ModelData (config.h) or HmSnapshot changes in a
+ * way its sizes do not show (a reordering); the layout id below also hashes the sizes, the model,
+ * the pointer width and the byte order, so a state of another build or platform is refused. */
+#define HM_SNAPSHOT_VERSION 2u
+#define HM_STR2(x) #x
+#define HM_STR(x) HM_STR2(x)
 
 struct HmSnapshot {
     uint32_t magic;
     uint32_t size;
     uint64_t checksum; /* FNV-1a of the snapshot with this field zeroed */
+    uint64_t layout;   /* layout_id() of the build that saved it */
     HmState state;
     int64_t nSteps;
     double t0;
@@ -482,6 +489,21 @@ static uint64_t fnv1a(uint64_t h, const unsigned char *p, size_t n) {
     return h;
 }
 
+/* The snapshot layout of this build: FNV-1a of the model, the version and the sizes that fix it. */
+static uint64_t layout_id(void) {
+    static const char id[] = HM_STR(MODEL_IDENTIFIER) "|" INSTANTIATION_TOKEN;
+    const uint16_t one = 1;
+    uint64_t probe[6];
+    probe[0] = HM_SNAPSHOT_VERSION;
+    probe[1] = sizeof(ModelData);
+    probe[2] = sizeof(HmSnapshot);
+    probe[3] = offsetof(HmSnapshot, d);
+    probe[4] = sizeof(void *);
+    probe[5] = *(const unsigned char *)&one; /* byte order */
+    return fnv1a(fnv1a(1469598103934665603ULL, (const unsigned char *)id, sizeof id - 1),
+                 (const unsigned char *)probe, sizeof probe);
+}
+
 /* FNV-1a of the snapshot's bytes except the checksum field (in place: a snapshot may be large). */
 static uint64_t checksum(const HmSnapshot *s) {
     const unsigned char *p = (const unsigned char *)s;
@@ -509,6 +531,7 @@ HmStatus hm_get_state(ModelInstance *comp, HmSnapshot **state) {
     }
     s->magic = HM_SNAPSHOT_MAGIC;
     s->size = (uint32_t)sizeof *s;
+    s->layout = layout_id();
     s->state = comp->state;
     s->nSteps = comp->nSteps;
     s->t0 = comp->t0;
@@ -524,6 +547,12 @@ HmStatus hm_get_state(ModelInstance *comp, HmSnapshot **state) {
 static bool snapshot_ok(ModelInstance *comp, const HmSnapshot *s, const char *fname) {
     if (s == NULL || s->magic != HM_SNAPSHOT_MAGIC || s->size != sizeof *s || s->checksum != checksum(s)) {
         hm_log(comp, HM_ERROR, "logStatusError", "%s: not a state of this FMU", fname);
+        return false;
+    }
+    if (s->layout != layout_id()) {
+        hm_log(comp, HM_ERROR, "logStatusError",
+               "%s: the state was saved by another build of this FMU (layout %016llx, this build %016llx)",
+               fname, (unsigned long long)s->layout, (unsigned long long)layout_id());
         return false;
     }
     if (!(s->state & (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_MODE | ST_TERMINATED))) {
