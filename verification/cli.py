@@ -6,6 +6,7 @@ message names the parameter).
 
 from __future__ import annotations
 
+import os
 import sys
 
 __all__ = ["add_parser", "cmd_verify", "CHUNKS_PER_WORKER", "BAND_CHUNKS_PER_WORKER"]
@@ -36,24 +37,17 @@ def cmd_verify(args) -> int:
 
     if args.workers < 0:
         raise ParameterError(f"--workers must be an integer >= 0 (0: one per core), got {args.workers}")
-    client = None
-    if not args.quick and (args.workers != 1 or args.scheduler is not None):   # the quick subset maps nothing
-        from hm_controller.sim.sweep import make_client
-        client = make_client(args.scheduler, None if args.workers == 0 else args.workers)
+    cluster = None if args.workers == 1 and args.scheduler is None else _Cluster(args.scheduler, args.workers)
     try:
-        if client is None:
+        if cluster is None:
             res = run_verify(preset, quick=args.quick, summary_path=args.summary, progress=progress)
         else:
-            n = max(len(client.scheduler_info().get("workers", {})), 1)
+            n = cluster.workers()
             res = run_verify(preset, quick=args.quick, summary_path=args.summary, progress=progress,
-                             mapper=lambda f, xs: client.gather(client.map(f, list(xs), pure=False)),
-                             chunks=CHUNKS_PER_WORKER * n, band_chunks=BAND_CHUNKS_PER_WORKER * n)
+                             mapper=cluster.map, chunks=CHUNKS_PER_WORKER * n, band_chunks=BAND_CHUNKS_PER_WORKER * n)
     finally:
-        if client is not None:
-            cluster = getattr(client, "cluster", None)
-            client.close()
-            if cluster is not None and args.scheduler is None:
-                cluster.close()
+        if cluster is not None:
+            cluster.close()
     paths = write_outputs(res, out, plots=not args.no_plots)
     for name, c in res["checks"].items():
         sys.stderr.write(f"  {'ok  ' if c['passed'] else 'FAIL'} {name}: {c['value']}\n")
@@ -62,6 +56,38 @@ def cmd_verify(args) -> int:
                      f"{res.get('alpha_star_band_scan')}); {res['n_failed']} failed check(s) in "
                      f"{res['timings_s']['total']:.1f} s; wrote {', '.join(str(p) for p in paths)}\n")
     return int(res["n_failed"])
+
+
+class _Cluster:
+    """A Dask client made at the first map (a local cluster costs seconds to start, and a run with
+    nothing to distribute, e.g. the paper preset's band, needs none); with ``--scheduler`` it
+    connects at once, to know its workers."""
+
+    def __init__(self, scheduler, workers):
+        self.scheduler, self.n = scheduler, (workers or os.cpu_count() or 1)
+        self.client = None if scheduler is None else self._connect()
+
+    def _connect(self):
+        from hm_controller.sim.sweep import make_client
+        return make_client(self.scheduler, None if self.scheduler is not None else self.n)
+
+    def workers(self) -> int:
+        if self.client is not None:
+            return max(len(self.client.scheduler_info().get("workers", {})), 1)
+        return self.n
+
+    def map(self, f, xs):
+        if self.client is None:
+            self.client = self._connect()
+        return self.client.gather(self.client.map(f, list(xs), pure=False))
+
+    def close(self) -> None:
+        if self.client is None:
+            return
+        cluster = getattr(self.client, "cluster", None)
+        self.client.close()
+        if cluster is not None and self.scheduler is None:
+            cluster.close()
 
 
 def add_parser(subparsers) -> None:
@@ -77,8 +103,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--workers", type=int, default=0,
                    help="worker processes of a local Dask cluster for the proofs over the band and at the "
-                        "Case 2 frequency and the robust alpha* of the full run (default 0: one per core; 1: in "
-                        "this process)")
+                        "Case 2 frequency and the robust alpha* (default 0: one per core; 1: in this process); "
+                        "started only when there is such work")
     p.add_argument("--scheduler", default=None,
                    help="address of a running Dask scheduler (tcp://host:port) to send that work to")
     p.set_defaults(func=cmd_verify)
