@@ -489,9 +489,11 @@ class TMLTI:
         # remainder e (spectral norm, in the scaled coordinates: tails scaled by cond(S))
         nX = _fros(Xs)
         e = sum(nX[k] * pw[k] for k in range(2, len(nX))) + cond * X.T
+        nY = _fros(scale(Y.P))
+        bY = sum(x * pw[k] for k, x in enumerate(nY)) + cond * Y.T
+        # z is exp(j theta) rounded: the exact point is within 1e-15 of it (|dG/dz| = ||Y||)
+        e += 1e-15 * bY
         if h > 0.0:
-            nY = _fros(scale(Y.P))
-            bY = sum(x * pw[k] for k, x in enumerate(nY)) + cond * Y.T
             e += h * (sum(nY[k] * pw[k] for k in range(1, len(nY))) + cond * Y.T)
             bR = R.bound()
             if not h * bR < 0.5:
