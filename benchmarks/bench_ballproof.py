@@ -54,14 +54,11 @@ def main(argv=None) -> int:
         rb = bp.alpha_star_robust(cfg, loop, th0)
         rows["robust"] = (time.perf_counter() - t, rb["value"], rb["witness"])
     if args.workers != 1:
-        from hm_controller.sim.sweep import make_client
+        from hm_controller.sim.sweep import LazyClient
         from hm_controller.verification.cli import BAND_CHUNKS_PER_WORKER, CHUNKS_PER_WORKER
-        client = make_client(None, None if args.workers == 0 else args.workers)
+        cluster = LazyClient(None, args.workers or None)
         try:
-            n = max(len(client.scheduler_info().get("workers", {})), 1)
-
-            def mapper(f, xs):
-                return client.gather(client.map(f, list(xs), pure=False))
+            n, mapper = cluster.workers(), cluster.map
             t = time.perf_counter()
             r = bp.alpha_star_band_proof(cfg, loop, a_band, THETA_LO, budget_s=args.budget,
                                          chunks=BAND_CHUNKS_PER_WORKER * n, mapper=mapper)
@@ -75,8 +72,6 @@ def main(argv=None) -> int:
                 rb = bp.alpha_star_robust(cfg, loop, th0, mapper=mapper)
                 rows[f"robust_{n}_workers"] = (time.perf_counter() - t, rb["value"], rb["witness"])
         finally:
-            cluster = client.cluster
-            client.close()
             cluster.close()
     for name, (sec, what, where) in rows.items():
         tgt = TARGETS[name.split("_workers")[0].rsplit("_", 1)[0] if name.endswith("_workers") else name]

@@ -6,7 +6,6 @@ message names the parameter).
 
 from __future__ import annotations
 
-import os
 import sys
 
 __all__ = ["add_parser", "cmd_verify", "CHUNKS_PER_WORKER", "BAND_CHUNKS_PER_WORKER"]
@@ -37,7 +36,8 @@ def cmd_verify(args) -> int:
 
     if args.workers < 0:
         raise ParameterError(f"--workers must be an integer >= 0 (0: one per core), got {args.workers}")
-    cluster = None if args.workers == 1 and args.scheduler is None else _Cluster(args.scheduler, args.workers)
+    from hm_controller.sim.sweep import LazyClient
+    cluster = None if args.workers == 1 and args.scheduler is None else LazyClient(args.scheduler, args.workers)
     try:
         if cluster is None:
             res = run_verify(preset, quick=args.quick, summary_path=args.summary, progress=progress)
@@ -56,38 +56,6 @@ def cmd_verify(args) -> int:
                      f"{res.get('alpha_star_band_scan')}); {res['n_failed']} failed check(s) in "
                      f"{res['timings_s']['total']:.1f} s; wrote {', '.join(str(p) for p in paths)}\n")
     return int(res["n_failed"])
-
-
-class _Cluster:
-    """A Dask client made at the first map (a local cluster costs seconds to start, and a run with
-    nothing to distribute, e.g. the paper preset's band, needs none); with ``--scheduler`` it
-    connects at once, to know its workers."""
-
-    def __init__(self, scheduler, workers):
-        self.scheduler, self.n = scheduler, (workers or os.cpu_count() or 1)
-        self.client = None if scheduler is None else self._connect()
-
-    def _connect(self):
-        from hm_controller.sim.sweep import make_client
-        return make_client(self.scheduler, None if self.scheduler is not None else self.n)
-
-    def workers(self) -> int:
-        if self.client is not None:
-            return max(len(self.client.scheduler_info().get("workers", {})), 1)
-        return self.n
-
-    def map(self, f, xs):
-        if self.client is None:
-            self.client = self._connect()
-        return self.client.gather(self.client.map(f, list(xs), pure=False))
-
-    def close(self) -> None:
-        if self.client is None:
-            return
-        cluster = getattr(self.client, "cluster", None)
-        self.client.close()
-        if cluster is not None and self.scheduler is None:
-            cluster.close()
 
 
 def add_parser(subparsers) -> None:

@@ -395,9 +395,9 @@ class TMLTI:
         self.degree = degree
         models = chain_models(config, loop, alpha_lo, alpha_hi, degree, driver_scale)
         self.w, self.pw = _Domain.w, _Domain.pw
-        (self.A, rA), (self.B, rB), (self.C, rC), (self.D, rD) = (_mats(M) for M in models[:4])
-        self.rA, self.rB, self.rC, self.rD = rA, rB, rC, rD
-        self.Ac, self.Bc, self.Cc, self.Dc = (X.astype(complex) for X in (self.A, self.B, self.C, self.D))
+        (self.A, self.rA), (B, self.rB), (C, self.rC), (D, self.rD) = (_mats(M) for M in models[:4])
+        # complex copies once: the products with the complex resolvent then stay on the BLAS path
+        self.Ac, self.Bc, self.Cc, self.Dc = (X.astype(complex) for X in (self.A, B, C, D))
         self.n = self.A[0].shape[0]
         self.speed_index = self.n - 1 if getattr(config.machine, "headway", 0.0) > 0 else None
 

@@ -44,7 +44,7 @@ from ..validation import ParameterError
 from .sweep_spec import Run, SweepSpec
 
 __all__ = ["RESULTS", "SweepOutcome", "execute_run", "execute_batch", "open_sweep", "pending_runs", "read_parts",
-           "run_sweep", "run_local", "rows_table", "make_client"]
+           "run_sweep", "run_local", "rows_table", "make_client", "LazyClient"]
 
 log = logging.getLogger(__name__)
 
@@ -256,6 +256,41 @@ def make_client(scheduler: str | None = None, workers: int | None = None):
         raise ParameterError(f"--workers must be an integer >= 1, got {workers!r}")
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
     return Client(cluster)
+
+
+class LazyClient:
+    """A distributed ``map`` whose client is made at the first call (:func:`make_client`): a local
+    cluster takes seconds to start, and a job with nothing to distribute needs none. With a
+    ``scheduler`` it connects at once, to know its workers."""
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None):
+        self.scheduler, self.n = scheduler, (workers or os.cpu_count() or 1)
+        self.client = None if scheduler is None else self._connect()
+
+    def _connect(self):
+        return make_client(self.scheduler, None if self.scheduler is not None else self.n)
+
+    def workers(self) -> int:
+        """Number of workers (of the scheduler, or the local cluster's to be)."""
+        if self.client is not None:
+            return max(len(self.client.scheduler_info().get("workers", {})), 1)
+        return self.n
+
+    def map(self, f, xs) -> list:
+        """``[f(x) for x in xs]`` on the cluster."""
+        if self.client is None:
+            self.client = self._connect()
+        return self.client.gather(self.client.map(f, list(xs), pure=False))
+
+    def close(self) -> None:
+        """Close the client, and the local cluster it started."""
+        if self.client is None:
+            return
+        cluster = getattr(self.client, "cluster", None)
+        self.client.close()
+        if cluster is not None and self.scheduler is None:
+            cluster.close()
+        self.client = None
 
 
 def run_local(spec: SweepSpec, runs: list, callback: Callable[[list], None]) -> None:
