@@ -31,7 +31,7 @@ def main(argv=None) -> int:
                     help="also time the Case 2 frequency proof and the robust alpha* on a local Dask cluster "
                          "of this many workers, as 'hmcacc verify' runs them (0: one per core; 1: skip)")
     args = ap.parse_args(argv)
-    from hm_controller.sim.presets import get_preset
+    from hm_controller.studies.presets import get_preset
     from hm_controller.verification import ballproof as bp
     from hm_controller.verification.agreement import loop_from_preset
     from hm_controller.verification.bounds import alpha_star
@@ -54,7 +54,7 @@ def main(argv=None) -> int:
         rb = bp.alpha_star_robust(cfg, loop, th0)
         rows["robust"] = (time.perf_counter() - t, rb["value"], rb["witness"])
     if args.workers != 1:
-        from hm_controller.sim.sweep import LazyClient
+        from hm_controller.parallel import LazyClient
         from hm_controller.verification.cli import BAND_CHUNKS_PER_WORKER, CHUNKS_PER_WORKER
         cluster = LazyClient(None, args.workers or None)
         try:

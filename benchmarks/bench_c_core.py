@@ -20,7 +20,7 @@ Measured three ways:
    of the same closed loop, interleaved with the Python step (so with the caches the Python step
    leaves behind) and back to back (adds only the ctypes call cost, about what fmpy adds to an
    FMU call);
-3. ``Python``: :meth:`hm_controller.controller.SharedController.step` (``backend="python"``) on
+3. ``Python``: :meth:`hm_controller.core.controller.SharedController.step` (``backend="python"``) on
    the same inputs.
 
 Medians; the C-only run is repeated (``--repeat``) and the smallest median per scenario is

@@ -27,8 +27,8 @@ import numpy as np
 
 from hm_controller import (ConstantAuthority, ConstrainedGMPC, Constraints, ControllerConfig,
                            LinearGradient, SharedController, Weights)
-from hm_controller.controller import condensed_cached
-from hm_controller.gmpc import param_vector
+from hm_controller.core.controller import condensed_cached
+from hm_controller.core.gmpc import param_vector
 
 __all__ = ["run", "format_table", "format_ratios", "cases_json", "TARGETS_US", "C_TARGET_US"]
 

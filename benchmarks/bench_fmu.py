@@ -20,13 +20,13 @@ import time
 
 import numpy as np
 
-from hm_controller.controller import SharedController
+from hm_controller.core.controller import SharedController
 from hm_controller.fmu.build import MAX_HORIZON, ensure_built
 from hm_controller.fmu.fmi import Slave
-from hm_controller.ccore.params import controller_params
-from hm_controller.sim.presets import get_preset
-from hm_controller.schedules import LinearGradient
-from hm_controller.sim.scenarios import make_scenario, run_scenario
+from hm_controller.fmu.parameters import controller_params
+from hm_controller.studies.presets import get_preset
+from hm_controller.core.schedules import LinearGradient
+from hm_controller.studies.scenarios import make_scenario, run_scenario
 
 NP = MAX_HORIZON - 1
 #: Target of the HMController doStep (K = 30, new alpha every step, constraints active) [us].

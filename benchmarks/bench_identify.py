@@ -1,4 +1,4 @@
-"""Benchmark of the online driver identification (:class:`hm_controller.identify.DriverIdentifier`).
+"""Benchmark of the online driver identification (:class:`hm_controller.identify.identifier.DriverIdentifier`).
 
 One identifier with the default bank (delays 0 .. 20 steps) learns a true driver (``q_v`` x 0.3,
 delay 8 steps, command noise 0.05 m/s^2) from synthetic data at ``K = 30``: random states and
@@ -6,7 +6,7 @@ machine plans, and the driver's Theorem 1 command to the plan of ``k - 8``. Per 
 of :meth:`DriverIdentifier.observe` is taken; printed are the median of the samples without a
 relinearisation (the per-step cost; target <= 50 us), the mean over all samples (the
 relinearisations amortised), the cost of one relinearisation of the bank, and, side by side, the
-median of one :meth:`hm_controller.controller.SharedController.step` (Python backend, constant
+median of one :meth:`hm_controller.core.controller.SharedController.step` (Python backend, constant
 authority) with the ratio. Medians, since other processes on a shared machine only add time.
 Run ``python -m hm_controller.benchmarks.bench_identify [--steps N] [--horizon K]``.
 """
@@ -24,11 +24,11 @@ __all__ = ["run", "main"]
 
 def run(steps: int = 2000, horizon: int = 30, seed: int = 0) -> dict:
     """Time ``steps`` samples of the identifier (module docstring); figures in microseconds."""
-    from hm_controller.controller import ControllerConfig, SharedController
-    from hm_controller.identify import DriverIdentifier, first_command_coefficients
-    from hm_controller.params import Weights
+    from hm_controller.core.controller import ControllerConfig, SharedController
+    from hm_controller.identify.identifier import DriverIdentifier, first_command_coefficients
+    from hm_controller.core.params import Weights
     from hm_controller.perf import blas_single_thread
-    from hm_controller.schedules import ConstantAuthority
+    from hm_controller.core.schedules import ConstantAuthority
 
     rng = np.random.default_rng(seed)
     n, dt, delay = horizon - 1, 0.1, 8

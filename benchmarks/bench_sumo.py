@@ -16,13 +16,13 @@ import statistics
 import sys
 import time
 
-from hm_controller.sim.presets import get_preset
-from hm_controller.sim.scenarios import case1, run_scenario
+from hm_controller.studies.presets import get_preset
+from hm_controller.studies.scenarios import case1, run_scenario
 
 
 def bench_case1(repeats: int, traci: bool = True) -> dict:
     """Median wall times [s] of Case 1 on the python and sumo engines (and TraCI), interleaved."""
-    from hm_controller.sumo.network import require_sumo
+    from hm_controller.sim.engines.sumo_network import require_sumo
     require_sumo()
     preset = get_preset("paper")
     sc = case1(preset, "direct")
@@ -48,7 +48,7 @@ def bench_case1(repeats: int, traci: bool = True) -> dict:
 
 def bench_baseline() -> float:
     """Wall time [s] of the sumo-toc baseline (both cases, 8 runs)."""
-    from hm_controller.sumo.toc import baseline
+    from hm_controller.studies.sumo_toc import baseline
     return baseline(get_preset("paper"))["runtime_s"]
 
 
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
     args = ap.parse_args(argv)
-    from hm_controller.sumo.toc import sumo_available
+    from hm_controller.studies.sumo_toc import sumo_available
     if not sumo_available():
         sys.stdout.write("skipped: SUMO is not installed (pip install 'hmcacc[sumo]')\n")
         return 0

@@ -2,7 +2,7 @@
 of one run.
 
 The run is the paper preset's Case 2 (5 CAVs, 10 upstream IDM vehicles, 144 s) as ``hmcacc
-simulate --case case2`` makes it: one sweep run (:func:`hm_controller.sim.sweep.execute_run`).
+simulate --case case2`` makes it: one sweep run (:func:`hm_controller.studies.sweep.execute_run`).
 
 * seconds of one core per run (``time.process_time`` of this process, median) with each
   controller backend (the C core is the default of every run);
@@ -32,7 +32,7 @@ TARGET_SPEEDUP = 1.7
 
 
 def _spec(n_runs: int, backend: str | None = None):
-    from hm_controller.sim.sweep_spec import parse_spec
+    from hm_controller.studies.sweep_spec import parse_spec
     grid = {"alpha_h": [round(i / max(n_runs - 1, 1), 6) for i in range(n_runs)]}
     return parse_spec({"sweep": {"seed": 1}, "fixed": {"case": "case2"}, "grid": grid})
 
@@ -40,9 +40,9 @@ def _spec(n_runs: int, backend: str | None = None):
 def cpu_per_run(repeat: int = 3) -> dict:
     """Median CPU seconds of one core per Case 2 run, by backend (``c``, ``python``)."""
     from hm_controller.perf import blas_single_thread
-    from hm_controller.sim.presets import get_preset
-    from hm_controller.sim.simulate import prepare_simulation, run_simulation, simulate_parser
-    from hm_controller.sim.scenarios import run_scenario
+    from hm_controller.studies.presets import get_preset
+    from hm_controller.studies.simulate import prepare_simulation, run_simulation, simulate_parser
+    from hm_controller.studies.scenarios import run_scenario
     spec = _spec(1)
     run = spec.runs[0]
     out = {}
@@ -66,8 +66,8 @@ def cpu_per_run(repeat: int = 3) -> dict:
 
 
 def timed_batch(kind: str, runs: list) -> tuple:
-    """:func:`~hm_controller.sim.sweep.execute_batch` and the worker's CPU seconds for it."""
-    from hm_controller.sim.sweep import execute_batch
+    """:func:`~hm_controller.studies.sweep.execute_batch` and the worker's CPU seconds for it."""
+    from hm_controller.studies.sweep import execute_batch
     t0 = time.process_time()
     rows = execute_batch(kind, runs)
     return rows, time.process_time() - t0
@@ -78,8 +78,8 @@ def throughput(n_runs: int = 8, workers=(1, 2)) -> dict:
     the CPU seconds the workers spent (their ratio to the wall time shows how much of the cores
     the sweep had)."""
     from distributed import as_completed
-    from hm_controller.sim.sweep import make_client
-    from hm_controller.sim.sweep_spec import parse_spec
+    from hm_controller.parallel import make_client
+    from hm_controller.studies.sweep_spec import parse_spec
     spec = _spec(n_runs)
     warm = parse_spec({"fixed": {"case": "case2", "duration": 3.0}}).runs[0]
     out = {}

@@ -28,7 +28,7 @@ SUITES = {"c-core": "hm_controller.benchmarks.bench_c_core", "fmu": "hm_controll
 
 def _cmd(args) -> int:
     from hm_controller.ccore.build import MAX_HORIZON
-    from hm_controller.controller import BACKENDS
+    from hm_controller.core.controller import BACKENDS
     from hm_controller.files import check_file_destination, commit_files
     from hm_controller.validation import check_int_range
 

@@ -5,16 +5,17 @@ game-based MPC (Theorem 2, condensed and constrained), authority schedules and t
 :class:`SharedController` step API. Conventions: ``docs/conventions.md``.
 """
 
-from .controller import ControllerConfig, SharedController, StepResult, shift_plan, solve_gmpc
-from .dynamics import PairModel
-from .gmpc import CondensedGMPC, param_vector
-from .human import HumanReaction, human_reaction
-from .params import Constraints, Weights
-from .qp import ConstrainedGMPC, QPResult
-from .reference import theorem2_kkt
-from .schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
+from .core.controller import ControllerConfig, SharedController, StepResult, shift_plan, solve_gmpc
+from .core.dynamics import PairModel
+from .core.gmpc import CondensedGMPC, param_vector
+from .core.human import HumanReaction, human_reaction
+from .core.params import Constraints, Weights
+from .core.qp import ConstrainedGMPC, QPResult
+from .core.reference import theorem2_kkt
+from .core.schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
                         LinearGradient, make_schedule)
 from .validation import ParameterError
+from . import ccore  # noqa: F401  (registers the C backend of SharedController)
 
 __all__ = ["ControllerConfig", "SharedController", "StepResult", "shift_plan", "solve_gmpc",
            "PairModel", "CondensedGMPC", "param_vector", "theorem2_kkt", "HumanReaction",

@@ -21,6 +21,7 @@ __all__ = [
     "check_nonnegative",
     "check_int_range",
     "check_array",
+    "number_argument",
 ]
 
 
@@ -165,3 +166,12 @@ def check_array(name: str, value: Iterable[float], length: int | None = None, *,
         what = f"lie in [{_fmt(lo)}, {_fmt(hi)}]" if bounded else "be finite"
         raise ParameterError(f"{name} must {what}, got {float(arr[i])!r} at index {i}")
     return arr
+
+
+def number_argument(text: str) -> float:
+    """An ``argparse`` type: the number a command-line option gives, or a message saying it is none."""
+    import argparse
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None

@@ -1,4 +1,5 @@
-"""Structure of the code base: no import cycle in Python (module-level or deferred imports) or C."""
+"""Structure of the code base: packages whose imports run one way, no import cycle in Python
+(module-level or deferred imports) or C."""
 
 import ast
 from pathlib import Path
@@ -78,11 +79,74 @@ def _cycles(graph: dict) -> list:
     return found
 
 
+#: The packages from the bottom up (docs/architecture.md): a module may import its own package and
+#: the packages of lower layers, never one of its own layer or above. ``hm_controller.sim.engines``
+#: is its own package, above the FMU access it drives; ``base`` are the top-level helper modules;
+#: ``root`` is ``hm_controller/__init__.py``, the public API of the controller (core and its C
+#: backend), which the layers above may use as any user does.
+LAYERS = (
+    ("base",),
+    ("core",),
+    ("ccore",),
+    ("root",),
+    ("identify",),
+    ("sim",),
+    ("fmu",),
+    ("sim.engines",),
+    ("studies",),
+    ("verification",),
+    ("benchmarks",),
+    ("cli",),
+)
+#: Top-level modules of hm_controller that form the base layer.
+BASE = ("validation", "files", "perf", "resources", "parallel")
+
+
+def _package(mod: str) -> str:
+    """The package of a module for :data:`LAYERS` (``hm_controller`` itself: the top)."""
+    parts = mod.split(".")[1:]
+    if not parts:
+        return "root"
+    if parts[0] in BASE:
+        return "base"
+    if parts[:2] == ["sim", "engines"]:
+        return "sim.engines"
+    return parts[0]
+
+
+def test_packages_depend_one_way():
+    """Every import of a project module (module level or deferred) goes to its own package or to
+    a lower layer: no package-level loop (the source tree, including verification/ and benchmarks/,
+    which are installed inside the package)."""
+    mods = _modules()
+    rank = {pkg: i for i, layer in enumerate(LAYERS) for pkg in layer}
+    upward = []
+    for m, f in mods.items():
+        pm = _package(m)
+        assert pm in rank, f"{m}: package {pm!r} is in no layer of LAYERS"
+        for dep in _imports(m, f, mods):
+            pd = _package(dep)
+            if pd != pm and rank[pd] >= rank[pm]:
+                upward.append(f"{m} -> {dep}")
+    assert upward == []
+
+
+def test_layers_are_real():
+    """The order is checked on real imports: a low package is imported from above, and each
+    layer holds modules."""
+    mods = _modules()
+    graph = {m: _imports(m, f, mods) for m, f in mods.items()}
+    assert "hm_controller.core.human" in graph["hm_controller.core.gmpc"]
+    assert "hm_controller.sim.loop" in graph["hm_controller.sim.engines.python"]
+    assert any(_package(m) == "fmu" for m in graph["hm_controller.sim.engines.fmu"])
+    assert {_package(m) for m in mods} == {p for layer in LAYERS for p in layer}
+
+
 def test_python_modules_import_without_cycles():
     mods = _modules()
     assert len(mods) > 40
     graph = {m: _imports(m, f, mods) for m, f in mods.items()}
-    assert "hm_controller.sim.loop" in graph["hm_controller.sim.platoon"]     # the graph is real
+    assert "hm_controller.sim.loop" in graph["hm_controller.sim.engines.python"]     # the graph is real
     assert _cycles(graph) == []
 
 

@@ -16,12 +16,12 @@ import pytest
 from conftest import random_weights
 from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, DirectTakeover,
                            GapAwareAuthority, LinearGradient, SharedController, Weights)
-from hm_controller.controller import condensed_cached
-from hm_controller.dynamics import PairModel
-from hm_controller.gmpc import param_vector
-from hm_controller.human import human_reaction
-from hm_controller.qp import ConstraintMatrices
-from hm_controller.schedules import AuthoritySchedule
+from hm_controller.core.controller import condensed_cached
+from hm_controller.core.dynamics import PairModel
+from hm_controller.core.gmpc import param_vector
+from hm_controller.core.human import human_reaction
+from hm_controller.core.qp import ConstraintMatrices
+from hm_controller.core.schedules import AuthoritySchedule
 from hm_controller.validation import ParameterError
 
 if shutil.which("gcc") is None:

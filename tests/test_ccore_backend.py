@@ -16,10 +16,10 @@ import pytest
 from conftest import random_weights
 from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, DirectTakeover,
                            GapAwareAuthority, LinearGradient, SharedController, Weights)
-from hm_controller import controller as controller_mod
-from hm_controller.schedules import AuthoritySchedule
-from hm_controller.sim.presets import IDMParams
-from hm_controller.schedules import StepTakeover
+from hm_controller.core import controller as controller_mod
+from hm_controller.core.schedules import AuthoritySchedule
+from hm_controller.sim.drivers import IDMParams
+from hm_controller.core.schedules import StepTakeover
 from hm_controller.validation import ParameterError
 
 if shutil.which("gcc") is None:
@@ -28,6 +28,7 @@ if shutil.which("gcc") is None:
 from hm_controller.ccore import binding as cb  # noqa: E402
 from hm_controller.ccore import build as cbuild  # noqa: E402
 from hm_controller.ccore import params as cparams  # noqa: E402
+from hm_controller.fmu import parameters as fparams  # noqa: E402
 
 #: Agreement of the two backends: |difference| <= TOL (1 + |value|) for every output.
 TOL = 1e-12
@@ -210,7 +211,7 @@ def test_backend_selection(monkeypatch, caplog):
     with pytest.raises(ParameterError, match=rf"horizon must be at most {cb.MAX_HORIZON} for backend 'c'"):
         SharedController(big, backend="c")
     monkeypatch.setattr(controller_mod, "_fallback_noticed", False)
-    with caplog.at_level(logging.WARNING, logger="hm_controller.controller"):
+    with caplog.at_level(logging.WARNING, logger="hm_controller.core.controller"):
         assert SharedController(big).backend == "python"
         assert SharedController(big).backend == "python"
     notices = [r for r in caplog.records if "Python backend" in r.getMessage()]
@@ -223,7 +224,7 @@ def test_unavailable_core_falls_back_or_raises(monkeypatch, caplog):
     monkeypatch.setattr(controller_mod, "_fallback_noticed", False)
     with pytest.raises(ParameterError, match="backend 'c' is unavailable here .*gcc"):
         SharedController(ControllerConfig(), backend="c")
-    with caplog.at_level(logging.WARNING, logger="hm_controller.controller"):
+    with caplog.at_level(logging.WARNING, logger="hm_controller.core.controller"):
         assert SharedController(ControllerConfig()).backend == "python"
     assert any("gcc" in r.getMessage() for r in caplog.records)
 
@@ -267,14 +268,14 @@ def test_one_translation_for_the_library_and_the_fmus(rng):
                 cparams.schedule_fields(sched)
             continue
         s = cb.config_struct(cfg, sched)
-        p = cparams.controller_params(cfg, sched, 5.0)
+        p = fparams.controller_params(cfg, sched, 5.0)
         for key, value in cparams.schedule_fields(sched).items():
-            assert getattr(s.schedule, key) == value == p[cparams.FMU_SCHEDULE_NAMES.get(key, key)]
-    hp = cparams.driver_params("mpc", 0.0, cfg, 5.0, IDMParams())
+            assert getattr(s.schedule, key) == value == p[fparams.FMU_SCHEDULE_NAMES.get(key, key)]
+    hp = fparams.driver_params("mpc", 0.0, cfg, 5.0, IDMParams())
     assert hp["human_q_v_terminal"] == 1.0 and hp["human_q_g_terminal"] == 0.2     # None -> running weight
     assert cb.config_struct(cfg).human.q_g_terminal == 0.2
     with pytest.raises(ParameterError, match=f"at most {cbuild.FMU_MAX_HORIZON} for the FMUs"):
-        cparams.controller_params(ControllerConfig(horizon=cbuild.FMU_MAX_HORIZON + 1), ConstantAuthority(0.0), 5.0)
+        fparams.controller_params(ControllerConfig(horizon=cbuild.FMU_MAX_HORIZON + 1), ConstantAuthority(0.0), 5.0)
 
 
 def test_bench_cli_writes_cases_json(tmp_path):

@@ -6,9 +6,9 @@ import pytest
 from hm_controller import (ConstantAuthority, Constraints, ControllerConfig, DirectTakeover,
                            GapAwareAuthority, LinearGradient, SharedController, Weights, shift_plan,
                            solve_gmpc)
-from hm_controller.equilibrium import platoon_equilibrium
-from hm_controller.dynamics import fuse
-from hm_controller.schedules import AuthoritySchedule
+from hm_controller.core.equilibrium import platoon_equilibrium
+from hm_controller.core.dynamics import fuse
+from hm_controller.core.schedules import AuthoritySchedule
 
 CFG = ControllerConfig(dt=0.1, horizon=20, human=Weights(1, 0.2, 1, 25, name="human"),
                        machine=Weights(2, 0.02, 0.5, 15, name="machine"))

@@ -7,7 +7,7 @@ import pytest
 from conftest import random_weights
 
 from hm_controller import CondensedGMPC, ConstrainedGMPC, Constraints, PairModel, param_vector
-from hm_controller.reference import condensed_reference, theorem2_kkt
+from hm_controller.core.reference import condensed_reference, theorem2_kkt
 
 
 def instance(rng, K, varying=True):
@@ -176,7 +176,7 @@ def test_cached_condensation_is_immutable_under_solves(rng):
     import dataclasses
 
     from hm_controller import ControllerConfig, Weights
-    from hm_controller.controller import condensed_cached
+    from hm_controller.core.controller import condensed_cached
     K = 30
     hw = Weights(1, 0.2, 1, 25, name="human")
     mw = Weights(2, 0.02, 0.5, 15, name="machine")
@@ -216,7 +216,7 @@ def test_cached_condensation_is_immutable_under_solves(rng):
 
 def test_residuals_agree_with_constraint_rows(rng):
     """The residuals of the predictions (qp.residuals) equal those of the assembled QP rows."""
-    from hm_controller.qp import RESIDUAL_NAMES, ConstraintMatrices, residuals, violated_names
+    from hm_controller.core.qp import RESIDUAL_NAMES, ConstraintMatrices, residuals, violated_names
     K = 20
     model, hw, mw, alpha, x1, ap = instance(rng, K)
     cons = Constraints(u_min=-2.0, u_max=1.0, a_min=-3.0, a_max=1.5, gap_min=x1[1] - 1.0,

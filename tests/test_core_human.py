@@ -5,7 +5,7 @@ import pytest
 from conftest import random_weights
 
 from hm_controller import PairModel, human_reaction
-from hm_controller.reference import human_M, human_reaction_reference
+from hm_controller.core.reference import human_M, human_reaction_reference
 
 
 def human_qp_direct(model, alpha, w, x1, U_m):

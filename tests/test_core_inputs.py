@@ -10,7 +10,7 @@ import pytest
 
 from hm_controller import (ConstantAuthority, ControllerConfig, DirectTakeover, GapAwareAuthority, LinearGradient, PairModel, ParameterError,
                            SharedController, Weights, human_reaction, param_vector)
-from hm_controller.solve_io import solve_problem
+from hm_controller.core.solve_io import solve_problem
 
 H = Weights(1, 0.2, 1, 25, name="human")
 

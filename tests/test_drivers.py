@@ -8,16 +8,17 @@ import sys
 import numpy as np
 import pytest
 
-from hm_controller.ccore.params import driver_params
-from hm_controller.equilibrium import platoon_equilibrium
-from hm_controller.human import human_reaction
+from hm_controller.fmu.parameters import driver_params
+from hm_controller.core.equilibrium import platoon_equilibrium
+from hm_controller.core.human import human_reaction
 from hm_controller.sim.drivers import DriverModel, parse_scales, scale_weights
 from hm_controller.sim.leader import ConstantSpeed
 from hm_controller.sim.loop import run_platoon
 from hm_controller.sim.measures import summarize
-from hm_controller.sim.platoon import PythonEngine
-from hm_controller.sim.presets import IDMParams, get_preset
-from hm_controller.sim.scenarios import Scenario, build_spec, make_scenario, run_scenario
+from hm_controller.sim.engines.python import PythonEngine
+from hm_controller.sim.drivers import IDMParams
+from hm_controller.studies.presets import get_preset
+from hm_controller.studies.scenarios import Scenario, build_spec, make_scenario, run_scenario
 from hm_controller.sim.spec import initial_conditions
 from hm_controller.validation import ParameterError
 

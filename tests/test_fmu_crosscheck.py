@@ -20,17 +20,16 @@ import sys
 import numpy as np
 import pytest
 
-from hm_controller.controller import ControllerConfig, SharedController
+from hm_controller.core.controller import ControllerConfig, SharedController
 from hm_controller.fmu.build import MAX_HORIZON, ensure_built
 from hm_controller.fmu.fmi import Slave
-from hm_controller.ccore.params import controller_params
-from hm_controller.fmu.master import leader_params, vehicle_params
-from hm_controller.params import Constraints, Weights
+from hm_controller.fmu.parameters import controller_params, leader_params, vehicle_params
+from hm_controller.core.params import Constraints, Weights
 from hm_controller.sim.loop import STATUS_CODES
-from hm_controller.sim.presets import get_preset
-from hm_controller.schedules import ConstantAuthority, GapAwareAuthority, LinearGradient, DirectTakeover
+from hm_controller.studies.presets import get_preset
+from hm_controller.core.schedules import ConstantAuthority, GapAwareAuthority, LinearGradient, DirectTakeover
 from hm_controller.sim.leader import HardBrake, SinusoidSpeed, TableSpeed
-from hm_controller.sim.scenarios import make_scenario, run_scenario
+from hm_controller.studies.scenarios import make_scenario, run_scenario
 from hm_controller.sim.vehicles import VehicleModel
 
 NP = MAX_HORIZON - 1
@@ -82,7 +81,7 @@ def test_c_controller_equals_python_controller_step_by_step(name, cfg, sched, ve
             raw = rng.normal(0, 1.5, n)
             ud = rng.normal(0, 1) if k % 2 else None
             if prev is not None:
-                from hm_controller.controller import shift_plan
+                from hm_controller.core.controller import shift_plan
                 prev = shift_plan(raw, age, n)
             res = py.step(t, v, vp, gap, ud, prev)
             buf = np.zeros(NP)

@@ -18,7 +18,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from hm_controller.ccore.params import FMU_NO_BOUND, fmu_bound
+from hm_controller.fmu.parameters import FMU_NO_BOUND, fmu_bound
 from hm_controller.fmu.build import FMU_SRC, ensure_built
 from hm_controller.fmu.fmi import Slave
 
@@ -103,7 +103,7 @@ def test_speed_outputs_are_declared_non_negative(model, version):
 def _codes():
     """(model, variable, enumeration type, {item name: C code}) of every mode code."""
     from hm_controller.ccore.build import header_macros
-    from hm_controller.ccore.params import DRIVER_KINDS
+    from hm_controller.fmu.parameters import DRIVER_KINDS
     m = header_macros()
     sched = {n: m[f"HMC_SCHED_{n.upper()}"] for n in ("constant", "direct", "linear", "gap_aware")}
     status = {n: m[f"HMC_STATUS_{n.upper()}"] for n in ("optimal", "softened", "fallback", "unenforceable")}

@@ -18,9 +18,9 @@ import pytest
 from hm_controller.cli import main
 from hm_controller.fmu.build import ensure_built
 from hm_controller.fmu.foreign import bind, bind_all, load_map, parse_map
-from hm_controller.fmu.mismatch import EXAMPLE_MAP
-from hm_controller.sim.presets import get_preset
-from hm_controller.sim.scenarios import build_spec, make_scenario, run_scenario
+from hm_controller.studies.mismatch import EXAMPLE_MAP
+from hm_controller.studies.presets import get_preset
+from hm_controller.studies.scenarios import build_spec, make_scenario, run_scenario
 from hm_controller.sim.spec import initial_conditions
 from hm_controller.validation import ParameterError
 
@@ -415,7 +415,7 @@ def test_mismatch_table_rows():
     """The study's library function: an unmodelled 4 % grade is a constant disturbance that the
     controller answers with a gap offset (the reference has none: its equilibrium is the model's)."""
     import dataclasses as dc
-    from hm_controller.fmu.mismatch import Variant, json_rows, mismatch_table, table_markdown
+    from hm_controller.studies.mismatch import Variant, json_rows, mismatch_table, table_markdown
     per = 6.0
     small = dc.replace(PRESET, n_cav=3, case1=dc.replace(PRESET.case1, duration=14.0),
                        case2=dc.replace(PRESET.case2, period=per, duration=6 * per, eval_periods=2, t_start=1.0),

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from hm_controller.ccore.params import FMU_NO_BOUND
+from hm_controller.fmu.parameters import FMU_NO_BOUND
 from hm_controller.fmu.build import MAX_HORIZON, ensure_built
 from hm_controller.fmu.fmi import FMUError, Slave
 

@@ -15,11 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hm_controller.fmu.master import cosimulate_platoon, platoon_connections
+from hm_controller.fmu.platoon import platoon_connections
+from hm_controller.sim.engines.fmu import cosimulate_platoon
 from hm_controller.fmu.ssp import export_ssp, libcosim_available, run_libcosim
-from hm_controller.sim.presets import get_preset
-from hm_controller.sim.platoon import initial_conditions
-from hm_controller.sim.scenarios import build_spec, make_scenario
+from hm_controller.studies.presets import get_preset
+from hm_controller.sim.engines.python import initial_conditions
+from hm_controller.studies.scenarios import build_spec, make_scenario
 from hm_controller.validation import ParameterError
 
 TOL = 1e-9

@@ -13,10 +13,10 @@ import pytest
 from conftest import random_weights
 
 from hm_controller import CondensedGMPC, PairModel, param_vector
-from hm_controller.controller import ControllerConfig
-from hm_controller.equilibrium import equilibrium_gap
-from hm_controller.params import Weights
-from hm_controller.sim.presets import get_preset
+from hm_controller.core.controller import ControllerConfig
+from hm_controller.core.equilibrium import equilibrium_gap
+from hm_controller.core.params import Weights
+from hm_controller.studies.presets import get_preset
 from hm_controller.validation import ParameterError
 from hm_controller.verification.agreement import lti_vs_simulator_preset
 from hm_controller.verification.lti import follower_lti
@@ -184,7 +184,7 @@ def test_headway_preset_is_band_stable_beyond_one_half(band_alpha):
 def test_headway_preset_case1_contrast_and_case3_safety(band_alpha):
     """Direct takeover brakes hard, the linear ramp does not; Case 3 keeps gap_safe up to alpha*_band."""
     from hm_controller.sim.measures import min_gap
-    from hm_controller.sim.scenarios import case1, case3, run_scenario
+    from hm_controller.studies.scenarios import case1, case3, run_scenario
     P, a_star = band_alpha
     mins = {}
     for s in ("direct", "linear"):

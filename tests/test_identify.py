@@ -7,11 +7,11 @@ import sys
 import numpy as np
 import pytest
 
-from hm_controller.dynamics import PairModel
-from hm_controller.human import reaction_of
-from hm_controller.identify import (BeliefAdaptation, DriverIdentifier, IdentifierConfig, identifiable,
+from hm_controller.core.dynamics import PairModel
+from hm_controller.core.human import reaction_of
+from hm_controller.identify.identifier import (BeliefAdaptation, DriverIdentifier, IdentifierConfig, identifiable,
                                     weights_from)
-from hm_controller.params import Weights
+from hm_controller.core.params import Weights
 from hm_controller.validation import ParameterError
 
 DT, K = 0.1, 30
@@ -68,7 +68,7 @@ def test_coefficients_give_the_first_command():
 def test_batched_first_row_equals_the_reaction(K_, dt):
     """first_command_coefficients (batched, first row only) against reaction_of (the full
     recursion), terminal weights included, for several parameter sets at once."""
-    from hm_controller.identify import first_command_coefficients
+    from hm_controller.identify.identifier import first_command_coefficients
     rng = np.random.default_rng(K_)
     al = rng.uniform(0, 1, K_ - 1)
     # the same ratios 0.7, 0.3 with three different r: the rows must be equal too
@@ -151,7 +151,7 @@ def test_config_validated(kw):
 def test_adoption_rule():
     cfg = IdentifierConfig(adopt_std=0.05, adopt_interval=10.0, adopt_min_change=0.02)
     ad = BeliefAdaptation(cfg)
-    from hm_controller.identify import DriverEstimate
+    from hm_controller.identify.identifier import DriverEstimate
     good = DriverEstimate(0.3, 0.1, 14.0, 8, (0.01, 0.01, 0.01), 0.01, 100)
     assert ad.propose(0.0, DriverEstimate(0.3, 0.1, 14.0, 8, (0.1, 0.01, 0.01), 0.01, 100), BELIEF) is None
     new = ad.propose(1.0, good, BELIEF)
@@ -171,8 +171,8 @@ def test_weights_from_keeps_terminal_ratio():
 
 def _case2(**kw):
     from hm_controller.sim.measures import eval_window, theta_pairs
-    from hm_controller.sim.presets import get_preset
-    from hm_controller.sim.scenarios import make_scenario, run_scenario
+    from hm_controller.studies.presets import get_preset
+    from hm_controller.studies.scenarios import make_scenario, run_scenario
     p = get_preset("paper")
     res = run_scenario(p, make_scenario(p, "case2", alpha_h=0.3), **kw)
     c2 = p.case2
@@ -219,7 +219,7 @@ def test_cli_identify(tmp_path):
 # -- the evaluation with drivers the machine did not model -------------------------------------------
 
 def test_driver_evaluation_rows():
-    from hm_controller.sim import driver_evaluation as E
+    from hm_controller.studies import driver_evaluation as E
     from test_sim_reproduce import _small
     P = _small()
     rows = E.evaluate_drivers(P, {"r × 3": {"r": 3.0}}, case2_duration=P.case2.duration)
@@ -238,8 +238,8 @@ def test_driver_evaluation_rows():
 
 
 def test_reproduce_writes_the_drivers_evaluation(tmp_path, monkeypatch):
-    from hm_controller.sim import driver_evaluation as E
-    from hm_controller.sim import reproduce as R
+    from hm_controller.studies import driver_evaluation as E
+    from hm_controller.studies import reproduce as R
     from test_sim_reproduce import SMALL_PLAN, _small
     P = _small()
     monkeypatch.setattr(E, "EVAL_DRIVERS", {"r × 3": {"r": 3.0}})
@@ -253,8 +253,8 @@ def test_reproduce_writes_the_drivers_evaluation(tmp_path, monkeypatch):
 @pytest.mark.parametrize("backend", ("python", "c"))
 def test_set_human_equals_a_controller_built_with_the_new_belief(backend):
     """A changed belief reaches the condensation (Python: the cache key; C: the rebuilt core)."""
-    from hm_controller.controller import ControllerConfig, SharedController
-    from hm_controller.schedules import ConstantAuthority
+    from hm_controller.core.controller import ControllerConfig, SharedController
+    from hm_controller.core.schedules import ConstantAuthority
     cfg = ControllerConfig(human=BELIEF)
     new = weights_from(BELIEF, 0.3, 0.05, 16.0)
     a = SharedController(cfg, ConstantAuthority(0.3), backend=backend)
@@ -270,8 +270,8 @@ def test_set_human_equals_a_controller_built_with_the_new_belief(backend):
 
 
 def test_identification_is_the_same_on_both_backends():
-    from hm_controller.sim.presets import get_preset
-    from hm_controller.sim.scenarios import make_scenario, run_scenario
+    from hm_controller.studies.presets import get_preset
+    from hm_controller.studies.scenarios import make_scenario, run_scenario
     p = get_preset("paper")
     sc = make_scenario(p, "case2", alpha_h=0.3, duration=50.0)
     kw = dict(n_cav=2, n_upstream=0, driver_scale={"q_v": 0.3}, identify=IdentifierConfig(adopt_interval=5.0))
@@ -285,7 +285,7 @@ def test_identification_is_the_same_on_both_backends():
 
 def test_reproduce_with_identification_keeps_the_claims(tmp_path):
     """The paper's drivers are the belief: identifying them must not move any claim."""
-    from hm_controller.sim import reproduce as R
+    from hm_controller.studies import reproduce as R
     from test_sim_reproduce import SMALL_PLAN, _small
     import dataclasses
     P = _small()

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from hm_controller.sim.drivers import load_driver_population, scale_weights
-from hm_controller.sim.presets import get_preset
-from hm_controller.sim.scenarios import make_scenario, run_scenario
+from hm_controller.studies.presets import get_preset
+from hm_controller.studies.scenarios import make_scenario, run_scenario
 from hm_controller.validation import ParameterError
 
 PRESET = get_preset("paper")

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from hm_controller.sim.presets import get_preset
-from hm_controller.sim.scenarios import case1, run_scenario
+from hm_controller.studies.presets import get_preset
+from hm_controller.studies.scenarios import case1, run_scenario
 from hm_controller.sim.vehicles import POSITION_UPDATES, VehicleModel
 from hm_controller.validation import ParameterError
 

@@ -14,8 +14,8 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from hm_controller import ConstantAuthority, ControllerConfig, LinearGradient, ParameterError, SharedController
-from hm_controller.params import Constraints
-from hm_controller.solve_io import solve_problem
+from hm_controller.core.params import Constraints
+from hm_controller.core.solve_io import solve_problem
 
 N = int(os.environ.get("HMCACC_PROPERTY_EXAMPLES", "60"))
 SETTINGS = settings(max_examples=N, deadline=None, derandomize=True,

@@ -9,8 +9,8 @@ import pytest
 
 pytest.importorskip("pyarrow")
 
-from hm_controller.sim import reproduce as R  # noqa: E402
-from hm_controller.sim.robustness import (RobustnessPlan, dimension, expected_runs, robustness_specs,  # noqa: E402
+from hm_controller.studies import reproduce as R  # noqa: E402
+from hm_controller.studies.robustness import (RobustnessPlan, dimension, expected_runs, robustness_specs,  # noqa: E402
                                           summary_line)
 from hm_controller.validation import ParameterError  # noqa: E402
 from test_sim_reproduce import _small  # noqa: E402  (the reduced preset of the reproduce tests)
@@ -109,7 +109,7 @@ def test_dimension_intervals_and_plan_checks():
 
 
 def test_robustness_figure(result):
-    from hm_controller.sim.plots import fig_robustness
+    from hm_controller.studies.plots import fig_robustness
     png = fig_robustness("traffic_influence", result[1]["claims"]["traffic_influence"]["robustness"])
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 

@@ -76,7 +76,7 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, message):
 def test_simulate_case2_with_another_excitation(tmp_path):
     """--period and --amplitude set the leader's sinusoid; the duration keeps the number of periods."""
     import numpy as np
-    from hm_controller.sim.presets import get_preset
+    from hm_controller.studies.presets import get_preset
     c2 = get_preset("headway").case2
     period, amp = 7.0, 0.3
     assert _sim(tmp_path, "--preset", "headway", "--period", str(period), "--amplitude", str(amp), "--n-cav", "1",

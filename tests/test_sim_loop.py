@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from hm_controller.sim.presets import get_preset
+from hm_controller.studies.presets import get_preset
 from hm_controller.sim.loop import ENGINES, Engine, V2VLink, make_engine, run_platoon
-from hm_controller.sim.platoon import PythonEngine
-from hm_controller.sim.scenarios import build_spec, make_scenario, run_scenario
+from hm_controller.sim.engines.python import PythonEngine
+from hm_controller.studies.scenarios import build_spec, make_scenario, run_scenario
 from hm_controller.sim.spec import initial_conditions
 from hm_controller.validation import ParameterError
 
@@ -145,6 +145,6 @@ def test_cli_engine_option(tmp_path):
     ([1.0], -1, 2, "age must be an integer"),
 ])
 def test_shift_plan_refuses_what_it_cannot_align(plan, age, n, message):
-    from hm_controller.controller import shift_plan
+    from hm_controller.core.controller import shift_plan
     with pytest.raises(ParameterError, match=message):
         shift_plan(plan, age, n)

@@ -5,12 +5,12 @@ import dataclasses as dc
 import numpy as np
 import pytest
 
-from hm_controller.controller import shift_plan
-from hm_controller.sim.presets import get_preset
-from hm_controller.schedules import ConstantAuthority
+from hm_controller.core.controller import shift_plan
+from hm_controller.studies.presets import get_preset
+from hm_controller.core.schedules import ConstantAuthority
 from hm_controller.sim.drivers import DriverModel, idm_acceleration
 from hm_controller.sim.leader import ConstantSpeed, HardBrake
-from hm_controller.sim.platoon import PlatoonSpec, initial_conditions, simulate_follower, simulate_platoon
+from hm_controller.sim.engines.python import PlatoonSpec, initial_conditions, simulate_follower, simulate_platoon
 from hm_controller.sim.vehicles import VehicleModel
 from hm_controller.validation import ParameterError
 

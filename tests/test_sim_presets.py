@@ -4,7 +4,7 @@ import dataclasses as dc
 
 import pytest
 
-from hm_controller.sim.presets import Case2, get_preset
+from hm_controller.studies.presets import Case2, get_preset
 from hm_controller.validation import ParameterError
 
 

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from hm_controller.sim.presets import get_preset
-from hm_controller.sim import reproduce as R
+from hm_controller.studies.presets import get_preset
+from hm_controller.studies import reproduce as R
 from hm_controller.validation import ParameterError
 
 

@@ -2,8 +2,8 @@
 
 import pytest
 
-from hm_controller.sim.presets import get_preset
-from hm_controller.sim.sensitivity import PARAMETERS, markdown_table, perturb
+from hm_controller.studies.presets import get_preset
+from hm_controller.studies.sensitivity import PARAMETERS, markdown_table, perturb
 from hm_controller.validation import ParameterError
 
 P = get_preset()

@@ -1,8 +1,8 @@
 """Honest statuses: a result that violates a bound is never ``optimal``.
 
 The status and the ``violated`` list of a solve are checked against residuals computed here from
-the returned prediction alone (not by hm_controller.qp.residuals), and ``unenforceable`` against
-Theorem 1's closed-loop rollout (hm_controller.human, not the condensation): the violated bounds
+the returned prediction alone (not by hm_controller.core.qp.residuals), and ``unenforceable`` against
+Theorem 1's closed-loop rollout (hm_controller.core.human, not the condensation): the violated bounds
 of such a result do not move when ``U_m`` does. The C core must give the same statuses and
 violated sets. Wrong-signed infinite bounds are refused alike by the API, ``hmcacc solve`` and the
 C core's ``hmc_config_check``.
@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from hm_controller import Constraints, ControllerConfig, PairModel, human_reaction
-from hm_controller.controller import condensed_cached
-from hm_controller.human import alpha_sequence
-from hm_controller.qp import STATUSES, VIOLATION_TOL, ConstraintMatrices, hard_status
+from hm_controller.core.controller import condensed_cached
+from hm_controller.core.human import alpha_sequence
+from hm_controller.core.qp import STATUSES, VIOLATION_TOL, ConstraintMatrices, hard_status
 from hm_controller.sim.loop import STATUS_CODES
-from hm_controller.solve_io import parse_problem, solve_problem
+from hm_controller.core.solve_io import parse_problem, solve_problem
 from hm_controller.validation import ParameterError
 
 #: The residuals of this file and of the library differ by rounding only [m/s^2, m, m/s].

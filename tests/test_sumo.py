@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from hm_controller.cli import main
-from hm_controller.sim.presets import get_preset
-from hm_controller.sim.scenarios import case1, case2, case3, run_scenario
+from hm_controller.studies.presets import get_preset
+from hm_controller.studies.scenarios import case1, case2, case3, run_scenario
 from hm_controller.validation import ParameterError
 
 P = get_preset()
@@ -45,7 +45,7 @@ def test_python_and_sumo_engines_agree(sumo, make, pu):
 
 def test_a_collision_ends_both_engines_at_the_same_step(sumo):
     # hmcacc's direct takeover at the leader's hard brake: CAV 1 hits the leader
-    from hm_controller.sumo.toc import strategy_scenario
+    from hm_controller.studies.sumo_toc import strategy_scenario
     sc = strategy_scenario(P, "case3", "direct")
     a = run_scenario(P, sc, n_upstream=0, position_update="semi-implicit")
     b = run_scenario(P, sc, n_upstream=0, engine="sumo")
@@ -80,7 +80,7 @@ def test_krauss_upstream_runs_and_traci_gives_libsumo_trajectories(sumo):
 # -- a user's network ---------------------------------------------------------------------------------
 def _highway(tmp_path, ramp_lanes=1):
     """A main road merging with an on-ramp into a two-lane road (plain XML through netconvert)."""
-    from hm_controller.sumo.network import sumo_binary
+    from hm_controller.sim.engines.sumo_network import sumo_binary
     (tmp_path / "n.nod.xml").write_text('<nodes><node id="A" x="0" y="0"/><node id="B" x="800" y="0"/>'
                                         '<node id="R" x="700" y="-30"/><node id="C" x="3000" y="0"/>'
                                         '<node id="D" x="800" y="500"/></nodes>')
@@ -167,7 +167,7 @@ def test_missing_sumo_exits_2_naming_it(tmp_path, capsys, monkeypatch):
 # -- the sumo-toc baseline ----------------------------------------------------------------------------
 def test_toc_with_a_late_driver_runs_the_minimum_risk_manoeuvre(sumo):
     # response time beyond the lead time: every CAV brakes at mrmDecel and at no more
-    from hm_controller.sumo.toc import TocParams, run_toc
+    from hm_controller.studies.sumo_toc import TocParams, run_toc
     res = run_toc(P, "case1", TocParams(response_time=5.0, lead_time=3.0, mrm_decel=1.5))
     assert res.collision is None
     assert np.allclose(res.a[:, res.cav].min(axis=0), -1.5, atol=1e-6)
@@ -187,7 +187,7 @@ def test_baseline_command_writes_the_side_by_side_table(sumo, tmp_path, capsys):
         for r in rows.values():
             assert len(r["min_accel"]) == P.n_cav and r["hard_braking_total"] == sum(r["hard_braking_events"])
     # hmcacc's rows are the sumo engine's runs of its strategies
-    from hm_controller.sumo.toc import strategy_scenario
+    from hm_controller.studies.sumo_toc import strategy_scenario
     res = run_scenario(P, strategy_scenario(P, "case1", "linear"), engine="sumo", position_update="semi-implicit")
     assert data["cases"]["case1"]["hmcacc linear"]["min_accel"] == pytest.approx(res.a[:, res.cav].min(axis=0))
     md = (out / "sumo_toc.md").read_text()
@@ -220,8 +220,8 @@ def test_sumo_run_and_parquet_in_one_process_exit_cleanly(sumo, tmp_path):
     out = tmp_path / "v.parquet"
     code = ("import sys\n"
             "import pyarrow as pa, pyarrow.parquet as pq\n"
-            "from hm_controller.sim.presets import get_preset\n"
-            "from hm_controller.sim.scenarios import case2, run_scenario\n"
+            "from hm_controller.studies.presets import get_preset\n"
+            "from hm_controller.studies.scenarios import case2, run_scenario\n"
             "P = get_preset()\n"
             "r = run_scenario(P, case2(P, 0.3), engine='sumo')\n"
             "pq.write_table(pa.table({'v': r.v[:, 0]}), sys.argv[1])\n"

@@ -17,8 +17,9 @@ pytest.importorskip("distributed")
 import pyarrow.parquet as pq  # noqa: E402
 
 from hm_controller.cli import main  # noqa: E402
-from hm_controller.sim.sweep import RESULTS, make_client, run_sweep  # noqa: E402
-from hm_controller.sim.sweep_spec import load_spec, parse_spec, run_seed, sample_rng  # noqa: E402
+from hm_controller.parallel import make_client  # noqa: E402
+from hm_controller.studies.sweep import RESULTS, run_sweep  # noqa: E402
+from hm_controller.studies.sweep_spec import load_spec, parse_spec, run_seed, sample_rng  # noqa: E402
 from hm_controller.validation import ParameterError  # noqa: E402
 
 #: A tiny sweep: 2 grid points x 2 draws of a 3-CAV Case 2 of 12 s.
@@ -140,7 +141,7 @@ def test_runs_equal_single_simulate_runs(tmp_path):
 
 
 def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
-    import hm_controller.sim.simulate as simcli
+    import hm_controller.studies.simulate as simcli
     real = simcli.run_simulation
 
     def flaky(sim):
@@ -182,7 +183,7 @@ def test_other_spec_never_mixes(tmp_path, capsys):
 
 
 def test_alpha_star_kind_agrees_with_the_odd_map(tmp_path):
-    from hm_controller.sim.presets import get_preset
+    from hm_controller.studies.presets import get_preset
     from hm_controller.verification.odd import odd_map
     text = """
 [sweep]

@@ -5,9 +5,9 @@ import pytest
 
 pytest.importorskip("flint")
 
-from hm_controller.controller import condensed_cached  # noqa: E402
-from hm_controller.human import alpha_sequence  # noqa: E402
-from hm_controller.sim.presets import get_preset  # noqa: E402
+from hm_controller.core.controller import condensed_cached  # noqa: E402
+from hm_controller.core.human import alpha_sequence  # noqa: E402
+from hm_controller.studies.presets import get_preset  # noqa: E402
 from hm_controller.verification import ballproof as bp  # noqa: E402
 from hm_controller.verification.agreement import loop_from_preset  # noqa: E402
 from hm_controller.verification.bounds import band_sup  # noqa: E402

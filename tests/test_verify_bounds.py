@@ -4,8 +4,8 @@ import control
 import numpy as np
 import pytest
 
-from hm_controller.controller import ControllerConfig
-from hm_controller.params import Weights
+from hm_controller.core.controller import ControllerConfig
+from hm_controller.core.params import Weights
 from hm_controller.validation import ParameterError
 from hm_controller.verification.bounds import (alpha_star, band_certificate, band_sup, hinf_norm, rho_at,
                                                stein_certificate)

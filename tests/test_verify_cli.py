@@ -66,8 +66,8 @@ def test_proof_pieces_on_a_local_dask_cluster_give_the_serial_claim():
     """The Case 2 frequency proof in pieces on two Dask worker processes (as ``verify`` sends it)
     proves the same alpha range as the serial sweep."""
     pytest.importorskip("flint")
-    from hm_controller.sim.presets import get_preset
-    from hm_controller.sim.sweep import make_client
+    from hm_controller.studies.presets import get_preset
+    from hm_controller.parallel import make_client
     from hm_controller.verification import ballproof as bp
     from hm_controller.verification.agreement import loop_from_preset
     from hm_controller.verification.frequency import excitation_theta

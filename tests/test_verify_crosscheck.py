@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hm_controller.controller import solve_gmpc
+from hm_controller.core.controller import solve_gmpc
 from hm_controller.verification.crosscheck import (TOL_HUMAN, TOL_U_M, cvxpy_human, cvxpy_machine,
                                                    random_instance, run_crosscheck)
 
@@ -23,7 +23,7 @@ def test_constrained_instances_really_bind(rng):
     assert qp.active and not qp.violated
     # dropping the constraints changes the cvxpy solution: they matter
     from dataclasses import replace
-    from hm_controller.params import NO_CONSTRAINTS
+    from hm_controller.core.params import NO_CONSTRAINTS
     free = replace(inst, config=replace(inst.config, constraints=NO_CONSTRAINTS))
     u_free = cvxpy_machine(free)
     u_con = cvxpy_machine(inst)
@@ -33,7 +33,7 @@ def test_constrained_instances_really_bind(rng):
 
 def test_human_qp_detects_a_wrong_reaction(rng):
     """The human cross-check can fail: a reaction computed for another authority disagrees."""
-    from hm_controller.human import human_reaction
+    from hm_controller.core.human import human_reaction
     inst = random_instance(rng)
     cfg = inst.config
     U_m = rng.normal(size=cfg.horizon - 1)

@@ -8,10 +8,10 @@ speeds), so it shares nothing with the LTI matrices but the controller itself.
 import numpy as np
 import pytest
 
-from hm_controller.controller import ControllerConfig, shift_plan
-from hm_controller.equilibrium import equilibrium_gap
-from hm_controller.params import Weights
-from hm_controller.sim.presets import get_preset
+from hm_controller.core.controller import ControllerConfig, shift_plan
+from hm_controller.core.equilibrium import equilibrium_gap
+from hm_controller.core.params import Weights
+from hm_controller.studies.presets import get_preset
 from hm_controller.validation import ParameterError
 from hm_controller.verification.agreement import lti_vs_simulator, lti_vs_simulator_preset
 from hm_controller.verification.lti import LoopParams, follower_lti, shift_matrix

@@ -9,9 +9,9 @@ pytest.importorskip("flint")
 
 from flint import arb, arb_mat  # noqa: E402
 
-from hm_controller.controller import condensed_cached  # noqa: E402
-from hm_controller.human import alpha_sequence  # noqa: E402
-from hm_controller.sim.presets import get_preset  # noqa: E402
+from hm_controller.core.controller import condensed_cached  # noqa: E402
+from hm_controller.core.human import alpha_sequence  # noqa: E402
+from hm_controller.studies.presets import get_preset  # noqa: E402
 from hm_controller.validation import ParameterError  # noqa: E402
 from hm_controller.verification import ballproof as bp  # noqa: E402
 from hm_controller.verification import tmproof as tp  # noqa: E402

@@ -1,8 +1,8 @@
 """Agreement of the analytic amplification with the platoon simulator (docs/conventions.md, section 7.2).
 
-Two comparisons, both on Case 2 (the leader's sinusoidal speed) of a :class:`~hm_controller.sim.presets.Preset`:
+Two comparisons, both on Case 2 (the leader's sinusoidal speed) of a :class:`~hm_controller.studies.presets.Preset`:
 
-* **far-platoon Θ**: the simulator (:func:`hm_controller.sim.scenarios.run_scenario`) runs a long
+* **far-platoon Θ**: the simulator (:func:`hm_controller.studies.scenarios.run_scenario`) runs a long
   platoon (``n_cav >= 10``) and Θ of Eq. (67) on gap deviations
   (:func:`hm_controller.sim.measures.theta_pairs`, over the last ``eval_periods`` periods) of the
   farthest pairs is compared with ``rho(G(exp(j theta0)))``. Two conditions of the LTI model are
@@ -14,7 +14,7 @@ Two comparisons, both on Case 2 (the leader's sinusoidal speed) of a :class:`~hm
   gives the same Θ).
 * **alpha***: the largest ``alpha_h`` with every Θ < 1 in the preset's own Case 2 platoon, as
   ``hmcacc reproduce`` computes it (``alpha_star_simulated``, read from its ``summary.json`` or
-  recomputed with :func:`hm_controller.sim.reproduce.case2_point`), against the analytic ``alpha*``
+  recomputed with :func:`hm_controller.studies.reproduce.case2_point`), against the analytic ``alpha*``
   at the excitation frequency.
 """
 
@@ -28,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hm_controller.sim.presets import Preset
+from hm_controller.studies.presets import Preset
 from hm_controller.sim.measures import eval_window, theta_pairs
-from hm_controller.sim.scenarios import case2, run_scenario
+from hm_controller.studies.scenarios import case2, run_scenario
 from hm_controller.validation import ParameterError, check_int_range, check_positive
 
 from .bounds import band_sup, rho_at
@@ -62,7 +62,7 @@ def lti_vs_simulator(config, alpha_h: float, loop: LoopParams, pred_speed, pred_
                      n_cav: int = 3) -> dict:
     """Drive the simulator and the LTI model with the same predecessor; the largest differences.
 
-    The simulator is :func:`hm_controller.sim.platoon.simulate_follower` (the code of
+    The simulator is :func:`hm_controller.sim.engines.python.simulate_follower` (the code of
     ``simulate_platoon``) with the MPC human, an unsaturated vehicle with lag ``loop.tau_a``, and a
     chain of ``n_cav`` CAVs starting at their equilibrium; the LTI model is
     :func:`verification.lti.follower_lti` chained ``n_cav`` times.
@@ -86,10 +86,10 @@ def lti_vs_simulator(config, alpha_h: float, loop: LoopParams, pred_speed, pred_
         ``plan``, ``accel``, ``gap``: max absolute differences [m/s^2, m/s^2, m] over the chain;
         ``max``: the largest of them; ``gap_ptp``: the last CAV's gap excursion [m].
     """
-    from hm_controller.equilibrium import platoon_equilibrium
-    from hm_controller.schedules import ConstantAuthority
+    from hm_controller.core.equilibrium import platoon_equilibrium
+    from hm_controller.core.schedules import ConstantAuthority
     from hm_controller.sim.drivers import DriverModel
-    from hm_controller.sim.platoon import simulate_follower
+    from hm_controller.sim.engines.python import simulate_follower
     from hm_controller.sim.vehicles import VehicleModel
 
     dt = config.dt
@@ -225,7 +225,7 @@ def alpha_star_simulated(preset: Preset, guess: float, summary_path=None, span: 
     """``alpha_star_simulated`` of ``hmcacc reproduce``: from its ``summary.json`` or recomputed.
 
     Recomputation uses the reproduce module's own Case 2 measure and bisection
-    (:func:`hm_controller.sim.reproduce.case2_point`, :func:`~hm_controller.sim.reproduce.bisect_alpha_star`)
+    (:func:`hm_controller.studies.reproduce.case2_point`, :func:`~hm_controller.studies.reproduce.bisect_alpha_star`)
     on a bracket around ``guess`` (widened until stable below, unstable above).
 
     Parameters
@@ -257,7 +257,7 @@ def alpha_star_simulated(preset: Preset, guess: float, summary_path=None, span: 
                                  f"number in [0, 1], got {val!r}")
         return {"value": float(val), "source": f"summary {path}", "bracket": None,
                 "seconds": time.perf_counter() - t0}
-    from hm_controller.sim.reproduce import BISECTION_TOL, bisect_alpha_star, case2_point
+    from hm_controller.studies.reproduce import BISECTION_TOL, bisect_alpha_star, case2_point
 
     def stable(a):
         return case2_point(preset, float(a)).stable

@@ -20,7 +20,7 @@ try:  # python-flint is in the [test] and [verify] extras; the float verificatio
 except ImportError:  # pragma: no cover - exercised only without python-flint
     acb = acb_mat = arb = arb_mat = None
 
-#: Layout of the parameter vector p (Theorem 2, :mod:`hm_controller.gmpc`).
+#: Layout of the parameter vector p (Theorem 2, :mod:`hm_controller.core.gmpc`).
 _P_DV, _P_GAP, _P_V, _P_GH, _P_GM, _P_AP = 0, 1, 2, 3, 4, 5
 
 
@@ -241,7 +241,7 @@ def _condensed(dt, alpha, K_h, L, ell, mq, n, headway=None, mat=None):
 
 
 def _weights_balls(w, scale_v=None, scale_g=None):
-    """``(q_v, q_g, r, q_vK, q_gK)`` of :class:`~hm_controller.params.Weights` as arb, ``q_v`` and
+    """``(q_v, q_g, r, q_vK, q_gK)`` of :class:`~hm_controller.core.params.Weights` as arb, ``q_v`` and
     ``q_g`` (running and terminal) multiplied by the balls ``scale_v``, ``scale_g``."""
     sv = arb(1) if scale_v is None else scale_v
     sg = arb(1) if scale_g is None else scale_g

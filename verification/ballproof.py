@@ -79,7 +79,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from hm_controller.controller import ControllerConfig
+from hm_controller.core.controller import ControllerConfig
 from hm_controller.validation import ParameterError, check_range
 
 from .ballchain import (_Dual, _chain, _need_flint, acb, acb_mat, arb, arb_mat, available, ball,  # noqa: F401

@@ -36,7 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="repetitions (median), default 3")
     ap.add_argument("--verify", action="store_true", help="also time run_verify(quick=True)")
     args = ap.parse_args(argv)
-    from hm_controller.sim.presets import get_preset
+    from hm_controller.studies.presets import get_preset
 
     from .agreement import loop_from_preset
     from .bounds import alpha_star

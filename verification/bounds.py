@@ -53,7 +53,7 @@ import control
 import numpy as np
 import scipy.linalg as sla
 
-from hm_controller.controller import ControllerConfig
+from hm_controller.core.controller import ControllerConfig
 from hm_controller.validation import ParameterError, check_range
 
 from .frequency import default_grid, measures, response_at

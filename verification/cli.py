@@ -20,7 +20,7 @@ BAND_CHUNKS_PER_WORKER = 2
 def cmd_verify(args) -> int:
     """Run :func:`verification.report.run_verify` and write its outputs into ``--out``."""
     from hm_controller.files import check_dir_destination
-    from hm_controller.sim.presets import get_preset
+    from hm_controller.studies.presets import get_preset
     from hm_controller.validation import ParameterError
 
     from .report import run_verify, write_outputs
@@ -36,7 +36,7 @@ def cmd_verify(args) -> int:
 
     if args.workers < 0:
         raise ParameterError(f"--workers must be an integer >= 0 (0: one per core), got {args.workers}")
-    from hm_controller.sim.sweep import LazyClient
+    from hm_controller.parallel import LazyClient
     cluster = None if args.workers == 1 and args.scheduler is None else LazyClient(args.scheduler, args.workers)
     try:
         if cluster is None:

@@ -3,12 +3,12 @@
 For random instances (horizon, interval, authority sequence, weights, state, speed, preview;
 a third with active constraints):
 
-* **production**: :func:`hm_controller.controller.solve_gmpc` (condensed QP, DAQP);
-* **literal Theorem 2**: :func:`hm_controller.reference.theorem2_kkt`, the KKT system (61) over
+* **production**: :func:`hm_controller.core.controller.solve_gmpc` (condensed QP, DAQP);
+* **literal Theorem 2**: :func:`hm_controller.core.reference.theorem2_kkt`, the KKT system (61) over
   ``(X, U_m, lambda)`` (only where no constraint is active: it has no inequality constraints);
 * **cvxpy**: the machine's problem (34)-(40) stated over ``(X, U_m, U_h, v)`` *without condensing*:
   dynamics (40) with the preview ``C a^p``, the human reaction (44) as an equality constraint
-  (``u_{h,k} = K_{h,k} x_k + L_k U_m + g_h^ref ell_k`` from :func:`hm_controller.human.human_reaction`),
+  (``u_{h,k} = K_{h,k} x_k + L_k U_m + g_h^ref ell_k`` from :func:`hm_controller.core.human.human_reaction`),
   the cost (38)-(39) and the constraints (36)-(37) and the fused-acceleration bounds; solved by
   Clarabel with tight tolerances and by OSQP (polished, tight ``eps``).
 
@@ -30,11 +30,11 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from hm_controller.controller import ControllerConfig, solve_gmpc
-from hm_controller.human import human_reaction
-from hm_controller.params import Constraints, Weights
-from hm_controller.qp import STATUS_OPTIMAL
-from hm_controller.reference import theorem2_kkt
+from hm_controller.core.controller import ControllerConfig, solve_gmpc
+from hm_controller.core.human import human_reaction
+from hm_controller.core.params import Constraints, Weights
+from hm_controller.core.qp import STATUS_OPTIMAL
+from hm_controller.core.reference import theorem2_kkt
 from hm_controller.validation import check_int_range
 
 __all__ = ["Instance", "random_instance", "cvxpy_machine", "cvxpy_human", "run_crosscheck",

@@ -2,7 +2,7 @@
 
 For a constant authority ``alpha_h`` and no active constraint, the receding-horizon shared
 controller is the explicit linear law ``U_m = gain @ p`` of
-:class:`hm_controller.gmpc.CondensedGMPC` (Theorem 2 without inequality constraints, the
+:class:`hm_controller.core.gmpc.CondensedGMPC` (Theorem 2 without inequality constraints, the
 condensed form of the KKT system (61)); the predicted human command ``u_{h,1}`` (Theorem 1,
 Eq. (44)) and the broadcast plan (the predicted fused accelerations, Eq. (6)) are linear in ``p``
 as well. The gains are taken from ``CondensedGMPC`` (``gain``, ``Uh_U``, ``Uh_p``, ``Uf_U``,
@@ -51,10 +51,10 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from hm_controller.controller import ControllerConfig, condensed_cached
-from hm_controller.dynamics import fuse
-from hm_controller.gmpc import P_AP, P_DV, P_GAP, P_GH, P_GM, P_V
-from hm_controller.human import alpha_sequence
+from hm_controller.core.controller import ControllerConfig, condensed_cached
+from hm_controller.core.dynamics import fuse
+from hm_controller.core.gmpc import P_AP, P_DV, P_GAP, P_GH, P_GM, P_V
+from hm_controller.core.human import alpha_sequence
 from hm_controller.validation import ParameterError, check_int_range, check_nonnegative, check_range
 
 __all__ = ["LoopParams", "FollowerLTI", "follower_lti", "MONITORS", "shift_matrix", "loop_from_preset"]
@@ -192,7 +192,7 @@ class FollowerLTI:
         """State at step 0 with the delay lines filled as the simulator fills them.
 
         The V2V queue holds ``plan_in``, the predecessor's plan stamped at step ``-d`` (as
-        :func:`hm_controller.sim.platoon.simulate_platoon` treats its ``initial_plans``): at a
+        :func:`hm_controller.sim.engines.python.simulate_platoon` treats its ``initial_plans``): at a
         step ``k < d`` it is used with age ``k + d``, so slot ``P^(j)`` starts as
         ``shift_plan(plan_in, d - j)``. The driver's delay line holds ``u_h_pred(0)``
         (docs/simulation_loop.md: "before step r the driver outputs its value at step 0").
@@ -262,7 +262,7 @@ def follower_lti(config: ControllerConfig, alpha_h: float, loop: LoopParams | No
 
     The gains are those of the unconstrained Theorem 2 law ``U_m = gain @ p`` and of the predicted
     human reaction (Theorem 1, Eq. (44)) and fused plan (Eq. (6)) of
-    :func:`hm_controller.controller.condensed_cached`.
+    :func:`hm_controller.core.controller.condensed_cached`.
 
     Parameters
     ----------

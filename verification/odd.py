@@ -20,14 +20,16 @@ from dataclasses import replace
 
 import numpy as np
 
-from hm_controller.sim.presets import Preset
+from hm_controller.studies.presets import Preset
+from hm_controller.studies.sweep_spec import SweepKind
 from hm_controller.validation import ParameterError
 
 from .bounds import alpha_star
 from .frequency import excitation_theta
 from .lti import LoopParams, loop_from_preset
 
-__all__ = ["ODD_GRIDS", "QUICK_GRIDS", "odd_map", "UNITS", "alpha_star_setup", "alpha_star_point"]
+__all__ = ["ODD_GRIDS", "QUICK_GRIDS", "odd_map", "UNITS", "alpha_star_setup", "alpha_star_point", "ALPHA_STAR_KEYS",
+           "ALPHA_STAR_KIND"]
 
 log = logging.getLogger(__name__)
 
@@ -116,7 +118,7 @@ def alpha_star_setup(preset="paper", period: float | None = None, reaction_delay
                      v2v_delay: int | None = None, actuator_lag: float | None = None, **scales):
     """Controller, loop and excitation frequency of one analytic ``alpha*`` evaluation.
 
-    ``preset`` is a preset name or a :class:`~hm_controller.sim.presets.Preset`. The options are
+    ``preset`` is a preset name or a :class:`~hm_controller.studies.presets.Preset`. The options are
     those of ``hmcacc simulate`` (``None``: the preset's value): the Case 2
     ``period`` [s], the driver's ``reaction_delay`` [s], the ``v2v_delay`` [steps], the
     ``actuator_lag`` [s] and ``model_scale.<weight>`` multipliers of the machine's belief about its
@@ -128,7 +130,7 @@ def alpha_star_setup(preset="paper", period: float | None = None, reaction_delay
         The controller, the loop and ``theta0`` [rad/sample].
     """
     from hm_controller.sim.drivers import scale_weights
-    from hm_controller.sim.presets import get_preset
+    from hm_controller.studies.presets import get_preset
     from hm_controller.validation import check_int_range, check_nonnegative, check_positive
     p = preset if isinstance(preset, Preset) else get_preset(preset)
     cfg = p.controller
@@ -166,3 +168,17 @@ def alpha_star_point(tol: float = 1e-3, **options) -> dict:
     proven = all(c.get("proven", True) for c in r.certificate.values() if isinstance(c, dict))
     return {"alpha_star": r.value, "alpha_lo": r.alpha_lo, "alpha_hi": r.alpha_hi, "proven": bool(proven),
             "theta0": float(theta0)}
+
+
+#: Keys of the analytic ``alpha_star`` sweep kind (``model_scale.<weight>`` besides).
+ALPHA_STAR_KEYS = ("preset", "period", "reaction_delay", "v2v_delay", "actuator_lag")
+
+
+def _alpha_star_run(preset=None, **params) -> dict:
+    return alpha_star_point(**params) if preset is None else alpha_star_point(preset=preset, **params)
+
+
+#: The sweep kind ``alpha_star`` (entry point of ``hmcacc.sweep_kinds``): one :func:`alpha_star_point`
+#: per run, its options checked by :func:`alpha_star_setup`.
+ALPHA_STAR_KIND = SweepKind("alpha_star", ALPHA_STAR_KEYS, check=alpha_star_setup, run=_alpha_star_run,
+                            grouped=("model_scale",))

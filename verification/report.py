@@ -6,7 +6,7 @@ amplifications, the ODD map) are reported with their certificates but are not pa
 
 Checks
 ------
-``lti_vs_simulator``      LTI follower vs :func:`hm_controller.sim.platoon.simulate_follower`, <= 1e-9
+``lti_vs_simulator``      LTI follower vs :func:`hm_controller.sim.engines.python.simulate_follower`, <= 1e-9
 ``freq_vs_python_control`` resolvent frequency response vs :func:`control.frequency_response`, <= 1e-9 (relative)
 ``alpha_star_certified``  both ends of the ``alpha*`` bracket at the Case 2 frequency proven (Stein inertia)
 ``alpha_star_band_certified`` the band result is proven (a witness, or a certificate on ``[theta_lo, pi]``)
@@ -32,7 +32,7 @@ from typing import Callable
 
 import numpy as np
 
-from hm_controller.sim.presets import Preset
+from hm_controller.studies.presets import Preset
 from hm_controller.files import commit_files
 from hm_controller.sim.output import json_text
 

@@ -5,7 +5,7 @@ function prototypes in :func:`load_library`) and a Pythonic layer (:class:`CCont
 :func:`human_rollout`, :func:`human_first_command`) that takes the Python objects of
 :mod:`hm_controller` and raises :class:`~hm_controller.validation.ParameterError` with the C
 core's message on bad input. :class:`CController` is also the ``"c"`` backend of
-:class:`hm_controller.controller.SharedController` (:meth:`CController.step_alpha`).
+:class:`hm_controller.core.controller.SharedController` (:meth:`CController.step_alpha`).
 
 The library is compiled on first use by :func:`hm_controller.ccore.build.build_core_library`
 (the project's flags, a cache named by a hash of sources and flags); the structures are laid
@@ -25,10 +25,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..params import Constraints, ControllerConfig, Weights
-from ..qp import STATUS_FALLBACK, STATUS_OPTIMAL, STATUS_SOFTENED, STATUS_UNENFORCEABLE
-from ..schedules import AuthoritySchedule, ConstantAuthority
-from ..step_result import StepResult
+from ..core.params import Constraints, ControllerConfig, Weights
+from ..core.qp import STATUS_FALLBACK, STATUS_OPTIMAL, STATUS_SOFTENED, STATUS_UNENFORCEABLE
+from ..core.schedules import AuthoritySchedule, ConstantAuthority
+from ..core.step_result import StepResult
 from ..validation import ParameterError, check_array, check_finite
 from .build import MAX_HORIZON, BuildError, build_core_library, header_macros
 from .params import schedule_fields, weight_fields
@@ -42,7 +42,7 @@ log = logging.getLogger(__name__)
 MAX_N = MAX_HORIZON - 1
 
 _MACROS = header_macros()
-#: hmc_result.status (``HMC_STATUS_*``) -> the names of hm_controller.qp.
+#: hmc_result.status (``HMC_STATUS_*``) -> the names of hm_controller.core.qp.
 STATUS_NAMES = {_MACROS["HMC_STATUS_OPTIMAL"]: STATUS_OPTIMAL, _MACROS["HMC_STATUS_SOFTENED"]: STATUS_SOFTENED,
                 _MACROS["HMC_STATUS_FALLBACK"]: STATUS_FALLBACK,
                 _MACROS["HMC_STATUS_UNENFORCEABLE"]: STATUS_UNENFORCEABLE}
@@ -189,7 +189,7 @@ def check_config(cfg: HmcConfig) -> None:
 
 @dataclass(frozen=True)
 class CStepResult(StepResult):
-    """One step of the C controller: :class:`~hm_controller.controller.StepResult` plus the
+    """One step of the C controller: :class:`~hm_controller.core.controller.StepResult` plus the
     QP's iteration count and, when softened, the slack of each constraint kind
     (``{"a": m/s^2, "gap": m, "v": m/s}``)."""
 
@@ -213,7 +213,7 @@ _F64 = np.dtype(np.float64)
 
 
 class CController:
-    """The shared controller of :mod:`hm_controller.controller` running in the C core.
+    """The shared controller of :mod:`hm_controller.core.controller` running in the C core.
 
     Parameters
     ----------
@@ -280,7 +280,7 @@ class CController:
         return tuple(out)
 
     def active_names(self) -> tuple:
-        """Names of the constraints active at the last step (as ``hm_controller.qp``)."""
+        """Names of the constraints active at the last step (as ``hm_controller.core.qp``)."""
         return self._names(self._lib.hmc_active_count(self._ptr), self._lib.hmc_active_name)
 
     def violated_names(self) -> tuple:
@@ -338,7 +338,7 @@ class CController:
 
     def step(self, t: float, speed: float, pred_speed: float, gap: float, u_driver: float | None = None,
              preview=None, alpha=None) -> CStepResult:
-        """One control step; arguments as :meth:`hm_controller.controller.SharedController.step`.
+        """One control step; arguments as :meth:`hm_controller.core.controller.SharedController.step`.
 
         ``alpha`` (K-1 values [-]) replaces the schedule's authority sequence for this step.
         """
@@ -352,7 +352,7 @@ class CController:
                    preview, alpha: np.ndarray) -> CStepResult:
         """One step with the authority sequence ``alpha`` [-] (K-1 values in [0, 1]).
 
-        The ``"c"`` backend of :class:`hm_controller.controller.SharedController`, whose Python
+        The ``"c"`` backend of :class:`hm_controller.core.controller.SharedController`, whose Python
         schedule gives ``alpha``: ``t``, ``speed``, ``pred_speed`` and ``gap`` are finite floats
         already (the core checks them again); ``alpha`` is returned as the result's ``alphas``.
         Bad inputs raise the errors of the Python backend, in its order (``preview`` before

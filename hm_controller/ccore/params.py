@@ -1,21 +1,13 @@
 """The Python parameter objects translated to the C core, one function each.
 
-* :func:`schedule_fields`: an authority schedule (:mod:`hm_controller.schedules`) as the fields of
+* :func:`schedule_fields`: an authority schedule (:mod:`hm_controller.core.schedules`) as the fields of
   ``hmc_schedule_config`` (``fmu_src/core/hmc_core.h``);
-* :func:`weight_fields`: a :class:`~hm_controller.params.Weights` as the fields of
+* :func:`weight_fields`: a :class:`~hm_controller.core.params.Weights` as the fields of
   ``hmc_weights``, the terminal weights resolved (``None`` means "equal to the running weight",
   :attr:`Weights.Q_terminal`) and the headway form as its code (:data:`HEADWAY_FORM_CODES`).
 
-Both fill the ctypes ``HmcConfig`` (:func:`hm_controller.ccore.binding.config_struct`) and the
-parameter dicts of the ``HMController`` and ``HumanDriver`` FMUs (:func:`controller_params`,
-:func:`driver_params`), whose variables carry the same values under the names of
-:data:`FMU_SCHEDULE_NAMES`. The FMUs also accept a negative terminal weight for "equal to the
-running weight" (their start value); the dicts here always give the resolved value.
-
-Infinite bounds (switched off, as in :class:`~hm_controller.params.Constraints`) become the finite
-sentinels :data:`FMU_NO_BOUND` of the FMUs (:func:`fmu_bound`), whose model descriptions carry no
-infinite start values; the FMUs map ``|value| >= FMU_NO_BOUND`` back to +-inf, so the C controller
-sees exactly the Python bounds.
+Both fill the ctypes ``HmcConfig`` (:func:`hm_controller.ccore.binding.config_struct`); the FMUs'
+parameters carry the same values under the names of :mod:`hm_controller.fmu.parameters`.
 
 The schedule kinds :data:`SCHED_CONSTANT` .. :data:`SCHED_GAP_AWARE` are the ``HMC_SCHED_*``
 macros of ``hmc_core.h``, read from the header.
@@ -23,19 +15,14 @@ macros of ``hmc_core.h``, read from the header.
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
-from ..params import Weights
-from ..schedules import (TAKEOVER_TOL, AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
+from ..core.params import Weights
+from ..core.schedules import (TAKEOVER_TOL, AuthoritySchedule, ConstantAuthority, DirectTakeover, GapAwareAuthority,
                          LinearGradient, StepTakeover)
 from ..validation import ParameterError
-from .build import FMU_MAX_HORIZON, header_macros
+from .build import header_macros
 
-__all__ = ["SCHED_CONSTANT", "SCHED_DIRECT", "SCHED_LINEAR", "SCHED_GAP_AWARE", "FMU_SCHEDULE_NAMES", "HEADWAY_FORM_CODES",
-           "DRIVER_KINDS", "FMU_NO_BOUND", "fmu_bound", "schedule_fields", "weight_fields", "schedule_params", "controller_params",
-           "driver_params"]
+__all__ = ["SCHED_CONSTANT", "SCHED_DIRECT", "SCHED_LINEAR", "SCHED_GAP_AWARE", "HEADWAY_FORM_CODES",
+           "schedule_fields", "weight_fields"]
 
 _MACROS = header_macros()
 #: ``HMC_SCHED_*`` of ``hmc_core.h``: the schedule kinds of ``hmc_schedule_config.kind``.
@@ -45,29 +32,8 @@ SCHED_LINEAR: int = _MACROS["HMC_SCHED_LINEAR"]
 SCHED_GAP_AWARE: int = _MACROS["HMC_SCHED_GAP_AWARE"]
 #: ``HMC_HEADWAY_*`` of ``hmc_core.h``: the code of each ``Weights.headway_form``.
 HEADWAY_FORM_CODES = {"predicted": _MACROS["HMC_HEADWAY_PREDICTED"], "frozen": _MACROS["HMC_HEADWAY_FROZEN"]}
-#: The ``hmc_weights`` fields of the gap policy: the ``HMController`` FMU has them for the machine
-#: only (the human's headway is always 0), the ``HumanDriver`` FMU not at all.
-HEADWAY_FIELDS = ("headway", "headway_form")
-
-#: ``HM_NO_BOUND`` of ``fmu_src/common/hm_fmu.h``: an FMU bound with ``|value| >= FMU_NO_BOUND`` is off.
-FMU_NO_BOUND = 1e9
-
 #: Width [s] of the ramp that emulates a step of ``alpha_h`` with the linear schedule.
 _STEP_RAMP = 1e-13
-
-#: ``hmc_schedule_config`` field -> ``HMController`` variable, where the names differ.
-FMU_SCHEDULE_NAMES = {"kind": "schedule", "inner_kind": "schedule_inner", "alpha_h": "alpha_h_const",
-                      "start": "ramp_start", "end": "ramp_end"}
-
-#: ``HumanDriver``'s ``kind`` parameter (``fmu_src/HumanDriver/config.h``).
-DRIVER_KINDS = {"mpc": 0, "idm": 1}
-
-
-def fmu_bound(value: float) -> float:
-    """A bound for the FMUs: +-inf (no bound) as +-:data:`FMU_NO_BOUND`, finite values unchanged."""
-    v = float(value)
-    return math.copysign(FMU_NO_BOUND, v) if math.isinf(v) else v
-
 
 def _base_fields(sched: AuthoritySchedule, where: str) -> dict:
     """Fields of a constant, direct or linear schedule, or of Case 1's step (a tiny ramp)."""
@@ -93,7 +59,7 @@ def schedule_fields(sched: AuthoritySchedule) -> dict:
     ----------
     sched : AuthoritySchedule
         ``ConstantAuthority``, ``DirectTakeover``, ``LinearGradient``, Case 1's ``StepTakeover``
-        (:mod:`hm_controller.schedules`; a linear ramp of 1e-13 s ending at the step), or a
+        (:mod:`hm_controller.core.schedules`; a linear ramp of 1e-13 s ending at the step), or a
         ``GapAwareAuthority`` around one of those.
 
     Returns
@@ -133,60 +99,3 @@ def weight_fields(w: Weights) -> dict:
             "headway_form": HEADWAY_FORM_CODES[w.headway_form]}
 
 
-def _prefixed(prefix: str, w: Weights, gap_policy: bool = False) -> dict:
-    """FMU parameters ``prefix_*`` of one player's weights; the gap policy only if ``gap_policy``."""
-    return {f"{prefix}_{k}": v for k, v in weight_fields(w).items() if gap_policy or k not in HEADWAY_FIELDS}
-
-
-def schedule_params(sched: AuthoritySchedule) -> dict:
-    """``HMController`` parameters of an authority schedule (:func:`schedule_fields` renamed)."""
-    return {FMU_SCHEDULE_NAMES.get(k, k): v for k, v in schedule_fields(sched).items()}
-
-
-def controller_params(cfg, sched: AuthoritySchedule, vehicle_length: float, plan_init=None) -> dict:
-    """``HMController`` parameters: ``dt`` [s], horizon, weights, constraints, schedule, ``L`` [m].
-
-    Parameters
-    ----------
-    cfg : ControllerConfig
-        Horizon at most :data:`~hm_controller.ccore.build.FMU_MAX_HORIZON`.
-    sched : AuthoritySchedule
-        See :func:`schedule_fields`.
-    vehicle_length : float
-        ``L`` [m] (gap = predecessor position - position - L).
-    plan_init : array_like (K-1,), optional
-        Initial ``plan_out`` [m/s^2].
-    """
-    if cfg.horizon > FMU_MAX_HORIZON:
-        raise ParameterError(f"horizon must be at most {FMU_MAX_HORIZON} for the FMUs, got {cfg.horizon}")
-    c = cfg.constraints
-    bounds = {"u_min": c.u_min, "u_max": c.u_max, "a_min": c.a_min, "a_max": c.a_max, "gap_min": c.gap_min,
-              "v_min": c.v_min, "v_max": c.v_max}
-    p = {"dt": cfg.dt, "horizon": cfg.horizon, "vehicle_length": vehicle_length,
-         **{k: fmu_bound(v) for k, v in bounds.items()}, "soft_penalty": c.soft_penalty}
-    p.update(_prefixed("human", cfg.human))
-    p.update(_prefixed("machine", cfg.machine, gap_policy=True))
-    p.update(schedule_params(sched))
-    if plan_init is not None:
-        buf = np.zeros(FMU_MAX_HORIZON - 1)
-        buf[:cfg.horizon - 1] = plan_init
-        p["plan_init"] = buf
-    return p
-
-
-def driver_params(kind: str, reaction_delay: float, cfg, vehicle_length: float, idm,
-                  weights: Weights | None = None) -> dict:
-    """``HumanDriver`` parameters (``kind`` ``"mpc"`` or ``"idm"``; ``reaction_delay`` [s], ``L`` [m]).
-
-    ``weights``: the MPC driver's own Theorem 1 weights and desired gap (the true driver,
-    docs/conventions.md, section 8.1) as its ``human_*`` parameters; ``None``: the controller's
-    ``human`` weights (the machine's belief).
-    """
-    if kind not in DRIVER_KINDS:
-        raise ParameterError(f"driver kind must be mpc or idm for the HumanDriver FMU, got {kind!r}")
-    p = {"dt": cfg.dt, "kind": DRIVER_KINDS[kind], "reaction_delay": reaction_delay,
-         "vehicle_length": vehicle_length, "horizon": cfg.horizon,
-         "idm_v0": idm.v0, "idm_T": idm.T, "idm_a": idm.a, "idm_b": idm.b, "idm_s0": idm.s0,
-         "idm_delta": idm.delta}
-    p.update(_prefixed("human", cfg.human if weights is None else weights))
-    return p

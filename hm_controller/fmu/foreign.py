@@ -1,6 +1,6 @@
 """A user's own vehicle, driver and leader FMUs in the platoon, by a variable map.
 
-The FMU engine (:class:`hm_controller.fmu.master.FmuEngine`) runs hmcacc's own ``Vehicle``,
+The FMU engine (:class:`hm_controller.sim.engines.fmu.FmuEngine`) runs hmcacc's own ``Vehicle``,
 ``HumanDriver`` and ``Leader`` FMUs unless a role is given a *foreign* FMU: an FMI 2.0 or 3.0
 co-simulation FMU exported by another tool, with its own variable names, units and step. The map
 (a TOML file, one table per role) names, for each signal the loop needs, the FMU's variable::

@@ -1,7 +1,7 @@
 """SSP export of a platoon and its run with an independent master (libcosim, through libcosimpy).
 
-:func:`export_ssp` writes the platoon of :func:`hm_controller.fmu.master.platoon_instances` and
-:func:`~hm_controller.fmu.master.platoon_connections` as a System Structure Package (SSP 1.0):
+:func:`export_ssp` writes the platoon of :func:`hm_controller.fmu.platoon.platoon_instances` and
+:func:`~hm_controller.fmu.platoon.platoon_connections` as a System Structure Package (SSP 1.0):
 ``SystemStructure.ssd`` (components, connectors, inline parameter sets, connections, default
 experiment) and the FMI 2.0 FMUs under ``resources/``; as a directory or a zipped ``.ssp``.
 
@@ -29,12 +29,12 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..sim.platoon import PlatoonSpec
+from ..sim.spec import PlatoonSpec
 from ..validation import ParameterError
-from ..ccore.params import fmu_bound
+from .parameters import fmu_bound
 from .build import ensure_built
 from .fmi import Slave
-from .master import platoon_connections, platoon_instances
+from .platoon import platoon_connections, platoon_instances
 
 __all__ = ["export_ssp", "run_libcosim", "libcosim_available"]
 
@@ -112,7 +112,7 @@ def export_ssp(spec: PlatoonSpec, profile, initial_gaps, initial_plans, path, du
     Parameters
     ----------
     spec, profile, initial_gaps, initial_plans
-        As for :class:`~hm_controller.fmu.master.FmuEngine`.
+        As for :class:`~hm_controller.sim.engines.fmu.FmuEngine`.
     path : str or Path
         Output directory or ``.ssp`` file.
     duration : float

@@ -6,7 +6,7 @@ acts on what it saw at step ``max(k - r, 0)`` (before step ``r`` it outputs its 
 * ``mpc``: the paper's human (Theorem 1), the Stackelberg follower. With its own weights ``None``
   (default) it *is* the machine's belief: ``u_drv(k) = u_h_pred(k - r)``, the first command of the
   reaction function the controller evaluated at step ``k - r`` on the state measured then and the
-  machine plan announced then. With its own :class:`~hm_controller.params.Weights` ``W_d`` (the
+  machine plan announced then. With its own :class:`~hm_controller.core.params.Weights` ``W_d`` (the
   true driver apart from the belief, docs/conventions.md, section 8.1) it commands the first
   element of *its own* Theorem 1 reaction, with ``W_d``, to the machine plan and authority
   sequence the controller computed at step ``k - r``, on the state measured then. It has no
@@ -27,17 +27,58 @@ from pathlib import Path
 
 import numpy as np
 
-from ..params import Weights
-from .presets import IDMParams
-from ..validation import ParameterError
+from ..core.params import Weights
+from ..validation import ParameterError, check_nonnegative, check_positive, check_range
 
-__all__ = ["DRIVER_KINDS", "SCALE_KEYS", "idm_acceleration", "RecordedCommands", "load_recorded_commands",
+__all__ = ["DRIVER_KINDS", "IDMParams", "SCALE_KEYS", "idm_acceleration", "RecordedCommands", "load_recorded_commands",
            "DriverModel", "scale_weights", "parse_scales", "load_driver_population"]
 
 DRIVER_KINDS = ("mpc", "idm", "recorded")
 
-#: Fields of :class:`~hm_controller.params.Weights` that :func:`scale_weights` multiplies.
+#: Fields of :class:`~hm_controller.core.params.Weights` that :func:`scale_weights` multiplies.
 SCALE_KEYS = ("q_v", "q_g", "r", "gap_ref", "q_v_terminal", "q_g_terminal")
+
+
+
+@dataclass(frozen=True)
+class IDMParams:
+    """Intelligent Driver Model parameters (Treiber, Hennecke, Helbing 2000).
+
+    Parameters
+    ----------
+    v0 : float
+        Desired speed [m/s], > 0.
+    T : float
+        Desired time headway [s], >= 0.
+    a : float
+        Maximum acceleration [m/s^2], > 0.
+    b : float
+        Comfortable deceleration [m/s^2], > 0.
+    s0 : float
+        Standstill gap [m], >= 0.
+    delta : float
+        Acceleration exponent [-], > 0.
+    """
+
+    v0: float = 120.0 / 3.6
+    T: float = 1.5
+    a: float = 1.0
+    b: float = 2.0
+    s0: float = 2.0
+    delta: float = 4.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "v0", check_positive("idm.v0", self.v0))
+        object.__setattr__(self, "T", check_nonnegative("idm.T", self.T))
+        object.__setattr__(self, "a", check_positive("idm.a", self.a))
+        object.__setattr__(self, "b", check_positive("idm.b", self.b))
+        object.__setattr__(self, "s0", check_nonnegative("idm.s0", self.s0))
+        object.__setattr__(self, "delta", check_positive("idm.delta", self.delta))
+
+    def equilibrium_gap(self, speed: float) -> float:
+        """Gap [m] at which IDM's acceleration is zero at ``speed`` [m/s] behind an equal-speed leader."""
+        v = check_range("speed", speed, 0.0, self.v0, hi_open=True)
+        return (self.s0 + v * self.T) / math.sqrt(1.0 - (v / self.v0) ** self.delta)
 
 
 def scale_weights(weights: Weights, scales: dict | None, what: str = "scale") -> Weights:
@@ -45,7 +86,7 @@ def scale_weights(weights: Weights, scales: dict | None, what: str = "scale") ->
 
     Keys are :data:`SCALE_KEYS`; a terminal weight that is ``None`` ("equal to the running
     weight") cannot be scaled on its own (scale the running weight). Multipliers must be finite
-    and > 0; the scaled weights are validated by :class:`~hm_controller.params.Weights`.
+    and > 0; the scaled weights are validated by :class:`~hm_controller.core.params.Weights`.
 
     Parameters
     ----------

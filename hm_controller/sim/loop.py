@@ -5,8 +5,8 @@ computed: the records (:class:`Recorder`), the V2V link with its delay, seeded l
 ageing (:class:`V2VLink`), the collision rule (:class:`Collision`) and the result
 (:class:`SimResult`). An :class:`Engine` supplies the agents: the leader's motion, each CAV's
 driver and shared controller, the upstream drivers, and the move of all vehicles to the next
-step. :class:`hm_controller.sim.platoon.PythonEngine` computes them in Python,
-:class:`hm_controller.fmu.master.FmuEngine` with FMUs, :class:`hm_controller.sumo.engine.SumoEngine`
+step. :class:`hm_controller.sim.engines.python.PythonEngine` computes them in Python,
+:class:`hm_controller.sim.engines.fmu.FmuEngine` with FMUs, :class:`hm_controller.sim.engines.sumo.SumoEngine`
 lets SUMO move the vehicles (docs/sumo.md); :data:`ENGINES` names them for :func:`make_engine`.
 
 Per step ``k`` (``t_k = k dt``):
@@ -14,7 +14,7 @@ Per step ``k`` (``t_k = k dt``):
 1. the leader's acceleration ``a_0(k)`` and the plan it broadcasts (if any);
 2. V2V: deliver the plans broadcast at ``k - d`` that were not lost;
 3. for each CAV ``i = 1 .. n``: its newest arrived plan of ``i - 1``, aligned by
-   :func:`~hm_controller.controller.shift_plan` with its age, goes to the engine, which runs the
+   :func:`~hm_controller.core.controller.shift_plan` with its age, goes to the engine, which runs the
    driver and the controller (:meth:`Engine.cav_step`); the CAV's plan is broadcast, stamped ``k``;
 4. the upstream drivers' commands (:meth:`Engine.upstream_commands`);
 5. the engine moves every vehicle to step ``k + 1`` with the recorded commands
@@ -30,7 +30,7 @@ from importlib import import_module
 
 import numpy as np
 
-from ..controller import shift_plan
+from ..core.controller import shift_plan
 from ..validation import ParameterError, check_int_range
 from .spec import PlatoonSpec
 
@@ -442,9 +442,9 @@ def check_run_size(spec: PlatoonSpec, n_steps) -> int:
 
 #: Engines of the loop: name -> ``"module:class"`` (imported on use, so that the Python engine
 #: does not import fmpy).
-ENGINES = {"python": "hm_controller.sim.platoon:PythonEngine",
-           "fmu": "hm_controller.fmu.master:FmuEngine",
-           "sumo": "hm_controller.sumo.engine:SumoEngine"}
+ENGINES = {"python": "hm_controller.sim.engines.python:PythonEngine",
+           "fmu": "hm_controller.sim.engines.fmu:FmuEngine",
+           "sumo": "hm_controller.sim.engines.sumo:SumoEngine"}
 
 
 def make_engine(name: str, spec: PlatoonSpec, leader, n_steps: int, **options) -> Engine:

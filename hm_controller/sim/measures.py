@@ -1,4 +1,4 @@
-"""Measures of effectiveness of Section III.C, computed from a :class:`~hm_controller.sim.platoon.SimResult`.
+"""Measures of effectiveness of Section III.C, computed from a :class:`~hm_controller.sim.engines.python.SimResult`.
 
 All functions take plain arrays (rows: steps, columns: vehicles) so that they can be tested on
 constructed signals; :func:`summarize` applies them to a run.
@@ -10,9 +10,9 @@ Definitions
   deviation from its equilibrium ``g_i^eq``: the gap the CAV settles at under the authority of
   ``t = 0``. That is the run's initial gap when the simulated driver is the machine's belief (the
   run starts at the machine's equilibrium), and the equilibrium of the true driver/belief pair
-  when the driver has weights of its own (:func:`hm_controller.equilibrium.platoon_equilibrium`
+  when the driver has weights of its own (:func:`hm_controller.core.equilibrium.platoon_equilibrium`
   with ``driver_weights``; ``SimResult.meta["gap_equilibrium"]``, set by
-  :func:`hm_controller.sim.scenarios.run_scenario`). ``Θ_i < 1``: the oscillation shrinks from
+  :func:`hm_controller.studies.scenarios.run_scenario`). ``Θ_i < 1``: the oscillation shrinks from
   CAV ``i−1`` to CAV ``i``.
 * **Acceleration range** (perceived safety): ``max_k a_i(k) − min_k a_i(k)`` over the window [m/s²].
 * **Minimum gap** [m] per vehicle; **minimum time-to-collision**: ``TTC_i(k) = g_i(k) / (v_i(k) −

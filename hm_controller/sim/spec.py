@@ -13,13 +13,12 @@ from typing import Callable
 
 import numpy as np
 
-from ..controller import ControllerConfig
-from ..equilibrium import platoon_equilibrium
-from ..identify import IdentifierConfig
-from .presets import IDMParams
-from ..schedules import AuthoritySchedule
+from ..core.controller import ControllerConfig
+from ..core.equilibrium import platoon_equilibrium
+from ..identify.identifier import IdentifierConfig
+from ..core.schedules import AuthoritySchedule
 from ..validation import ParameterError, check_int_range, check_nonnegative
-from .drivers import DriverModel
+from .drivers import DriverModel, IDMParams
 from .vehicles import VehicleModel
 
 __all__ = ["PlatoonSpec", "initial_conditions"]
@@ -56,11 +55,11 @@ class PlatoonSpec:
     seed : int or None
         Seed of the packet-loss generator (``numpy.random.default_rng``).
     backend : {"c", "python"} or None
-        Backend of the CAVs' :class:`~hm_controller.controller.SharedController` in the Python
+        Backend of the CAVs' :class:`~hm_controller.core.controller.SharedController` in the Python
         engine (``None``: its default).
     identify : IdentifierConfig or None
         Online identification of each CAV's driver and adaptation of the controller's belief
-        (:mod:`hm_controller.identify`, docs/identification.md); ``None`` (default): off.
+        (:mod:`hm_controller.identify.identifier`, docs/identification.md); ``None`` (default): off.
     """
 
     config: ControllerConfig
@@ -119,7 +118,7 @@ class PlatoonSpec:
 def initial_conditions(spec: PlatoonSpec, alpha_h: float, speed: float):
     """Equilibrium gaps and plans for a platoon at a common ``speed`` [m/s].
 
-    CAVs: :func:`~hm_controller.equilibrium.platoon_equilibrium` for the constant authority
+    CAVs: :func:`~hm_controller.core.equilibrium.platoon_equilibrium` for the constant authority
     ``alpha_h`` [-] behind a leader that broadcasts nothing. Upstream IDM vehicles: the IDM
     equilibrium gap.
 
