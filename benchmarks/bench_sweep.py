@@ -42,7 +42,9 @@ def cpu_per_run(repeat: int = 3) -> dict:
     from hm_controller.perf import blas_single_thread
     from hm_controller.studies.presets import get_preset
     from hm_controller.studies.simulate import prepare_simulation, run_simulation, simulate_parser
-    from hm_controller.studies.scenarios import run_scenario
+    from dataclasses import replace
+
+    from hm_controller.studies.scenarios import run_spec
     spec = _spec(1)
     run = spec.runs[0]
     out = {}
@@ -59,7 +61,7 @@ def cpu_per_run(repeat: int = 3) -> dict:
             times = []
             for _ in range(repeat if backend == "c" else 1):
                 t0 = time.process_time()
-                run_scenario(P, sim.scenario, backend=backend, **{k: v for k, v in sim.overrides.items()})
+                run_spec(P, sim.scenario, replace(sim.spec, backend=backend))
                 times.append(time.process_time() - t0)
             out[backend] = statistics.median(times)
     return out

@@ -183,7 +183,7 @@ def _case2(**kw):
 def test_identification_keeps_a_matched_run():
     res0, th0 = _case2()
     res1, th1 = _case2(identify=True)
-    idn = res1.meta["identification"]
+    idn = res1.identification.summary()
     assert th1 <= th0 + 0.01
     assert max(max(v) for k, v in idn["rel_error"].items() if k != "delay_steps") < 1e-6
     assert all(idn["rel_error"]["delay_steps"])
@@ -193,7 +193,7 @@ def test_identification_of_a_mismatched_driver():
     _, th_believed = _case2(driver_scale={"r": 3.0})
     _, th_matched = _case2(driver_scale={"r": 3.0}, model_scale={"r": 3.0})
     res, th = _case2(driver_scale={"r": 3.0}, identify=True)
-    idn = res.meta["identification"]
+    idn = res.identification.summary()
     assert abs(th - th_matched) < abs(th_believed - th_matched)
     assert abs(th - th_matched) <= 0.03                           # the target of docs/identification.md
     assert sum(idn["belief_updates"]) >= 1
@@ -277,8 +277,8 @@ def test_identification_is_the_same_on_both_backends():
     kw = dict(n_cav=2, n_upstream=0, driver_scale={"q_v": 0.3}, identify=IdentifierConfig(adopt_interval=5.0))
     a = run_scenario(p, sc, backend="python", **kw)
     b = run_scenario(p, sc, backend="c", **kw)
-    assert a.meta["identification"]["belief_updates"] == b.meta["identification"]["belief_updates"]
-    assert sum(a.meta["identification"]["belief_updates"]) >= 2
+    assert a.identification.belief_updates == b.identification.belief_updates
+    assert sum(a.identification.belief_updates) >= 2
     for f in ("gap", "u", "u_driver", "u_machine"):
         assert np.nanmax(np.abs(getattr(a, f) - getattr(b, f))) <= 1e-9, f
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from hm_controller.studies.presets import get_preset
-from hm_controller.sim.loop import ENGINES, Engine, V2VLink, make_engine, run_platoon
+from hm_controller.sim.engines import ENGINES, make_engine
+from hm_controller.sim.loop import Engine, V2VLink, run_platoon
 from hm_controller.sim.engines.python import PythonEngine
 from hm_controller.studies.scenarios import build_spec, make_scenario, run_scenario
 from hm_controller.sim.spec import initial_conditions

@@ -78,10 +78,9 @@ def cmd_simulate(args) -> int:
     # the options as given, then what the run resolved (engine facts such as the coupling in use)
     meta = {k: v for k, v in vars(args).items() if k != "func" and not callable(v)}
     meta.update(res.meta)
-    ident = meta.pop("identification", None)
     out = {"scenario": meta, "measures": meas}
-    if ident is not None:
-        out["identification"] = ident
+    if res.identification is not None:
+        out["identification"] = res.identification.summary()
     commit_files({csv_path: trajectory_csv_text(res), json_path: json_text(out)})
     msg = f"{scen.name}: {res.t.size - 1} steps, Θ_max={meas['theta_max']}, min gap {meas['min_gap_cav']:.2f} m"
     if res.collision is not None:

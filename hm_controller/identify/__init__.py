@@ -1,5 +1,5 @@
 """Online identification of the driver the machine shares the car with (docs/identification.md)."""
 
-from .identifier import DriverIdentifier, IdentifierConfig, identification_summary
+from .identifier import DriverIdentifier, IdentificationRecord, IdentifierConfig, identification_summary
 
-__all__ = ["DriverIdentifier", "IdentifierConfig", "identification_summary"]
+__all__ = ["DriverIdentifier", "IdentificationRecord", "IdentifierConfig", "identification_summary"]

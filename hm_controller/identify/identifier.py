@@ -38,7 +38,7 @@ from ..core.params import MAX_GAP_REF, MAX_WEIGHT, MIN_R, Weights
 from ..validation import ParameterError, check_array, check_int_range, check_range
 
 __all__ = ["IdentifierConfig", "DriverEstimate", "DriverIdentifier", "BeliefAdaptation", "PARAMETERS",
-           "identifiable", "weights_from", "identification_summary",
+           "identifiable", "weights_from", "identification_summary", "IdentificationRecord",
            "first_command_coefficients"]
 
 log = logging.getLogger(__name__)
@@ -678,3 +678,40 @@ def identification_summary(trace: np.ndarray, dt: float, true, true_delay: int |
             conv.append(float((bad[-1] + 1) * dt))
     out["converged_at"] = conv
     return out
+
+
+@dataclass(frozen=True)
+class IdentificationRecord:
+    """What online identification did in one run (:attr:`hm_controller.sim.loop.SimResult.identification`).
+
+    Attributes
+    ----------
+    trace : ndarray (N, n, 5)
+        Per step and CAV: ``ratio_v``, ``ratio_g``, ``gap_ref`` [m], delay [steps] and the largest
+        standard deviation [-] of the estimate (NaN after the end of a run cut by a collision).
+    dt : float
+        Step [s].
+    true : tuple of Weights or None
+        Per CAV the true driver's weights (``None``: a driver outside the model class, e.g. IDM).
+    true_delay : int or None
+        The true reaction delay [steps] (``None`` likewise).
+    beliefs : tuple of Weights
+        The belief each controller ended the run with.
+    belief_updates : tuple of int
+        Per CAV, how often its controller adopted the estimate.
+    first_adoption : tuple of (float or None)
+        Per CAV, when it first did [s].
+    """
+
+    trace: np.ndarray
+    dt: float
+    true: tuple | None
+    true_delay: int | None
+    beliefs: tuple
+    belief_updates: tuple
+    first_adoption: tuple
+
+    def summary(self) -> dict:
+        """The ``"identification"`` block of ``measures.json`` (:func:`identification_summary`)."""
+        return identification_summary(self.trace, self.dt, None if self.true is None else list(self.true),
+                                      self.true_delay, self.belief_updates, self.first_adoption)

@@ -1,16 +1,13 @@
-"""Platoon simulation of the shared controller and the paper's evaluation (Section III).
+"""The platoon and its one loop (docs/simulation_loop.md), apart from how the agents are computed.
 
-Modules: :mod:`.loop` (the one platoon loop of docs/simulation_loop.md and the engine contract),
-:mod:`.spec` (the platoon), :mod:`.platoon` (the Python engine), :mod:`.vehicles` (longitudinal
-dynamics), :mod:`.drivers` (MPC human, IDM, recorded), :mod:`.leader` (speed profiles),
-:mod:`.presets` (parameter sets), :mod:`.scenarios` (Cases 1-3), :mod:`.measures` (measures of
-effectiveness), :mod:`.reproduce` (the five evaluations), :mod:`.report`, :mod:`.plots` and
-:mod:`.cli`. The FMU engine is :class:`hm_controller.sim.engines.fmu.FmuEngine`.
+Modules: :mod:`.loop` (the one platoon loop and the engine contract), :mod:`.spec` (the
+platoon), :mod:`.vehicles` (longitudinal dynamics), :mod:`.drivers` (MPC human, IDM, recorded),
+:mod:`.leader` (speed profiles), :mod:`.measures` (measures of effectiveness) and :mod:`.output`
+(the trajectory CSV and JSON texts). The engines that compute the agents are
+:mod:`hm_controller.sim.engines`; the studies built on the loop, :mod:`hm_controller.studies`.
 """
 
-from .loop import Collision, Engine, SimResult, make_engine, run_platoon
-from .engines.python import PythonEngine, simulate_follower, simulate_platoon
-from .spec import PlatoonSpec
+from .loop import Collision, Engine, SimResult, run_platoon
+from .spec import PlatoonSpec, initial_conditions
 
-__all__ = ["Collision", "Engine", "PlatoonSpec", "PythonEngine", "SimResult", "make_engine", "run_platoon",
-           "simulate_follower", "simulate_platoon"]
+__all__ = ["Collision", "Engine", "PlatoonSpec", "SimResult", "initial_conditions", "run_platoon"]

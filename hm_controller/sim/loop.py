@@ -7,7 +7,9 @@ ageing (:class:`V2VLink`), the collision rule (:class:`Collision`) and the resul
 driver and shared controller, the upstream drivers, and the move of all vehicles to the next
 step. :class:`hm_controller.sim.engines.python.PythonEngine` computes them in Python,
 :class:`hm_controller.sim.engines.fmu.FmuEngine` with FMUs, :class:`hm_controller.sim.engines.sumo.SumoEngine`
-lets SUMO move the vehicles (docs/sumo.md); :data:`ENGINES` names them for :func:`make_engine`.
+lets SUMO move the vehicles (docs/sumo.md); :mod:`hm_controller.sim.engines` names them. Each
+engine declares its own command-line options (:class:`EngineOption`) and builds its keyword
+options from them (:meth:`Engine.setup`), so that nothing generic knows any engine's options.
 
 Per step ``k`` (``t_k = k dt``):
 
@@ -26,16 +28,17 @@ from __future__ import annotations
 import logging
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from importlib import import_module
+from typing import Callable
 
 import numpy as np
 
 from ..core.controller import shift_plan
+from ..identify.identifier import IdentificationRecord
 from ..validation import ParameterError, check_int_range
 from .spec import PlatoonSpec
 
 __all__ = ["STATUS_CODES", "Collision", "SimResult", "Preview", "CavStep", "Recorder", "V2VLink",
-           "Engine", "ENGINES", "MAX_RECORD_VALUES", "check_run_size", "make_engine", "run_platoon"]
+           "EngineOption", "EngineSetup", "Engine", "MAX_RECORD_VALUES", "check_run_size", "run_platoon"]
 
 log = logging.getLogger(__name__)
 
@@ -124,6 +127,11 @@ class SimResult:
         The collision that ended the run.
     n_steps_planned : int
         Steps requested (``N`` is smaller after a collision).
+    meta : dict
+        Facts about the run and its engine (JSON-ready: numbers, strings, lists).
+    identification : IdentificationRecord or None
+        What online identification of the drivers did (``None``: it was off), from the engine
+        (:meth:`Engine.identification`).
     """
 
     t: np.ndarray
@@ -145,6 +153,7 @@ class SimResult:
     collision: Collision | None
     n_steps_planned: int
     meta: dict = field(default_factory=dict)
+    identification: IdentificationRecord | None = None
 
     @property
     def dt(self) -> float:
@@ -293,7 +302,8 @@ class Recorder:
         self.x[k], self.v[k], self.a[k, 1:] = x, v, a[1:]
         self.gap[k, 1:] = x[:-1] - x[1:] - self.length
 
-    def result(self, k_end: int, collision: Collision | None, meta: dict) -> SimResult:
+    def result(self, k_end: int, collision: Collision | None, meta: dict,
+               identification: IdentificationRecord | None = None) -> SimResult:
         """The first ``k_end`` steps as a :class:`SimResult`."""
         self.a[k_end, 0] = self.a[k_end - 1, 0]
         s_, c_ = slice(0, k_end + 1), slice(0, k_end)
@@ -303,7 +313,7 @@ class Recorder:
                          alpha_h=self.alpha_h[c_], status=self.status[c_], plans=self.plans[c_],
                          previews=self.previews[c_], n_cav=self.n_cav, n_upstream=self.n_upstream,
                          initial_gaps=self.initial_gaps.copy(), collision=collision,
-                         n_steps_planned=self.n_steps, meta=dict(meta))
+                         n_steps_planned=self.n_steps, meta=dict(meta), identification=identification)
 
 
 class V2VLink:
@@ -361,6 +371,72 @@ class V2VLink:
         return Preview(plan, age, shift_plan(plan, age, n))
 
 
+@dataclass(frozen=True)
+class EngineOption:
+    """One command-line option of an engine (``hmcacc simulate``), and the keyword option it sets.
+
+    Parameters
+    ----------
+    flag : str
+        The option, ``--<name>`` (an engine's own options carry its name, e.g. ``--sumo-net``).
+    key : str
+        The engine's keyword option it gives (its constructor's parameter).
+    help : str
+        The help text.
+    type : callable, optional
+        Converts the text (``None``: the string itself).
+    choices : tuple, optional
+        The admissible values.
+    switch : bool
+        A flag without a value (``True`` when given).
+    metavar : str, optional
+        The value's name in the help.
+    """
+
+    flag: str
+    key: str
+    help: str
+    type: Callable | None = None
+    choices: tuple | None = None
+    switch: bool = False
+    metavar: str | None = None
+
+    @property
+    def dest(self) -> str:
+        """The attribute of the parsed arguments."""
+        return self.flag.lstrip("-").replace("-", "_")
+
+    def add_to(self, parser) -> None:
+        """Add the option to an :class:`argparse.ArgumentParser` (default: not given)."""
+        if self.switch:
+            parser.add_argument(self.flag, action="store_true", default=None, help=self.help)
+            return
+        parser.add_argument(self.flag, type=self.type, choices=self.choices, default=None, metavar=self.metavar,
+                            help=self.help)
+
+    def value(self, args):
+        """The value given in ``args`` (``None``: not given)."""
+        v = getattr(args, self.dest, None)
+        return None if v is None or v is False else v
+
+
+@dataclass(frozen=True)
+class EngineSetup:
+    """What an engine's command-line options amount to (:meth:`Engine.setup`).
+
+    Attributes
+    ----------
+    options : dict
+        Keyword options of the engine's constructor.
+    platoon : dict
+        Platoon settings the options fix (e.g. the number of CAVs of an SSP file): ``n_cav``,
+        ``n_upstream``; a different value given by the user is refused.
+    """
+
+    options: dict = field(default_factory=dict)
+    platoon: dict = field(default_factory=dict)
+
+
 class Engine(ABC):
     """How the agents of the platoon are computed: the contract of an engine of :func:`run_platoon`.
 
@@ -370,11 +446,41 @@ class Engine(ABC):
     :class:`Recorder` it was started with; it must not write to it.
 
     Parameters of a concrete engine's constructor: ``(spec, leader, n_steps, **options)``, with
-    ``leader`` a :class:`~hm_controller.sim.leader.SpeedProfile` (see :func:`make_engine`).
+    ``leader`` a :class:`~hm_controller.sim.leader.SpeedProfile` (see
+    :func:`hm_controller.sim.engines.make_engine`). Its command-line options are
+    :attr:`OPTIONS`; :meth:`setup` turns the given ones into the keyword options.
     """
 
     #: Name of the engine (``--engine``).
     name = "?"
+    #: Its command-line options (``hmcacc simulate``); refused with any other engine.
+    OPTIONS: tuple = ()
+    #: The position update (:data:`~hm_controller.sim.vehicles.POSITION_UPDATES`) of the vehicles
+    #: when the user names none: the one the engine moves them with.
+    default_position_update = "euler"
+
+    @classmethod
+    def given_options(cls, args) -> dict:
+        """``{EngineOption: value}`` of the options of this engine that ``args`` sets."""
+        return {o: o.value(args) for o in cls.OPTIONS if o.value(args) is not None}
+
+    @classmethod
+    def setup(cls, given: dict, dt: float) -> EngineSetup:
+        """The keyword options (and the platoon settings they fix) of the given options.
+
+        Parameters
+        ----------
+        given : dict
+            ``{EngineOption: value}`` (:meth:`given_options`).
+        dt : float
+            Control interval [s] of the run.
+
+        Raises
+        ------
+        ParameterError
+            For a combination of options the engine cannot run, naming them.
+        """
+        return EngineSetup(options={o.key: v for o, v in given.items()})
 
     @property
     @abstractmethod
@@ -413,6 +519,10 @@ class Engine(ABC):
         """Facts about the engine recorded in :attr:`SimResult.meta`."""
         return {"engine": self.name}
 
+    def identification(self) -> IdentificationRecord | None:
+        """What online identification did (:attr:`SimResult.identification`); ``None``: it was off."""
+        return None
+
 
 #: Largest number of values a run may record (``check_run_size``): 2e8 doubles, 1.6 GB.
 MAX_RECORD_VALUES = 200_000_000
@@ -438,21 +548,6 @@ def check_run_size(spec: PlatoonSpec, n_steps) -> int:
                              f"{n_p + 1}); at most {MAX_RECORD_VALUES:.3g} (about "
                              f"{8 * MAX_RECORD_VALUES / 1e9:.1f} GB) are allowed: shorten the duration or the platoon")
     return N
-
-
-#: Engines of the loop: name -> ``"module:class"`` (imported on use, so that the Python engine
-#: does not import fmpy).
-ENGINES = {"python": "hm_controller.sim.engines.python:PythonEngine",
-           "fmu": "hm_controller.sim.engines.fmu:FmuEngine",
-           "sumo": "hm_controller.sim.engines.sumo:SumoEngine"}
-
-
-def make_engine(name: str, spec: PlatoonSpec, leader, n_steps: int, **options) -> Engine:
-    """The engine ``name`` of :data:`ENGINES` for ``spec`` and the leader profile ``leader``."""
-    if name not in ENGINES:
-        raise ParameterError(f"engine must be one of {', '.join(ENGINES)}, got {name!r}")
-    module, cls = ENGINES[name].split(":")
-    return getattr(import_module(module), cls)(spec, leader, n_steps, **options)
 
 
 def run_platoon(spec: PlatoonSpec, engine: Engine, n_steps: int, initial_gaps,
@@ -518,7 +613,7 @@ def run_platoon(spec: PlatoonSpec, engine: Engine, n_steps: int, initial_gaps,
             if collision is not None:
                 k_end = k + 1
                 break
-        meta = engine.meta()
+        meta, ident = engine.meta(), engine.identification()
     finally:
         engine.close()
-    return rec.result(k_end, collision, meta)
+    return rec.result(k_end, collision, meta, ident)

@@ -19,18 +19,19 @@ from typing import Callable
 
 from .presets import Preset
 from ..core.equilibrium import platoon_equilibrium
-from ..identify.identifier import IdentifierConfig, identification_summary
+from ..identify.identifier import IdentifierConfig
 from ..core.schedules import (AuthoritySchedule, ConstantAuthority, DirectTakeover, LinearGradient, StepTakeover,
                          make_schedule)
 from ..validation import ParameterError, check_range
 from ..sim.drivers import DriverModel, load_driver_population, load_recorded_commands, scale_weights
 from ..sim.leader import ConstantSpeed, HardBrake, SinusoidSpeed, SpeedProfile, load_speed_profile
-from ..sim.loop import SimResult, check_run_size, make_engine, run_platoon
+from ..sim.engines import engine_class, make_engine
+from ..sim.loop import SimResult, check_run_size, run_platoon
 from ..sim.spec import PlatoonSpec, initial_conditions
 from ..sim.vehicles import VehicleModel
 
 __all__ = ["CASES", "CASE1_STRATEGIES", "VEHICLE_KINDS", "Scenario", "case1",
-           "case2", "case3", "csv_case", "build_spec", "run_scenario", "make_scenario"]
+           "case2", "case3", "csv_case", "build_spec", "run_scenario", "run_spec", "make_scenario"]
 
 CASES = ("case1", "case2", "case3", "csv")
 CASE1_STRATEGIES = ("linear", "constant", "direct")
@@ -191,14 +192,10 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
 
 def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
                  engine_options: dict | None = None, **overrides) -> SimResult:
-    """Run ``scenario`` with the platoon of ``preset`` on an engine of the platoon loop.
+    """Run ``scenario`` with the platoon of ``preset`` (and ``overrides``) on an engine of the loop.
 
-    The platoon starts at the equilibrium of ``scenario.alpha_init`` at the leader's initial speed
-    (docs/simulation_loop.md, initial conditions), the machine's equilibrium. The gaps the CAVs
-    settle at, ``meta["gap_equilibrium"]`` [m] (the deviations of Θ, docs/conventions.md,
-    section 7.1), are those initial gaps when the driver is the belief, and otherwise the
-    equilibrium of the true driver/belief pair at the same authority
-    (:func:`~hm_controller.core.equilibrium.platoon_equilibrium` with ``driver_weights``).
+    :func:`build_spec` with the overrides, then :func:`run_spec`; the vehicles' ``position_update``
+    defaults to the engine's own (:attr:`~hm_controller.sim.loop.Engine.default_position_update`).
 
     Parameters
     ----------
@@ -207,17 +204,46 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
     scenario : Scenario
         Leader, duration and schedule.
     engine : str
-        A name of :data:`hm_controller.sim.loop.ENGINES` (``python``, ``fmu``, ``sumo``).
+        A name of :data:`hm_controller.sim.engines.ENGINES` (``python``, ``fmu``, ``sumo``).
     engine_options : dict, optional
-        Keyword options of that engine (for ``fmu``: ``fmi_version``, ``coupling``, ``fmu_dir``; for
-        ``sumo``: ``upstream_model``, ``net``, ``route``, ``lane``, ``traci``, ``gui``).
+        Keyword options of that engine (for ``fmu``: ``fmi_version``, ``coupling``, ``fmu_dir``,
+        ``foreign``; for ``sumo``: ``upstream_model``, ``net``, ``route``, ``lane``, ``traci``,
+        ``gui``).
     **overrides
-        Platoon overrides, as in :func:`build_spec` (on the ``sumo`` engine ``position_update``
-        defaults to SUMO's ``semi-implicit``).
+        Platoon overrides, as in :func:`build_spec`.
     """
-    if engine == "sumo":
-        overrides.setdefault("position_update", "semi-implicit")
+    overrides.setdefault("position_update", engine_class(engine).default_position_update)
     spec = build_spec(preset, schedule=scenario.schedule, **overrides)
+    labels = {k: dict(overrides.get(k) or {}) for k in ("driver_scale", "model_scale")}
+    return run_spec(preset, scenario, spec, engine=engine, engine_options=engine_options, labels=labels)
+
+
+def run_spec(preset: Preset, scenario: Scenario, spec: PlatoonSpec, *, engine: str = "python",
+             engine_options: dict | None = None, labels: dict | None = None) -> SimResult:
+    """Run ``scenario`` with the platoon ``spec`` (built from ``preset``) on an engine of the loop.
+
+    The platoon starts at the equilibrium of ``scenario.alpha_init`` at the leader's initial speed
+    (docs/simulation_loop.md, initial conditions), the machine's equilibrium. The gaps the CAVs
+    settle at, ``meta["gap_equilibrium"]`` [m] (the deviations of Θ, docs/conventions.md,
+    section 7.1), are those initial gaps when the driver is the belief, and otherwise the
+    equilibrium of the true driver/belief pair at the same authority
+    (:func:`~hm_controller.core.equilibrium.platoon_equilibrium` with ``driver_weights``; with
+    identification, the beliefs the run ended with).
+
+    Parameters
+    ----------
+    preset : Preset
+        The preset ``spec`` was built from (its ``dt`` [s] and name).
+    scenario : Scenario
+        Leader, duration and schedule.
+    spec : PlatoonSpec
+        The platoon (:func:`build_spec`).
+    engine, engine_options
+        As in :func:`run_scenario`.
+    labels : dict, optional
+        Facts recorded in :attr:`SimResult.meta <hm_controller.sim.loop.SimResult.meta>` besides
+        the scenario's (``driver_scale``, ``model_scale`` as given).
+    """
     n_steps = int(round(scenario.duration / preset.dt))
     if n_steps < 2:
         raise ParameterError(f"duration must be at least 2 steps ({2 * preset.dt} s), got {scenario.duration}")
@@ -230,28 +256,26 @@ def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
         raise ParameterError(f"the leader's initial speed must be below idm.v0 = {spec.idm.v0} m/s, got {v0}")
     gaps, plans = initial_conditions(spec, scenario.alpha_init, v0)
     res = run_platoon(spec, eng, n_steps, gaps, plans)
-    mpc = spec.driver.kind == "mpc"
-    trues = [spec.driver.weights_of(i) for i in range(spec.n_cav)] if mpc else None
-    beliefs = None
-    if "identification_trace" in res.meta:
-        beliefs = res.meta.pop("identification_beliefs")
-        # with identification the driver that is the belief stays the initial belief
-        trues = [spec.config.human if w is None else w for w in trues] if mpc else None
-        res.meta["identification"] = identification_summary(
-            res.meta.pop("identification_trace"), preset.dt, trues, spec.driver.steps(preset.dt) if mpc else None,
-            res.meta.pop("identification_updates"), res.meta.pop("identification_first_adoption"))
-    if not mpc or (beliefs is None and all(w is None for w in trues)):
-        gap_eq = gaps[:spec.n_cav]
-    else:
-        # the pairs of the true drivers and the beliefs the run ended with (docs/conventions.md, 7.1)
-        gap_eq, _ = platoon_equilibrium(spec.config, scenario.alpha_init, v0, spec.n_cav, spec.v2v_delay,
-                                        trues, beliefs)
     res.meta.update(scenario=scenario.name, case=scenario.case, preset=preset.name,
-                    cruise_speed=v0, alpha_init=scenario.alpha_init,
-                    driver_scale=dict(overrides.get("driver_scale") or {}),
-                    model_scale=dict(overrides.get("model_scale") or {}),
-                    gap_equilibrium=[float(g) for g in gap_eq])
+                    cruise_speed=v0, alpha_init=scenario.alpha_init, **(labels or {}),
+                    gap_equilibrium=[float(g) for g in _settled_gaps(spec, scenario, v0, gaps, res)])
     return res
+
+
+def _settled_gaps(spec: PlatoonSpec, scenario: Scenario, v0: float, gaps, res: SimResult):
+    """The gaps [m] the CAVs settle at: the initial ones when every driver is the belief, else the
+    equilibrium of each true driver/belief pair (docs/conventions.md, section 7.1)."""
+    if spec.driver.kind != "mpc":
+        return gaps[:spec.n_cav]
+    ident = res.identification
+    if ident is not None:
+        trues, beliefs = list(ident.true), list(ident.beliefs)
+    else:
+        trues, beliefs = [spec.driver.weights_of(i) for i in range(spec.n_cav)], None
+        if all(w is None for w in trues):
+            return gaps[:spec.n_cav]
+    g, _ = platoon_equilibrium(spec.config, scenario.alpha_init, v0, spec.n_cav, spec.v2v_delay, trues, beliefs)
+    return g
 
 
 #: The options of :func:`make_scenario` that each schedule of the general branch uses.

@@ -11,21 +11,17 @@ import argparse
 import dataclasses as dc
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 from .presets import PRESET_NAMES, get_preset
 from ..core.schedules import SCHEDULE_NAMES
 from ..validation import ParameterError, check_positive, number_argument
 from ..sim.drivers import DRIVER_KINDS, SCALE_KEYS, parse_scales
-from ..sim.loop import ENGINES
+from ..sim.engines import ENGINE_NAMES, add_engine_arguments, engine_class, engine_setup
 from ..sim.vehicles import POSITION_UPDATES
 from .scenarios import CASE1_STRATEGIES, CASES, VEHICLE_KINDS
 
-__all__ = ["ENGINE_NAMES", "add_simulate_arguments", "simulate_parser", "engine_options", "foreign_bindings",
-           "position_update", "case2_excitation", "Simulation",
-           "prepare_simulation", "run_simulation"]
-
-ENGINE_NAMES = tuple(ENGINES)
+__all__ = ["ENGINE_NAMES", "add_simulate_arguments", "simulate_parser", "position_update", "case2_excitation",
+           "Simulation", "prepare_simulation", "run_simulation"]
 
 
 
@@ -77,36 +73,10 @@ def add_simulate_arguments(p) -> None:
     p.add_argument("--actuator-lag", type=number_argument, default=None, help="actuator time constant [s]")
     p.add_argument("--preset", default="paper", help=f"parameter preset: {', '.join(PRESET_NAMES)}")
     p.add_argument("--seed", type=int, default=0, help="seed of the packet-loss generator")
-    p.add_argument("--engine", default="python", choices=ENGINE_NAMES,
-                   help="engine of the platoon loop: python (default), fmu (the FMUs, fmpy master) or "
-                        "sumo (SUMO moves the vehicles; needs the [sumo] extra)")
     p.add_argument("--position-update", default=None, choices=POSITION_UPDATES,
                    help="x(k+1) = x(k) + dt v(k) (euler, Eq. (12)), + dt v(k+1) (semi-implicit, SUMO's "
-                        "default) or ballistic (default: semi-implicit on the sumo engine, else euler)")
-    p.add_argument("--fmi", type=int, choices=(2, 3), default=None,
-                   help="fmu engine: FMI version of the FMUs (default 2)")
-    p.add_argument("--coupling", default=None, choices=("sequential", "jacobi"),
-                   help="fmu engine: master algorithm (default sequential: the simulator's semantics)")
-    p.add_argument("--fmu-dir", default=None, help="fmu engine: directory of the FMUs (built there if stale)")
-    for role in ("vehicle", "driver", "leader"):
-        p.add_argument(f"--{role}-fmu", default=None, metavar=f"{role.upper()}.fmu",
-                       help=f"fmu engine: your own {role} FMU (FMI 2/3 co-simulation) in place of hmcacc's, "
-                            f"its variables named by the [{role}] table of --fmu-map")
-    p.add_argument("--fmu-map", default=None, metavar="MAP.toml",
-                   help="fmu engine: the variable map of the --*-fmu FMUs (TOML, one table per role; README)")
-    p.add_argument("--ssp", default=None, metavar="SYSTEM.ssp",
-                   help="fmu engine: run a platoon SSP (the structure 'hmcacc fmu ssp' writes, with your own "
-                        "FMUs substituted)")
-    p.add_argument("--sumo-upstream", default=None, choices=("idm", "krauss"),
-                   help="sumo engine: SUMO car-following model of the upstream vehicles (default idm)")
-    p.add_argument("--sumo-net", default=None, metavar="FILE.net.xml",
-                   help="sumo engine: a SUMO network to drive on (default: a generated single-lane road)")
-    p.add_argument("--sumo-route", default=None, metavar="EDGES|FILE.rou.xml",
-                   help="sumo engine: the platoon's route on --sumo-net (edge ids, or a file with a <route>)")
-    p.add_argument("--sumo-lane", type=int, default=None, help="sumo engine: lane index of the platoon (default 0)")
-    p.add_argument("--sumo-traci", action="store_true", help="sumo engine: drive SUMO through TraCI, not libsumo")
-    p.add_argument("--sumo-gui", action="store_true", help="sumo engine: show the run in sumo-gui (TraCI)")
-
+                        "default) or ballistic (default: the engine's own: semi-implicit on sumo, else euler)")
+    add_engine_arguments(p)
 
 class _RaisingParser(argparse.ArgumentParser):
     """An argument parser that raises :class:`ParameterError` instead of exiting."""
@@ -123,87 +93,41 @@ def simulate_parser() -> argparse.ArgumentParser:
     return p
 
 
-def engine_options(args) -> dict:
-    """The ``--engine`` and its options from the parsed arguments; options of another engine are
-    refused (they would be ignored silently)."""
-    sumo_opts = {"upstream_model": getattr(args, "sumo_upstream", None), "net": getattr(args, "sumo_net", None),
-                 "route": getattr(args, "sumo_route", None), "lane": getattr(args, "sumo_lane", None),
-                 "traci": getattr(args, "sumo_traci", False) or None, "gui": getattr(args, "sumo_gui", False) or None}
-    sumo_given = {k: v for k, v in sumo_opts.items() if v is not None}
-    if args.engine == "sumo":
-        fmu_given = [k for k in ("fmi", "coupling", "fmu_dir") if getattr(args, k) is not None]
-        if fmu_given:
-            raise ParameterError(f"{', '.join('--' + k.replace('_', '-') for k in fmu_given)} apply to --engine fmu "
-                                 "only, got --engine sumo")
-        return sumo_given
-    if sumo_given:
-        flags = ", ".join("--sumo-" + {"upstream_model": "upstream"}.get(k, k) for k in sumo_given)
-        raise ParameterError(f"{flags} apply to --engine sumo only, got --engine {args.engine}")
-    fmu_opts = {"fmi_version": args.fmi, "coupling": args.coupling, "fmu_dir": args.fmu_dir}
-    foreign_args = {"vehicle_fmu": getattr(args, "vehicle_fmu", None), "driver_fmu": getattr(args, "driver_fmu", None),
-                    "leader_fmu": getattr(args, "leader_fmu", None), "fmu_map": getattr(args, "fmu_map", None),
-                    "ssp": getattr(args, "ssp", None)}
-    fmu_opts.update({k: v for k, v in foreign_args.items() if v is not None})
-    given = {k: v for k, v in fmu_opts.items() if v is not None}
-    if args.engine != "fmu":
-        if given:
-            flags = ", ".join("--" + {"fmi_version": "fmi"}.get(k, k.replace("_", "-")) for k in given)
-            raise ParameterError(f"{flags} apply to --engine fmu only, got --engine {args.engine}")
-        return {}
-    if "fmu_dir" in given:
-        d = Path(given["fmu_dir"])
-        if d.exists() and not d.is_dir():
-            raise ParameterError(f"--fmu-dir must be a directory, got the file {str(d)!r}")
-        given["fmu_dir"] = d
-    return given
-
-
-def foreign_bindings(opts: dict, dt: float) -> dict:
-    """Replace the foreign-FMU options (``--vehicle-fmu``, ``--driver-fmu``, ``--leader-fmu``,
-    ``--fmu-map``, ``--ssp``) of :func:`engine_options` by the engine's ``foreign`` bindings,
-    checked against the FMUs (:func:`hm_controller.fmu.foreign.bind_all`) before the run; with
-    ``--ssp`` also the platoon's size (``n_cav``, ``n_upstream``) from the SSP, returned as
-    overrides."""
-    fmus = {r: opts.pop(f"{r}_fmu", None) for r in ("vehicle", "driver", "leader")}
-    map_path, ssp = opts.pop("fmu_map", None), opts.pop("ssp", None)
-    overrides = {}
-    if ssp is not None:
-        if map_path is not None or any(fmus.values()):
-            raise ParameterError("--ssp names its own FMUs and connections: it cannot be combined with "
-                                 "--vehicle-fmu, --driver-fmu, --leader-fmu or --fmu-map")
-        from ..fmu.ssp_import import import_ssp
-        imp = import_ssp(ssp, dt)
-        opts["foreign"] = imp.bindings
-        overrides.update(n_cav=imp.n_cav, n_upstream=imp.n_upstream)
-        return overrides
-    if map_path is None and not any(fmus.values()):
-        return overrides
-    if map_path is None:
-        given = ", ".join(f"--{r}-fmu" for r, p in fmus.items() if p)
-        raise ParameterError(f"{given} need{'s' if ',' not in given else ''} a variable map (--fmu-map MAP.toml)")
-    from ..fmu.foreign import bind_all, load_map
-    opts["foreign"] = bind_all(fmus, load_map(map_path), dt)
-    return overrides
-
-
 def position_update(args) -> str:
-    """``--position-update``, by default the engine's own (SUMO's semi-implicit Euler on ``sumo``)."""
+    """``--position-update``, by default the engine's own (:attr:`Engine.default_position_update
+    <hm_controller.sim.loop.Engine.default_position_update>`: SUMO's semi-implicit Euler on
+    ``sumo``)."""
     pu = getattr(args, "position_update", None)
-    if pu is None:
-        return "semi-implicit" if args.engine == "sumo" else "euler"
-    return pu
+    return engine_class(args.engine).default_position_update if pu is None else pu
 
 
 @dataclass(frozen=True)
 class Simulation:
     """One ``hmcacc simulate`` run, checked and ready (:func:`prepare_simulation`): the arguments
-    of :func:`~hm_controller.studies.scenarios.run_scenario` (its platoon overrides in ``overrides``)."""
+    of :func:`~hm_controller.studies.scenarios.run_spec`, the platoon built once.
+
+    Attributes
+    ----------
+    preset : Preset
+        The parameters (with the run's Case 2 excitation).
+    scenario : Scenario
+        Leader, duration and schedule.
+    spec : PlatoonSpec
+        The platoon.
+    engine : str
+        The engine's name.
+    engine_options : dict
+        Its keyword options (:func:`hm_controller.sim.engines.engine_setup`).
+    labels : dict
+        Facts recorded with the run (the weight scales as given).
+    """
 
     preset: object
     scenario: object
+    spec: object
     engine: str
     engine_options: dict
-    overrides: dict
+    labels: dict
 
 
 def case2_excitation(preset, case: str, period: float | None, amplitude: float | None,
@@ -233,45 +157,56 @@ def case2_excitation(preset, case: str, period: float | None, amplitude: float |
 
 
 def prepare_simulation(args, preset=None) -> Simulation:
-    """Check the options of one simulation (parsed by :func:`add_simulate_arguments`) and build
-    its scenario; raises :class:`ParameterError` naming a bad option. Nothing is simulated.
+    """Check the options of one simulation (parsed by :func:`add_simulate_arguments`), build its
+    scenario and its platoon; raises :class:`ParameterError` naming a bad option. Nothing is
+    simulated.
 
     ``preset`` (a :class:`~hm_controller.studies.presets.Preset`) replaces the named ``--preset``
     (for ``hmcacc reproduce`` with a modified preset)."""
     from .scenarios import build_spec, make_scenario
-    opts = engine_options(args)
     preset = get_preset(args.preset) if preset is None else preset
     preset = case2_excitation(preset, args.case, args.period, args.amplitude, args.duration)
-    sizes = foreign_bindings(opts, preset.dt)
-    for key, value in sizes.items():
-        given = getattr(args, key)
-        if given is not None and given != value:
-            raise ParameterError(f"--{key.replace('_', '-')} {given} differs from the SSP's {value}")
+    setup = engine_setup(args, preset.dt)
+    _check_scenario_options(args)
+    scen = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h,
+                         strategy=args.strategy, profile=args.profile, duration=args.duration,
+                         t_takeover=args.t_takeover, ramp_time=args.ramp_time, traffic=args.traffic)
+    overrides = _platoon_overrides(args, setup.platoon)
+    spec = build_spec(preset, schedule=scen.schedule, **overrides)
+    labels = {k: dict(overrides[k] or {}) for k in ("driver_scale", "model_scale")}
+    return Simulation(preset, scen, spec, args.engine, setup.options, labels)
+
+
+def _check_scenario_options(args) -> None:
+    """Refuse options that the chosen case or driver would need or ignore."""
     if args.case not in CASES:
         raise ParameterError(f"case must be one of {', '.join(CASES)}, got {args.case!r}")
     if args.case == "csv" and args.profile is None:
         raise ParameterError("case csv needs a leader profile CSV (--profile)")
     if args.driver == "recorded" and args.driver_csv is None:
         raise ParameterError("driver 'recorded' needs a CSV of commands (--driver-csv)")
-    driver_scale = None if args.driver_scale is None else parse_scales(args.driver_scale, "--driver-scale")
-    model_scale = None if args.model_scale is None else parse_scales(args.model_scale, "--model-scale")
-    if driver_scale is not None and args.driver != "mpc":
+    if args.driver_scale is not None and args.driver != "mpc":
         raise ParameterError(f"--driver-scale applies to --driver mpc only, got --driver {args.driver} "
                              "(it would be ignored)")
     if args.traffic and args.case != "case2":
         raise ParameterError(f"--traffic applies to case2 only, got --case {args.case} (it would be ignored)")
-    scen = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h,
-                         strategy=args.strategy, profile=args.profile, duration=args.duration,
-                         t_takeover=args.t_takeover, ramp_time=args.ramp_time, traffic=args.traffic)
-    overrides = dict(n_cav=sizes.get("n_cav", args.n_cav), n_upstream=sizes.get("n_upstream", args.n_upstream),
-                     driver=args.driver, driver_csv=args.driver_csv,
-                     reaction_delay=args.reaction_delay, v2v_delay=args.v2v_delay,
-                     packet_loss=args.packet_loss, vehicle=args.vehicle, actuator_lag=args.actuator_lag,
-                     seed=args.seed, driver_scale=driver_scale, model_scale=model_scale,
-                     position_update=position_update(args),
-                     identify=bool(args.identify), drivers=args.drivers)
-    build_spec(preset, schedule=scen.schedule, **overrides)       # every platoon option checked now
-    return Simulation(preset, scen, args.engine, opts, overrides)
+
+
+def _platoon_overrides(args, fixed: dict) -> dict:
+    """The keyword overrides of :func:`~hm_controller.studies.scenarios.build_spec` from the options;
+    ``fixed`` holds what the engine's options fix (an SSP's ``n_cav``, ``n_upstream``), which a
+    different option value contradicts."""
+    for key, value in fixed.items():
+        given = getattr(args, key)
+        if given is not None and given != value:
+            raise ParameterError(f"--{key.replace('_', '-')} {given} differs from the SSP's {value}")
+    scales = {k: None if getattr(args, k) is None else parse_scales(getattr(args, k), "--" + k.replace("_", "-"))
+              for k in ("driver_scale", "model_scale")}
+    return dict(n_cav=fixed.get("n_cav", args.n_cav), n_upstream=fixed.get("n_upstream", args.n_upstream),
+                driver=args.driver, driver_csv=args.driver_csv, reaction_delay=args.reaction_delay,
+                v2v_delay=args.v2v_delay, packet_loss=args.packet_loss, vehicle=args.vehicle,
+                actuator_lag=args.actuator_lag, seed=args.seed, position_update=position_update(args),
+                identify=bool(args.identify), drivers=args.drivers, **scales)
 
 
 def run_simulation(sim: Simulation):
@@ -285,10 +220,10 @@ def run_simulation(sim: Simulation):
         periods).
     """
     from ..sim.measures import eval_window, summarize
-    from .scenarios import run_scenario
+    from .scenarios import run_spec
     preset = sim.preset
-    res = run_scenario(preset, sim.scenario, engine=sim.engine, engine_options=sim.engine_options,
-                       **sim.overrides)
+    res = run_spec(preset, sim.scenario, sim.spec, engine=sim.engine, engine_options=sim.engine_options,
+                   labels=sim.labels)
     window = None
     c2 = preset.case2
     if sim.scenario.case == "case2" and math.isinf(c2.n_periods) and res.collision is None:

@@ -40,19 +40,46 @@ import numpy as np
 
 from ...core.controller import shift_plan
 from ..leader import SpeedProfile
-from ..loop import CavStep, Engine, Preview, Recorder, SimResult, run_platoon
+from ..loop import CavStep, Engine, EngineOption, EngineSetup, Preview, Recorder, SimResult, run_platoon
 from ..spec import PlatoonSpec
 from ...validation import ParameterError
 from ...fmu.build import MAX_HORIZON, ensure_built
 from ...fmu.fmi import Channel, Slave
-from ...fmu.foreign import ForeignAgent
+from ...fmu.foreign import ForeignAgent, bind_all, load_map
+from ...fmu.ssp_import import import_ssp
 from ...fmu.platoon import platoon_connections, platoon_instances
 
-__all__ = ["COUPLINGS", "FmuEngine", "cosimulate_platoon"]
+__all__ = ["COUPLINGS", "FOREIGN_ROLES", "FmuEngine", "foreign_setup", "cosimulate_platoon"]
 
 log = logging.getLogger(__name__)
 
 COUPLINGS = ("sequential", "jacobi")
+#: The roles a user's own FMU can take (``--<role>-fmu``).
+FOREIGN_ROLES = ("vehicle", "driver", "leader")
+
+
+def foreign_setup(opts: dict, dt: float) -> EngineSetup:
+    """Replace the foreign-FMU options (``vehicle_fmu``, ``driver_fmu``, ``leader_fmu``, ``fmu_map``,
+    ``ssp``) of the FMU engine's keyword options by its ``foreign`` bindings, checked against the
+    FMUs (:func:`hm_controller.fmu.foreign.bind_all`) before the run; an SSP also fixes the
+    platoon's size (``n_cav``, ``n_upstream``). ``dt`` [s] is the control interval."""
+    opts = dict(opts)
+    fmus = {r: opts.pop(f"{r}_fmu", None) for r in FOREIGN_ROLES}
+    map_path, ssp = opts.pop("fmu_map", None), opts.pop("ssp", None)
+    if ssp is not None:
+        if map_path is not None or any(fmus.values()):
+            raise ParameterError("--ssp names its own FMUs and connections: it cannot be combined with "
+                                 "--vehicle-fmu, --driver-fmu, --leader-fmu or --fmu-map")
+        imp = import_ssp(ssp, dt)
+        opts["foreign"] = imp.bindings
+        return EngineSetup(opts, {"n_cav": imp.n_cav, "n_upstream": imp.n_upstream})
+    if map_path is None and not any(fmus.values()):
+        return EngineSetup(opts)
+    if map_path is None:
+        given = ", ".join(f"--{r}-fmu" for r, p in fmus.items() if p)
+        raise ParameterError(f"{given} need{'s' if ',' not in given else ''} a variable map (--fmu-map MAP.toml)")
+    opts["foreign"] = bind_all(fmus, load_map(map_path), dt)
+    return EngineSetup(opts)
 
 
 class _Active:
@@ -115,6 +142,32 @@ class FmuEngine(Engine):
     """
 
     name = "fmu"
+    OPTIONS = (
+        EngineOption("--fmi", "fmi_version", "fmu engine: FMI version of the FMUs (default 2)", type=int, choices=(2, 3)),
+        EngineOption("--coupling", "coupling", "fmu engine: master algorithm (default sequential: the simulator's "
+                     "semantics)", choices=COUPLINGS),
+        EngineOption("--fmu-dir", "fmu_dir", "fmu engine: directory of the FMUs (built there if stale)"),
+        *(EngineOption(f"--{role}-fmu", f"{role}_fmu", f"fmu engine: your own {role} FMU (FMI 2/3 co-simulation) in "
+                       f"place of hmcacc's, its variables named by the [{role}] table of --fmu-map",
+                       metavar=f"{role.upper()}.fmu") for role in FOREIGN_ROLES),
+        EngineOption("--fmu-map", "fmu_map", "fmu engine: the variable map of the --*-fmu FMUs (TOML, one table per "
+                     "role; docs/fmu.md)", metavar="MAP.toml"),
+        EngineOption("--ssp", "ssp", "fmu engine: run a platoon SSP (the structure 'hmcacc fmu ssp' writes, with your "
+                     "own FMUs substituted)", metavar="SYSTEM.ssp"),
+    )
+
+    @classmethod
+    def setup(cls, given: dict, dt: float) -> EngineSetup:
+        """The keyword options of the FMU engine: ``--fmu-dir`` as a directory, and the foreign FMUs
+        (``--vehicle-fmu``, ``--driver-fmu``, ``--leader-fmu`` with ``--fmu-map``, or ``--ssp``) bound
+        and checked against the FMUs before the run (:func:`foreign_setup`)."""
+        opts = {o.key: v for o, v in given.items()}
+        if "fmu_dir" in opts:
+            d = Path(opts["fmu_dir"])
+            if d.exists() and not d.is_dir():
+                raise ParameterError(f"--fmu-dir must be a directory, got the file {str(d)!r}")
+            opts["fmu_dir"] = d
+        return foreign_setup(opts, dt)
 
     def __init__(self, spec: PlatoonSpec, leader: SpeedProfile, n_steps: int, fmi_version: int = 2,
                  coupling: str = "sequential", fmu_dir: Path | None = None, foreign: dict | None = None):

@@ -29,7 +29,7 @@ import numpy as np
 from ...core.controller import ControllerConfig, SharedController
 from ...core.dynamics import fuse
 from ...core.human import reaction_of
-from ...identify.identifier import BeliefAdaptation, DriverIdentifier
+from ...identify.identifier import BeliefAdaptation, DriverIdentifier, IdentificationRecord
 from ...core.schedules import AuthoritySchedule
 from ...validation import ParameterError
 from ..drivers import DriverModel, idm_acceleration
@@ -184,14 +184,15 @@ class PythonEngine(Engine):
         if new is not None:
             ctrl.set_human(new)
 
-    def meta(self) -> dict:
-        out = super().meta()
-        if self.idents is not None:
-            out["identification_trace"] = self.id_trace
-            out["identification_beliefs"] = [c.config.human for c in self.ctrls]
-            out["identification_updates"] = [a.count for a in self.adapts]
-            out["identification_first_adoption"] = [a.first_at for a in self.adapts]
-        return out
+    def identification(self) -> IdentificationRecord | None:
+        if self.idents is None:
+            return None
+        mpc = self.spec.driver.kind == "mpc"
+        return IdentificationRecord(trace=self.id_trace, dt=self.spec.config.dt,
+                                    true=tuple(self.w_true) if mpc else None, true_delay=self.r if mpc else None,
+                                    beliefs=tuple(c.config.human for c in self.ctrls),
+                                    belief_updates=tuple(a.count for a in self.adapts),
+                                    first_adoption=tuple(a.first_at for a in self.adapts))
 
     def upstream_commands(self, k: int) -> np.ndarray:
         rec, n, nv = self.rec, self.spec.n_cav, self.spec.n_vehicles

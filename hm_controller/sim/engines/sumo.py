@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..loop import EngineOption
 from .python import PythonEngine
 from ..spec import PlatoonSpec
 from ...validation import ParameterError
@@ -131,6 +132,19 @@ class SumoEngine(PythonEngine):
     """
 
     name = "sumo"
+    #: SUMO moves vehicles by Euler on the new speed unless ballistic (docs/sumo.md).
+    default_position_update = "semi-implicit"
+    OPTIONS = (
+        EngineOption("--sumo-upstream", "upstream_model", "sumo engine: SUMO car-following model of the upstream "
+                     "vehicles (default idm)", choices=UPSTREAM_MODELS),
+        EngineOption("--sumo-net", "net", "sumo engine: a SUMO network to drive on (default: a generated "
+                     "single-lane road)", metavar="FILE.net.xml"),
+        EngineOption("--sumo-route", "route", "sumo engine: the platoon's route on --sumo-net (edge ids, or a file "
+                     "with a <route>)", metavar="EDGES|FILE.rou.xml"),
+        EngineOption("--sumo-lane", "lane", "sumo engine: lane index of the platoon (default 0)", type=int),
+        EngineOption("--sumo-traci", "traci", "sumo engine: drive SUMO through TraCI, not libsumo", switch=True),
+        EngineOption("--sumo-gui", "gui", "sumo engine: show the run in sumo-gui (TraCI)", switch=True),
+    )
 
     def __init__(self, spec: PlatoonSpec, leader, n_steps: int, upstream_model: str = "idm", net=None,
                  route: str | None = None, lane: int = 0, traci: bool = False, gui: bool = False,
