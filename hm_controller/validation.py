@@ -124,21 +124,21 @@ def check_int_range(name: str, value, lo: int, hi: int | None = None) -> int:
     return v
 
 
-def check_array(name: str, value: Iterable[float], length: int | None = None, *,
-                lo: float = -math.inf, hi: float = math.inf) -> np.ndarray:
-    """Return ``value`` as a finite 1-D float array of the given length within ``[lo, hi]``
-    (booleans and strings are not numbers)."""
-    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.ndim == 1:
-        # the per-step path (plans and previews are float arrays): two reductions, NaN-safe
-        if length is not None and value.size != length:
-            raise ParameterError(f"{name} must have length {length}, got length {value.size}")
-        if value.size == 0:
-            return value
-        if lo == -hi and np.abs(value).max() <= hi:
-            return value       # one reduction for symmetric bounds (NaN fails the comparison)
-        vmin, vmax = value.min(), value.max()
-        if lo <= vmin and vmax <= hi and math.isfinite(vmin) and math.isfinite(vmax):
-            return value
+def _fast_float_array(name: str, value: np.ndarray, length: int | None, lo: float, hi: float) -> bool:
+    """The per-step path of :func:`check_array` (plans and previews are float arrays): True if
+    ``value`` passes with two reductions (NaN-safe); False sends it through the full check."""
+    if length is not None and value.size != length:
+        raise ParameterError(f"{name} must have length {length}, got length {value.size}")
+    if value.size == 0:
+        return True
+    if lo == -hi and np.abs(value).max() <= hi:
+        return True            # one reduction for symmetric bounds (NaN fails the comparison)
+    vmin, vmax = value.min(), value.max()
+    return lo <= vmin and vmax <= hi and math.isfinite(vmin) and math.isfinite(vmax)
+
+
+def _real_array(name: str, value) -> np.ndarray:
+    """``value`` as a float array, refusing booleans, strings and other non-numbers."""
     try:
         # a list may mix booleans into numbers ([0.0, True] becomes a float array): look at each
         raw = np.asarray(value) if isinstance(value, np.ndarray) else np.asarray(value, dtype=object)
@@ -146,9 +146,19 @@ def check_array(name: str, value: Iterable[float], length: int | None = None, *,
             raw = np.array([_real(v) for v in raw.reshape(-1)], dtype=float).reshape(raw.shape)
         elif raw.dtype.kind not in "iuf":
             raise TypeError("not real numbers")
-        arr = np.asarray(raw, dtype=float)
+        return np.asarray(raw, dtype=float)
     except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"{name} must be a sequence of real numbers, got {_brief(value)}") from None
+
+
+def check_array(name: str, value: Iterable[float], length: int | None = None, *,
+                lo: float = -math.inf, hi: float = math.inf) -> np.ndarray:
+    """Return ``value`` as a finite 1-D float array of the given length within ``[lo, hi]``
+    (booleans and strings are not numbers)."""
+    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.ndim == 1:
+        if _fast_float_array(name, value, length, lo, hi):
+            return value
+    arr = _real_array(name, value)
     if arr.ndim == 0:
         arr = arr.reshape(1)
     if arr.ndim != 1:

@@ -79,6 +79,53 @@ def _intervals(iv, unit) -> str:
     return ", ".join(f"{lo:g}–{hi:g}" if lo != hi else f"{lo:g}" for lo, hi in iv) + f" {unit}"
 
 
+def _robustness_row(name: str, key: str, d: dict) -> str:
+    """One row of the robustness table: a claim over one dimension."""
+    k = sum(d["holds"])
+    if "holds_on" in d:
+        where = _intervals(d["holds_on"], d["unit"]) if d["holds_on"] else "—"
+        fails = _intervals(d["fails_on"], d["unit"]) if d["fails_on"] else "—"
+    else:
+        where = fails = "drivers: see the figure"
+    n_und = sum(d.get("undecided", []))
+    if n_und:
+        fails += f" ({n_und} with a collision: not shown, counted as failing)"
+    dim = f"threshold `{d['parameter']}`" if key == "threshold" else _DIM_NAMES.get(key, key)
+    return (f"| {_CLAIM_TITLES.get(name, name)} | {dim} | {k}/{d['n']} ({100 * k / max(d['n'], 1):.0f} %) "
+            f"| {where} | {fails} |")
+
+
+def _dimensions(rob: dict):
+    """``(claim, dimension, record)`` of every assessed dimension."""
+    for name, r in rob["claims"].items():
+        for key, d in r.items():
+            if isinstance(d, dict) and "holds" in d:
+                yield name, key, d
+
+
+def _traffic_amplitude_lines(t: dict) -> list:
+    """The traffic claim's amplitudes and its durations by speed threshold."""
+    amp = t.get("amplitude")
+    if not amp:
+        return []
+    a0, a1 = amp["by_alpha_h"]["0"], amp["by_alpha_h"]["1"]
+    lines = [f"Traffic influence, amplitude of the upstream speed deviation: peak {a0['peak']:.2f} m/s under "
+             f"machine control vs {a1['peak']:.2f} m/s under human control (−{100 * amp['peak_reduction']:.0f} %), "
+             f"RMS {a0['rms']:.3f} vs {a1['rms']:.3f} m/s (−{100 * amp['rms_reduction']:.0f} %); "
+             "other α_h: " + ", ".join(f"{a}: peak {v['peak']:.2f}, RMS {v['rms']:.3f}"
+                                       for a, v in amp["by_alpha_h"].items() if a not in ("0", "1")) + " m/s.", ""]
+    th = t.get("threshold")
+    if th:
+        lines += ["Oscillation duration [s] by speed threshold:", "",
+                  "| threshold [m/s] | " + " | ".join(k.split(" [")[0] for k in th["series"]) + " | holds |",
+                  "| --- |" + " --- |" * (len(th["series"]) + 1)]
+        for i, v in enumerate(th["values"]):
+            lines.append(f"| {v:g} | " + " | ".join(f"{ys[i]:.1f}" for ys in th["series"].values())
+                         + f" | {'yes' if th['holds'][i] else '**no**'} |")
+        lines.append("")
+    return lines
+
+
 def robustness_markdown(rob: dict, figures: bool = True) -> str:
     """The robustness section of ``REPORT.md``: per claim, where it holds and where it fails."""
     pop = rob["population"]
@@ -90,46 +137,11 @@ def robustness_markdown(rob: dict, figures: bool = True) -> str:
              "model; everything else is simulated (one `hmcacc simulate` run per point; "
              "`hmcacc reproduce --robustness full` runs 200 drivers on a Dask cluster).", ""]
     lines += ["| claim | dimension | holds | where it holds | where it fails |", "| --- | --- | --- | --- | --- |"]
-    for name, r in rob["claims"].items():
-        for key, d in r.items():
-            if not isinstance(d, dict) or "holds" not in d:
-                continue
-            k = sum(d["holds"])
-            if "holds_on" in d:
-                where = _intervals(d["holds_on"], d["unit"]) if d["holds_on"] else "—"
-                fails = _intervals(d["fails_on"], d["unit"]) if d["fails_on"] else "—"
-            else:
-                where = fails = "drivers: see the figure"
-            n_und = sum(d.get("undecided", []))
-            if n_und:
-                fails += f" ({n_und} with a collision: not shown, counted as failing)"
-            dim = _DIM_NAMES.get(key, key)
-            if key == "threshold":
-                dim = f"threshold `{d['parameter']}`"
-            lines.append(f"| {_CLAIM_TITLES.get(name, name)} | {dim} | {k}/{d['n']} ({100 * k / max(d['n'], 1):.0f} %) "
-                         f"| {where} | {fails} |")
+    lines += [_robustness_row(name, key, d) for name, key, d in _dimensions(rob)]
     lines.append("")
-    t = rob["claims"].get("traffic_influence", {})
-    amp = t.get("amplitude")
-    if amp:
-        a0, a1 = amp["by_alpha_h"]["0"], amp["by_alpha_h"]["1"]
-        lines += [f"Traffic influence, amplitude of the upstream speed deviation: peak {a0['peak']:.2f} m/s under "
-                  f"machine control vs {a1['peak']:.2f} m/s under human control (−{100 * amp['peak_reduction']:.0f} %), "
-                  f"RMS {a0['rms']:.3f} vs {a1['rms']:.3f} m/s (−{100 * amp['rms_reduction']:.0f} %); "
-                  "other α_h: " + ", ".join(f"{a}: peak {v['peak']:.2f}, RMS {v['rms']:.3f}"
-                                            for a, v in amp["by_alpha_h"].items() if a not in ("0", "1")) + " m/s.", ""]
-        th = t.get("threshold")
-        if th:
-            lines += ["Oscillation duration [s] by speed threshold:", "",
-                      "| threshold [m/s] | " + " | ".join(k.split(" [")[0] for k in th["series"]) + " | holds |",
-                      "| --- |" + " --- |" * (len(th["series"]) + 1)]
-            for i, v in enumerate(th["values"]):
-                lines.append(f"| {v:g} | " + " | ".join(f"{ys[i]:.1f}" for ys in th["series"].values())
-                             + f" | {'yes' if th['holds'][i] else '**no**'} |")
-            lines.append("")
+    lines += _traffic_amplitude_lines(rob["claims"].get("traffic_influence", {}))
     fails = [f"{_CLAIM_TITLES.get(n, n)} ({_DIM_NAMES.get(k, k)} {sum(d['holds'])}/{d['n']})"
-             for n, r in rob["claims"].items() for k, d in r.items()
-             if isinstance(d, dict) and "holds" in d and d["n"] and sum(d["holds"]) < d["n"]]
+             for n, k, d in _dimensions(rob) if d["n"] and sum(d["holds"]) < d["n"]]
     if fails:
         lines += ["Where the claims fail: " + "; ".join(fails) + ".", ""]
     if figures:

@@ -299,81 +299,107 @@ def _pop_extra(rows, dim: str) -> dict:
     return {"intervals": False, "drivers": _drivers(rows)} if dim == "driver_population" else {}
 
 
-def assess(rows: dict, preset) -> dict:
-    """Robustness dimensions of each claim from the rows of :func:`run_specs` (thresholds and the
-    simulated periods are added by the caller, :func:`threshold_dimensions`)."""
-    hb, gs = preset.hard_brake, preset.gap_safe
-    out = {c: {} for c in ("smooth_takeover", "string_stability_odd", "perceived_safety", "actual_safety",
-                           "traffic_influence")}
-    # i) smooth takeover
+def _nan_unless(ok: bool, value) -> float:
+    """``value`` where a run counts, NaN where it does not."""
+    return value if ok else float("nan")
+
+
+def _assess_smooth_takeover(rows: dict, preset) -> dict:
+    """i) Case 1: the linear takeover brakes less hard than the direct one, per dimension."""
+    out, hb = {}, preset.hard_brake
     for dim, key in (("reaction_delay", "case1_delay"), ("driver_population", "case1_population")):
         pts = _pairs(rows[key], "strategy", "direct", "linear", dim)
         md = [_min_cav_accel(d) for _, d, _ in pts]
         ml = [_min_cav_accel(l_) for _, _, l_ in pts]
         holds = [smooth_holds(a, b, hb) for a, b in zip(md, ml)]
-        extra = _pop_extra(rows[key], dim)
-        out["smooth_takeover"][dim] = dimension("reaction_delay", "s", [p[0] for p in pts], holds,
-                                                {"min accel direct [m/s²]": md, "min accel linear [m/s²]": ml},
-                                                hb, **extra)
-    # ii) string stability: analytic alpha* over period and delay, simulated Θ of the population
+        out[dim] = dimension("reaction_delay", "s", [p[0] for p in pts], holds,
+                             {"min accel direct [m/s²]": md, "min accel linear [m/s²]": ml}, hb,
+                             **_pop_extra(rows[key], dim))
+    return out
+
+
+def _assess_string_stability(rows: dict, preset) -> dict:
+    """ii) The analytic α* over period and delay, and the simulated Θ of the driver population."""
+    out = {}
     for dim, key, par, unit in (("period", "alpha_star_period", "period", "s"),
                                 ("reaction_delay", "alpha_star_delay", "reaction_delay", "s")):
         rs = sorted(rows[key], key=lambda r: r[f"param.{par}"])
         stars = [r["alpha_star"] if r["status"] == "ok" else None for r in rs]
-        out["string_stability_odd"][dim] = dimension(
+        out[dim] = dimension(
             par, unit, [r[f"param.{par}"] for r in rs], [odd_holds(a) for a in stars],
             {"analytic α* [-]": [float("nan") if a is None else a for a in stars]}, list(ALPHA_STAR_RANGE),
             method="analytic alpha* of the LTI model at the excitation frequency (verification/odd.py)")
     pop2 = _by(rows["case2_population"], "alpha_h", "sample")
     xs = _xs(rows["case2_population"], "driver_population")
     r03 = [pop2[(0.3, j)] for j in range(len(xs))]
-    stable = [r["status"] == "ok" and r["collision"] is None and bool(r["string_stable"]) for r in r03]
-    out["string_stability_odd"]["driver_population"] = dimension(
+    ok = [r["status"] == "ok" for r in r03]
+    stable = [g and r["collision"] is None and bool(r["string_stable"]) for r, g in zip(r03, ok)]
+    out["driver_population"] = dimension(
         "reaction_delay", "s", xs, stable,
-        {"Θ_max at α_h = 0.3 [-]": [r["theta_max"] if r["status"] == "ok" and r["theta_max"] is not None
-                                    else float("nan") for r in r03]}, 1.0,
+        {"Θ_max at α_h = 0.3 [-]": [_nan_unless(g and r["theta_max"] is not None, r["theta_max"])
+                                    for r, g in zip(r03, ok)]}, 1.0,
         method="every Θ < 1 in the simulated Case 2 at α_h = 0.3 (below the paper's α* = 0.327)",
         **_pop_extra(rows["case2_population"], "driver_population"))
-    # iii) perceived safety
+    return out
+
+
+def _assess_perceived_safety(rows: dict, preset) -> dict:
+    """iii) Case 2: the acceleration range at α_h 0.3 against 1, per dimension."""
+    out = {}
     for dim, key in (("reaction_delay", "case2_delay"), ("driver_population", "case2_population")):
         pts = _pairs(rows[key], "alpha_h", 0.3, 1.0, dim)
         red = [_reduction(a, b) for _, a, b in pts]
         extra = _pop_extra(rows[key], dim)
         extra["undecided"] = [not np.isfinite(r) for r in red]          # a run collided or failed
-        out["perceived_safety"][dim] = dimension("reaction_delay", "s", [p[0] for p in pts],
-                                                 [perceived_holds(r) for r in red],
-                                                 {"accel-range reduction 0.3 vs 1 [-]": red},
-                                                 MIN_ACCEL_RANGE_REDUCTION, **extra)
-    # iv) actual safety
+        out[dim] = dimension("reaction_delay", "s", [p[0] for p in pts], [perceived_holds(r) for r in red],
+                             {"accel-range reduction 0.3 vs 1 [-]": red}, MIN_ACCEL_RANGE_REDUCTION, **extra)
+    return out
+
+
+def _assess_actual_safety(rows: dict, preset) -> dict:
+    """iv) Case 3: no collision and the minimum gap above the safety threshold, per dimension."""
+    out, gs = {}, preset.gap_safe
     for dim, key in (("reaction_delay", "case3_delay"), ("driver_population", "case3_population")):
-        order = _order(dim)
-        idx = _by(rows[key], "alpha_h", order)
+        idx = _by(rows[key], "alpha_h", _order(dim))
         ks = sorted({k[1] for k in idx})
         holds = [safety_holds({a: _safe(idx[(a, k)], gs) for a in SAFETY_ALPHAS}) for k in ks]
-        series = {f"min gap α_h = {a:g} [m]": [idx[(a, k)]["min_gap_cav"] if idx[(a, k)]["status"] == "ok"
-                                              else float("nan") for k in ks] for a in (0.3, 1.0)}
-        extra = _pop_extra(rows[key], dim)
-        out["actual_safety"][dim] = dimension("reaction_delay", "s", _xs(rows[key], dim), holds, series, gs,
-                                              alphas=list(SAFETY_ALPHAS), **extra)
-    # v) traffic influence
+        series = {f"min gap α_h = {a:g} [m]": [_nan_unless(idx[(a, k)]["status"] == "ok", idx[(a, k)]["min_gap_cav"])
+                                              for k in ks] for a in (0.3, 1.0)}
+        out[dim] = dimension("reaction_delay", "s", _xs(rows[key], dim), holds, series, gs,
+                             alphas=list(SAFETY_ALPHAS), **_pop_extra(rows[key], dim))
+    return out
+
+
+def _assess_traffic_influence(rows: dict, preset) -> dict:
+    """v) The upstream oscillation lasts shorter with the machine than with humans, per dimension."""
+    out = {}
     for dim, key in (("reaction_delay", "traffic_delay"), ("driver_population", "traffic_population")):
         pts = _pairs(rows[key], "alpha_h", 0.0, 1.0, dim)
         # a collision ends a run: its duration says nothing, the claim is not shown there
-        ok = [m["status"] == "ok" and h["status"] == "ok" and m["collision"] is None and h["collision"] is None
-              for _, m, h in pts]
-        d0 = [m["oscillation_duration"] if g else float("nan") for (_, m, _), g in zip(pts, ok)]
-        d1 = [h["oscillation_duration"] if g else float("nan") for (_, _, h), g in zip(pts, ok)]
-        series = {"duration α_h = 0 [s]": d0, "duration α_h = 1 [s]": d1,
-                  "peak dev α_h = 0 [m/s]": [m["upstream_speed_dev_peak"] if g else float("nan")
-                                             for (_, m, _), g in zip(pts, ok)],
-                  "peak dev α_h = 1 [m/s]": [h["upstream_speed_dev_peak"] if g else float("nan")
-                                             for (_, _, h), g in zip(pts, ok)]}
+        ok = [all(r["status"] == "ok" and r["collision"] is None for r in (m, h)) for _, m, h in pts]
+        series = {}
+        for label, col in (("duration", "oscillation_duration"), ("peak dev", "upstream_speed_dev_peak")):
+            unit = "s" if label == "duration" else "m/s"
+            for j, a in ((1, 0), (2, 1)):
+                series[f"{label} α_h = {a} [{unit}]"] = [_nan_unless(g, p[j][col]) for p, g in zip(pts, ok)]
+        d0, d1 = series["duration α_h = 0 [s]"], series["duration α_h = 1 [s]"]
         extra = _pop_extra(rows[key], dim)
         extra["undecided"] = [not g for g in ok]          # a run collided or failed
-        out["traffic_influence"][dim] = dimension("reaction_delay", "s", [p[0] for p in pts],
-                                                  [g and traffic_holds(a, b) for a, b, g in zip(d0, d1, ok)],
-                                                  series, None, **extra)
+        out[dim] = dimension("reaction_delay", "s", [p[0] for p in pts],
+                             [g and traffic_holds(a, b) for a, b, g in zip(d0, d1, ok)], series, None, **extra)
     return out
+
+
+#: The claims and the function that assesses each over its dimensions.
+_ASSESSMENTS = {"smooth_takeover": _assess_smooth_takeover, "string_stability_odd": _assess_string_stability,
+                "perceived_safety": _assess_perceived_safety, "actual_safety": _assess_actual_safety,
+                "traffic_influence": _assess_traffic_influence}
+
+
+def assess(rows: dict, preset) -> dict:
+    """Robustness dimensions of each claim from the rows of :func:`run_specs` (thresholds and the
+    simulated periods are added by the caller, :func:`threshold_dimensions`)."""
+    return {claim: f(rows, preset) for claim, f in _ASSESSMENTS.items()}
 
 
 def threshold_dimensions(ev, plan: RobustnessPlan) -> dict:

@@ -148,7 +148,27 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
     :class:`~hm_controller.core.params.Weights`) gives each CAV its own true driver
     (:func:`~hm_controller.sim.drivers.load_driver_population`); it excludes ``driver_scale``.
     """
-    dt = preset.dt
+    drv = _driver_model(preset, driver, driver_csv, reaction_delay, driver_scale, drivers)
+    base = preset.controller.human
+    config = (replace(preset.controller, human=scale_weights(base, model_scale, "model_scale"))
+              if model_scale else preset.controller)
+    veh = _vehicle_model(preset, vehicle, actuator_lag, position_update)
+    population = drv.population
+    return PlatoonSpec(config=config,
+                       n_cav=(len(population) if population else preset.n_cav) if n_cav is None else n_cav,
+                       schedule=schedule if schedule is not None else (lambda: ConstantAuthority(0.0)),
+                       driver=drv, vehicle=veh, vehicle_length=preset.vehicle_length,
+                       v2v_delay=preset.v2v_delay if v2v_delay is None else v2v_delay,
+                       packet_loss=preset.packet_loss if packet_loss is None else packet_loss,
+                       n_upstream=preset.n_upstream if n_upstream is None else n_upstream,
+                       idm=preset.idm, upstream_reaction_delay=preset.upstream_reaction_delay, seed=seed,
+                       backend=backend,
+                       identify=IdentifierConfig() if identify is True else (identify or None))
+
+
+def _driver_model(preset: Preset, driver: str, driver_csv, reaction_delay: float | None,
+                  driver_scale: dict | None, drivers) -> DriverModel:
+    """The CAVs' driver of :func:`build_spec`: its kind, delay [s], true weights or population."""
     if driver_csv is not None and driver != "recorded":
         raise ParameterError(f"driver_csv applies to the recorded driver only, got driver {driver!r}")
     if driver_scale and driver != "mpc":
@@ -163,31 +183,22 @@ def build_spec(preset: Preset, *, n_cav: int | None = None, n_upstream: int | No
                                  f"got driver {driver!r}" + (" with driver_scale" if driver_scale else ""))
         population = (tuple(drivers) if isinstance(drivers, (list, tuple))
                       else load_driver_population(drivers, base))
-    config = (replace(preset.controller, human=scale_weights(base, model_scale, "model_scale"))
-              if model_scale else preset.controller)
-    if actuator_lag is not None and vehicle != "limited":
-        raise ParameterError(f"actuator_lag applies to the limited vehicle only, got vehicle {vehicle!r}")
     rd = preset.reaction_delay if reaction_delay is None else reaction_delay
     rec = load_recorded_commands(driver_csv) if driver == "recorded" and driver_csv is not None else None
-    drv = DriverModel(kind=driver, reaction_delay=rd, idm=preset.idm, recorded=rec, weights=true_w,
-                      population=population)
+    return DriverModel(kind=driver, reaction_delay=rd, idm=preset.idm, recorded=rec, weights=true_w,
+                       population=population)
+
+
+def _vehicle_model(preset: Preset, vehicle: str, actuator_lag: float | None, position_update: str) -> VehicleModel:
+    """The vehicles of :func:`build_spec`: the preset's limited vehicle or the double integrator."""
+    if actuator_lag is not None and vehicle != "limited":
+        raise ParameterError(f"actuator_lag applies to the limited vehicle only, got vehicle {vehicle!r}")
     if vehicle == "limited":
         lag = preset.actuator_lag if actuator_lag is None else actuator_lag
-        veh = VehicleModel(dt, lag, preset.a_min_veh, preset.a_max_veh, position_update)
-    elif vehicle == "double-integrator":
-        veh = VehicleModel.double_integrator(dt, position_update)
-    else:
-        raise ParameterError(f"vehicle must be one of {', '.join(VEHICLE_KINDS)}, got {vehicle!r}")
-    return PlatoonSpec(config=config,
-                       n_cav=(len(population) if population else preset.n_cav) if n_cav is None else n_cav,
-                       schedule=schedule if schedule is not None else (lambda: ConstantAuthority(0.0)),
-                       driver=drv, vehicle=veh, vehicle_length=preset.vehicle_length,
-                       v2v_delay=preset.v2v_delay if v2v_delay is None else v2v_delay,
-                       packet_loss=preset.packet_loss if packet_loss is None else packet_loss,
-                       n_upstream=preset.n_upstream if n_upstream is None else n_upstream,
-                       idm=preset.idm, upstream_reaction_delay=preset.upstream_reaction_delay, seed=seed,
-                       backend=backend,
-                       identify=IdentifierConfig() if identify is True else (identify or None))
+        return VehicleModel(preset.dt, lag, preset.a_min_veh, preset.a_max_veh, position_update)
+    if vehicle == "double-integrator":
+        return VehicleModel.double_integrator(preset.dt, position_update)
+    raise ParameterError(f"vehicle must be one of {', '.join(VEHICLE_KINDS)}, got {vehicle!r}")
 
 
 def run_scenario(preset: Preset, scenario: Scenario, *, engine: str = "python",
@@ -278,6 +289,41 @@ def _settled_gaps(spec: PlatoonSpec, scenario: Scenario, v0: float, gaps, res: S
     return g
 
 
+def _refuse_unused(case: str, schedule: str | None, strategy: str | None, given: set) -> None:
+    """Refuse the options of :func:`make_scenario` that the case and schedule would not use."""
+    if case == "case1" and schedule is None:
+        uses = {"strategy", "t_takeover"} | ({"ramp_time"} if strategy == "linear" else set())
+        what = f"case1 with the {strategy!r} strategy"
+    elif schedule is None or schedule == "constant":
+        uses, what = {"alpha_h"}, f"{case} with the constant schedule"
+    else:
+        uses, what = set(_SCHEDULE_USES.get(schedule, given)), f"{case} with the {schedule!r} schedule"
+    if case == "csv":
+        uses = uses | {"profile"}
+    unused = sorted(given - uses)
+    if unused:
+        raise ParameterError(f"{', '.join(unused)} do{'es' if len(unused) == 1 else ''} not apply to {what} "
+                             f"(it would be ignored)")
+
+
+def _scheduled_case(preset: Preset, case: str, name: str, alpha_h: float, t_takeover, ramp_time, traffic: bool,
+                    profile, duration) -> Scenario:
+    """A case's leader with any named schedule (the general branch of :func:`make_scenario`)."""
+    c1 = preset.case1
+    tt = c1.t_takeover if t_takeover is None else t_takeover
+    rt = c1.ramp_time if ramp_time is None else ramp_time
+    make_schedule(name, alpha_h=alpha_h, t_takeover=tt, ramp_time=rt, cap=min(alpha_h, 1.0))  # validate
+    factory = lambda: make_schedule(name, alpha_h=alpha_h, t_takeover=tt, ramp_time=rt,  # noqa: E731
+                                    cap=alpha_h, gap_threshold=preset.human_gap)
+    if case == "csv":
+        if profile is None:
+            raise ParameterError("case csv needs a leader profile CSV (--profile)")
+        return csv_case(profile, factory, duration)
+    base = {"case1": lambda: case1(preset, "linear"), "case2": lambda: case2(preset, alpha_h, traffic),
+            "case3": lambda: case3(preset, alpha_h)}[case]()
+    return Scenario(f"{case} {name}", case, base.leader, base.duration, factory)
+
+
 #: The options of :func:`make_scenario` that each schedule of the general branch uses.
 _SCHEDULE_USES = {"direct": {"t_takeover"}, "constant": {"alpha_h"}, "linear": {"t_takeover", "ramp_time"},
                   "gap-aware": {"t_takeover", "alpha_h"}}
@@ -316,40 +362,17 @@ def make_scenario(preset: Preset, case: str, *, schedule: str | None = None, alp
                             ("t_takeover", t_takeover), ("ramp_time", ramp_time)) if v is not None}
     if case == "case1" and schedule is None:
         strategy = "linear" if strategy is None else strategy
-        uses = {"strategy", "t_takeover"} | ({"ramp_time"} if strategy == "linear" else set())
-        what = f"case1 with the {strategy!r} strategy"
-    elif schedule is None or schedule == "constant":
-        uses, what = {"alpha_h"}, f"{case} with the constant schedule"
-    else:
-        uses, what = set(_SCHEDULE_USES.get(schedule, given)), f"{case} with the {schedule!r} schedule"
-    if case == "csv":
-        uses = uses | {"profile"}
-    unused = sorted(given - uses)
-    if unused:
-        raise ParameterError(f"{', '.join(unused)} do{'es' if len(unused) == 1 else ''} not apply to {what} "
-                             f"(it would be ignored)")
+    _refuse_unused(case, schedule, strategy, given)
     alpha_h = 0.3 if alpha_h is None else alpha_h
     if case == "case1" and schedule is None:
         sc = case1(preset, strategy, t_takeover, ramp_time)
-    elif case == "case2" and schedule in (None, "constant"):
-        sc = case2(preset, alpha_h, traffic)
-    elif case == "case3" and schedule in (None, "constant"):
-        sc = case3(preset, alpha_h)
+    elif case in ("case2", "case3") and schedule in (None, "constant"):
+        sc = case2(preset, alpha_h, traffic) if case == "case2" else case3(preset, alpha_h)
     else:
-        c1 = preset.case1
-        tt = c1.t_takeover if t_takeover is None else t_takeover
-        rt = c1.ramp_time if ramp_time is None else ramp_time
-        name = schedule or "constant"
-        make_schedule(name, alpha_h=alpha_h, t_takeover=tt, ramp_time=rt, cap=min(alpha_h, 1.0))  # validate
-        factory = lambda: make_schedule(name, alpha_h=alpha_h, t_takeover=tt, ramp_time=rt,  # noqa: E731
-                                        cap=alpha_h, gap_threshold=preset.human_gap)
+        sc = _scheduled_case(preset, case, schedule or "constant", alpha_h, t_takeover, ramp_time, traffic,
+                             profile, duration)
         if case == "csv":
-            if profile is None:
-                raise ParameterError("case csv needs a leader profile CSV (--profile)")
-            return csv_case(profile, factory, duration)
-        base = {"case1": lambda: case1(preset, "linear"), "case2": lambda: case2(preset, alpha_h, traffic),
-                "case3": lambda: case3(preset, alpha_h)}[case]()
-        sc = Scenario(f"{case} {name}", case, base.leader, base.duration, factory)
+            return sc
     if duration is not None:
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ParameterError(f"duration must be a finite number > 0 s, got {duration!r}")

@@ -396,6 +396,43 @@ def sample_rng(seed: int, sample: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1, sample)))
 
 
+def _sweep_head(head: dict) -> tuple:
+    """``(kind, seed, samples, chunk, batch)`` of the ``[sweep]`` table, checked."""
+    for k, v in head.items():
+        if k not in _SWEEP_KEYS:
+            raise ParameterError(f"[sweep] unknown key {k!r}; expected {', '.join(_SWEEP_KEYS)}")
+        if isinstance(v, bool) or not isinstance(v, _SWEEP_KEYS[k]):
+            raise ParameterError(f"[sweep] {k} must be {'a string' if _SWEEP_KEYS[k] is str else 'an integer'}, got {v!r}")
+    kind = head.get("kind", "simulate")
+    sweep_kind(kind)                                    # refuses an unknown kind
+    seed, samples = head.get("seed", 0), head.get("samples", 1)
+    chunk, batch = head.get("chunk", 20), head.get("batch", 1)
+    for k, v, lo in (("seed", seed, 0), ("samples", samples, 1), ("chunk", chunk, 1), ("batch", batch, 1)):
+        if v < lo:
+            raise ParameterError(f"[sweep] {k} must be >= {lo}, got {v}")
+    return kind, seed, samples, chunk, batch
+
+
+def _sections(data: dict) -> tuple:
+    """The ``[fixed]``, ``[grid]`` and ``[random]`` tables checked, each key in one of them."""
+    sections = {}
+    for name in ("fixed", "grid", "random"):
+        sec = data.get(name, {})
+        if not isinstance(sec, dict):
+            raise ParameterError(f"[{name}] must be a table, got {sec!r}")
+        sections[name] = sec
+    fixed = {k: _scalar(k, v, "fixed") for k, v in sections["fixed"].items()}
+    grid = {k: _grid_values(k, v) for k, v in sections["grid"].items()}
+    random = {k: _distribution(k, v) for k, v in sections["random"].items()}
+    seen = {}
+    for name, sec in (("fixed", fixed), ("grid", grid), ("random", random)):
+        for k in sec:
+            if k in seen:
+                raise ParameterError(f"key {k!r} is given twice ([{seen[k]}] and [{name}])")
+            seen[k] = name
+    return fixed, grid, random, seen
+
+
 def parse_spec(data: dict) -> SweepSpec:
     """Check a spec (the mapping of its TOML) and expand it into its runs.
 
@@ -414,36 +451,8 @@ def parse_spec(data: dict) -> SweepSpec:
     unknown = sorted(set(data) - set(_SECTIONS))
     if unknown:
         raise ParameterError(f"unknown section {unknown[0]!r}; expected {', '.join(_SECTIONS)}")
-    head = data.get("sweep", {})
-    for k, v in head.items():
-        if k not in _SWEEP_KEYS:
-            raise ParameterError(f"[sweep] unknown key {k!r}; expected {', '.join(_SWEEP_KEYS)}")
-        if isinstance(v, bool) or not isinstance(v, _SWEEP_KEYS[k]):
-            raise ParameterError(f"[sweep] {k} must be {'a string' if _SWEEP_KEYS[k] is str else 'an integer'}, got {v!r}")
-    kind = head.get("kind", "simulate")
-    if not isinstance(kind, str):
-        raise ParameterError(f"[sweep] kind must be one of {', '.join(sweep_kinds())}, got {kind!r}")
-    sweep_kind(kind)                                    # refuses an unknown kind
-    seed, samples = head.get("seed", 0), head.get("samples", 1)
-    chunk, batch = head.get("chunk", 20), head.get("batch", 1)
-    for k, v, lo in (("seed", seed, 0), ("samples", samples, 1), ("chunk", chunk, 1), ("batch", batch, 1)):
-        if v < lo:
-            raise ParameterError(f"[sweep] {k} must be >= {lo}, got {v}")
-    sections = {}
-    for name in ("fixed", "grid", "random"):
-        sec = data.get(name, {})
-        if not isinstance(sec, dict):
-            raise ParameterError(f"[{name}] must be a table, got {sec!r}")
-        sections[name] = sec
-    fixed = {k: _scalar(k, v, "fixed") for k, v in sections["fixed"].items()}
-    grid = {k: _grid_values(k, v) for k, v in sections["grid"].items()}
-    random = {k: _distribution(k, v) for k, v in sections["random"].items()}
-    seen = {}
-    for name, sec in (("fixed", fixed), ("grid", grid), ("random", random)):
-        for k in sec:
-            if k in seen:
-                raise ParameterError(f"key {k!r} is given twice ([{seen[k]}] and [{name}])")
-            seen[k] = name
+    kind, seed, samples, chunk, batch = _sweep_head(data.get("sweep", {}))
+    fixed, grid, random, seen = _sections(data)
     options, pairs, flags = _simulate_options() if kind == "simulate" else ({}, set(), set())
     for k in seen:
         _check_key(kind, k, options, pairs)
