@@ -65,7 +65,7 @@ class BuildError(RuntimeError):
 
 @lru_cache(maxsize=None)
 def header_macros(header: str = "hmc_core.h") -> dict:
-    """The integer macros ``#define HMC_... <int>`` of a header of the core and of the core's
+    """The integer macros ``#define HMC_<NAME> <int>`` of a header of the core and of the core's
     headers it includes (``#include "hmc_*.h"``, read where the preprocessor reads them).
 
     Parameters
@@ -105,7 +105,7 @@ FMU_MAX_HORIZON: int = header_macros()["HMC_FMU_MAX_HORIZON"]
 
 
 def horizon_define(max_horizon: int = MAX_HORIZON) -> str:
-    """The ``-DHMC_MAX_HORIZON=...`` flag of a build (identical for every translation unit)."""
+    """The ``-DHMC_MAX_HORIZON=<n>`` flag of a build (identical for every translation unit)."""
     return f"-DHMC_MAX_HORIZON={int(max_horizon)}"
 
 

@@ -52,9 +52,10 @@ class HumanReaction:
     """Gains of Theorem 1 for one authority sequence, with ``F_k`` as an affine map of ``U_m``.
 
     Immutable: every array is read-only (the reaction is shared through the condensed GMPC's
-    process-wide cache); ``D``, ``N``, ``T_h`` and ``B_h`` are computed on access.
+    process-wide cache); ``D``, ``N``, ``T_h`` and ``B_h`` are computed on access. In the shapes
+    below, ``n = K - 1``.
 
-    Attributes (``n = K - 1``)
+    Attributes
     ----------
     b : ndarray (2, n)
         First entries of ``B_{h,k} = alpha_{h,k} B`` and ``B_{m,k} = alpha_{m,k} B`` [s] (the

@@ -95,7 +95,7 @@ class Collision:
 
 @dataclass
 class SimResult:
-    """Trajectories of one run (``N`` = steps run; rows are steps, columns vehicles ``0 .. n+m``).
+    """Trajectories of one run (``N`` = steps run; rows are steps, columns vehicles ``0, ..., n+m``).
 
     Attributes
     ----------

@@ -28,7 +28,7 @@ def _fmt(x) -> str:
 
 
 def trajectory_rows(res):
-    """Rows of the trajectory table, one per step ``k = 0 .. N-1`` and vehicle (see :data:`TRAJECTORY_COLUMNS`).
+    """Rows of the trajectory table, one per step ``k = 0, ..., N-1`` and vehicle (see :data:`TRAJECTORY_COLUMNS`).
 
     ``u`` is the applied command, ``u_human`` the driver's command (for IDM vehicles their IDM
     command), ``u_machine``/``u_h_pred``/``alpha_h`` are empty for vehicles without a controller.

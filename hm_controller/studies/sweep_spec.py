@@ -92,10 +92,10 @@ class SweepKind:
         Its keys.
     grouped : tuple of str
         Keys swept per entry, as ``<key>.<name>`` (e.g. ``model_scale`` as ``model_scale.q_v``).
-    check : callable (**params) -> object
+    check : callable ``(**params) -> object``
         Checks one run's parameters; raises :class:`~hm_controller.validation.ParameterError`
         naming a bad one. Called for every distinct parameter set before any run starts.
-    run : callable (preset=None, **params) -> dict
+    run : callable ``(preset=None, **params) -> dict``
         One run: its measures (numbers, lists, mappings). ``preset`` (a
         :class:`~hm_controller.studies.presets.Preset`), if given, replaces the named preset.
     """
