@@ -1,6 +1,6 @@
 """Heavy checks, reduced for CI: ASan/UBSan fuzzing of every model and valgrind on a C co-simulation.
 
-Full size (see the README's FMU section): ``run_fuzz(model, seed, 50000)`` per model and
+Full size (docs/fmu.md, "Checks"): ``run_fuzz(model, seed, 50000)`` per model and
 ``run_valgrind(300)``; here 4000 operations per model and 60 steps.
 """
 

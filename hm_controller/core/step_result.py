@@ -38,7 +38,7 @@ class StepResult:
         Predicted ``[dv, g]`` [m/s, m].
     status : str
         QP status (``optimal``, ``unenforceable``, ``softened``, ``fallback``; their meaning is in
-        :mod:`hm_controller.core.qp` and the README's table).
+        :mod:`hm_controller.core.qp` and docs/controller.md).
     active, violated : tuple of str
         Active / violated constraint names.
     """

@@ -168,7 +168,7 @@ def mismatch_table(preset: Preset, variants=None, fmi_version: int = 2, fmu_dir:
 
 
 def table_markdown(rows) -> str:
-    """The study's table as Markdown (the README's layout)."""
+    """The study's table as Markdown (the layout of docs/simulation.md)."""
     out = ["| vehicle | Case 1 min accel, direct [m/s²] | Case 1 min accel, linear [m/s²] | "
            f"Case 2 Θ max, α_h {ALPHA_H:g} | Case 2 gap offset [m] | Case 3 min gap, α_h {ALPHA_H:g} [m] |",
            "| --- | --- | --- | --- | --- | --- |"]

@@ -2,8 +2,8 @@
 
 The seed paper gives no parameter values (Section III). The ``paper`` preset (the default) holds
 physically plausible values, calibrated so that the paper's claims can be checked with one set
-for all three cases (the calibration and its targets are recorded in the README's simulation
-section). Other areas (verification, FMUs) import :func:`get_preset`; the attribute names are
+for all three cases (the calibration and its targets are recorded in docs/simulation.md,
+"The paper preset"). Other areas (verification, FMUs) import :func:`get_preset`; the attribute names are
 stable, calibration changes values only.
 
 Conventions: SI units, ``docs/conventions.md``; per-step semantics: ``docs/simulation_loop.md``.
@@ -281,7 +281,7 @@ class Preset:
 
 
 def _paper() -> Preset:
-    """The ``paper`` preset (see the README's simulation section for its calibration)."""
+    """The ``paper`` preset (its calibration: docs/simulation.md, "The paper preset")."""
     v_c, s0 = 10.0, 2.0
     h_cacc, h_human = 0.5, 1.2
     human = Weights(q_v=1.0, q_g=0.1, r=1.0, gap_ref=s0 + h_human * v_c, name="human")
@@ -309,7 +309,7 @@ def _headway() -> Preset:
     The machine's gap reference is ``g0 + h v_1`` (docs/conventions.md, section 9, frozen form)
     with ``g0 = 2 m`` and ``h = 0.9 s`` (11 m at the cruise speed of 10 m/s) and a gap weight
     1000 times the ``paper`` machine's; everything else is the ``paper`` preset. The calibration
-    (what was searched and against which targets) is in the README's section on the gap policies.
+    (what was searched and against which targets) is in docs/simulation.md, "The headway preset".
     """
     base = _paper()
     h = 0.9

@@ -45,7 +45,7 @@ __all__ = ["ALPHA_STAR_RANGE", "MIN_ACCEL_RANGE_REDUCTION", "MIN_DURATION_REDUCT
 
 log = logging.getLogger(__name__)
 
-#: Calibration targets of the ``paper`` preset: what "holds" checks (README, simulation section).
+#: Calibration targets of the ``paper`` preset: what "holds" checks (docs/simulation.md).
 ALPHA_STAR_RANGE = (0.30, 0.36)
 MIN_ACCEL_RANGE_REDUCTION = 0.5
 MIN_DURATION_REDUCTION = 0.6
@@ -53,7 +53,7 @@ MIN_DURATION_REDUCTION = 0.6
 SAFE_UP_TO = 0.3
 #: Targets of the presets whose string-stability and safety goals differ from the paper's: the
 #: ``headway`` preset is calibrated for a band alpha* >= 0.5 with Case 3 safe up to there
-#: (README, section on the gap policies). Other presets use the paper's targets.
+#: (docs/simulation.md, "The headway preset"). Other presets use the paper's targets.
 PRESET_TARGETS = {"headway": {"alpha_star_range": (0.5, 1.0), "safe_up_to": 0.5}}
 #: ``alpha_h`` of the Case 3 runs that decide the actual-safety claim away from the tuned point.
 SAFETY_ALPHAS = (0.0, 0.15, 0.3, 1.0)
