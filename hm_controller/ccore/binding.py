@@ -189,7 +189,7 @@ def check_config(cfg: HmcConfig) -> None:
 
 @dataclass(frozen=True)
 class CStepResult(StepResult):
-    """One step of the C controller: :class:`~hm_controller.core.controller.StepResult` plus the
+    """One step of the C controller: :class:`~hm_controller.core.step_result.StepResult` plus the
     QP's iteration count and, when softened, the slack of each constraint kind
     (``{"a": m/s^2, "gap": m, "v": m/s}``)."""
 

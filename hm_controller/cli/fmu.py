@@ -6,7 +6,7 @@ four FMUs from ``fmu_src/`` (both FMI versions by default) into ``DIR/fmi2/*.fmu
 (:data:`.build.PLATFORMS`; default the host gcc build only).
 
 ``hmcacc cosim`` is an alias of ``hmcacc simulate --engine fmu``: the same parser and command,
-with the FMU engine (:class:`.master.FmuEngine`) as default.
+with the FMU engine (:class:`~hm_controller.sim.engines.fmu.FmuEngine`) as default.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 :class:`Slave` loads an FMU (FMI 2.0 or 3.0), addresses variables by name (arrays as one name:
 FMI 3 arrays, FMI 2 scalars ``name[1] .. name[n]``), captures the FMU's log messages in
 :attr:`Slave.messages`, and raises :class:`FMUError` (naming the FMI function and the last logged
-message) whenever a call returns ``Error`` or worse. The masters (:mod:`.master`) and the tests use
+message) whenever a call returns ``Error`` or worse. The masters (:mod:`hm_controller.sim.engines.fmu`) and the tests use
 it, so the FMI specifics live here only.
 """
 

@@ -1,11 +1,12 @@
-"""Platoon simulation of the shared controller and the paper's evaluation (Section III).
+"""Platoon simulation of the shared controller (Section III of the paper).
 
 Modules: :mod:`.loop` (the one platoon loop of docs/simulation_loop.md and the engine contract),
-:mod:`.spec` (the platoon), :mod:`.platoon` (the Python engine), :mod:`.vehicles` (longitudinal
-dynamics), :mod:`.drivers` (MPC human, IDM, recorded), :mod:`.leader` (speed profiles),
-:mod:`.presets` (parameter sets), :mod:`.scenarios` (Cases 1-3), :mod:`.measures` (measures of
-effectiveness), :mod:`.reproduce` (the five evaluations), :mod:`.report`, :mod:`.plots` and
-:mod:`.cli`. The FMU engine is :class:`hm_controller.sim.engines.fmu.FmuEngine`.
+:mod:`.spec` (the platoon), :mod:`.vehicles` (longitudinal dynamics), :mod:`.drivers` (MPC human,
+IDM, recorded), :mod:`.leader` (speed profiles), :mod:`.measures` (measures of effectiveness) and
+:mod:`.output` (the trajectory CSV and JSON texts). The engines are in :mod:`.engines` (the Python
+engine :class:`~hm_controller.sim.engines.python.PythonEngine`, the FMU engine
+:class:`~hm_controller.sim.engines.fmu.FmuEngine`, the SUMO engine); the presets, the paper's
+cases and evaluations are in :mod:`hm_controller.studies`.
 """
 
 from .loop import Collision, Engine, SimResult, make_engine, run_platoon

@@ -1,4 +1,4 @@
-"""Measures of effectiveness of Section III.C, computed from a :class:`~hm_controller.sim.engines.python.SimResult`.
+"""Measures of effectiveness of Section III.C, computed from a :class:`~hm_controller.sim.loop.SimResult`.
 
 All functions take plain arrays (rows: steps, columns: vehicles) so that they can be tested on
 constructed signals; :func:`summarize` applies them to a run.

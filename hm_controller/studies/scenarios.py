@@ -8,7 +8,7 @@
 * ``csv``: any leader speed profile from a CSV (``time``, ``speed``), with any schedule.
 
 Every CAV starts at the equilibrium gap of the authority in use at ``t = 0``
-(:func:`~hm_controller.sim.engines.python.initial_conditions`).
+(:func:`~hm_controller.sim.spec.initial_conditions`).
 """
 
 from __future__ import annotations

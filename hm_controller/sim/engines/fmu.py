@@ -4,7 +4,7 @@ The platoon of ``docs/simulation_loop.md``: a ``Leader`` FMU, per CAV a ``HumanD
 ``HMController`` and a ``Vehicle`` FMU, and per upstream human-driven vehicle a ``HumanDriver``
 (IDM) and a ``Vehicle``. Parameters, initial conditions and the scenario come from the same
 objects as ``hmcacc simulate`` (:mod:`hm_controller.studies.scenarios`), and the result is a
-:class:`hm_controller.sim.engines.python.SimResult`, so that the CSV and the measures are written by the
+:class:`hm_controller.sim.loop.SimResult`, so that the CSV and the measures are written by the
 same code.
 
 Coupling schemes (each FMU's output after ``doStep(t_k)`` is computed from the inputs set at
