@@ -466,10 +466,142 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
     return best;
 }
 
+/* Position of the most negative of u[0..q-1] (the first one on ties), or -1 if none is < 0:
+ * the multiplier whose constraint leaves the active set first. */
+static int most_negative(const double *u, int q)
+{
+    int l = -1;
+    double umin = 0.0;
+    for (int a = 0; a < q; ++a)
+        if (u[a] < umin) { umin = u[a]; l = a; }
+    return l;
+}
+
 /* Tolerance of the direct warm start: each warm constraint's L^{-1} n keeps at least this share
  * of its squared norm off the span of the others (the Gram pivot over the diagonal entry), so
  * that the Gram matrix (condition number squared) loses few digits. */
 #define DIRECT_PIVOT_TOL 1e-4
+
+/* ---- direct warm start (warm_direct), one phase per helper --------------------------------- */
+
+/* Mark the warm constraints cand[0..cnt-1] active in w->state; 0 if two of them constrain the
+ * same variable or row (the classic path skips the duplicate, the direct one cannot). */
+static int mark_distinct(hmc_qp_work *w, const int *cand, int cnt)
+{
+    for (int i = 0; i < cnt; ++i) {
+        const int k = cand[i] >> 1;
+        const int fresh = !w->state[k];
+        w->state[k] = (signed char)(1 + (cand[i] & 1));
+        if (!fresh) return 0;
+    }
+    return 1;
+}
+
+/* The upper triangle of the Gram matrix G = V^T V (cnt x cnt, ld cnt) of the columns of V (nv x
+ * cnt, row-major, ld cnt): 2 x 4 blocks held in registers over the nv rows (hmc__atb2x4;
+ * hmc__atb2x1 at the edge). */
+static void gram_upper(const double *V, int nv, int cnt, double *G)
+{
+    const size_t lv = (size_t)cnt;
+    for (int i = 0; i < cnt; i += 2) {
+        double *m0 = G + (size_t)i * cnt;
+        if (i + 1 == cnt) {                  /* the last column alone: its squared norm */
+            double sum = 0.0;
+            for (int r = 0; r < nv; ++r) sum += V[(size_t)r * cnt + i] * V[(size_t)r * cnt + i];
+            m0[i] = sum;
+            break;
+        }
+        double *m1 = m0 + cnt;
+        int j = i;
+        for (; j + 4 <= cnt; j += 4) {
+            double s0[4], s1[4];
+            hmc__atb2x4(V + i, lv, V + j, lv, nv, s0, s1);
+            for (int c = 0; c < 4; ++c) m0[j + c] = s0[c];
+            for (int c = j > i ? 0 : 1; c < 4; ++c) m1[j + c] = s1[c];
+        }
+        for (; j < cnt; ++j) {
+            double s2[2];
+            hmc__atb2x1(V + i, lv, V + j, lv, nv, s2);
+            m0[j] = s2[0];
+            if (j > i) m1[j] = s2[1];
+        }
+    }
+}
+
+/* The Cholesky factor M (q x q, ld q) of the Gram matrix of the kept constraints keep[0..q-1]
+ * (rows and columns of G, ld cnt), with their diagonal entries in dg; 0 if it is not positive
+ * definite or a pivot keeps less than DIRECT_PIVOT_TOL of its diagonal entry. */
+static int factor_kept_gram(const double *G, int cnt, const int *keep, int q, double *M, double *dg)
+{
+    for (int a = 0; a < q; ++a) {
+        const double *ga = G + (size_t)keep[a] * cnt;
+        for (int b2 = a; b2 < q; ++b2) M[(size_t)a * q + b2] = ga[keep[b2]];
+        dg[a] = M[(size_t)a * q + a];
+    }
+    if (hmc_cholesky_upper(M, q, q)) return 0;
+    for (int a = 0; a < q; ++a) {
+        const double raa = M[(size_t)a * q + a];
+        if (!(raa * raa >= DIRECT_PIVOT_TOL * dg[a])) return 0;
+    }
+    return 1;
+}
+
+/* The multipliers u of the kept constraints: M^T M u = e[keep] by R^T t = e, R u = t, the
+ * blocked triangular solves of the QP's own factor (fwd_solve, bwd_solve) on a problem whose
+ * factor is M, with its 1 / R_aa in rinv. 0 if a multiplier is nan. */
+static int solve_kept_gram(const double *M, int q, const double *e, const int *keep, double *rinv, double *u)
+{
+    for (int a = 0; a < q; ++a) {
+        rinv[a] = 1.0 / M[(size_t)a * q + a];
+        u[a] = e[keep[a]];
+    }
+    const hmc_qp_problem Pm = {.nb = q, .R = M, .ldr = q, .rinv = rinv, .slack_w = 1.0};
+    fwd_solve(&Pm, u, 0);
+    bwd_solve(&Pm, u);
+    for (int a = 0; a < q; ++a)
+        if (isnan(u[a])) return 0;
+    return 1;
+}
+
+/* The warm constraints' multipliers, the most negative one dropped and the rest solved again
+ * (the Gram matrix of the kept ones factorised anew) until all are >= 0, as on the classic path.
+ * keep[0..*q-1] (in w->active) are the kept positions in cand, the multipliers in w->u; 0 if a
+ * Gram matrix is unusable (factor_kept_gram, solve_kept_gram). */
+static int gram_dual_feasible(hmc_qp_work *w, const int *cand, int cnt, int *q_io)
+{
+    const double *G = w->Q;
+    double *M = w->R, *e = w->v, *u = w->u, *dg = w->z;
+    int *keep = w->active, q = *q_io;
+    while (q > 0) {
+        if (!factor_kept_gram(G, cnt, keep, q, M, dg) || !solve_kept_gram(M, q, e, keep, w->d, u)) return 0;
+        const int l = most_negative(u, q);
+        if (l < 0) break;
+        w->state[cand[keep[l]] >> 1] = 0;                   /* drop it, solve the rest again */
+        for (int a = l; a < q - 1; ++a) keep[a] = keep[a + 1];
+        --q;
+    }
+    *q_io = q;
+    return 1;
+}
+
+/* The end point x = x0 + L^{-T} V u of the kept constraints (u scattered into all cnt columns)
+ * as the solution with its active set; 1 if it is the optimum: no constraint violated, no
+ * refinement needed (the active constraints hold to REFINE_TOL). */
+static int direct_end_point(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand, int cnt, int q)
+{
+    const int nv = nvars(P);
+    double *y = w->y, *uf = w->r;
+    int *keep = w->active;
+    for (int i = 0; i < cnt; ++i) uf[i] = 0.0;
+    for (int a = 0; a < q; ++a) uf[keep[a]] = w->u[a];
+    for (int i = 0; i < nv; ++i) y[i] = hmc__dot(w->Vw + (size_t)i * cnt, uf, cnt);
+    bwd_solve(P, y);
+    for (int i = 0; i < nv; ++i) w->x[i] = w->x0[i] + y[i];
+    for (int a = 0; a < q; ++a) w->active[a] = cand[keep[a]];
+    w->q = q;
+    double sp = 0.0;
+    return most_violated(P, w, &sp) < 0 && !needs_refine(P, w);
+}
 
 /* Direct warm start for a problem whose factors are not kept (a new Hessian): when the warm
  * constraints cand[0..cnt-1] (V = L^{-1} N in w->Vw, row-major nv x cnt) are distinct and well
@@ -481,97 +613,21 @@ static int most_violated(const hmc_qp_problem *P, hmc_qp_work *w, double *slack)
  * the optimum -- no constraint violated (no iteration), no refinement needed (the active
  * constraints hold to REFINE_TOL, which also bounds the error of the Gram solve) -- and then
  * the solve is OPTIMAL without the Q1, R factors (w->factor_ok = 0). Otherwise returns 0 with
- * the workspace as before (the caller factorises the warm constraints from w->Vw as usual). */
+ * the workspace as before (the caller factorises the warm constraints from w->Vw as usual).
+ * Workspace: G in w->Q (ld cnt), M in w->R (ld q), the right-hand sides b - N^T x0 in w->v. */
 static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand, int cnt)
 {
     const int nv = nvars(P);
     if (cnt > nv) return 0;
-    int ok = 1;
-    for (int i = 0; i < cnt && ok; ++i) {
-        const int k = cand[i] >> 1;
-        if (w->state[k]) ok = 0;                           /* duplicate: the classic path skips it */
-        w->state[k] = (signed char)(1 + (cand[i] & 1));
-    }
-    /* G: the Gram matrix of all warm constraints (ld cnt); M: the factor of the kept ones (ld q);
-     * keep: their indices into cand (in w->active until the end) */
-    double *G = w->Q, *M = w->R, *e = w->v, *u = w->u, *y = w->y, *uf = w->r, *dg = w->z;
-    int *keep = w->active, q = cnt;
+    int q = cnt;
+    int ok = mark_distinct(w, cand, cnt);
     if (ok) {
-        /* the upper triangle of G from the rows of V: 2 x 4 blocks of V^T V held in registers
-         * over the nv rows (hmc__atb2x4; hmc__atb2x1 at the edge) */
-        const double *V = w->Vw;
-        const size_t lv = (size_t)cnt;
-        for (int i = 0; i < cnt; i += 2) {
-            double *m0 = G + (size_t)i * cnt;
-            if (i + 1 == cnt) {                  /* the last column alone: its squared norm */
-                double sum = 0.0;
-                for (int r = 0; r < nv; ++r) sum += V[(size_t)r * cnt + i] * V[(size_t)r * cnt + i];
-                m0[i] = sum;
-                break;
-            }
-            double *m1 = m0 + cnt;
-            int j = i;
-            for (; j + 4 <= cnt; j += 4) {
-                double s0[4], s1[4];
-                hmc__atb2x4(V + i, lv, V + j, lv, nv, s0, s1);
-                for (int c = 0; c < 4; ++c) m0[j + c] = s0[c];
-                for (int c = j > i ? 0 : 1; c < 4; ++c) m1[j + c] = s1[c];
-            }
-            for (; j < cnt; ++j) {
-                double s2[2];
-                hmc__atb2x1(V + i, lv, V + j, lv, nv, s2);
-                m0[j] = s2[0];
-                if (j > i) m1[j] = s2[1];
-            }
-        }
+        gram_upper(w->Vw, nv, cnt, w->Q);
         for (int i = 0; i < cnt; ++i) {
-            e[i] = con_rhs(P, cand[i]) - con_dot(P, cand[i], w->x0, NAN);
-            keep[i] = i;
+            w->v[i] = con_rhs(P, cand[i]) - con_dot(P, cand[i], w->x0, NAN);
+            w->active[i] = i;
         }
-    }
-    while (ok && q > 0) {
-        for (int a = 0; a < q; ++a) {
-            const double *ga = G + (size_t)keep[a] * cnt;
-            for (int b2 = a; b2 < q; ++b2) M[(size_t)a * q + b2] = ga[keep[b2]];
-            dg[a] = M[(size_t)a * q + a];
-        }
-        if (hmc_cholesky_upper(M, q, q)) { ok = 0; break; }
-        for (int a = 0; a < q && ok; ++a) {
-            const double raa = M[(size_t)a * q + a];
-            if (!(raa * raa >= DIRECT_PIVOT_TOL * dg[a])) ok = 0;
-        }
-        if (!ok) break;
-        /* M u = e by R^T t = e, R u = t: the blocked triangular solves of the QP's own factor
-         * (fwd_solve, bwd_solve) on a problem whose factor is M's, with its 1 / R_aa */
-        double *rinv = w->d;
-        for (int a = 0; a < q; ++a) {
-            rinv[a] = 1.0 / M[(size_t)a * q + a];
-            u[a] = e[keep[a]];
-        }
-        const hmc_qp_problem Pm = {.nb = q, .R = M, .ldr = q, .rinv = rinv, .slack_w = 1.0};
-        fwd_solve(&Pm, u, 0);
-        bwd_solve(&Pm, u);
-        int l = -1;
-        double umin = 0.0;
-        for (int a = 0; a < q; ++a)
-            if (!(u[a] == u[a])) ok = 0;                   /* nan */
-        for (int a = 0; a < q; ++a)                         /* the classic path's choice */
-            if (u[a] < umin) { umin = u[a]; l = a; }
-        if (!ok || l < 0) break;
-        w->state[cand[keep[l]] >> 1] = 0;                   /* drop it, solve the rest again */
-        for (int a = l; a < q - 1; ++a) keep[a] = keep[a + 1];
-        --q;
-    }
-    if (ok) {
-        for (int i = 0; i < cnt; ++i) uf[i] = 0.0;
-        for (int a = 0; a < q; ++a) uf[keep[a]] = u[a];
-        for (int i = 0; i < nv; ++i) y[i] = hmc__dot(w->Vw + (size_t)i * cnt, uf, cnt);
-        bwd_solve(P, y);
-        for (int i = 0; i < nv; ++i) w->x[i] = w->x0[i] + y[i];
-        for (int a = 0; a < q; ++a) w->active[a] = cand[keep[a]];
-        w->q = q;
-        double sp = 0.0;
-        ok = most_violated(P, w, &sp) < 0 && !needs_refine(P, w);
+        ok = gram_dual_feasible(w, cand, cnt, &q) && direct_end_point(P, w, cand, cnt, q);
     }
     if (ok) {
         w->factor_ok = 0;
@@ -584,108 +640,173 @@ static int warm_direct(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand,
     return 0;
 }
 
-int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n_warm)
+/* ---- hmc_qp_solve, one phase per helper ------------------------------------------------------ */
+
+/* The workspace at the start of a solve: no iterations, and either no active constraint or
+ * (keep_factor) the last solve's active set marked in w->state. */
+static void begin_solve(const hmc_qp_problem *P, hmc_qp_work *w)
 {
-    const int nv = nvars(P);
-    const int max_iter = P->max_iter > 0 ? P->max_iter : 10 * (nv + P->m) + 100;
     w->iterations = 0;
     w->factor_ok = 1;
-    memset(w->state, 0, (size_t)(nv + P->m));
+    memset(w->state, 0, (size_t)(nvars(P) + P->m));
     if (P->keep_factor) {
         for (int j = 0; j < w->q; ++j) w->state[w->active[j] >> 1] = (signed char)(1 + (w->active[j] & 1));
-        n_warm = 0;
     } else {
         w->q = 0;
     }
+}
 
-    /* unconstrained minimiser x0 = -G^{-1} c */
+/* The unconstrained minimiser x0 = -G^{-1} c = -L^{-T} L^{-1} c, also the starting point x. */
+static void unconstrained_minimiser(const hmc_qp_problem *P, hmc_qp_work *w)
+{
+    const int nv = nvars(P);
     for (int i = 0; i < nv; ++i) w->x0[i] = P->c[i];
     fwd_solve(P, w->x0, 0);
     for (int i = 0; i < nv; ++i) w->x0[i] = -w->x0[i];
     bwd_solve(P, w->x0);
     memcpy(w->x, w->x0, sizeof(double) * (size_t)nv);
+}
 
-    /* warm start: factorise the previous active set, keep it dual feasible */
-    for (int i0 = 0; warm && i0 < n_warm;) {      /* in batches of at most HMC_QP_MAX_NV */
+/* Add the warm constraints cand[0..n_cand-1] (V = L^{-1} N in w->Vw) to the Gram-Schmidt
+ * factors one by one with multiplier 0, skipping duplicates and dependent ones. */
+static void factorise_warm(const hmc_qp_problem *P, hmc_qp_work *w, const int *cand, int n_cand)
+{
+    const int nv = nvars(P);
+    for (int i = 0; i < n_cand; ++i) {
+        const int code = cand[i];
+        if (w->state[code >> 1] || w->q >= nv) continue;
+        for (int e = 0; e < nv; ++e) w->v[e] = w->Vw[(size_t)e * n_cand + i];
+        double vv;
+        const double ny = sqrt(project(w, nv, w->v, &vv)), nvv = sqrt(vv);
+        if (!(ny > HMC_QP_DEP_TOL * nvv)) continue;
+        add_active(w, nv, code, ny, 0.0);
+    }
+}
+
+/* Warm start from the codes warm[0..n_warm-1]: the present ones solved L^{-1} n in batches of at
+ * most HMC_QP_MAX_NV (con_solve_batch), then either the direct warm start ends the solve (all
+ * codes present, one batch; returns 1) or they are factorised (factorise_warm; returns 0). */
+static int warm_start(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n_warm)
+{
+    for (int i0 = 0; warm && i0 < n_warm;) {
         int cand[HMC_QP_MAX_NV], n_cand = 0;
         for (; i0 < n_warm && n_cand < HMC_QP_MAX_NV; ++i0)
             if (con_exists(P, warm[i0])) cand[n_cand++] = warm[i0];
         if (n_cand > 0) con_solve_batch(P, cand, n_cand, w->Vw);
-        if (P->direct_warm && P->ns == 0 && n_cand > 0 && n_cand == i0 && i0 == n_warm &&
-            warm_direct(P, w, cand, n_cand))
-            return w->status;
-        for (int i = 0; i < n_cand; ++i) {
-            const int code = cand[i];
-            if (w->state[code >> 1] || w->q >= nv) continue;
-            for (int e = 0; e < nv; ++e) w->v[e] = w->Vw[(size_t)e * n_cand + i];
-            double vv;
-            const double ny = sqrt(project(w, nv, w->v, &vv)), nvv = sqrt(vv);
-            if (!(ny > HMC_QP_DEP_TOL * nvv)) continue;
-            add_active(w, nv, code, ny, 0.0);
-        }
+        const int whole = n_cand > 0 && n_cand == i0 && i0 == n_warm;
+        if (P->direct_warm && P->ns == 0 && whole && warm_direct(P, w, cand, n_cand)) return 1;
+        factorise_warm(P, w, cand, n_cand);
     }
+    return 0;
+}
+
+/* Dual feasibility of the starting active set: the minimiser on it (solve_on_active), the most
+ * negative multiplier's constraint dropped, until all multipliers are >= 0. */
+static void drop_negative_multipliers(const hmc_qp_problem *P, hmc_qp_work *w)
+{
+    const int nv = nvars(P);
     while (w->q > 0) {
         solve_on_active(P, w);
-        int l = -1;
-        double umin = 0.0;
-        for (int j = 0; j < w->q; ++j)
-            if (w->u[j] < umin) { umin = w->u[j]; l = j; }
+        const int l = most_negative(w->u, w->q);
         if (l < 0) break;
         drop_active(w, nv, l);
         if (w->q == 0) memcpy(w->x, w->x0, sizeof(double) * (size_t)nv);
     }
+}
 
+/* The dual step length t1 = min u_j / r_j over the active constraints with r_j above
+ * DUAL_RATIO_TOL max |r| (w->r: the dual step direction), and in *l the blocking one
+ * (-1 and +inf if none blocks). */
+static double dual_step_length(const hmc_qp_work *w, int *l)
+{
+    double rmax = 0.0;
+    for (int j = 0; j < w->q; ++j) rmax = fmax(rmax, fabs(w->r[j]));
+    double t1 = INFINITY;
+    *l = -1;
+    for (int j = 0; j < w->q; ++j) {
+        if (w->r[j] > DUAL_RATIO_TOL * rmax && w->r[j] > 0.0) {
+            const double ratio = w->u[j] / w->r[j];
+            if (ratio < t1) { t1 = ratio; *l = j; }
+        }
+    }
+    return t1;
+}
+
+/* The primal step direction z = L^{-T} y into w->z and the step length t2 >= 0 that makes the
+ * violated constraint p hold, with |y|^2 = ny2. */
+static double primal_step_length(const hmc_qp_problem *P, hmc_qp_work *w, int p, double ny2)
+{
+    memcpy(w->z, w->y, sizeof(double) * (size_t)nvars(P));
+    bwd_solve(P, w->z);
+    const double sp = con_dot(P, p, w->x, NAN) - con_rhs(P, p);
+    const double t2 = -sp / ny2;
+    return t2 < 0.0 ? 0.0 : t2;
+}
+
+/* add_violated's outcome when p joined the active set (else an HMC_QP_* failure status). */
+#define P_ADDED (-1)
+
+/* Goldfarb-Idnani steps towards the violated constraint p: full steps make p active (P_ADDED),
+ * partial steps drop the blocking constraint and continue, dual-only steps (p dependent on the
+ * active set) drop it. HMC_QP_MAXITER beyond max_iter iterations, HMC_QP_INFEASIBLE if no step
+ * is finite. */
+static int add_violated(const hmc_qp_problem *P, hmc_qp_work *w, int p, int max_iter)
+{
+    const int nv = nvars(P);
+    con_solve(P, p, w->v);
+    double up = 0.0;
+    for (;;) {
+        if (++w->iterations > max_iter) return HMC_QP_MAXITER;
+        double vv;
+        const double ny2 = project(w, nv, w->v, &vv);
+        r_solve(w, nv, w->d, w->r);
+        int l;
+        const double t1 = dual_step_length(w, &l);
+        const int dependent = !(sqrt(ny2) > HMC_QP_DEP_TOL * sqrt(vv));
+        const double t2 = dependent ? INFINITY : primal_step_length(P, w, p, ny2);
+        const double t = fmin(t1, t2);
+        if (!isfinite(t)) return HMC_QP_INFEASIBLE;
+        for (int j = 0; j < w->q; ++j) w->u[j] -= t * w->r[j];
+        up += t;
+        if (dependent) {        /* dual step only */
+            drop_active(w, nv, l);
+            continue;
+        }
+        for (int i = 0; i < nv; ++i) w->x[i] += t * w->z[i];
+        if (t2 <= t1) {         /* full step: p becomes active */
+            add_active(w, nv, p, sqrt(ny2), up);
+            return P_ADDED;
+        }
+        drop_active(w, nv, l);  /* partial step: the blocking constraint leaves */
+    }
+}
+
+/* The dual iterations from a dual feasible active set: the most violated constraint added
+ * (add_violated) until none is violated, then one step of iterative refinement on the final
+ * active set where it matters (needs_refine: it removes the rounding accumulated by the steps
+ * x += t z, e.g. with the exact penalty rho of the softened problem). Returns the status. */
+static int dual_iterations(const hmc_qp_problem *P, hmc_qp_work *w, int max_iter)
+{
     for (;;) {
         double sp = 0.0;
         const int p = most_violated(P, w, &sp);
         if (p < 0) {
-            /* one step of iterative refinement on the final active set removes the rounding
-             * accumulated by the steps x += t z (it matters when the multipliers are large,
-             * e.g. the exact penalty rho of the softened problem) */
             if (w->q > 0 && needs_refine(P, w)) refine(P, w);
-            w->status = HMC_QP_OPTIMAL;
-            return w->status;
+            return HMC_QP_OPTIMAL;
         }
-        con_solve(P, p, w->v);
-        double up = 0.0;
-        for (;;) {
-            if (++w->iterations > max_iter) { w->status = HMC_QP_MAXITER; return w->status; }
-            double vv;
-            const double ny2 = project(w, nv, w->v, &vv);
-            r_solve(w, nv, w->d, w->r);
-            double rmax = 0.0;
-            for (int j = 0; j < w->q; ++j) rmax = fmax(rmax, fabs(w->r[j]));
-            double t1 = INFINITY;
-            int l = -1;
-            for (int j = 0; j < w->q; ++j) {
-                if (w->r[j] > DUAL_RATIO_TOL * rmax && w->r[j] > 0.0) {
-                    double ratio = w->u[j] / w->r[j];
-                    if (ratio < t1) { t1 = ratio; l = j; }
-                }
-            }
-            const int dependent = !(sqrt(ny2) > HMC_QP_DEP_TOL * sqrt(vv));
-            double t2 = INFINITY;
-            if (!dependent) {
-                memcpy(w->z, w->y, sizeof(double) * (size_t)nv);
-                bwd_solve(P, w->z);
-                sp = con_dot(P, p, w->x, NAN) - con_rhs(P, p);
-                t2 = -sp / ny2;
-                if (t2 < 0.0) t2 = 0.0;
-            }
-            const double t = fmin(t1, t2);
-            if (!isfinite(t)) { w->status = HMC_QP_INFEASIBLE; return w->status; }
-            for (int j = 0; j < w->q; ++j) w->u[j] -= t * w->r[j];
-            up += t;
-            if (dependent) {        /* dual step only */
-                drop_active(w, nv, l);
-                continue;
-            }
-            for (int i = 0; i < nv; ++i) w->x[i] += t * w->z[i];
-            if (t2 <= t1) {         /* full step: p becomes active */
-                add_active(w, nv, p, sqrt(ny2), up);
-                break;
-            }
-            drop_active(w, nv, l);  /* partial step: the blocking constraint leaves */
-        }
+        const int st = add_violated(P, w, p, max_iter);
+        if (st != P_ADDED) return st;
     }
+}
+
+int hmc_qp_solve(const hmc_qp_problem *P, hmc_qp_work *w, const int *warm, int n_warm)
+{
+    const int max_iter = P->max_iter > 0 ? P->max_iter : 10 * (nvars(P) + P->m) + 100;
+    begin_solve(P, w);
+    unconstrained_minimiser(P, w);
+    /* kept factors: the last active set is the start (the warm list is ignored) */
+    if (!P->keep_factor && warm_start(P, w, warm, n_warm)) return w->status;
+    drop_negative_multipliers(P, w);
+    w->status = dual_iterations(P, w, max_iter);
+    return w->status;
 }
