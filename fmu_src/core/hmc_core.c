@@ -471,32 +471,34 @@ static void fmap_row(const fmap_pass *fm, const hmc_gains *g, int i)
     Phi1[i] = g->c1[i];
 }
 
-/* Condensation of the GMPC for one authority sequence (CondensedGMPC.from_reaction,
- * Eqs. (34)-(51) with X eliminated), exploiting the structure: with w_i = alpha_h L_i +
- * alpha_m e_i (W upper triangular, L from Eq. (44)), the shared dynamics (40) give
- * X_U[s+1] = N_s X_U[s] + B w_s, hence the machine cost's Hessian
- * H = R_m I + sum_s X_U[s]^T Q_s X_U[s] = R_m I + W^T V with V_i = B^T Z_{i+1} and the adjoint
- * Z_s = Q_s X_U[s] + N_s^T Z_{s+1} (O(n^2)); W^T V costs n^3/6. Then the Cholesky factor of H,
- * and the constraint rows of qp.py (fused acceleration Uf_U, gap X_U[.][1], speed V_U), dropping
- * the rows the machine cannot influence. Returns 0 or -1 (non-finite / not positive definite). */
-static int cache_build(hmc_controller *c, const double *alpha)
+/* ---- cache_build, one phase per helper ------------------------------------------------------ */
+
+/* Rows V_i = B^T Z_{i+1} of the adjoint pass (ld n), in the condensation temporaries. */
+static double *adjoint_rows(hmc_controller *c) { return c->scratch + (size_t)(c->n + 1) * c->n; }
+
+/* Theorem 1's gains for alpha (Eqs. (19)-(26), gains_build) and, in the same backward loop, the
+ * F-map rows W (fmap_row: w_i = alpha_h L_i + alpha_m e_i, Eq. (44)). 0, or -1 if a gain is not
+ * finite. */
+static int condense_gains(hmc_controller *c, const double *alpha)
 {
-    const hmc_config *cfg = &c->cfg;
     const int n = c->n;
-    const double dt = cfg->dt;
-    hmc_gains *g = &c->g;
-    c->have_cache = 0;
-    c->qp_factor_valid = 0;
-    double *W = c->W;
-    /* Theorem 1's gains and, in the same backward loop, the F-map rows (fmap_row) */
-    const fmap_pass fm = {W, c->sw.zy, c->sw.fused};
+    const fmap_pass fm = {c->W, c->sw.zy, c->sw.fused};
     for (int j = 0; j < n; ++j) fm.Phi0[j] = fm.Phi1[j] = 0.0;
-    if (gains_build(g, dt, n, alpha, &cfg->human, &fm)) return -1;
-    /* forward: Uf_U[s] = alpha_h K_h[s] X_U[s] + w_s; X_U[s+1] = A X_U[s] + B Uf_U[s]; V_U.
-     * From X_U[0] = 0 the speed-difference row is the negated speed row (dv_{s+1} = dv_s - dt u_s,
-     * v_{s+1} = v_s + dt u_s), exactly in floating point: only V_U is kept, dv = -v. */
-    double *V = c->scratch + (size_t)(n + 1) * n;
+    return gains_build(&c->g, c->cfg.dt, n, alpha, &c->cfg.human, &fm);
+}
+
+/* Forward pass of the shared dynamics (40) from X_U[0] = 0: Uf_U[s] = alpha_h K_h[s] X_U[s] +
+ * w_s; X_U[s+1] = A X_U[s] + B Uf_U[s]; the gap rows XUg and the speed rows XUv (the
+ * speed-difference row is the negated speed row, dv_{s+1} = dv_s - dt u_s and
+ * v_{s+1} = v_s + dt u_s, exactly in floating point: only V_U is kept, dv = -v). 0, or -1 if a
+ * row is not finite. */
+static int forward_pass(hmc_controller *c, const double *alpha)
+{
+    const int n = c->n;
+    const double dt = c->cfg.dt;
+    const hmc_gains *g = &c->g;
     double *XUg = c->XUg, *XUv = c->XUv, *Uf = c->Uf;
+    const double *W = c->W;
     for (int j = 0; j < n; ++j) XUg[j] = XUv[j] = 0.0;
     for (int s = 0; s < n; ++s) {
         const double ak0 = alpha[s] * g->k0[s], ak1 = alpha[s] * g->k1[s];
@@ -510,20 +512,30 @@ static int cache_build(hmc_controller *c, const double *alpha)
      * in the gap rows after it, so the last speed and gap rows decide (IEEE: +, - and the
      * products by dt keep inf and nan) */
     if (!all_finite(XUv + (size_t)n * n, n) || !all_finite(XUg + (size_t)n * n, n)) return -1;
-    /* adjoint: Z_s = Q_s X_U[s] + N_s^T Z_{s+1}, s = n..1; V_{s-1} = B^T Z_s = -dt Z_s[0].
-     * Predicted headway h (docs/conventions.md, section 9): the gap error is e = g - h v, and the
-     * speed v_{s+1} = v_s + dt u_s is a third state; its adjoint folded into Z_s[0] adds
-     * h q_g e_s there (h = 0: the paper's cost). The frozen form leaves the Hessian unchanged. */
-    const hmc_weights *mw = &cfg->machine;
+    return 0;
+}
+
+/* Adjoint pass of the machine cost (38)-(39) along the forward rows: Z_s = Q_s X_U[s] +
+ * N_s^T Z_{s+1}, s = n..1, and V_{s-1} = B^T Z_s = -dt Z_s[0] into adjoint_rows. Predicted
+ * headway h (docs/conventions.md, section 9): the gap error is e = g - h v, and the speed
+ * v_{s+1} = v_s + dt u_s is a third state; its adjoint folded into Z_s[0] adds h q_g e_s there
+ * (h = 0: the paper's cost). The frozen form leaves the Hessian unchanged. */
+static void adjoint_pass(hmc_controller *c)
+{
+    const int n = c->n;
+    const double dt = c->cfg.dt;
+    const hmc_gains *g = &c->g;
+    const hmc_weights *mw = &c->cfg.machine;
     const double hp = mw->headway_form == HMC_HEADWAY_PREDICTED ? mw->headway : 0.0;
+    double *V = adjoint_rows(c);
     double *z0 = c->sw.zy, *z1 = c->sw.fused;
     double *erow = V + (size_t)n * n;                  /* gap-error row g - h v (headway only) */
     for (int j = 0; j < n; ++j) z0[j] = z1[j] = 0.0;   /* Z_{n+1} = 0: s = n is one more step */
     for (int s = n; s >= 1; --s) {
         const double qv = s == n ? mw->q_v_terminal : mw->q_v;
         const double qg = s == n ? mw->q_g_terminal : mw->q_g;
-        /* the speed-difference row dv = -v (see the forward pass): q_v dv = -(q_v v) */
-        const double *restrict xv = XUv + (size_t)s * n, *xe = XUg + (size_t)s * n;
+        /* the speed-difference row dv = -v (see forward_pass): q_v dv = -(q_v v) */
+        const double *restrict xv = c->XUv + (size_t)s * n, *xe = c->XUg + (size_t)s * n;
         double *restrict vrow = V + (size_t)(s - 1) * n;
         if (hp != 0.0) {
             for (int j = 0; j < n; ++j) erow[j] = xe[j] - hp * xv[j];
@@ -539,12 +551,19 @@ static int cache_build(hmc_controller *c, const double *alpha)
             }
         }
     }
-    /* H = R_m I + W^T V (upper triangle; W upper triangular), then H = R^T R */
+}
+
+/* The upper triangle of the condensed Hessian H = R_m I + W^T V (W upper triangular, V the
+ * adjoint rows) into c->Lh, then its Cholesky factor H = R^T R in place and 1 / R_kk. Rows m
+ * and m + 1 of H, H[r][k] = sum_{i <= r} W[i][r] V[i][k] for k >= r, as 2 x 4 blocks held in
+ * registers over i <= m (hmc__atb2x4; hmc__atb2x1 at the edge), row m + 1 then taking its term
+ * i = m + 1 (W's strict lower triangle is not read). 0, or -1 if H is not positive definite. */
+static int hessian_factor(hmc_controller *c)
+{
+    const int n = c->n;
+    const double *W = c->W, *V = adjoint_rows(c);
     double *H = c->Lh;
     for (int m = 0; m < n; m += 2) {
-        /* rows m and m + 1 of H, H[r][k] = sum_{i <= r} W[i][r] V[i][k] for k >= r, as 2 x 4
-         * blocks held in registers over i <= m (hmc__atb2x4; hmc__atb2x1 at the edge), row
-         * m + 1 then taking its term i = m + 1 (W's strict lower triangle is not read) */
         double *h0 = H + (size_t)m * n;
         if (m + 1 == n) {                        /* the last row alone: its diagonal entry */
             double sum = 0.0;
@@ -568,11 +587,28 @@ static int cache_build(hmc_controller *c, const double *alpha)
             if (k > m) h1[k] = s2[1] + w11 * v1[k];
         }
     }
-    for (int mcol = 0; mcol < n; ++mcol) H[(size_t)mcol * n + mcol] += mw->r;
+    for (int mcol = 0; mcol < n; ++mcol) H[(size_t)mcol * n + mcol] += c->cfg.machine.r;
     if (hmc_cholesky_upper(H, n, n)) return -1;
     for (int k = 0; k < n; ++k) c->Lh_inv[k] = 1.0 / H[(size_t)k * n + k];
-    /* constraint rows (ConstraintMatrices.build): fused acceleration, gap, speed */
-    const hmc_constraints *cn = &cfg->cons;
+    return 0;
+}
+
+/* Is the constraint row a (n coefficients) one the machine can influence: max |a_j| >=
+ * DROP_TOL (the scan stops at the first larger entry)? */
+static int row_influenced(const double *a, int n)
+{
+    int j = 0;
+    while (j < n && fabs(a[j]) < DROP_TOL) ++j;
+    return j < n;
+}
+
+/* The constraint rows of the QP (ConstraintMatrices.build): fused acceleration, gap, speed, for
+ * each kind with a finite bound, dropping the rows the machine cannot influence
+ * (row_influenced); row_of, row_kind, row_step, m, and one slack per kind present. */
+static void constraint_rows(hmc_controller *c)
+{
+    const int n = c->n;
+    const hmc_constraints *cn = &c->cfg.cons;
     c->kind_on[KIND_A] = isfinite(cn->a_min) || isfinite(cn->a_max);
     c->kind_on[KIND_GAP] = isfinite(cn->gap_min);
     c->kind_on[KIND_V] = isfinite(cn->v_min) || isfinite(cn->v_max);
@@ -582,12 +618,7 @@ static int cache_build(hmc_controller *c, const double *alpha)
         int live_rows = 0;
         for (int i = 0; i < n; ++i) {
             c->row_of[k][i] = -1;
-            if (!c->kind_on[k]) continue;
-            /* max |a_j| < DROP_TOL: dropped (the scan stops at the first larger entry) */
-            const double *a = row_ptr(c, k, i);
-            int j = 0;
-            while (j < n && fabs(a[j]) < DROP_TOL) ++j;
-            if (j == n) continue;
+            if (!c->kind_on[k] || !row_influenced(row_ptr(c, k, i), n)) continue;
             c->row_of[k][i] = c->m;
             c->row_kind[c->m] = k;
             c->row_step[c->m] = i;
@@ -596,7 +627,26 @@ static int cache_build(hmc_controller *c, const double *alpha)
         }
         c->kind_slack[k] = live_rows ? c->n_kinds++ : -1;
     }
-    memcpy(c->g.alpha, alpha, sizeof(double) * (size_t)n);
+}
+
+/* Condensation of the GMPC for one authority sequence (CondensedGMPC.from_reaction,
+ * Eqs. (34)-(51) with X eliminated), exploiting the structure: with w_i = alpha_h L_i +
+ * alpha_m e_i (W upper triangular, L from Eq. (44)), the shared dynamics (40) give
+ * X_U[s+1] = N_s X_U[s] + B w_s, hence the machine cost's Hessian
+ * H = R_m I + sum_s X_U[s]^T Q_s X_U[s] = R_m I + W^T V with V_i = B^T Z_{i+1} and the adjoint
+ * Z_s = Q_s X_U[s] + N_s^T Z_{s+1} (O(n^2)); W^T V costs n^3/6. The phases: Theorem 1's gains
+ * with the F-map (condense_gains), the forward rows (forward_pass), the adjoint rows
+ * (adjoint_pass), the Hessian and its Cholesky factor (hessian_factor), the constraint rows of
+ * qp.py (constraint_rows). Returns 0 or -1 (non-finite / not positive definite). */
+static int cache_build(hmc_controller *c, const double *alpha)
+{
+    c->have_cache = 0;
+    c->qp_factor_valid = 0;
+    if (condense_gains(c, alpha) || forward_pass(c, alpha)) return -1;
+    adjoint_pass(c);
+    if (hessian_factor(c)) return -1;
+    constraint_rows(c);
+    memcpy(c->g.alpha, alpha, sizeof(double) * (size_t)c->n);
     c->have_cache = 1;
     return 0;
 }
