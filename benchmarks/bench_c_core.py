@@ -2,7 +2,7 @@
 
 Three scenarios, each a closed loop of one follower behind a predecessor that brakes in
 periodic pulses (previewed over the horizon), with the controller configuration of
-``fmu_src/core/bench_core.c`` (Python defaults, plus bounds on ``u_m``, the fused acceleration,
+``fmu_src/tools/bench_core.c`` (Python defaults, plus bounds on ``u_m``, the fused acceleration,
 the gap and the speed):
 
 * ``new_alpha_active``: a linear-gradient takeover, so the authority sequence changes every step

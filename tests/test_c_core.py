@@ -28,7 +28,9 @@ if shutil.which("gcc") is None:
     pytest.skip("gcc is not installed: the C core cannot be built", allow_module_level=True)
 
 from hm_controller.ccore import binding as cb  # noqa: E402
-from hm_controller.ccore.build import SANITIZE_FLAGS, BuildError, build_core_program  # noqa: E402
+from hm_controller.ccore.build import (CORE_PROGRAMS, CORE_SOURCES, SANITIZE_FLAGS, BuildError,  # noqa: E402
+                                       build_core_program, tools_dir)
+from hm_controller.resources import core_dir  # noqa: E402
 
 TOL = 1e-9
 
@@ -416,3 +418,15 @@ def test_fuzz_under_valgrind(tmp_path):
     assert "ERROR SUMMARY: 0 errors" in run.stderr
     assert "definitely lost" not in run.stderr or "definitely lost: 0 bytes" in run.stderr
     assert "0 contract violations" in run.stdout
+
+
+def test_core_folder_holds_the_library_only():
+    """fmu_src/core/ holds the library sources that every build compiles; the programs with a
+    main() (benchmark, fuzz driver) are in fmu_src/tools/."""
+    assert sorted(p.name for p in core_dir().glob("*.c")) == sorted(CORE_SOURCES)
+    assert sorted(p.name for p in tools_dir().glob("*.c")) == sorted(CORE_PROGRAMS)
+    for src in CORE_SOURCES:
+        assert "main(" not in (core_dir() / src).read_text(encoding="utf-8"), src
+    with pytest.raises(BuildError, match="main must be one of"):
+        build_core_program("hmc_core.c", core_dir() / "never_written")
+

@@ -17,8 +17,8 @@
  * docs/simulation_loop.md); the test tests/test_c_core.py checks agreement to 1e-9.
  *
  * Sources: hmc_core.c, hmc_qp.c, hmc_schedule.c; compile with -std=c99 -Wall -Wextra -Werror and
- * link -lm. bench_core.c (timing) and fuzz_core.c (sanitizer / valgrind driver) are stand-alone
- * programs with their own main(). Headers, each self-contained, included one way only:
+ * link -lm. fmu_src/tools/bench_core.c (timing) and fmu_src/tools/fuzz_core.c (sanitizer /
+ * valgrind driver) are stand-alone programs with their own main(), apart from the library. Headers, each self-contained, included one way only:
  *   hmc_core.h -> hmc_error.h (return codes), hmc_qp.h (the QP solver), hmc_schedule.h
  *   (authority schedules); hmc_schedule.h -> hmc_error.h; hmc_internal.h (private, header-only
  *   message helpers and vector kernels) -> hmc_error.h. hmc_schedule.c and hmc_qp.c know nothing

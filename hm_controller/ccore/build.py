@@ -3,7 +3,8 @@
 Everything that compiles C goes through :func:`compile_c`: the ctypes library of the core
 (:func:`build_core_library`), the FMUs (:mod:`hm_controller.fmu.build`), the sanitizer and
 valgrind harnesses (:mod:`hm_controller.fmu.checks`, :func:`build_core_program`) and the
-benchmarks. The flags are the project's C standard, :data:`CFLAGS`
+benchmarks. The core's stand-alone programs (``bench_core.c``, ``fuzz_core.c``) live apart from
+its library sources, in ``fmu_src/tools/`` (:func:`tools_dir`). The flags are the project's C standard, :data:`CFLAGS`
 (``-std=c99 -Wall -Wextra -Werror -O2 -fPIC``); the FMUs' sources add :data:`FMU_FLAGS` and their
 shared libraries :data:`FMU_LIB_FLAGS`. The host compiler is ``$CC`` or gcc; a ``target`` triple
 cross-compiles with ``zig cc`` (PyPI ``ziglang``, :func:`zig_command`) for the FMUs' other
@@ -15,8 +16,8 @@ The limits are defined once, in ``fmu_src/core/hmc_core.h``, and parsed from the
 hold ``FMU_MAX_HORIZON - 1`` values). Every build passes its value as ``-DHMC_MAX_HORIZON=...``
 (:func:`horizon_define`), so that all translation units agree whatever the headers' fallbacks.
 
-Where the sources are: :func:`hm_controller.resources.core_dir` and
-:func:`~hm_controller.resources.fmu_src_dir`.
+Where the sources are: :func:`hm_controller.resources.core_dir`,
+:func:`~hm_controller.resources.fmu_src_dir` and :func:`tools_dir`.
 """
 
 from __future__ import annotations
@@ -33,11 +34,12 @@ import tempfile
 from functools import lru_cache
 from pathlib import Path
 
-from ..resources import core_dir
+from ..resources import core_dir, fmu_src_dir
 
-__all__ = ["BuildError", "CFLAGS", "FMU_FLAGS", "FMU_LIB_FLAGS", "SANITIZE_FLAGS", "CORE_SOURCES", "CORE_HEADERS", "MAX_HORIZON",
+__all__ = ["BuildError", "CFLAGS", "FMU_FLAGS", "FMU_LIB_FLAGS", "SANITIZE_FLAGS", "CORE_SOURCES", "CORE_HEADERS", "CORE_PROGRAMS",
+           "MAX_HORIZON",
            "FMU_MAX_HORIZON", "header_macros", "horizon_define", "compiler", "zig_command", "compile_c", "cache_dir",
-           "build_core_library", "build_core_program"]
+           "build_core_library", "tools_dir", "build_core_program"]
 
 log = logging.getLogger(__name__)
 
@@ -51,9 +53,12 @@ FMU_LIB_FLAGS = ("-fvisibility=hidden",)
 SANITIZE_FLAGS = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g",
                   "-O1")
 
-#: The core's library sources (not its stand-alone programs ``bench_core.c``, ``fuzz_core.c``).
+#: The core's library sources in ``fmu_src/core/`` (every build of the core compiles exactly these).
 CORE_SOURCES = ("hmc_core.c", "hmc_qp.c", "hmc_schedule.c")
 CORE_HEADERS = ("hmc_core.h", "hmc_error.h", "hmc_qp.h", "hmc_schedule.h", "hmc_internal.h")
+#: The core's stand-alone programs in ``fmu_src/tools/`` (:func:`tools_dir`), each with its own
+#: ``main()``: the timing of ``hmc_step`` and the sanitizer / valgrind fuzz driver.
+CORE_PROGRAMS = ("bench_core.c", "fuzz_core.c")
 
 _DEFINE = re.compile(r"^\s*#\s*define\s+(HMC_\w+)\s+\(?\s*(-?\d+)\s*\)?\s*(?:/\*.*)?$")
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"(hmc_\w+\.h)"')
@@ -228,18 +233,26 @@ def build_core_library(extra_flags=(), force: bool = False) -> Path:
     return out
 
 
+def tools_dir() -> Path:
+    """``fmu_src/tools``: the core's stand-alone programs (:data:`CORE_PROGRAMS`), beside, not
+    inside, its library sources."""
+    return fmu_src_dir() / "tools"
+
+
 def build_core_program(main: str, output: Path, extra_flags=()) -> Path:
-    """Compile one of the core's stand-alone programs (``fuzz_core.c``, ``bench_core.c``).
+    """Compile one of the core's stand-alone programs (:data:`CORE_PROGRAMS`) with the core.
 
     Parameters
     ----------
     main : str
-        File name in :func:`~hm_controller.resources.core_dir` holding ``main()``.
+        File name in :func:`tools_dir` holding ``main()`` (``fuzz_core.c``, ``bench_core.c``).
     output : Path
         Executable to write.
     extra_flags : sequence of str
         More flags (sanitizers, ``-g``, ``-O1``).
     """
+    if main not in CORE_PROGRAMS:
+        raise BuildError(f"main must be one of {', '.join(CORE_PROGRAMS)}, got {main!r}")
     src = core_dir()
-    return compile_c([src / main, *(src / s for s in CORE_SOURCES)], output,
+    return compile_c([tools_dir() / main, *(src / s for s in CORE_SOURCES)], output, includes=[src],
                      flags=(horizon_define(MAX_HORIZON), *extra_flags), shared=False)

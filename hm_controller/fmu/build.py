@@ -36,7 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..ccore import build as ccore_build
-from ..ccore.build import FMU_FLAGS, FMU_LIB_FLAGS, FMU_MAX_HORIZON, BuildError, compile_c, horizon_define
+from ..ccore.build import (CORE_SOURCES, FMU_FLAGS, FMU_LIB_FLAGS, FMU_MAX_HORIZON, BuildError, compile_c,
+                           horizon_define)
 from ..resources import core_dir, fmu_src_dir
 from ..validation import ParameterError
 
@@ -170,7 +171,7 @@ def model_sources(name: str, fmi_version: int) -> ModelSources:
         core = core_dir()
         if not (core / "hmc_core.h").is_file():
             raise BuildError(f"{name} needs the C core in {core} (hmc_core.h not found)")
-        srcs += sorted(core.glob("hmc_*.c"))  # the library only (not its benchmarks)
+        srcs += [core / s for s in CORE_SOURCES]  # the library only (its programs are in fmu_src/tools)
         incs.append(core)
     defines = (horizon_define(FMU_MAX_HORIZON),) if MODELS[name] else ()
     return ModelSources(name, tuple(srcs), tuple(incs), folder / "modelDescription.xml", defines)

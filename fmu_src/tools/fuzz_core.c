@@ -10,6 +10,8 @@
  * a non-empty message; HMC_OK results are finite; statuses and counts are in range; a result
  * that is OPTIMAL violates nothing, one that is UNENFORCEABLE violates something.
  * Exit code: number of contract violations (0 = clean). Prints a summary line.
+ * Build: hm_controller.ccore.build.build_core_program("fuzz_core.c", ...) (the core's sources and
+ * flags, -I../core), with the sanitizer flags of hm_controller.ccore.build.SANITIZE_FLAGS.
  */
 #include "hmc_core.h"
 

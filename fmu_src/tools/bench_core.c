@@ -11,7 +11,9 @@
  *   same_alpha_active : the same as new_alpha_active with a constant alpha_h = 0.3 (condensation
  *                       cached);
  *   new_alpha_free    : linear gradient, no constraint active.
- * Build: gcc -std=c99 -O2 -Wall -Wextra -Werror bench_core.c hmc_core.c hmc_qp.c hmc_schedule.c -lm
+ * Build (from fmu_src/): gcc -std=c99 -O2 -Wall -Wextra -Werror -Icore tools/bench_core.c
+ *   core/hmc_core.c core/hmc_qp.c core/hmc_schedule.c -lm
+ * (or hm_controller.ccore.build.build_core_program("bench_core.c", ...), the project's flags).
  */
 #define _POSIX_C_SOURCE 199309L
 #include "hmc_core.h"
