@@ -337,21 +337,14 @@ static void step(Platoon *p, int k, double dt, double *x, double *v) {
     }
 }
 
-int main(int argc, char **argv) {
-    Platoon *p;
-    int steps, k, i, half;
-    double dt = 0.1, x[NVEH], v[NVEH], xa[NVEH], va[NVEH], gap0 = 12.0, L = 5.0;
-    State saved[3 * NVEH + 1];
-    double plan_h[NCAV + 1][NPLAN], mplan_h[NCAV + 1][NPLAN], aplan_h[NCAV + 1][NPLAN];
-    int ns = 0;
-    if (argc != 10) {
-        fprintf(stderr, "usage: %s STEPS LEADER.so GUID VEHICLE.so GUID DRIVER.so GUID CONTROLLER.so GUID\n", argv[0]);
-        return 2;
-    }
-    steps = atoi(argv[1]);
-    half = steps / 2;
-    p = (Platoon *)calloc(1, sizeof *p);
-    if (!p) return 3;
+/* Initial gap between consecutive vehicles [m] and vehicle length [m] of the run. */
+#define GAP0 12.0
+#define LENGTH 5.0
+
+/* Load every FMU of the platoon (argv as in the usage line) and set the parameters of this run
+ * by the value references of each model's config.h; every other parameter keeps its start value. */
+static void load_platoon(Platoon *p, char **argv) {
+    int i;
     load(&p->leader, argv[2], argv[3], "leader");
     sete(&p->leader, 11, 1); /* sinusoid */
     set1(&p->leader, 16, 1.0);
@@ -359,7 +352,7 @@ int main(int argc, char **argv) {
     exit_init(&p->leader);
     for (i = 1; i < NVEH; i++) {
         char name[32];
-        double xi = -i * (gap0 + L);
+        double xi = -i * (GAP0 + LENGTH);
         snprintf(name, sizeof name, "vehicle%d", i);
         load(&p->veh[i], argv[4], argv[5], name);
         set1(&p->veh[i], 11, xi);
@@ -383,35 +376,49 @@ int main(int argc, char **argv) {
             exit_init(&p->ctrl[i]);
         }
     }
-    for (k = 0; k < steps; k++) {
-        if (k == half) { /* save every instance's state, and the master's plan buffers */
-            memcpy(plan_h, p->plan, sizeof plan_h);
-            memcpy(mplan_h, p->mplan, sizeof mplan_h);
-            memcpy(aplan_h, p->aplan, sizeof aplan_h);
-            saved[ns++] = roundtrip(&p->leader);
-            for (i = 1; i < NVEH; i++) {
-                saved[ns++] = roundtrip(&p->veh[i]);
-                saved[ns++] = roundtrip(&p->drv[i]);
-                if (i <= NCAV) saved[ns++] = roundtrip(&p->ctrl[i]);
-            }
-        }
-        step(p, k, dt, x, v);
+}
+
+/* Largest number of FMU instances of the platoon. */
+#define NINST (3 * NVEH + 1)
+
+/* The instances in one fixed order (leader; per vehicle its Vehicle, HumanDriver and, for a
+ * CAV, HMController), the order of every loop over them; returns their number. */
+static int platoon_instances(Platoon *p, Fmu *out[NINST]) {
+    int i, n = 0;
+    out[n++] = &p->leader;
+    for (i = 1; i < NVEH; i++) {
+        out[n++] = &p->veh[i];
+        out[n++] = &p->drv[i];
+        if (i <= NCAV) out[n++] = &p->ctrl[i];
     }
-    /* restore the half-way states and re-run: must be bit-identical */
-    {
-        int j = 0;
-        Platoon *q = p;
-        restore(&q->leader, saved[j++]);
-        for (i = 1; i < NVEH; i++) {
-            restore(&q->veh[i], saved[j++]);
-            restore(&q->drv[i], saved[j++]);
-            if (i <= NCAV) restore(&q->ctrl[i], saved[j++]);
-        }
-    }
-    memcpy(p->plan, plan_h, sizeof plan_h);
-    memcpy(p->mplan, mplan_h, sizeof mplan_h);
-    memcpy(p->aplan, aplan_h, sizeof aplan_h);
-    for (k = half; k < steps; k++) step(p, k, dt, xa, va);
+    return n;
+}
+
+/* Every instance's FMU state (serialised and deserialised) and the master's plan buffers. */
+typedef struct {
+    State s[NINST];
+    double plan[NCAV + 1][NPLAN], mplan[NCAV + 1][NPLAN], aplan[NCAV + 1][NPLAN];
+} Checkpoint;
+
+static void checkpoint_save(Platoon *p, Fmu *const *all, int n, Checkpoint *cp) {
+    int j;
+    memcpy(cp->plan, p->plan, sizeof cp->plan);
+    memcpy(cp->mplan, p->mplan, sizeof cp->mplan);
+    memcpy(cp->aplan, p->aplan, sizeof cp->aplan);
+    for (j = 0; j < n; j++) cp->s[j] = roundtrip(all[j]);
+}
+
+static void checkpoint_restore(Platoon *p, Fmu *const *all, int n, const Checkpoint *cp) {
+    int j;
+    for (j = 0; j < n; j++) restore(all[j], cp->s[j]);
+    memcpy(p->plan, cp->plan, sizeof cp->plan);
+    memcpy(p->mplan, cp->mplan, sizeof cp->mplan);
+    memcpy(p->aplan, cp->aplan, sizeof cp->aplan);
+}
+
+/* The re-run from the checkpoint must end bit-identical to the first run, and finite. */
+static void compare_runs(const double *x, const double *v, const double *xa, const double *va) {
+    int i;
     for (i = 1; i < NVEH; i++) {
         if (memcmp(&xa[i], &x[i], sizeof x[i]) != 0 || memcmp(&va[i], &v[i], sizeof v[i]) != 0) {
             fprintf(stderr, "vehicle %d: the re-run from the restored states differs\n", i);
@@ -424,27 +431,35 @@ int main(int argc, char **argv) {
             failures++;
         }
     }
-    {
-        int j = 0;
-        release(&p->leader, &saved[j++]);
-        for (i = 1; i < NVEH; i++) {
-            release(&p->veh[i], &saved[j++]);
-            release(&p->drv[i], &saved[j++]);
-            if (i <= NCAV) release(&p->ctrl[i], &saved[j++]);
-        }
+}
+
+int main(int argc, char **argv) {
+    Platoon *p;
+    Fmu *all[NINST];
+    Checkpoint cp;
+    int steps, k, j, n, half;
+    double dt = 0.1, x[NVEH], v[NVEH], xa[NVEH], va[NVEH];
+    if (argc != 10 || (steps = atoi(argv[1])) < 1) {
+        fprintf(stderr, "usage: %s STEPS LEADER.so GUID VEHICLE.so GUID DRIVER.so GUID CONTROLLER.so GUID "
+                "(STEPS >= 1)\n", argv[0]);
+        return 2;
     }
-    finish(&p->leader);
-    for (i = 1; i < NVEH; i++) {
-        finish(&p->veh[i]);
-        finish(&p->drv[i]);
-        if (i <= NCAV) finish(&p->ctrl[i]);
+    half = steps / 2;
+    p = (Platoon *)calloc(1, sizeof *p);
+    if (!p) return 3;
+    load_platoon(p, argv);
+    n = platoon_instances(p, all);
+    for (k = 0; k < steps; k++) {
+        if (k == half) checkpoint_save(p, all, n, &cp); /* every instance's state, half-way */
+        step(p, k, dt, x, v);
     }
-    dlclose(p->leader.lib);
-    for (i = 1; i < NVEH; i++) {
-        dlclose(p->veh[i].lib);
-        dlclose(p->drv[i].lib);
-        if (i <= NCAV) dlclose(p->ctrl[i].lib);
-    }
+    /* restore the half-way states and re-run: must be bit-identical */
+    checkpoint_restore(p, all, n, &cp);
+    for (k = half; k < steps; k++) step(p, k, dt, xa, va);
+    compare_runs(x, v, xa, va);
+    for (j = 0; j < n; j++) release(all[j], &cp.s[j]);
+    for (j = 0; j < n; j++) finish(all[j]);
+    for (j = 0; j < n; j++) dlclose(all[j]->lib);
     printf("cosim: %d steps, %d vehicles, last speeds %.6f %.6f %.6f, failures %d\n", steps, NVEH - 1, v[1], v[2],
            v[3], failures);
     printf("exact speeds %.17g %.17g %.17g\n", v[1], v[2], v[3]);
