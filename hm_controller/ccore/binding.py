@@ -279,14 +279,6 @@ class CController:
             out.append(buf.value.decode())
         return tuple(out)
 
-    def active_names(self) -> tuple:
-        """Names of the constraints active at the last step (as ``hm_controller.core.qp``)."""
-        return self._names(self._lib.hmc_active_count(self._ptr), self._lib.hmc_active_name)
-
-    def violated_names(self) -> tuple:
-        """Names of the constraints the last step's prediction violates (beyond 1e-7)."""
-        return self._names(self._lib.hmc_violated_count(self._ptr), self._lib.hmc_violated_name)
-
     def _load(self, buf: np.ndarray, ptr, value, name: str):
         """Copy an input vector into its buffer and return the buffer's pointer.
 

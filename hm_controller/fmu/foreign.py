@@ -161,15 +161,17 @@ def load_map(path) -> dict:
 
 @dataclass(frozen=True)
 class Conversion:
-    """``value_SI = factor * value + offset`` of one variable (its unit's ``BaseUnit``)."""
+    """``value_SI = factor * value + offset`` of one variable (its unit's ``BaseUnit``).
+
+    :class:`ForeignAgent` applies the factors and offsets of all its outputs at once (arrays);
+    :meth:`from_si` converts the loop's initial state to the FMU's units.
+    """
 
     factor: float = 1.0
     offset: float = 0.0
 
-    def to_si(self, value):
-        return self.factor * value + self.offset
-
     def from_si(self, value):
+        """The FMU's value of the SI value ``value``: ``(value - offset) / factor``."""
         return (value - self.offset) / self.factor
 
 

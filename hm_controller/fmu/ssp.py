@@ -214,7 +214,14 @@ def run_libcosim(ssp_dir, dt: float, n_steps: int, n_vehicles: int) -> dict:
     dict
         ``x``, ``v``, ``a``: arrays (n_steps + 1, n_vehicles) of positions [m], speeds [m/s],
         accelerations [m/s^2] after each step (row 0: the initial values).
+
+    Raises
+    ------
+    ImportError
+        If libcosimpy is not installed (:func:`libcosim_available`).
     """
+    if not libcosim_available():
+        raise ImportError("run_libcosim needs libcosim's Python binding: pip install libcosimpy (the cosim extra)")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
     step_ns = int(round(dt * 1e9))
