@@ -144,6 +144,101 @@ def _common_starts(role: str, comps: list) -> dict:
     return out
 
 
+def _read_ssd(path: Path) -> tuple:
+    """``(directory, root element)`` of the SSP's ``SystemStructure.ssd`` (a zipped ``.ssp`` is
+    unpacked to a temporary directory)."""
+    if not path.exists():
+        raise ParameterError(f"--ssp {str(path)!r} does not exist")
+    base = _unpack(path)
+    try:
+        root = ET.parse(base / "SystemStructure.ssd").getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise ParameterError(f"--ssp {str(path)!r}: SystemStructure.ssd cannot be read: {exc}") from None
+    return base, root
+
+
+def _platoon_size(comps: dict, source: str) -> tuple:
+    """``(n_cav, n_vehicles)`` from the component names: a ``leader``, ``controller1..N`` and
+    ``vehicle1..M`` with ``M >= N`` (the CAVs first, then the upstream vehicles)."""
+    if "leader" not in comps:
+        raise ParameterError(f"--ssp {source!r}: no component named 'leader'")
+    idx = {"controller": set(), "driver": set(), "vehicle": set()}
+    for name in comps:
+        m = _NAME.match(name)
+        if m:
+            idx[m.group(1)].add(int(m.group(2)))
+    n, n_all = len(idx["controller"]), len(idx["vehicle"])
+    if n < 1 or idx["controller"] != set(range(1, n + 1)) or idx["vehicle"] != set(range(1, n_all + 1)) \
+            or n_all < n:
+        raise ParameterError(f"--ssp {source!r}: expected components controller1..controllerN and "
+                             f"vehicle1..vehicleM (M >= N), got controllers {sorted(idx['controller'])} and "
+                             f"vehicles {sorted(idx['vehicle'])}")
+    return n, n_all
+
+
+def _connections(root) -> list:
+    """Every connection ``(start element, start connector, end element, end connector)``."""
+    return [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+            for c in root.iter(f"{_SSD}Connection")]
+
+
+def _feeding(conns: list, dst: str, dst_var: str, src: str):
+    """The connector of ``src`` connected to ``dst.dst_var`` (None if absent)."""
+    return next((sv for se, sv, de, dv in conns if se == src and de == dst and dv == dst_var), None)
+
+
+def _fed_by(conns: list, src: str, src_var: str, dst: str):
+    """The connector of ``dst`` that ``src.src_var`` feeds (None if absent)."""
+    return next((dv for se, sv, de, dv in conns if se == src and sv == src_var and de == dst), None)
+
+
+#: The components whose inputs name the signals of the first CAV's vehicle and of the leader.
+_READERS = ("controller1", "driver1")
+
+
+def _read_by(conns: list, var: str, src: str):
+    """The connector of ``src`` that feeds ``var`` of the first of :data:`_READERS` it feeds."""
+    return next((_feeding(conns, r, var, src) for r in _READERS if _feeding(conns, r, var, src)), None)
+
+
+def _role_signals(role: str, conns: list) -> dict:
+    """The variable map of a foreign role read off the connections of the first CAV (module
+    docstring); a signal without a connection maps to None."""
+    if role == "vehicle":
+        return {"u": _fed_by(conns, "controller1", "u", "vehicle1"),
+                **{sig: _read_by(conns, sig, "vehicle1") for sig in ("position", "speed")}}
+    if role == "leader":
+        return {sig: _read_by(conns, f"pred_{sig}", "leader") for sig in ("position", "speed")}
+    signals = {"u": _feeding(conns, "controller1", "u_driver", "driver1")}
+    # an input of driver1 is the signal that the same source feeds into controller1
+    for se, sv, de, dv in conns:
+        if de == "driver1" and se in ("vehicle1", "leader"):
+            sig = _fed_by(conns, se, sv, "controller1")
+            if sig in ("speed", "position", "pred_speed", "pred_position"):
+                signals[sig] = dv
+    return signals
+
+
+def _bind_role(role: str, names: list, comps: dict, conns: list, source: str, dt: float):
+    """The :class:`~hm_controller.fmu.foreign.Binding` of a role whose components run an FMU of
+    the user's own (one FMU for all of them), or None if they run hmcacc's."""
+    foreign = [nm for nm in names if _is_foreign(comps[nm][0])]
+    if not foreign:
+        return None
+    if len(foreign) != len(names) or len({comps[nm][0].resolve() for nm in names}) != 1:
+        raise ParameterError(f"--ssp {source!r}: the {role} components must all use one FMU of your own "
+                             f"(got {', '.join(f'{nm}: {comps[nm][0].name}' for nm in names)})")
+    signals = _role_signals(role, conns)
+    missing = [s for s, v in signals.items() if v is None]
+    if missing:
+        raise ParameterError(f"--ssp {source!r}: no connection gives the {role} signal"
+                             f"{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    rm = RoleMap(role, signals, _common_starts(role, [comps[nm] for nm in names]))
+    binding = bind(role, comps[names[0]][0], rm, dt)
+    log.info("ssp: %s is %s with map %s", role, comps[names[0]][0].name, signals)
+    return binding
+
+
 def import_ssp(path, dt: float) -> SspImport:
     """Read a platoon SSP (module docstring) for the controller step ``dt`` [s].
 
@@ -152,76 +247,17 @@ def import_ssp(path, dt: float) -> SspImport:
     connected variables are missing, ill-typed, of the wrong causality or of incompatible units.
     """
     path = Path(path)
-    if not path.exists():
-        raise ParameterError(f"--ssp {str(path)!r} does not exist")
-    base = _unpack(path)
-    ssd = base / "SystemStructure.ssd"
-    try:
-        root = ET.parse(ssd).getroot()
-    except (OSError, ET.ParseError) as exc:
-        raise ParameterError(f"--ssp {str(path)!r}: SystemStructure.ssd cannot be read: {exc}") from None
-    comps = _components(root, base, str(path))
-    if "leader" not in comps:
-        raise ParameterError(f"--ssp {str(path)!r}: no component named 'leader'")
-    idx = {"controller": set(), "driver": set(), "vehicle": set()}
-    for name in comps:
-        m = _NAME.match(name)
-        if m:
-            idx[m.group(1)].add(int(m.group(2)))
-    n = len(idx["controller"])
-    n_all = len(idx["vehicle"])
-    if n < 1 or idx["controller"] != set(range(1, n + 1)) or idx["vehicle"] != set(range(1, n_all + 1)) \
-            or n_all < n:
-        raise ParameterError(f"--ssp {str(path)!r}: expected components controller1..controllerN and "
-                             f"vehicle1..vehicleM (M >= N), got controllers {sorted(idx['controller'])} and "
-                             f"vehicles {sorted(idx['vehicle'])}")
-    conns = []
-    for c in root.iter(f"{_SSD}Connection"):
-        conns.append((c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector")))
-
-    def feeding(dst: str, dst_var: str, src: str):
-        """The connector of ``src`` connected to ``dst.dst_var`` (None if absent)."""
-        return next((sv for se, sv, de, dv in conns if se == src and de == dst and dv == dst_var), None)
-
-    def fed_by(src: str, src_var: str, dst: str):
-        return next((dv for se, sv, de, dv in conns if se == src and sv == src_var and de == dst), None)
-
-    readers = ["controller1", "driver1"]
+    source = str(path)
+    base, root = _read_ssd(path)
+    comps = _components(root, base, source)
+    n, n_all = _platoon_size(comps, source)
+    conns = _connections(root)
     roles = {"vehicle": [f"vehicle{i}" for i in range(1, n_all + 1)],
              "driver": [f"driver{i}" for i in range(1, n + 1) if f"driver{i}" in comps],
              "leader": ["leader"]}
     bindings = {}
     for role, names in roles.items():
-        foreign = [nm for nm in names if _is_foreign(comps[nm][0])]
-        if not foreign:
-            continue
-        if len(foreign) != len(names) or len({comps[nm][0].resolve() for nm in names}) != 1:
-            raise ParameterError(f"--ssp {str(path)!r}: the {role} components must all use one FMU of your own "
-                                 f"(got {', '.join(f'{nm}: {comps[nm][0].name}' for nm in names)})")
-        signals = {}
-        if role == "vehicle":
-            signals["u"] = fed_by("controller1", "u", "vehicle1")
-            for sig in ("position", "speed"):
-                signals[sig] = next((feeding(r, sig, "vehicle1") for r in readers if feeding(r, sig, "vehicle1")),
-                                    None)
-        elif role == "driver":
-            signals["u"] = feeding("controller1", "u_driver", "driver1")
-            # an input of driver1 is the signal that the same source feeds into controller1
-            for se, sv, de, dv in conns:
-                if de == "driver1" and se in ("vehicle1", "leader"):
-                    sig = fed_by(se, sv, "controller1")
-                    if sig in ("speed", "position", "pred_speed", "pred_position"):
-                        signals[sig] = dv
-        else:
-            for sig in ("position", "speed"):
-                signals[sig] = next((feeding(r, f"pred_{sig}", "leader") for r in readers
-                                     if feeding(r, f"pred_{sig}", "leader")), None)
-        missing = [s for s, v in signals.items() if v is None]
-        if missing:
-            raise ParameterError(f"--ssp {str(path)!r}: no connection gives the {role} signal"
-                                 f"{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
-        starts = _common_starts(role, [comps[nm] for nm in names])
-        rm = RoleMap(role, signals, starts)
-        bindings[role] = bind(role, comps[names[0]][0], rm, dt)
-        log.info("ssp: %s is %s with map %s", role, comps[names[0]][0].name, signals)
+        b = _bind_role(role, names, comps, conns, source, dt)
+        if b is not None:
+            bindings[role] = b
     return SspImport(bindings, n, n_all - n, base)
