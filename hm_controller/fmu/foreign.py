@@ -363,38 +363,57 @@ class ForeignAgent:
         self._offset = 0.0
         self._a_fd = 0.0   # the change of speed over the FMU's last step / its length
         self._k = 0
-        conv = binding.conversions
-        s = self.slave
+        self._initialise(x0, v0)
+        self._open_channels()
+        self._cache = self._raw()
+        self._align(x0, v0)
+
+    def _initialise(self, x0, v0) -> None:
+        """Initialisation mode: the map's start values, and the loop's initial position [m] and
+        speed [m/s] where the map names parameters for them (``position_start``,
+        ``speed_start``); the instance is freed if the FMU refuses a value."""
+        b, s = self.binding, self.slave
+        conv = b.conversions
         try:
             s.enter_init(0.0)
-            s.set_many(binding.map.start)
-            if x0 is not None and binding.var("position_start"):
-                s.set(binding.var("position_start"), conv["position_start"].from_si(x0))
-            if v0 is not None and binding.var("speed_start"):
-                s.set(binding.var("speed_start"), conv["speed_start"].from_si(v0))
+            s.set_many(b.map.start)
+            for value, signal in ((x0, "position_start"), (v0, "speed_start")):
+                if value is not None and b.var(signal):
+                    s.set(b.var(signal), conv[signal].from_si(value))
             s.exit_init()
         except Exception:
             s.free()
             raise
-        self._in = s.channel([binding.var(x) for x in self._inputs], write=True) if self._inputs else None
+
+    def _open_channels(self) -> None:
+        """The input and output channels of the mapped signals, with their SI factors and offsets."""
+        b, s = self.binding, self.slave
+        conv = b.conversions
+        self._in = s.channel([b.var(x) for x in self._inputs], write=True) if self._inputs else None
         self._in_f = np.array([conv[x].factor for x in self._inputs])
         self._in_o = np.array([conv[x].offset for x in self._inputs])
-        have = [x for x in self._outputs if binding.var(x) is not None]
-        self._out = s.channel([binding.var(x) for x in have])
+        have = [x for x in self._outputs if b.var(x) is not None]
+        self._out = s.channel([b.var(x) for x in have])
         self._out_idx = {x: j for j, x in enumerate(have)}
         self._out_f = np.array([conv[x].factor for x in have])
         self._out_o = np.array([conv[x].offset for x in have])
-        self._cache = self._raw()
-        if "position" in self._out_idx and x0 is not None and not binding.var("position_start"):
+
+    def _align(self, x0, v0) -> None:
+        """The FMU's initial state against the loop's: without ``position_start`` its positions
+        are shifted to the loop's frame; its initial speed must be the loop's ``v0`` [m/s]
+        (:class:`~hm_controller.validation.ParameterError` naming the variable otherwise)."""
+        b = self.binding
+        if "position" in self._out_idx and x0 is not None and not b.var("position_start"):
             self._offset = x0 - self._cache[self._out_idx["position"]]
-        if "speed" in self._out_idx and v0 is not None:
-            v_fmu = self._cache[self._out_idx["speed"]]
-            if abs(v_fmu - v0) > 1e-9 * max(1.0, abs(v0)):
-                self.free()
-                how = ("" if binding.var("speed_start") else
-                       "; map speed_start to the FMU's initial-speed parameter, or set it in the start table")
-                raise ParameterError(f"[{binding.role}] speed = {binding.var('speed')!r}: the FMU starts at "
-                                     f"{float(v_fmu)!r} m/s, the loop at {float(v0)!r} m/s{how}")
+        if "speed" not in self._out_idx or v0 is None:
+            return
+        v_fmu = self._cache[self._out_idx["speed"]]
+        if abs(v_fmu - v0) > 1e-9 * max(1.0, abs(v0)):
+            self.free()
+            how = ("" if b.var("speed_start") else
+                   "; map speed_start to the FMU's initial-speed parameter, or set it in the start table")
+            raise ParameterError(f"[{b.role}] speed = {b.var('speed')!r}: the FMU starts at "
+                                 f"{float(v_fmu)!r} m/s, the loop at {float(v0)!r} m/s{how}")
 
     def _raw(self) -> np.ndarray:
         return self._out_f * self._out.read() + self._out_o
