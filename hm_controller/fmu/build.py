@@ -286,24 +286,9 @@ def _expand(fmi3_root: ET.Element):
     return out
 
 
-def fmi2_description(fmi3_xml: str, sources=()) -> str:
-    """Derive the FMI 2.0 co-simulation model description from an FMI 3.0 one.
-
-    Arrays (one ``<Dimension start="n"/>``) become scalars ``name[1] .. name[n]`` with value
-    references ``vr .. vr + n - 1``; ``instantiationToken`` becomes the ``guid``; enumeration types
-    become Integers with the range of their items (libcosim ignores FMI 2 enumerations); the
-    ``ModelStructure`` is re-indexed.
-
-    Parameters
-    ----------
-    fmi3_xml : str
-        The FMI 3.0 model description.
-    sources : iterable of str
-        Names of the C files listed under ``<SourceFiles>``.
-    """
-    root3 = ET.fromstring(fmi3_xml)
-    if root3.get("fmiVersion") != "3.0":
-        raise BuildError("the model description must be FMI 3.0")
+def _fmi2_header(root3: ET.Element, sources) -> ET.Element:
+    """The FMI 2 root with the model's attributes (``instantiationToken`` as the ``guid``), its
+    ``<CoSimulation>`` (with the ``<SourceFiles>``), units, log categories and experiment."""
     root2 = ET.Element("fmiModelDescription")
     root2.set("fmiVersion", "2.0")
     for key in ("modelName", "description", "author", "version", "license", "generationTool"):
@@ -327,11 +312,34 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
         el = root3.find(tag)
         if el is not None:
             root2.append(el)
+    return root2
+
+
+def _fmi2_type_attributes(te: ET.Element, var: ET.Element, i, t2: str, enum_ranges: dict) -> None:
+    """The type element's attributes of FMI 2 type ``t2`` from the FMI 3 variable ``var``: an
+    enumeration becomes an Integer with the range of its items, element ``i`` of an array takes
+    its own start value (or the one start value of all)."""
+    for key in _TYPE_ATTRS2[t2]:
+        val = var.get(key)
+        if var.tag == "Enumeration" and key in ("declaredType", "min", "max"):
+            if key == "declaredType":
+                continue  # an Integer: the range of the items instead of the type
+            val = val if val is not None else str(enum_ranges[var.get("declaredType")][key == "max"])
+        if val is None:
+            continue
+        if key == "start" and i is not None:
+            parts = val.split()
+            val = parts[i] if len(parts) > 1 else parts[0]
+        te.set(key, val)
+
+
+def _fmi2_variables(root3: ET.Element, root2: ET.Element) -> dict:
+    """The FMI 2 ``<ModelVariables>`` (one ``ScalarVariable`` per scalar and array element,
+    :func:`_expand`); returns the FMI 3 value reference -> FMI 2 indices (1-based) of its scalars."""
     enum_ranges = _enumeration_ranges(root3)
     mv = ET.SubElement(root2, "ModelVariables")
-    scalars = _expand(root3)
     index_of_vr = {}
-    for idx, (var, i, name, vr) in enumerate(scalars, start=1):
+    for idx, (var, i, name, vr) in enumerate(_expand(root3), start=1):
         t2 = _TYPE2.get(var.tag)
         if t2 is None:
             raise BuildError(f"variable {var.get('name')}: type {var.tag} has no FMI 2 equivalent here")
@@ -342,24 +350,17 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
             sv.set("description", var.get("description"))
         caus = var.get("causality", "local")
         sv.set("causality", "parameter" if caus == "structuralParameter" else caus)
-        if var.get("variability"):
-            sv.set("variability", var.get("variability"))
-        if var.get("initial"):
-            sv.set("initial", var.get("initial"))
-        te = ET.SubElement(sv, t2)
-        for key in _TYPE_ATTRS2[t2]:
-            val = var.get(key)
-            if var.tag == "Enumeration" and key in ("declaredType", "min", "max"):
-                if key == "declaredType":
-                    continue  # an Integer: the range of the items instead of the type
-                val = val if val is not None else str(enum_ranges[var.get("declaredType")][key == "max"])
-            if val is None:
-                continue
-            if key == "start" and i is not None:
-                parts = val.split()
-                val = parts[i] if len(parts) > 1 else parts[0]
-            te.set(key, val)
+        for key in ("variability", "initial"):
+            if var.get(key):
+                sv.set(key, var.get(key))
+        _fmi2_type_attributes(ET.SubElement(sv, t2), var, i, t2, enum_ranges)
         index_of_vr.setdefault(int(var.get("valueReference")), []).append(idx)
+    return index_of_vr
+
+
+def _fmi2_structure(root3: ET.Element, root2: ET.Element, index_of_vr: dict) -> None:
+    """The FMI 2 ``<ModelStructure>``: the FMI 3 outputs and initial unknowns by scalar index,
+    their dependencies re-indexed (an array's value reference stands for all its elements)."""
     ms3 = root3.find("ModelStructure")
     ms2 = ET.SubElement(root2, "ModelStructure")
 
@@ -374,16 +375,35 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
         if not items:
             continue
         group = ET.SubElement(ms2, tag2)
-        unknowns = []
-        for el in items:
-            d = deps(el)
-            for j in index_of_vr[int(el.get("valueReference"))]:
-                unknowns.append((j, d))
-        for j, d in sorted(unknowns):
+        unknowns = sorted((j, deps(el)) for el in items for j in index_of_vr[int(el.get("valueReference"))])
+        for j, d in unknowns:
             u = ET.SubElement(group, "Unknown")
             u.set("index", str(j))
             if d is not None:
                 u.set("dependencies", d)
+
+
+def fmi2_description(fmi3_xml: str, sources=()) -> str:
+    """Derive the FMI 2.0 co-simulation model description from an FMI 3.0 one.
+
+    Arrays (one ``<Dimension start="n"/>``) become scalars ``name[1] .. name[n]`` with value
+    references ``vr .. vr + n - 1``; ``instantiationToken`` becomes the ``guid``; enumeration types
+    become Integers with the range of their items (libcosim ignores FMI 2 enumerations); the
+    ``ModelStructure`` is re-indexed.
+
+    Parameters
+    ----------
+    fmi3_xml : str
+        The FMI 3.0 model description.
+    sources : iterable of str
+        Names of the C files listed under ``<SourceFiles>``.
+    """
+    root3 = ET.fromstring(fmi3_xml)
+    if root3.get("fmiVersion") != "3.0":
+        raise BuildError("the model description must be FMI 3.0")
+    root2 = _fmi2_header(root3, sources)
+    index_of_vr = _fmi2_variables(root3, root2)
+    _fmi2_structure(root3, root2, index_of_vr)
     ET.indent(root2, "  ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root2, encoding="unicode") + "\n"
 
