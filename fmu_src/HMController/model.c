@@ -77,58 +77,9 @@ const HmVar MODEL_VARS[] = {
 };
 const size_t MODEL_NVARS = sizeof MODEL_VARS / sizeof MODEL_VARS[0];
 
+/* Parameters and inputs start at the description's values (MODEL_STARTS); the takeover request
+ * is not latched yet. */
 void model_start_values(ModelData *d) {
-    hmc_config cfg;
-    int i;
-    hmc_config_default(&cfg);
-    d->speed = d->pred_speed = 10.0;
-    d->position = -25.0;
-    d->pred_position = 0.0;
-    d->u_driver = 0.0;
-    d->driver_active = false;
-    d->plan_valid = false;
-    d->plan_age = 1;
-    d->takeover_request = false;
-    d->dt = cfg.dt;
-    d->horizon = cfg.horizon;
-    d->vehicle_length = 5.0;
-    d->human_q_v = cfg.human.q_v;
-    d->human_q_g = cfg.human.q_g;
-    d->human_r = cfg.human.r;
-    d->human_gap_ref = cfg.human.gap_ref;
-    d->human_q_v_terminal = -1.0;
-    d->human_q_g_terminal = -1.0;
-    d->machine_q_v = cfg.machine.q_v;
-    d->machine_q_g = cfg.machine.q_g;
-    d->machine_r = cfg.machine.r;
-    d->machine_gap_ref = cfg.machine.gap_ref;
-    d->machine_q_v_terminal = -1.0;
-    d->machine_q_g_terminal = -1.0;
-    d->machine_headway = cfg.machine.headway;
-    d->machine_headway_form = cfg.machine.headway_form;
-    /* the core's defaults are +-inf (no bound): the finite sentinels of the model description */
-    d->u_min = -HM_NO_BOUND;
-    d->u_max = HM_NO_BOUND;
-    d->a_min = -HM_NO_BOUND;
-    d->a_max = HM_NO_BOUND;
-    d->gap_min = -HM_NO_BOUND;
-    d->v_min = -HM_NO_BOUND;
-    d->v_max = HM_NO_BOUND;
-    d->soft_penalty = cfg.cons.soft_penalty;
-    d->schedule = HMC_SCHED_CONSTANT;
-    d->schedule_inner = HMC_SCHED_DIRECT;
-    d->alpha_h_const = 0.0;
-    d->t_takeover = 0.0;
-    d->ramp_time = 10.0;
-    d->ramp_start = 0.0;
-    d->ramp_end = 1.0;
-    d->cap = 0.3;
-    d->gap_threshold = 20.0;
-    d->release_time = 5.0;
-    for (i = 0; i < HMC_MAX_N; i++) {
-        d->plan_in[i] = 0.0;
-        d->plan_init[i] = 0.0;
-    }
     d->takeover_latched = false;
 }
 

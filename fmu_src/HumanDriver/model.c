@@ -41,37 +41,6 @@ const HmVar MODEL_VARS[] = {
 };
 const size_t MODEL_NVARS = sizeof MODEL_VARS / sizeof MODEL_VARS[0];
 
-void model_start_values(ModelData *d) {
-    int i;
-    d->speed = d->pred_speed = 10.0;
-    d->position = -25.0;
-    d->pred_position = 0.0;
-    for (i = 0; i < HMC_MAX_N; i++) {
-        d->machine_plan[i] = 0.0;
-        d->alpha_plan[i] = 0.0;
-    }
-    d->u = 0.0;
-    d->u_valid = false;
-    d->gap = 20.0;
-    d->dt = 0.1;
-    d->kind = DRIVER_MPC;
-    d->reaction_delay = 0.8;
-    d->vehicle_length = 5.0;
-    d->horizon = 30;
-    d->human_q_v = 1.0;
-    d->human_q_g = 0.1;
-    d->human_r = 1.0;
-    d->human_gap_ref = 20.0;
-    d->human_q_v_terminal = -1.0;
-    d->human_q_g_terminal = -1.0;
-    d->idm_v0 = 120.0 / 3.6;
-    d->idm_T = 1.5;
-    d->idm_a = 1.0;
-    d->idm_b = 2.0;
-    d->idm_s0 = 2.0;
-    d->idm_delta = 4.0;
-    d->r = 0;
-}
 
 double model_dt(const ModelData *d) { return d->dt; }
 
@@ -81,6 +50,15 @@ static int32_t reaction_steps(const ModelData *d) {
 
 static double perceived_gap(const ModelData *d) {
     return d->pred_position - d->position - d->vehicle_length;
+}
+
+/* Parameters and inputs start at the description's values (MODEL_STARTS); no command yet, the
+ * perceived gap of the start positions, an empty perception history. */
+void model_start_values(ModelData *d) {
+    d->u = 0.0;
+    d->u_valid = false;
+    d->gap = perceived_gap(d);
+    d->r = 0;
 }
 
 static hmc_weights weights(const ModelData *d) {

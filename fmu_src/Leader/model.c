@@ -31,25 +31,9 @@ const HmVar MODEL_VARS[] = {
 };
 const size_t MODEL_NVARS = sizeof MODEL_VARS / sizeof MODEL_VARS[0];
 
+/* Parameters start at the description's values (MODEL_STARTS); the outputs at the initial
+ * position and cruise speed. */
 void model_start_values(ModelData *d) {
-    int i;
-    d->dt = 0.1;
-    d->profile = PROFILE_CONSTANT;
-    d->v_c = 10.0;
-    d->x0 = 0.0;
-    d->amplitude = 1.0;
-    d->period = 10.0;
-    d->t_start = 5.0;
-    d->n_periods = HM_NO_BOUND; /* until the end */
-    d->t_brake = 5.0;
-    d->decel = -6.0;
-    d->v_end = 0.0;
-    d->n_table = 2;
-    d->lead_in = false;
-    for (i = 0; i < LEADER_TABLE_MAX; i++) {
-        d->table_time[i] = (double)i;
-        d->table_speed[i] = 10.0;
-    }
     d->x = d->x0;
     d->v = d->v_c;
     d->a = 0.0;

@@ -28,18 +28,9 @@ const HmVar MODEL_VARS[] = {
 };
 const size_t MODEL_NVARS = sizeof MODEL_VARS / sizeof MODEL_VARS[0];
 
+/* Parameters and inputs start at the description's values (MODEL_STARTS); the states at the
+ * initial state they give. */
 void model_start_values(ModelData *d) {
-    d->u = 0.0;
-    d->dt = 0.1;
-    d->x0 = 0.0;
-    d->v0 = 10.0;
-    d->a0 = 0.0;
-    d->tau_a = 0.0;
-    d->a_min = -HM_NO_BOUND; /* no limit */
-    d->a_max = HM_NO_BOUND;
-    d->n_substeps = 1;
-    d->c_drag = 0.0;
-    d->c_roll = 0.0;
     d->x = d->x0;
     d->v = d->v0;
     d->a = d->a0;

@@ -81,6 +81,31 @@ bool hm_allowed(ModelInstance *comp, const char *fname, unsigned mask) {
     return false;
 }
 
+/* The start values of the model description (MODEL_STARTS), then the model's own
+ * (model_start_values): the state of a new or reset instance. */
+static void start_values(ModelData *d) {
+    size_t s, j, k;
+    for (s = 0; s < MODEL_NSTARTS; s++) {
+        const HmStart *st = &MODEL_STARTS[s];
+        for (j = 0; j < MODEL_NVARS; j++) {
+            const HmVar *v = &MODEL_VARS[j];
+            char *base = (char *)d + v->offset;
+            if (v->vr != st->vr || (st->count != 1 && st->count != v->count)) continue;
+            for (k = 0; k < v->count; k++) {
+                const double x = st->values[st->count == 1 ? 0 : k];
+                switch (v->type) {
+                case VT_FLOAT64: ((double *)base)[k] = x; break;
+                case VT_INT32:
+                case VT_ENUM: ((int32_t *)base)[k] = (int32_t)x; break;
+                case VT_BOOL: ((bool *)base)[k] = x != 0.0; break;
+                }
+            }
+            break;
+        }
+    }
+    model_start_values(d);
+}
+
 static HmStatus fail(ModelInstance *comp) {
     comp->state = ST_ERROR;
     return HM_ERROR;
@@ -117,7 +142,7 @@ ModelInstance *hm_instantiate(const char *instanceName, const char *token, int f
     comp->t0 = 0.0;
     comp->nSteps = 0;
     comp->dirty = true;
-    model_start_values(&comp->d);
+    start_values(&comp->d);
     return comp;
 refuse:
     free(comp->instanceName);
@@ -234,7 +259,7 @@ HmStatus hm_reset(ModelInstance *comp) {
     comp->nSteps = 0;
     comp->dirty = true;
     memset(&comp->d, 0, sizeof comp->d);
-    model_start_values(&comp->d);
+    start_values(&comp->d);
     return HM_OK;
 }
 

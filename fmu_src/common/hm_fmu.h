@@ -89,10 +89,25 @@ typedef struct ModelInstance {
     ModelData d;             /* everything else: parameters, inputs, outputs, states */
 } ModelInstance;
 
+/* The start value(s) of one variable as its model description gives them: count values, or one
+ * value for all elements of an array. */
+typedef struct {
+    unsigned vr;          /* value reference (FMI 2: first element of an array) */
+    size_t count;         /* number of values (1, or the array's element count) */
+    const double *values; /* Booleans as 0 / 1, enumerations and integers exactly */
+} HmStart;
+
 /* --- the model interface (implemented in each model's model.c) --------------------------- */
 extern const HmVar MODEL_VARS[];
 extern const size_t MODEL_NVARS;
-/* Start values of every variable. */
+/* The start values of the model description, one entry per variable that has any: generated
+ * from modelDescription.xml by the build (hm_controller.fmu.build, start_values.c in the FMU's
+ * sources), so that the binary and its description cannot disagree. The glue sets them, then
+ * calls model_start_values. */
+extern const HmStart MODEL_STARTS[];
+extern const size_t MODEL_NSTARTS;
+/* The values the model description gives no start value (states, outputs, values derived from
+ * the parameters), called after MODEL_STARTS are set. */
 void model_start_values(ModelData *d);
 /* Cross-variable checks (each scalar is range-checked on set); logs and returns HM_ERROR. */
 HmStatus model_check(ModelInstance *comp);

@@ -36,10 +36,10 @@ from pathlib import Path
 
 from ..resources import core_dir, fmu_src_dir
 
-__all__ = ["BuildError", "CFLAGS", "FMU_FLAGS", "FMU_LIB_FLAGS", "SANITIZE_FLAGS", "CORE_SOURCES", "CORE_HEADERS", "CORE_PROGRAMS",
-           "MAX_HORIZON",
-           "FMU_MAX_HORIZON", "header_macros", "horizon_define", "compiler", "zig_command", "compile_c", "cache_dir",
-           "build_core_library", "tools_dir", "build_core_program"]
+__all__ = ["BuildError", "CFLAGS", "ZIG_FLAGS", "FMU_FLAGS", "FMU_LIB_FLAGS", "SANITIZE_FLAGS", "CORE_SOURCES",
+           "CORE_HEADERS", "CORE_PROGRAMS", "MAX_HORIZON", "FMU_MAX_HORIZON", "header_macros", "horizon_define",
+           "compiler", "zig_available", "zig_command", "compile_c", "cache_dir", "build_core_library", "tools_dir",
+           "build_core_program"]
 
 log = logging.getLogger(__name__)
 
@@ -123,6 +123,11 @@ def compiler() -> str:
     return path
 
 
+def zig_available() -> bool:
+    """True if ``zig cc`` can be run (the PyPI package ``ziglang`` is installed)."""
+    return importlib.util.find_spec("ziglang") is not None
+
+
 def zig_command(target: str) -> list:
     """The ``zig cc -target <target>`` command of a cross build (PyPI package ``ziglang``).
 
@@ -137,13 +142,19 @@ def zig_command(target: str) -> list:
     BuildError
         If ``ziglang`` is not installed.
     """
-    if importlib.util.find_spec("ziglang") is None:
+    if not zig_available():
         raise BuildError(f"cross compilation for {target} needs zig: pip install ziglang")
     return [sys.executable, "-m", "ziglang", "cc", "-target", target]
 
 
+#: Flags of every ``zig cc`` build, before the caller's: no debug information. zig cc emits DWARF by
+#: default, with the build directory and zig's own install path in it, so that two builds of the
+#: same sources in two directories would differ.
+ZIG_FLAGS = ("-g0",)
+
+
 def compile_c(sources, output: Path, *, includes=(), flags=(), shared: bool = True, libs=("m",),
-              target: str | None = None) -> Path:
+              target: str | None = None, cwd: Path | None = None) -> Path:
     """Compile ``sources`` with :data:`CFLAGS` into a shared library (or an executable).
 
     Parameters
@@ -162,7 +173,11 @@ def compile_c(sources, output: Path, *, includes=(), flags=(), shared: bool = Tr
         Libraries to link (``-l``), after the sources.
     target : str or None
         None: the host compiler (:func:`compiler`). Else a zig target triple (:func:`zig_command`):
-        the same flags, without ``-fPIC`` for Windows (PE code is position independent).
+        the same flags, without ``-fPIC`` for Windows (PE code is position independent), after
+        :data:`ZIG_FLAGS`.
+    cwd : Path or None
+        Directory to compile in (relative ``sources`` and includes are relative to it); None: the
+        current directory. ``output`` may be relative to it too.
 
     Raises
     ------
@@ -173,13 +188,13 @@ def compile_c(sources, output: Path, *, includes=(), flags=(), shared: bool = Tr
     if target is None:
         cmd = [compiler(), *CFLAGS]
     else:
-        cmd = [*zig_command(target), *(f for f in CFLAGS if not (f == "-fPIC" and "windows" in target))]
+        cmd = [*zig_command(target), *(f for f in CFLAGS if not (f == "-fPIC" and "windows" in target)), *ZIG_FLAGS]
     cmd += [*flags, *(["-shared"] if shared else [])]
     cmd += [f"-I{p}" for p in includes] + [str(s) for s in sources]
     cmd += ["-o", str(output)] + [f"-l{lib}" for lib in libs]
-    output.parent.mkdir(parents=True, exist_ok=True)
+    (Path(cwd) / output if cwd is not None else output).parent.mkdir(parents=True, exist_ok=True)
     log.debug("compiling: %s", " ".join(cmd))
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
     if proc.returncode != 0:
         raise BuildError(f"compilation of {output.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
     return output

@@ -18,20 +18,32 @@ Compilation: :func:`hm_controller.ccore.build.compile_c` (the project's flags, p
 ``sources/``). FMI 3 source builds select the unprefixed names so that the exported
 names are ``fmi3...`` (``FMI3_OVERRIDE_FUNCTION_PREFIX``, :data:`FMI3_PLAIN_NAMES`).
 
+Start values: written once, in each model's ``modelDescription.xml``; the build generates the C
+table of the same values (:mod:`hm_controller.fmu.starts`), and ``start_values=`` bakes other
+values into both (``hmcacc fmu build --preset``).
+
 Platforms (:data:`PLATFORMS`, :func:`resolve_platforms`): by default the host gcc builds
 ``linux64`` / ``x86_64-linux``; ``platforms=`` cross-compiles with ``zig cc`` (PyPI ``ziglang``)
-for Linux x86_64 and aarch64 against glibc 2.17, Windows x86_64 (``.dll``) and macOS x86_64 and
-arm64 (``.dylib``), all into one archive.
+for Linux x86_64 and aarch64 against glibc 2.17, Windows x86_64 (``.dll``) and macOS x86_64 (10.13
+and later) and arm64 (11.0 and later) (``.dylib``, install name ``@rpath/<model>.dylib``), all into
+one archive; :func:`available_platforms` lists what this installation can build.
+
+Reproducible: the sources are compiled from a flat copy (the archive's ``sources/``, with relative
+paths), zig builds carry no debug information and Windows DLLs no PDB, and every archive member has
+one fixed timestamp (:data:`ZIP_TIME`), so that two builds of the same sources give byte-identical
+archives.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import shutil
 import tempfile
 import time
 import xml.etree.ElementTree as ET
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,10 +52,13 @@ from ..ccore.build import (CORE_SOURCES, FMU_FLAGS, FMU_LIB_FLAGS, FMU_MAX_HORIZ
                            horizon_define)
 from ..resources import core_dir, fmu_src_dir
 from ..validation import ParameterError
+from . import starts
+from .starts import START_VALUES_FILE, start_values_source, with_start_values
 
 __all__ = ["MODELS", "FMU_SRC", "BuildError", "PLATFORM", "PLATFORMS", "Platform", "resolve_platforms",
-           "FMI3_PLAIN_NAMES", "fmi_headers_dir", "stamp_description", "fmi2_description", "model_sources",
-           "compile_library", "build_fmu", "build_all", "default_build_dir", "ensure_built", "EXAMPLES"]
+           "available_platforms", "FMI3_PLAIN_NAMES", "ZIP_TIME", "fmi_headers_dir", "stamp_description",
+           "fmi2_description", "model_sources", "StagedSources", "stage_sources", "compile_library", "build_fmu",
+           "build_all", "default_build_dir", "ensure_built", "EXAMPLES"]
 
 log = logging.getLogger(__name__)
 
@@ -76,7 +91,9 @@ class Platform:
     fmi3 : str
         Folder in ``binaries/`` of an FMI 3 FMU (the FMI 3.0 platform tuple).
     target : str
-        Zig target triple (Linux: glibc 2.17, so that the binary loads on RHEL 7 and later).
+        Zig target triple (Linux: glibc 2.17, so that the binary loads on RHEL 7 and later;
+        macOS: the deployment target, 10.13 for x86_64 and 11.0, the first arm64 release, for
+        arm64: without one, zig targets its newest macOS, 15.0).
     suffix : str
         File name extension of the shared library.
     """
@@ -86,16 +103,32 @@ class Platform:
     target: str
     suffix: str
 
+    def link_flags(self, model: str) -> tuple:
+        """Flags of this platform's build of ``model``: a macOS library is installed as
+        ``@rpath/<model>.dylib`` (else its install name is the temporary path it was linked to);
+        a Windows DLL is stripped, so that it names no PDB (whose GUID would differ per build)."""
+        if self.suffix == ".dylib":
+            return (f"-Wl,-install_name,@rpath/{model}.dylib",)
+        if self.suffix == ".dll":
+            return ("-s",)
+        return ()
 
-#: The platforms that ``hmcacc fmu build --platforms`` knows, by name. ``host`` (the default) is
-#: the host gcc into ``linux64`` / ``x86_64-linux`` (:data:`PLATFORM`); ``all`` is every entry.
+
+#: The platforms that ``hmcacc fmu build --platforms`` knows, by name. ``host`` is the host gcc
+#: into ``linux64`` / ``x86_64-linux`` (:data:`PLATFORM`); ``all`` is every entry.
 PLATFORMS = {
     "linux64": Platform("linux64", "x86_64-linux", "x86_64-linux-gnu.2.17", ".so"),
     "win64": Platform("win64", "x86_64-windows", "x86_64-windows-gnu", ".dll"),
-    "darwin64": Platform("darwin64", "x86_64-darwin", "x86_64-macos", ".dylib"),
-    "aarch64-darwin": Platform(None, "aarch64-darwin", "aarch64-macos", ".dylib"),
+    "darwin64": Platform("darwin64", "x86_64-darwin", "x86_64-macos.10.13", ".dylib"),
+    "aarch64-darwin": Platform(None, "aarch64-darwin", "aarch64-macos.11.0", ".dylib"),
     "aarch64-linux": Platform(None, "aarch64-linux", "aarch64-linux-gnu.2.17", ".so"),
 }
+
+
+def available_platforms() -> tuple:
+    """Every platform this installation can build: all of :data:`PLATFORMS` when zig is installed
+    (PyPI ``ziglang``), else ``("host",)``, the host compiler's ``linux64`` / ``x86_64-linux``."""
+    return tuple(PLATFORMS) if ccore_build.zig_available() else ("host",)
 
 
 def resolve_platforms(names) -> tuple:
@@ -178,7 +211,7 @@ def model_sources(name: str, fmi_version: int) -> ModelSources:
 
 
 def compile_library(sources, includes, output: Path, fmi_version: int, extra_flags=(),
-                    executable: bool = False, target: str | None = None) -> Path:
+                    executable: bool = False, target: str | None = None, cwd: Path | None = None) -> Path:
     """Compile FMU sources into a shared library (or an executable, e.g. a test harness).
 
     :func:`hm_controller.ccore.build.compile_c` with the FMI headers on the include path, the
@@ -201,12 +234,14 @@ def compile_library(sources, includes, output: Path, fmi_version: int, extra_fla
         Link an executable instead of ``-shared``.
     target : str or None
         Zig target triple of a cross build (:attr:`Platform.target`); None: the host compiler.
+    cwd : Path or None
+        Directory to compile in (relative sources and includes are relative to it).
     """
     flags = [*FMU_FLAGS, *(() if executable else FMU_LIB_FLAGS)]
     if fmi_version == 3:
         flags += [FMI3_PLAIN_NAMES]
     return compile_c(sources, output, includes=[fmi_headers_dir(), *includes], flags=[*flags, *extra_flags],
-                     shared=not executable, target=target)
+                     shared=not executable, target=target, cwd=cwd)
 
 
 #: The FMI 3 define of the plain ``fmi3...`` names: with ``FMI3_OVERRIDE_FUNCTION_PREFIX`` the
@@ -408,13 +443,71 @@ def fmi2_description(fmi3_xml: str, sources=()) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root2, encoding="unicode") + "\n"
 
 
-def _build_description3(ms: ModelSources, rel_sources) -> str:
+@dataclass(frozen=True)
+class StagedSources:
+    """One model's sources copied flat into a build directory, as the archive's ``sources/`` holds
+    them, with the generated start values (:data:`~hm_controller.fmu.starts.START_VALUES_FILE`).
+
+    Attributes
+    ----------
+    name : str
+        The model.
+    directory : Path
+        Where the copies are.
+    sources : tuple of str
+        The C files, in compile order (the generated start values last).
+    headers : tuple of str
+        The headers (the model's, the glue's, the core's, then the FMI version's FMI headers).
+    defines : tuple of str
+        The model's ``-D`` flags.
+    description : str
+        Its FMI 3 model description, stamped (:func:`stamp_description`) and with the start values
+        of the build.
+    """
+
+    name: str
+    directory: Path
+    sources: tuple
+    headers: tuple
+    defines: tuple
+    description: str
+
+    @property
+    def files(self) -> list:
+        """Every file, in the order of the archive's ``sources/``."""
+        return [self.directory / f for f in (*self.sources, *self.headers)]
+
+
+def stage_sources(name: str, fmi_version: int, directory: Path, start_values: dict | None = None) -> StagedSources:
+    """Copy model ``name``'s sources for FMI ``fmi_version`` flat into ``directory`` and generate
+    its start values there (from the description, with ``start_values`` applied:
+    :func:`~hm_controller.fmu.starts.with_start_values`)."""
+    ms = model_sources(name, fmi_version)
+    xml3 = stamp_description(ms.description.read_text(encoding="utf-8"), ms.step_parameter)
+    if start_values:
+        xml3 = with_start_values(xml3, start_values)
+    headers = sorted({h for inc in ms.includes for h in Path(inc).glob("*.h")})
+    headers += sorted(fmi_headers_dir().glob(f"fmi{fmi_version}*.h"))
+    files = [*ms.sources, *headers]
+    names = [f.name for f in files] + [START_VALUES_FILE]
+    if len(set(names)) != len(names):
+        raise BuildError(f"{name}: two source files share a name: {names}")
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    for f in files:
+        shutil.copyfile(f, directory / f.name)
+    (directory / START_VALUES_FILE).write_bytes(start_values_source(xml3).encode("utf-8"))
+    return StagedSources(name, directory, (*(s.name for s in ms.sources), START_VALUES_FILE),
+                         tuple(h.name for h in headers), ms.defines, xml3)
+
+
+def _build_description3(st: StagedSources) -> str:
     """``sources/buildDescription.xml`` of an FMI 3 FMU."""
-    files = "\n".join(f'      <SourceFile name="{s}"/>' for s in rel_sources)
+    files = "\n".join(f'      <SourceFile name="{s}"/>' for s in st.sources)
     defs = "".join(f'      <PreprocessorDefinition name="{d[2:].split("=")[0]}" value="{d.split("=", 1)[1]}"/>\n'
-                   for d in ms.defines)
+                   for d in st.defines)
     return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
-            f'  <BuildConfiguration modelIdentifier="{ms.name}">\n'
+            f'  <BuildConfiguration modelIdentifier="{st.name}">\n'
             '    <SourceFileSet language="C99">\n'
             f"{files}\n"
             f"{defs}"
@@ -425,35 +518,74 @@ def _build_description3(ms: ModelSources, rel_sources) -> str:
             "  </BuildConfiguration>\n</fmiBuildDescription>\n")
 
 
-def _binaries(ms: ModelSources, fmi_version: int, platforms, tmp: Path, extra_flags) -> list:
-    """Compile ``ms`` for each platform into ``tmp``: list of (file, path in the archive)."""
-    out = []
+def _binary_jobs(st: StagedSources, fmi_version: int, platforms) -> list:
+    """``(folder, zig target or None, suffix, flags)`` of each platform with an FMI
+    ``fmi_version`` folder, in the order of ``platforms``."""
+    jobs = []
     for p in platforms:
         if p == "host":
-            folder, target, suffix = PLATFORM[fmi_version], None, ".so"
-        else:
-            plat = PLATFORMS[p]
-            folder, target, suffix = (plat.fmi2 if fmi_version == 2 else plat.fmi3), plat.target, plat.suffix
-            if folder is None:
-                log.info("%s: FMI 2.0 defines no binaries folder for %s, skipped", ms.name, p)
-                continue
-        lib = tmp / folder / f"{ms.name}{suffix}"
+            jobs.append((PLATFORM[fmi_version], None, ".so", ()))
+            continue
+        plat = PLATFORMS[p]
+        folder = plat.fmi2 if fmi_version == 2 else plat.fmi3
+        if folder is None:
+            log.info("%s: FMI 2.0 defines no binaries folder for %s, skipped", st.name, p)
+            continue
+        jobs.append((folder, plat.target, plat.suffix, plat.link_flags(st.name)))
+    if not jobs:
+        raise BuildError(f"{st.name}: no FMI {fmi_version} binary for platforms {', '.join(platforms)}")
+    return jobs
+
+
+def _binaries(st: StagedSources, fmi_version: int, platforms, out: Path, extra_flags) -> list:
+    """Compile the staged sources for each platform into ``out``: list of (file, path in the
+    archive), in the order of ``platforms``. The compiler runs in the staging directory on
+    relative paths, so that no path of this build enters a binary; the platforms are compiled
+    side by side (independent processes, one output folder each)."""
+    def compile_one(job):
+        folder, target, suffix, flags = job
+        lib = out / folder / f"{st.name}{suffix}"
         started = time.perf_counter()
-        compile_library(ms.sources, ms.includes, lib, fmi_version, (*ms.defines, *extra_flags), target=target)
-        log.info("%s FMI %d %s: %.1f s", ms.name, fmi_version, folder, time.perf_counter() - started)
-        out.append((lib, f"binaries/{folder}/{ms.name}{suffix}"))
-    if not out:
-        raise BuildError(f"{ms.name}: no FMI {fmi_version} binary for platforms {', '.join(platforms)}")
-    return out
+        compile_library(st.sources, ["."], lib.resolve(), fmi_version, (*st.defines, *flags, *extra_flags),
+                        target=target, cwd=st.directory)
+        log.info("%s FMI %d %s: %.1f s", st.name, fmi_version, folder, time.perf_counter() - started)
+        return lib, f"binaries/{folder}/{st.name}{suffix}"
+
+    jobs = _binary_jobs(st, fmi_version, platforms)
+    with ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
+        return list(pool.map(compile_one, jobs))
+
+
+#: Date and time of every archive member (the earliest a zip can hold): an archive depends on its
+#: contents only, not on when or where it was built.
+ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+_LICENSE_NOTE = ("The fmi2*.h / fmi3*.h headers are those of the FMI standard (Modelica Association Project "
+                 "FMI), as shipped in the fmpy wheel, under the 2-Clause BSD License stated in each header. "
+                 "The other sources are hmcacc's, BSD-3-Clause.\n")
+
+
+def _write_archive(path: Path, members) -> None:
+    """Zip ``members`` (``(name in the archive, bytes)``, in that order) into ``path``, each with
+    :data:`ZIP_TIME`, mode 0644 and the Unix host system whatever the building one."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for arcname, data in members:
+            info = zipfile.ZipInfo(arcname, date_time=ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, data)
 
 
 def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extra_flags=(),
-              platforms=None) -> Path:
+              platforms=None, start_values: dict | None = None) -> Path:
     """Compile model ``name`` and zip it as ``<out_dir>/fmi<v>/<name>.fmu``.
 
     The archive holds ``modelDescription.xml``, ``binaries/<platform>/<name>.<so|dll|dylib>`` for
-    each platform and ``sources/`` (every C file and header of the build, the FMI headers with
-    their licence, and for FMI 3 a ``buildDescription.xml``), so that an importer can rebuild it.
+    each platform and ``sources/`` (every C file and header the binaries were compiled from, with
+    the generated start values, the FMI headers with their licence, and for FMI 3 a
+    ``buildDescription.xml``), so that an importer can rebuild it. Two builds of the same sources,
+    flags and start values give the same bytes.
 
     Parameters
     ----------
@@ -468,52 +600,54 @@ def build_fmu(name: str, fmi_version: int = 2, out_dir: Path | None = None, extr
     platforms : str or iterable of str or None
         :func:`resolve_platforms`: None is the host gcc build only; platforms that FMI 2.0 has no
         folder for (``aarch64-*``) are skipped in FMI 2 archives.
+    start_values : dict or None
+        Variable name -> start value in place of the description's, in both the description and
+        the binary (:func:`~hm_controller.fmu.starts.with_start_values`; e.g. the parameters of
+        :func:`~hm_controller.fmu.parameters.controller_params`). None: the sources' values.
 
     Returns
     -------
     Path
         The ``.fmu`` file.
     """
-    ms = model_sources(name, fmi_version)
     platforms = resolve_platforms(platforms)
     out_dir = Path(out_dir) if out_dir is not None else default_build_dir()
     dest = out_dir / f"fmi{fmi_version}"
     dest.mkdir(parents=True, exist_ok=True)
-    headers = fmi_headers_dir()
     with tempfile.TemporaryDirectory(prefix=f"hmc_{name}_") as tmp:
-        libs = _binaries(ms, fmi_version, platforms, Path(tmp), extra_flags)
-        src_files = list(ms.sources)
-        hdrs = sorted({h for inc in ms.includes for h in Path(inc).glob("*.h")})
-        fmi_hdrs = sorted(headers.glob(f"fmi{fmi_version}*.h"))
-        rel_c = [s.name for s in src_files]
-        if len(set(rel_c)) != len(rel_c):
-            raise BuildError(f"{name}: two source files share a name: {rel_c}")
-        xml3 = stamp_description(ms.description.read_text(encoding="utf-8"), ms.step_parameter)
-        xml = xml3 if fmi_version == 3 else fmi2_description(xml3, rel_c)
+        st = stage_sources(name, fmi_version, Path(tmp) / "sources", start_values)
+        libs = _binaries(st, fmi_version, platforms, Path(tmp) / "binaries", extra_flags)
+        xml = st.description if fmi_version == 3 else fmi2_description(st.description, st.sources)
+        members = [("modelDescription.xml", xml.encode("utf-8"))]
+        members += [(arcname, lib.read_bytes()) for lib, arcname in libs]
+        members += [(f"sources/{f.name}", f.read_bytes()) for f in st.files]
+        members.append(("sources/LICENSE-FMI-HEADERS.txt", _LICENSE_NOTE.encode("utf-8")))
+        if fmi_version == 3:
+            members.append(("sources/buildDescription.xml", _build_description3(st).encode("utf-8")))
         fmu = dest / f"{name}.fmu"
         part = dest / f".{name}.fmu.{os.getpid()}.part"
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("modelDescription.xml", xml)
-            for lib, arcname in libs:
-                zf.write(lib, arcname)
-            for f in src_files + hdrs + fmi_hdrs:
-                zf.write(f, f"sources/{f.name}")
-            zf.writestr("sources/LICENSE-FMI-HEADERS.txt",
-                        "The fmi2*.h / fmi3*.h headers are those of the FMI standard (Modelica Association "
-                        "Project FMI), as shipped in the fmpy wheel, under the 2-Clause BSD License stated "
-                        "in each header. The other sources are hmcacc's, BSD-3-Clause.\n")
-            if fmi_version == 3:
-                zf.writestr("sources/buildDescription.xml", _build_description3(ms, rel_c))
+        _write_archive(part, members)
         os.replace(part, fmu)  # atomic: concurrent builds never expose a half-written archive
     log.info("built %s", fmu)
     return fmu
 
 
-def build_all(fmi_versions=(2, 3), out_dir: Path | None = None, models=None, platforms=None) -> list:
+def build_all(fmi_versions=(2, 3), out_dir: Path | None = None, models=None, platforms=None,
+              start_values: dict | None = None) -> list:
     """Build every model (or ``models``) for each FMI version and the ``platforms``
-    (:func:`resolve_platforms`); returns the ``.fmu`` paths."""
+    (:func:`resolve_platforms`); returns the ``.fmu`` paths.
+
+    ``start_values``: model name -> its start values (:func:`build_fmu`); a model not in it keeps
+    the sources' values.
+    """
     names = list(MODELS) if models is None else list(models)
-    return [build_fmu(n, v, out_dir, platforms=platforms) for v in fmi_versions for n in names]
+    sv = start_values or {}
+    unknown = sorted(set(sv) - set(MODELS) - set(EXAMPLES))
+    if unknown:
+        raise ParameterError(f"start values must be given for models of {', '.join([*MODELS, *EXAMPLES])}, "
+                             f"got {', '.join(unknown)}")
+    return [build_fmu(n, v, out_dir, platforms=platforms, start_values=sv.get(n)) for v in fmi_versions
+            for n in names]
 
 
 def ensure_built(name: str, fmi_version: int = 2, out_dir: Path | None = None) -> Path:
@@ -522,7 +656,7 @@ def ensure_built(name: str, fmi_version: int = 2, out_dir: Path | None = None) -
     out_dir = Path(out_dir) if out_dir is not None else default_build_dir()
     fmu = out_dir / f"fmi{fmi_version}" / f"{name}.fmu"
     deps = list(ms.sources) + [ms.description] + [h for inc in ms.includes for h in Path(inc).glob("*.h")]
-    deps += [Path(__file__), Path(ccore_build.__file__)]   # the flags live there
+    deps += [Path(__file__), Path(ccore_build.__file__), Path(starts.__file__)]   # the flags and the generator
     if not fmu.is_file() or fmu.stat().st_mtime < max(p.stat().st_mtime for p in deps):
         build_fmu(name, fmi_version, out_dir)
     return fmu

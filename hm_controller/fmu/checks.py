@@ -25,7 +25,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from ..ccore.build import SANITIZE_FLAGS
-from .build import FMU_SRC, MODELS, compile_library, default_build_dir, ensure_built, model_sources
+from .build import FMU_SRC, MODELS, compile_library, default_build_dir, ensure_built, stage_sources
 
 __all__ = ["FuzzResult", "ValgrindResult", "build_fuzzer", "run_fuzz", "run_valgrind"]
 
@@ -61,14 +61,15 @@ class ValgrindResult:
 
 
 def build_fuzzer(model: str, out_dir: Path | None = None) -> Path:
-    """Compile the sanitizer fuzz binary of ``model`` (both FMI versions in one binary)."""
+    """Compile the sanitizer fuzz binary of ``model`` (both FMI versions in one binary) from the
+    sources an FMU of it holds (:func:`~hm_controller.fmu.build.stage_sources`, beside the binary)."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
-    ms = model_sources(model, 2)
-    srcs = [s for s in ms.sources if s.name != "fmi2Functions.c"]
-    srcs += [FMU_SRC / "common" / "fmi2Functions.c", FMU_SRC / "common" / "fmi3Functions.c", HARNESS / "fuzz.c"]
     out = (Path(out_dir) if out_dir else default_build_dir() / "checks") / f"fuzz_{model}"
-    return compile_library(srcs, ms.includes, out, 3, (*ms.defines, *SANITIZE_FLAGS), executable=True)
+    st = stage_sources(model, 2, out.parent / f"fuzz_{model}.sources")
+    srcs = [st.directory / s for s in st.sources if s != "fmi2Functions.c"]
+    srcs += [FMU_SRC / "common" / "fmi2Functions.c", FMU_SRC / "common" / "fmi3Functions.c", HARNESS / "fuzz.c"]
+    return compile_library(srcs, [st.directory], out, 3, (*st.defines, *SANITIZE_FLAGS), executable=True)
 
 
 def run_fuzz(model: str, seed: int = 1, operations: int = 3000, out_dir: Path | None = None) -> FuzzResult:

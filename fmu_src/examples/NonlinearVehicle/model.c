@@ -30,20 +30,9 @@ const HmVar MODEL_VARS[] = {
 };
 const size_t MODEL_NVARS = sizeof MODEL_VARS / sizeof MODEL_VARS[0];
 
+/* Parameters and inputs start at the description's values (MODEL_STARTS); the states at the
+ * initial state they give. */
 void model_start_values(ModelData *d) {
-    d->accel_request = 0.0;
-    d->step_size = 0.01;
-    d->s_init = 0.0;
-    d->vel_init = 10.0;
-    d->mass = 1500.0;
-    d->cd_area = 0.7;
-    d->air_density = 1.2;
-    d->c_rr = 0.01;
-    d->tau_pt = 0.3;
-    d->a_brake_max = 8.0;
-    d->a_trac_max = 4.0;
-    d->power_max = 100e3;
-    d->grade = 0.0;
     d->s = d->s_init;
     d->vel = d->vel_init;
     d->acc_long = 0.0;
