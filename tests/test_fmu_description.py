@@ -46,26 +46,29 @@ def test_no_start_value_is_infinite(fmu):
 
 
 def test_bound_sentinel_is_the_description_start_value():
+    """A bound switched off starts at the sentinel (the paper preset bounds u, a and the gap, not
+    the speed)."""
     root = description(ensure_built("HMController", 3))
-    starts = {n: float(el.get("start")) for n, el in variables(root) if n in ("u_min", "v_max")}
-    assert starts["u_min"] == -FMU_NO_BOUND and starts["v_max"] == FMU_NO_BOUND
+    starts = {n: float(el.get("start")) for n, el in variables(root) if n in ("v_min", "v_max")}
+    assert starts["v_min"] == -FMU_NO_BOUND and starts["v_max"] == FMU_NO_BOUND
     assert fmu_bound(-math.inf) == -FMU_NO_BOUND and fmu_bound(math.inf) == FMU_NO_BOUND
     assert fmu_bound(-3.0) == -3.0
 
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_sentinel_bounds_act_as_infinite_bounds(version):
-    """The start values (sentinels) and +-inf set explicitly give bit-identical runs."""
+    """The sentinels (the start values of the bounds switched off) and +-inf give bit-identical runs."""
     runs = []
-    for bounds in ({}, {"u_min": -math.inf, "u_max": math.inf, "a_min": -math.inf, "a_max": math.inf,
-                        "gap_min": -math.inf, "v_min": -math.inf, "v_max": math.inf}):
+    keys = ("u_min", "u_max", "a_min", "a_max", "gap_min", "v_min", "v_max")
+    for off in (FMU_NO_BOUND, math.inf):
+        bounds = {k: -off if k.endswith("min") else off for k in keys}
         s = Slave(ensure_built("HMController", version), "bounds")
         v = Slave(ensure_built("Vehicle", version), "veh")
         ld = Slave(ensure_built("Leader", version), "lead")
         try:
             s.initialize({"machine_gap_ref": 30.0, **bounds})
-            v.initialize({"a_min": -math.inf, "a_max": math.inf} if bounds else {})
-            ld.initialize({"profile": 1, "n_periods": math.inf} if bounds else {"profile": 1})
+            v.initialize({"a_min": -off, "a_max": off})
+            ld.initialize({"profile": 1, "n_periods": off})
             out = []
             for k in range(20):
                 s.set_many({"speed": 10.0 + 0.1 * k, "position": -25.0 + k})

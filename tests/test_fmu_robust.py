@@ -13,7 +13,6 @@ import math
 import numpy as np
 import pytest
 
-from hm_controller.fmu.parameters import FMU_NO_BOUND
 from hm_controller.fmu.build import MAX_HORIZON, ensure_built
 from hm_controller.fmu.fmi import FMUError, Slave
 
@@ -306,7 +305,8 @@ def test_reset_restores_start_values_and_reruns_identically(version):
         first = _run(s, 4, lambda k: CTRL_IN, ["u", "plan_out"])
         s.reset()
         s.enter_init()
-        assert s.get("horizon") == 30 and s.get("gap_min") == -FMU_NO_BOUND   # the start value: no bound
+        start = {r.name: r.start for r in s.vars.values()}
+        assert s.get("horizon") == int(start["horizon"]) and s.get("gap_min") == float(start["gap_min"])
         s.set_many(controller_params())
         s.exit_init()
         again = _run(s, 4, lambda k: CTRL_IN, ["u", "plan_out"])

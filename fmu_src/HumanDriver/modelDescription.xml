@@ -57,7 +57,7 @@
     <Float64 name="human_q_v" valueReference="45" causality="parameter" variability="fixed" start="1.0" min="0.0" max="1000000000000.0" unit="s2/m2" description="MPC human: weight on dv [s2/m2]"/>
     <Float64 name="human_q_g" valueReference="46" causality="parameter" variability="fixed" start="0.1" min="0.0" max="1000000000000.0" unit="1/m2" description="MPC human: weight on the gap error [1/m2]"/>
     <Float64 name="human_r" valueReference="47" causality="parameter" variability="fixed" start="1.0" min="1e-12" max="1000000000000.0" unit="s4/m2" description="MPC human: weight on the own command [s4/m2]"/>
-    <Float64 name="human_gap_ref" valueReference="48" causality="parameter" variability="fixed" start="20.0" min="0.0" max="1000000.0" unit="m" description="MPC human: desired gap g_h^ref [m]"/>
+    <Float64 name="human_gap_ref" valueReference="48" causality="parameter" variability="fixed" start="14.0" min="0.0" max="1000000.0" unit="m" description="MPC human: desired gap g_h^ref [m]"/>
     <Float64 name="human_q_v_terminal" valueReference="49" causality="parameter" variability="fixed" start="-1.0" min="-1.0" max="1000000000000.0" unit="s2/m2" description="MPC human: terminal weight on dv [s2/m2]; negative: equal to the running weight"/>
     <Float64 name="human_q_g_terminal" valueReference="50" causality="parameter" variability="fixed" start="-1.0" min="-1.0" max="1000000000000.0" unit="1/m2" description="MPC human: terminal weight on the gap error [1/m2]; negative: equal to the running weight"/>
     <Float64 name="idm_v0" valueReference="51" causality="parameter" variability="fixed" start="33.333333333333336" min="0.001" max="200.0" unit="m/s" description="IDM: desired speed [m/s]"/>

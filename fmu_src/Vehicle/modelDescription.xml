@@ -38,12 +38,12 @@
     <Float64 name="v" valueReference="3" causality="output" variability="continuous" initial="calculated" min="0" unit="m/s" description="speed v [m/s], never negative"/>
     <Float64 name="a" valueReference="4" causality="output" variability="continuous" initial="calculated" unit="m/s2" description="acceleration a [m/s2] (actuator state)"/>
     <Float64 name="dt" valueReference="10" causality="parameter" variability="fixed" start="0.1" min="1e-6" max="10" unit="s" description="step dt [s]; the communication step must be a multiple of it"/>
-    <Float64 name="x0" valueReference="11" causality="parameter" variability="fixed" start="0" min="-1e9" max="1e9" unit="m" description="initial position [m]"/>
-    <Float64 name="v0" valueReference="12" causality="parameter" variability="fixed" start="10" min="0" max="200" unit="m/s" description="initial speed [m/s]"/>
-    <Float64 name="a0" valueReference="13" causality="parameter" variability="fixed" start="0" min="-1000" max="1000" unit="m/s2" description="initial acceleration [m/s2]"/>
-    <Float64 name="tau_a" valueReference="14" causality="parameter" variability="fixed" start="0" min="0" max="100" unit="s" description="actuator time constant tau_a [s]; 0: the command acts in the same step; else at least dt/n_substeps"/>
-    <Float64 name="a_min" valueReference="15" causality="parameter" variability="fixed" start="-1e9" max="0" unit="m/s2" description="lower acceleration limit [m/s2] (-1e9 or below: none)"/>
-    <Float64 name="a_max" valueReference="16" causality="parameter" variability="fixed" start="1e9" min="0" unit="m/s2" description="upper acceleration limit [m/s2] (1e9 or above: none)"/>
+    <Float64 name="x0" valueReference="11" causality="parameter" variability="fixed" start="0.0" min="-1e9" max="1e9" unit="m" description="initial position [m]"/>
+    <Float64 name="v0" valueReference="12" causality="parameter" variability="fixed" start="10.0" min="0" max="200" unit="m/s" description="initial speed [m/s]"/>
+    <Float64 name="a0" valueReference="13" causality="parameter" variability="fixed" start="0.0" min="-1000" max="1000" unit="m/s2" description="initial acceleration [m/s2]"/>
+    <Float64 name="tau_a" valueReference="14" causality="parameter" variability="fixed" start="0.0" min="0" max="100" unit="s" description="actuator time constant tau_a [s]; 0: the command acts in the same step; else at least dt/n_substeps"/>
+    <Float64 name="a_min" valueReference="15" causality="parameter" variability="fixed" start="-8.0" max="0" unit="m/s2" description="lower acceleration limit [m/s2] (-1e9 or below: none)"/>
+    <Float64 name="a_max" valueReference="16" causality="parameter" variability="fixed" start="4.0" min="0" unit="m/s2" description="upper acceleration limit [m/s2] (1e9 or above: none)"/>
     <Int32 name="n_substeps" valueReference="17" causality="parameter" variability="fixed" start="1" min="1" max="10000" description="fixed internal sub-steps per step dt [-]"/>
     <Float64 name="c_drag" valueReference="18" causality="parameter" variability="fixed" start="0" min="0" max="1" unit="1/m" description="aerodynamic drag 0.5 rho c_d A / m [1/m]: deceleration c_drag v^2 [m/s2]"/>
     <Float64 name="c_roll" valueReference="19" causality="parameter" variability="fixed" start="0" min="0" max="1" description="rolling resistance coefficient [-]: deceleration c_roll g [m/s2] while moving"/>

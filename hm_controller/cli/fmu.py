@@ -1,21 +1,27 @@
 """Subcommands ``hmcacc fmu build`` and ``hmcacc cosim``.
 
-``hmcacc fmu build [--fmi 2|3] [--out DIR] [--platforms host|all|linux64,win64,...]`` compiles the
-four FMUs from ``fmu_src/`` (both FMI versions by default) into ``DIR/fmi2/*.fmu`` and
+``hmcacc fmu build [--fmi 2|3] [--out DIR] [--model M ...] [--platforms LIST] [--preset NAME]``
+compiles the four FMUs from ``fmu_src/`` (both FMI versions by default) into ``DIR/fmi2/*.fmu`` and
 ``DIR/fmi3/*.fmu`` (default ``build/fmu``); the binaries of every platform go into one archive
-(:data:`.build.PLATFORMS`; default the host gcc build only).
+(:data:`hm_controller.fmu.build.PLATFORMS`; by default every platform the installed toolchain
+builds, :func:`~hm_controller.fmu.build.available_platforms`, said on stderr). The start values
+are those of the sources, the ``paper`` preset; ``--preset`` bakes another preset's values into
+them (:func:`preset_start_values`).
 
 ``hmcacc cosim`` is an alias of ``hmcacc simulate --engine fmu``: the same parser and command,
-with the FMU engine (:class:`.master.FmuEngine`) as default.
+with the FMU engine (:class:`hm_controller.sim.engines.fmu.FmuEngine`) as default.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
-__all__ = ["add_parser", "cmd_fmu_build"]
+from ..validation import ParameterError
+
+__all__ = ["add_parser", "cmd_fmu_build", "preset_start_values"]
 
 
 def _simulate_parser():
@@ -30,22 +36,31 @@ def _simulate_parser():
     return sub.choices["simulate"]
 
 
-def add_parser(subparsers) -> None:
-    """Add ``fmu`` (with ``build``) and ``cosim`` to the ``hmcacc`` parser."""
-    p = subparsers.add_parser("fmu", help="FMUs of the controller, driver, vehicle and leader",
-                              description="Build the FMI 2.0 / 3.0 co-simulation FMUs from fmu_src/.")
-    sub = p.add_subparsers(dest="fmu_command", required=True)
-    b = sub.add_parser("build", help="compile and zip the FMUs (gcc, FMI headers of the fmpy wheel)")
+def _add_build_parser(sub) -> None:
+    b = sub.add_parser("build", help="compile and zip the FMUs (gcc or zig cc, FMI headers of the fmpy wheel)",
+                       description="Compile and zip the FMUs; two builds of the same sources give the same bytes.")
     b.add_argument("--fmi", type=int, choices=(2, 3), default=None, help="FMI version (default: both)")
     b.add_argument("--out", default=None, help="output directory (default build/fmu)")
     b.add_argument("--model", action="append", default=None,
                    help="build only this model (repeatable): Vehicle, Leader, HumanDriver, HMController, or "
                         "the example NonlinearVehicle (a vehicle of your own, driven by a variable map)")
     b.add_argument("--platforms", default=None,
-                   help="comma-separated binaries to build: host (default, gcc), all, or of "
-                        "linux64, win64, darwin64, aarch64-linux, aarch64-darwin (zig cc, PyPI ziglang; "
-                        "Linux against glibc 2.17)")
+                   help="comma-separated binaries to build: all, host (gcc: linux64 / x86_64-linux), or of "
+                        "linux64, win64, darwin64 (macOS 10.13+), aarch64-linux, aarch64-darwin (macOS 11+) "
+                        "(zig cc, PyPI ziglang; Linux against glibc 2.17). Default: every platform the "
+                        "installed toolchain builds (all five with zig, else host)")
+    b.add_argument("--preset", default=None,
+                   help="bake this parameter preset's values into the start values (default: the sources' "
+                        "values, the paper preset)")
     b.set_defaults(func=cmd_fmu_build)
+
+
+def add_parser(subparsers) -> None:
+    """Add ``fmu`` (with ``build``) and ``cosim`` to the ``hmcacc`` parser."""
+    p = subparsers.add_parser("fmu", help="FMUs of the controller, driver, vehicle and leader",
+                              description="Build the FMI 2.0 / 3.0 co-simulation FMUs from fmu_src/.")
+    sub = p.add_subparsers(dest="fmu_command", required=True)
+    _add_build_parser(sub)
 
     parent = _simulate_parser()
     if parent is not None:
@@ -56,15 +71,108 @@ def add_parser(subparsers) -> None:
         c.set_defaults(func=parent.get_default("func"), engine="fmu")
 
 
+# ---- the start values of a preset -----------------------------------------------------------
+
+def _terminal_as_running(params: dict, prefix: str, weights) -> dict:
+    """A terminal weight that the preset leaves equal to the running weight (None) as the FMUs'
+    -1 ("equal to the running weight", the sources' start value), so that it follows the running
+    weight when a user changes that."""
+    for key in ("q_v_terminal", "q_g_terminal"):
+        if getattr(weights, key) is None:
+            params[f"{prefix}_{key}"] = -1.0
+    return params
+
+
+def _finite(params: dict) -> dict:
+    """Every scalar number with +-inf (a bound or count switched off) as the FMUs' sentinel."""
+    from ..fmu.parameters import fmu_bound
+    return {k: fmu_bound(v) if isinstance(v, float) and math.isinf(v) else v for k, v in params.items()}
+
+
+def _controller_start_values(preset, spec) -> dict:
+    """The HMController's: the controller, schedule and vehicle length of ``spec``; the schedule
+    parameters that its kind does not use from the preset's scenarios that use them (the takeover
+    time and ramp of Case 1's linear gradient, the cap and gap threshold of the gap-aware
+    schedule, as ``hmcacc simulate --schedule`` builds them)."""
+    from ..fmu.parameters import controller_params, schedule_params
+    from ..studies.scenarios import make_scenario
+    sched = {}
+    for case, schedule in (("case2", "gap-aware"), ("case1", None)):
+        sched.update(schedule_params(make_scenario(preset, case, schedule=schedule).schedule()))
+    p = controller_params(spec.config, spec.schedule(), spec.vehicle_length)
+    p = {**sched, **p}
+    _terminal_as_running(p, "human", spec.config.human)
+    return _terminal_as_running(p, "machine", spec.config.machine)
+
+
+def _leader_start_values(preset, leader, dt: float) -> dict:
+    """The Leader's: the profile of the default scenario, the hard brake of Case 3 beside it."""
+    from ..fmu.parameters import leader_params
+    from ..studies.scenarios import make_scenario
+    return {**leader_params(make_scenario(preset, "case3").leader, dt), **leader_params(leader, dt)}
+
+
+def preset_start_values(preset) -> dict:
+    """The FMUs' start values of a preset: the platoon that ``hmcacc simulate --preset`` runs by
+    default (Case 2 at the constant schedule, MPC drivers, the limited vehicle), one CAV of it.
+
+    Parameters
+    ----------
+    preset : hm_controller.studies.presets.Preset
+        The parameters.
+
+    Returns
+    -------
+    dict
+        Model -> {variable name -> start value} for ``HMController``, ``HumanDriver``,
+        ``Vehicle`` and ``Leader`` (SI units; a bound switched off as the FMUs' sentinel
+        :data:`~hm_controller.fmu.parameters.FMU_NO_BOUND`), for
+        :func:`hm_controller.fmu.build.build_all`'s ``start_values``.
+    """
+    import numpy as np
+
+    from ..fmu.parameters import driver_params, vehicle_params
+    from ..studies.scenarios import build_spec
+    from ..studies.simulate import prepare_simulation, simulate_parser
+    sim = prepare_simulation(simulate_parser().parse_args(["--preset", preset.name]), preset=preset)
+    spec = build_spec(sim.preset, schedule=sim.scenario.schedule, **sim.overrides)
+    cfg, L, dt = spec.config, spec.vehicle_length, spec.config.dt
+    v0 = float(sim.scenario.leader.speed(np.array([0.0]))[0])
+    drv = spec.driver
+    driver = driver_params(drv.kind, drv.reaction_delay, cfg, L, drv.idm or spec.idm, drv.weights_of(0))
+    _terminal_as_running(driver, "human", drv.weights_of(0) or cfg.human)
+    return {"HMController": _finite(_controller_start_values(sim.preset, spec)),
+            "HumanDriver": _finite(driver),
+            "Vehicle": _finite(vehicle_params(spec.vehicle, 0.0, v0)),
+            "Leader": _finite(_leader_start_values(sim.preset, sim.scenario.leader, dt))}
+
+
+# ---- the commands -----------------------------------------------------------------------------
+
+def _platforms_line(platforms, default: bool, known: dict, preset) -> str:
+    """The one line on stderr that says what ``hmcacc fmu build`` builds."""
+    parts = [f"{'host (gcc: linux64 / x86_64-linux)' if p == 'host' else p}" for p in platforms]
+    line = f"hmcacc fmu build: platforms {', '.join(parts)}"
+    if default and platforms == ("host",):
+        line += f" (zig, PyPI ziglang, would build {', '.join(known)})"
+    elif any(p in known for p in platforms):
+        line += " (zig cc; FMI 2 archives have no aarch64 folder)"
+    return line + (f"; start values of the {preset} preset" if preset else "; start values of the sources")
+
+
 def cmd_fmu_build(args) -> int:
     """``hmcacc fmu build``."""
-    from ..fmu.build import EXAMPLES, MODELS, build_all, resolve_platforms
-    from ..validation import ParameterError
+    from ..fmu.build import EXAMPLES, MODELS, PLATFORMS, available_platforms, build_all, resolve_platforms
     for m in args.model or ():
         if m not in MODELS and m not in EXAMPLES:
             raise ParameterError(f"--model must be one of {', '.join([*MODELS, *EXAMPLES])}, got {m!r}")
-    platforms = resolve_platforms(args.platforms)
+    platforms = resolve_platforms(args.platforms if args.platforms is not None else available_platforms())
+    start_values = None
+    if args.preset is not None:
+        from ..studies.presets import get_preset
+        start_values = preset_start_values(get_preset(args.preset))
     versions = (2, 3) if args.fmi is None else (args.fmi,)
-    for path in build_all(versions, Path(args.out) if args.out else None, args.model, platforms):
+    sys.stderr.write(_platforms_line(platforms, args.platforms is None, PLATFORMS, args.preset) + "\n")
+    for path in build_all(versions, Path(args.out) if args.out else None, args.model, platforms, start_values):
         sys.stdout.write(f"{path}\n")
     return 0
