@@ -3,11 +3,14 @@
 libcosim's fixed-step algorithm is Jacobi (every FMU steps, then outputs go to inputs), so it is
 compared with the fmpy master's ``jacobi`` coupling on the same exported platoon. The exported
 ``SystemStructure.ssd`` validates against the SSP 1.0 XSD that fmpy ships (``fmpy/ssp/schema``),
-with lxml (no network).
+with lxml (no network). ``hmcacc fmu ssp`` (run as a subprocess) writes the API's export of the
+scenario it names, which ``import_ssp`` loads back; bad options exit with 2 naming them.
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -118,3 +121,56 @@ def test_libcosim_equals_fmpy_master(tmp_path, case, driver, skw):
     assert err_a <= TOL
     # and the run is not trivial: the vehicles moved differently from the leader
     assert np.ptp(ref.v[:, -1]) > 1e-3
+
+
+# ---- hmcacc fmu ssp ---------------------------------------------------------------------------
+
+def _fmu_ssp(*args):
+    return subprocess.run([sys.executable, "-m", "hm_controller.cli", "fmu", "ssp", *args], capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_cli_ssp_is_the_api_export_and_loads_back(tmp_path):
+    """``hmcacc fmu ssp`` writes what export_ssp writes for the same scenario, and import_ssp reads
+    its platoon back (hmcacc's own FMUs: no foreign role)."""
+    from hm_controller.fmu.ssp_import import import_ssp
+    out = tmp_path / "platoon.ssp"
+    proc = _fmu_ssp("--out", str(out), "--case", "case3", "--alpha-h", "0.2", "--n-cav", "2", "--n-upstream", "1",
+                    "--duration", "12")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == str(out) and "2 CAVs, 1 upstream" in proc.stderr
+    p, sc, spec, gaps, plans = _setup("case3", alpha_h=0.2)
+    ref = export_ssp(spec, sc.leader, gaps, plans, tmp_path / "api.ssp", duration=sc.duration)
+    with zipfile.ZipFile(out) as a, zipfile.ZipFile(ref) as b:
+        assert a.read("SystemStructure.ssd") == b.read("SystemStructure.ssd")
+        assert sorted(a.namelist()) == sorted(b.namelist())
+    imp = import_ssp(out, p.dt)
+    assert (imp.n_cav, imp.n_upstream, imp.bindings) == (2, 1, {})
+
+
+def test_cli_ssp_directory_output(tmp_path):
+    out = tmp_path / "platoon"
+    proc = _fmu_ssp("--out", str(out), "--case", "case1", "--driver", "idm", "--n-cav", "1", "--n-upstream", "0")
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "SystemStructure.ssd").is_file() and (out / "resources" / "HMController.fmu").is_file()
+    root = ET.parse(out / "SystemStructure.ssd").getroot()
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    assert {c.get("name") for c in root.iterfind(".//ssd:Component", ns)} == {"leader", "driver1", "controller1",
+                                                                             "vehicle1"}
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--n-cav", "0"), "n_cav must be an integer in [1, inf], got 0"),
+    (("--fmi", "3"), "--fmi must be 2 (SSP 1.0 references FMI 2.0 co-simulation FMUs), got 3"),
+    (("--alpha-h", "1.5"), "alpha_h must lie in [0.0, 1.0], got 1.5"),
+    (("--duration", "-1"), "duration must be a finite number > 0 s, got -1.0"),
+    (("--case", "case9"), "case must be one of case1, case2, case3, csv, got 'case9'"),
+    (("--driver", "recorded"), "argument --driver: invalid choice: 'recorded'"),
+    (("--preset", "nope"), "preset must be one of paper, headway, got 'nope'"),
+])
+def test_cli_ssp_bad_input_exits_2_naming_it(tmp_path, args, message):
+    out = tmp_path / "x.ssp"
+    proc = _fmu_ssp("--out", str(out), *args)
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr
+    assert not out.exists()

@@ -1,4 +1,4 @@
-"""Subcommands ``hmcacc fmu build`` and ``hmcacc cosim``.
+"""Subcommands ``hmcacc fmu build``, ``hmcacc fmu ssp`` and ``hmcacc cosim``.
 
 ``hmcacc fmu build [--fmi 2|3] [--out DIR] [--model M ...] [--platforms LIST] [--preset NAME]``
 compiles the four FMUs from ``fmu_src/`` (both FMI versions by default) into ``DIR/fmi2/*.fmu`` and
@@ -7,6 +7,10 @@ compiles the four FMUs from ``fmu_src/`` (both FMI versions by default) into ``D
 builds, :func:`~hm_controller.fmu.build.available_platforms`, said on stderr). The start values
 are those of the sources, the ``paper`` preset; ``--preset`` bakes another preset's values into
 them (:func:`preset_start_values`).
+
+``hmcacc fmu ssp --out FILE.ssp [--preset] [--case] [--n-cav] ...`` writes the platoon of one
+scenario as an SSP 1.0 (:func:`hm_controller.fmu.ssp.export_ssp`): the structure that
+``hmcacc simulate --engine fmu --ssp`` reads back, with the FMI 2.0 FMUs inside.
 
 ``hmcacc cosim`` is an alias of ``hmcacc simulate --engine fmu``: the same parser and command,
 with the FMU engine (:class:`hm_controller.sim.engines.fmu.FmuEngine`) as default.
@@ -19,9 +23,13 @@ import math
 import sys
 from pathlib import Path
 
-from ..validation import ParameterError
+from ..validation import ParameterError, number_argument
 
-__all__ = ["add_parser", "cmd_fmu_build", "preset_start_values"]
+__all__ = ["add_parser", "cmd_fmu_build", "cmd_fmu_ssp", "preset_start_values", "SSP_FMI_VERSION"]
+
+#: FMI version of the FMUs of an SSP: SSP 1.0 predates FMI 3.0 (its successor SSP 2.0 adds it),
+#: and libcosim, the independent master that runs the export, is FMI 2.0 only.
+SSP_FMI_VERSION = 2
 
 
 def _simulate_parser():
@@ -55,12 +63,52 @@ def _add_build_parser(sub) -> None:
     b.set_defaults(func=cmd_fmu_build)
 
 
+def _add_ssp_parser(sub) -> None:
+    s = sub.add_parser("ssp", help="write a scenario's platoon as an SSP 1.0 (FMI 2.0 FMUs inside)",
+                       description="Write the platoon of one scenario as a System Structure Package (SSP 1.0): "
+                                   "components, connections, parameter sets and the FMUs, the structure "
+                                   "'hmcacc simulate --engine fmu --ssp' reads. Plans are direct connections "
+                                   "(V2V delay 1 step, no packet loss).")
+    s.add_argument("--out", required=True, metavar="FILE.ssp",
+                   help="the SSP to write: a zipped FILE.ssp, or a directory for any other name")
+    s.add_argument("--preset", default="paper", help="parameter preset (default paper)")
+    s.add_argument("--case", default="case2", help="scenario: case1, case2, case3 or csv (default case2)")
+    s.add_argument("--strategy", default=None, help="case1 takeover strategy: linear, constant, direct")
+    s.add_argument("--schedule", default=None,
+                   help="authority schedule: direct, constant, linear, gap-aware (default: the case's own)")
+    s.add_argument("--alpha-h", type=number_argument, default=None,
+                   help="human share of 'constant' (cap of 'gap-aware') [-] (default 0.3)")
+    s.add_argument("--t-takeover", type=number_argument, default=None, help="takeover request time [s]")
+    s.add_argument("--ramp-time", type=number_argument, default=None, help="linear-gradient ramp time [s]")
+    s.add_argument("--profile", default=None, help="leader speed CSV (columns time,speed) for --case csv")
+    s.add_argument("--traffic", action="store_true", help="case2: the finite burst of the traffic evaluation")
+    s.add_argument("--duration", type=number_argument, default=None,
+                   help="stop time of the default experiment [s] (default: the case's)")
+    s.add_argument("--period", type=number_argument, default=None, help="case2: oscillation period [s]")
+    s.add_argument("--amplitude", type=number_argument, default=None, help="case2: speed amplitude [m/s]")
+    s.add_argument("--n-cav", type=int, default=None, help="number of CAVs (default: the preset's)")
+    s.add_argument("--n-upstream", type=int, default=None,
+                   help="number of upstream IDM vehicles (default: the preset's)")
+    s.add_argument("--driver", default="mpc", choices=("mpc", "idm"),
+                   help="driver model of the CAVs (an SSP cannot hold the recorded one)")
+    s.add_argument("--reaction-delay", type=number_argument, default=None, help="driver reaction delay [s]")
+    s.add_argument("--vehicle", default="limited", help="vehicle model: limited, double-integrator")
+    s.add_argument("--actuator-lag", type=number_argument, default=None, help="actuator time constant [s]")
+    s.add_argument("--fmi", type=int, default=SSP_FMI_VERSION,
+                   help=f"FMI version of the FMUs: {SSP_FMI_VERSION} (SSP 1.0 predates FMI 3.0)")
+    s.add_argument("--fmu-dir", default=None,
+                   help="directory of the FMUs to pack (built there if stale; default build/fmu)")
+    s.set_defaults(func=cmd_fmu_ssp)
+
+
 def add_parser(subparsers) -> None:
-    """Add ``fmu`` (with ``build``) and ``cosim`` to the ``hmcacc`` parser."""
+    """Add ``fmu`` (with ``build`` and ``ssp``) and ``cosim`` to the ``hmcacc`` parser."""
     p = subparsers.add_parser("fmu", help="FMUs of the controller, driver, vehicle and leader",
-                              description="Build the FMI 2.0 / 3.0 co-simulation FMUs from fmu_src/.")
+                              description="Build the FMI 2.0 / 3.0 co-simulation FMUs from fmu_src/, and "
+                                          "export a platoon of them as an SSP.")
     sub = p.add_subparsers(dest="fmu_command", required=True)
     _add_build_parser(sub)
+    _add_ssp_parser(sub)
 
     parent = _simulate_parser()
     if parent is not None:
@@ -175,4 +223,38 @@ def cmd_fmu_build(args) -> int:
     sys.stderr.write(_platforms_line(platforms, args.platforms is None, PLATFORMS, args.preset) + "\n")
     for path in build_all(versions, Path(args.out) if args.out else None, args.model, platforms, start_values):
         sys.stdout.write(f"{path}\n")
+    return 0
+
+
+def cmd_fmu_ssp(args) -> int:
+    """``hmcacc fmu ssp``: check every option, then write the SSP of the scenario's platoon."""
+    import numpy as np
+
+    from ..files import check_dir_destination, check_file_destination
+    from ..fmu.ssp import export_ssp
+    from ..sim.engines.python import initial_conditions
+    from ..studies.presets import get_preset
+    from ..studies.scenarios import build_spec, make_scenario
+    from ..studies.simulate import case2_excitation
+    if args.fmi != SSP_FMI_VERSION:
+        raise ParameterError(f"--fmi must be {SSP_FMI_VERSION} (SSP 1.0 references FMI 2.0 co-simulation FMUs), "
+                             f"got {args.fmi}")
+    out = Path(args.out)
+    (check_file_destination if out.suffix == ".ssp" else check_dir_destination)("--out", out)
+    preset = case2_excitation(get_preset(args.preset), args.case, args.period, args.amplitude, args.duration)
+    sc = make_scenario(preset, args.case, schedule=args.schedule, alpha_h=args.alpha_h, strategy=args.strategy,
+                       profile=args.profile, duration=args.duration, t_takeover=args.t_takeover,
+                       ramp_time=args.ramp_time, traffic=args.traffic)
+    spec = build_spec(preset, schedule=sc.schedule, n_cav=args.n_cav, n_upstream=args.n_upstream,
+                      driver=args.driver, reaction_delay=args.reaction_delay, vehicle=args.vehicle,
+                      actuator_lag=args.actuator_lag)
+    v0 = float(sc.leader.speed(np.array([0.0]))[0])
+    if not v0 > 0:
+        raise ParameterError(f"the leader's initial speed must be > 0 m/s, got {v0}")
+    gaps, plans = initial_conditions(spec, sc.alpha_init, v0)
+    path = export_ssp(spec, sc.leader, gaps, plans, out, duration=sc.duration,
+                      fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None)
+    sys.stderr.write(f"{sc.name}: leader, {spec.n_cav} CAVs, {spec.n_upstream} upstream vehicles, "
+                     f"{sc.duration:g} s; wrote {path}\n")
+    sys.stdout.write(f"{path}\n")
     return 0

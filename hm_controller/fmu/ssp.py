@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import shutil
 import zipfile
 from pathlib import Path
@@ -183,10 +184,12 @@ def export_ssp(spec: PlatoonSpec, profile, initial_gaps, initial_plans, path, du
     ssd = "\n".join(lines)
     if path.suffix == ".ssp":
         path.parent.mkdir(parents=True, exist_ok=True)
-        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        part = path.with_name(f".{path.name}.{os.getpid()}.part")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", ssd)
             for model, fmu in fmus.items():
                 zf.write(fmu, f"resources/{model}.fmu")
+        os.replace(part, path)  # whole or not at all
     else:
         (path / "resources").mkdir(parents=True, exist_ok=True)
         (path / "SystemStructure.ssd").write_text(ssd, encoding="utf-8")
