@@ -1,4 +1,4 @@
-/* HMController: variables, start values and the control step on the C core (config.h).
+/* HMController: variables, the states' start values and the control step on the C core (config.h).
  *
  * SPDX-License-Identifier: BSD-3-Clause
  */

@@ -1,4 +1,4 @@
-/* HumanDriver: variables, start values, the MPC human and IDM with reaction delay (config.h).
+/* HumanDriver: variables, the states' start values, the MPC human and IDM with reaction delay (config.h).
  *
  * SPDX-License-Identifier: BSD-3-Clause
  */

@@ -1,4 +1,4 @@
-/* Leader: variables, start values, the speed profiles and the step (see config.h).
+/* Leader: variables, the states' start values, the speed profiles and the step (see config.h).
  *
  * SPDX-License-Identifier: BSD-3-Clause
  */

@@ -1,4 +1,4 @@
-/* Vehicle: variables, start values and the step (see config.h).
+/* Vehicle: variables, the states' start values and the step (see config.h).
  *
  * SPDX-License-Identifier: BSD-3-Clause
  */

@@ -1,8 +1,10 @@
 /* hm_fmu.h -- the model interface of the shared FMI glue (one copy for all models).
  *
  * Each model folder provides config.h (MODEL_IDENTIFIER, INSTANTIATION_TOKEN, the value-reference
- * enum in XML order and the flat ModelData struct) and model.c (the variable table, start values,
- * the consistency check, the initialisation and one fixed step). The glue (hm_fmu.c,
+ * enum in XML order and the flat ModelData struct) and model.c (the variable table, the states'
+ * start values, the consistency check, the initialisation and one fixed step); the start values
+ * of the parameters and inputs are the model description's, compiled from it by the build
+ * (MODEL_STARTS below). The glue (hm_fmu.c,
  * fmi2Functions.c, fmi3Functions.c) implements the FMI 2.0 and FMI 3.0 co-simulation APIs on top:
  * a state mask per API function (an illegal call sequence is logged and refused), generic
  * get/set with range checks from the variable table, time t = t0 + n*dt from an integer step

@@ -158,12 +158,11 @@ static void draw_inputs(session *s)
 }
 
 /* The contract of a successful step: finite outputs, fields in range, the status consistent
- * with the violations; then the plant moves on (reset to ordinary values if it ran away). */
-static void check_step(session *s, tally *t)
+ * with the violations. */
+static void check_step(const session *s, tally *t)
 {
     const hmc_result *res = s->res;
     const int n = s->n, it = s->it;
-    const double dt = s->cfg.dt;
     t->ok++;
     if (!isfinite(res->u) || !isfinite(res->u_m) || !isfinite(res->u_h_pred) || !finite_arr(res->plan, n) ||
         !finite_arr(res->machine_plan, n) || !finite_arr(res->human_plan, n) || !finite_arr(res->states_gap, n + 1))
@@ -178,8 +177,14 @@ static void check_step(session *s, tally *t)
     t->softened += res->status == HMC_STATUS_SOFTENED;
     t->fallback += res->status == HMC_STATUS_FALLBACK;
     t->unenforceable += res->status == HMC_STATUS_UNENFORCEABLE;
+}
+
+/* The plant moves on by the fused command (Eq. (12)), reset to ordinary values if it ran away. */
+static void advance_plant(session *s)
+{
+    const double dt = s->cfg.dt;
     s->gap += dt * (s->vp - s->v);
-    s->v = fmax(s->v + dt * res->u, 0.0);
+    s->v = fmax(s->v + dt * s->res->u, 0.0);
     s->vp = fmax(s->vp + dt * s->preview[0], 0.0);
     if (!isfinite(s->gap) || fabs(s->gap) > 1e6) s->gap = 20.0;
     if (!isfinite(s->v) || s->v > 1e4) s->v = 20.0;
@@ -198,6 +203,7 @@ static void call_step(session *s, int action, double t, tally *tl)
     }
     if (rc == HMC_OK) {
         check_step(s, tl);
+        advance_plant(s);
     } else {
         tl->errors++;
         if (hmc_last_error(s->c)[0] == '\0') fail("step error without message", s->it);

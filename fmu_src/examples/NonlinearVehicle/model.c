@@ -1,4 +1,4 @@
-/* NonlinearVehicle: variables, start values and the step (see config.h).
+/* NonlinearVehicle: variables, the states' start values and the step (see config.h).
  *
  * SPDX-License-Identifier: BSD-3-Clause
  */
