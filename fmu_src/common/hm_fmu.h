@@ -1,8 +1,10 @@
 /* hm_fmu.h -- the model interface of the shared FMI glue (one copy for all models).
  *
  * Each model folder provides config.h (MODEL_IDENTIFIER, INSTANTIATION_TOKEN, the value-reference
- * enum in XML order and the flat ModelData struct) and model.c (the variable table, start values,
- * the consistency check, the initialisation and one fixed step). The glue (hm_fmu.c,
+ * enum in XML order and the flat ModelData struct) and model.c (the variable table, the states'
+ * start values, the consistency check, the initialisation and one fixed step); the start values
+ * of the parameters and inputs are the model description's, compiled from it by the build
+ * (MODEL_STARTS below). The glue (hm_fmu.c,
  * fmi2Functions.c, fmi3Functions.c) implements the FMI 2.0 and FMI 3.0 co-simulation APIs on top:
  * a state mask per API function (an illegal call sequence is logged and refused), generic
  * get/set with range checks from the variable table, time t = t0 + n*dt from an integer step
@@ -89,10 +91,25 @@ typedef struct ModelInstance {
     ModelData d;             /* everything else: parameters, inputs, outputs, states */
 } ModelInstance;
 
+/* The start value(s) of one variable as its model description gives them: count values, or one
+ * value for all elements of an array. */
+typedef struct {
+    unsigned vr;          /* value reference (FMI 2: first element of an array) */
+    size_t count;         /* number of values (1, or the array's element count) */
+    const double *values; /* Booleans as 0 / 1, enumerations and integers exactly */
+} HmStart;
+
 /* --- the model interface (implemented in each model's model.c) --------------------------- */
 extern const HmVar MODEL_VARS[];
 extern const size_t MODEL_NVARS;
-/* Start values of every variable. */
+/* The start values of the model description, one entry per variable that has any: generated
+ * from modelDescription.xml by the build (hm_controller.fmu.build, start_values.c in the FMU's
+ * sources), so that the binary and its description cannot disagree. The glue sets them, then
+ * calls model_start_values. */
+extern const HmStart MODEL_STARTS[];
+extern const size_t MODEL_NSTARTS;
+/* The values the model description gives no start value (states, outputs, values derived from
+ * the parameters), called after MODEL_STARTS are set. */
 void model_start_values(ModelData *d);
 /* Cross-variable checks (each scalar is range-checked on set); logs and returns HM_ERROR. */
 HmStatus model_check(ModelInstance *comp);

@@ -3,7 +3,8 @@
 Everything that compiles C goes through :func:`compile_c`: the ctypes library of the core
 (:func:`build_core_library`), the FMUs (:mod:`hm_controller.fmu.build`), the sanitizer and
 valgrind harnesses (:mod:`hm_controller.fmu.checks`, :func:`build_core_program`) and the
-benchmarks. The flags are the project's C standard, :data:`CFLAGS`
+benchmarks. The core's stand-alone programs (``bench_core.c``, ``fuzz_core.c``) live apart from
+its library sources, in ``fmu_src/tools/`` (:func:`tools_dir`). The flags are the project's C standard, :data:`CFLAGS`
 (``-std=c99 -Wall -Wextra -Werror -O2 -fPIC``); the FMUs' sources add :data:`FMU_FLAGS` and their
 shared libraries :data:`FMU_LIB_FLAGS`. The host compiler is ``$CC`` or gcc; a ``target`` triple
 cross-compiles with ``zig cc`` (PyPI ``ziglang``, :func:`zig_command`) for the FMUs' other
@@ -15,8 +16,8 @@ The limits are defined once, in ``fmu_src/core/hmc_core.h``, and parsed from the
 hold ``FMU_MAX_HORIZON - 1`` values). Every build passes its value as ``-DHMC_MAX_HORIZON=...``
 (:func:`horizon_define`), so that all translation units agree whatever the headers' fallbacks.
 
-Where the sources are: :func:`hm_controller.resources.core_dir` and
-:func:`~hm_controller.resources.fmu_src_dir`.
+Where the sources are: :func:`hm_controller.resources.core_dir`,
+:func:`~hm_controller.resources.fmu_src_dir` and :func:`tools_dir`.
 """
 
 from __future__ import annotations
@@ -33,11 +34,12 @@ import tempfile
 from functools import lru_cache
 from pathlib import Path
 
-from ..resources import core_dir
+from ..resources import core_dir, fmu_src_dir
 
-__all__ = ["BuildError", "CFLAGS", "FMU_FLAGS", "FMU_LIB_FLAGS", "SANITIZE_FLAGS", "CORE_SOURCES", "CORE_HEADERS", "MAX_HORIZON",
-           "FMU_MAX_HORIZON", "header_macros", "horizon_define", "compiler", "zig_command", "compile_c", "cache_dir",
-           "build_core_library", "build_core_program"]
+__all__ = ["BuildError", "CFLAGS", "ZIG_FLAGS", "FMU_FLAGS", "FMU_LIB_FLAGS", "SANITIZE_FLAGS", "CORE_SOURCES",
+           "CORE_HEADERS", "CORE_PROGRAMS", "MAX_HORIZON", "FMU_MAX_HORIZON", "header_macros", "horizon_define",
+           "compiler", "zig_available", "zig_command", "compile_c", "cache_dir", "build_core_library", "tools_dir",
+           "build_core_program"]
 
 log = logging.getLogger(__name__)
 
@@ -51,9 +53,12 @@ FMU_LIB_FLAGS = ("-fvisibility=hidden",)
 SANITIZE_FLAGS = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g",
                   "-O1")
 
-#: The core's library sources (not its stand-alone programs ``bench_core.c``, ``fuzz_core.c``).
+#: The core's library sources in ``fmu_src/core/`` (every build of the core compiles exactly these).
 CORE_SOURCES = ("hmc_core.c", "hmc_qp.c", "hmc_schedule.c")
 CORE_HEADERS = ("hmc_core.h", "hmc_error.h", "hmc_qp.h", "hmc_schedule.h", "hmc_internal.h")
+#: The core's stand-alone programs in ``fmu_src/tools/`` (:func:`tools_dir`), each with its own
+#: ``main()``: the timing of ``hmc_step`` and the sanitizer / valgrind fuzz driver.
+CORE_PROGRAMS = ("bench_core.c", "fuzz_core.c")
 
 _DEFINE = re.compile(r"^\s*#\s*define\s+(HMC_\w+)\s+\(?\s*(-?\d+)\s*\)?\s*(?:/\*.*)?$")
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"(hmc_\w+\.h)"')
@@ -118,6 +123,11 @@ def compiler() -> str:
     return path
 
 
+def zig_available() -> bool:
+    """True if ``zig cc`` can be run (the PyPI package ``ziglang`` is installed)."""
+    return importlib.util.find_spec("ziglang") is not None
+
+
 def zig_command(target: str) -> list:
     """The ``zig cc -target <target>`` command of a cross build (PyPI package ``ziglang``).
 
@@ -132,13 +142,19 @@ def zig_command(target: str) -> list:
     BuildError
         If ``ziglang`` is not installed.
     """
-    if importlib.util.find_spec("ziglang") is None:
+    if not zig_available():
         raise BuildError(f"cross compilation for {target} needs zig: pip install ziglang")
     return [sys.executable, "-m", "ziglang", "cc", "-target", target]
 
 
+#: Flags of every ``zig cc`` build, before the caller's: no debug information. zig cc emits DWARF by
+#: default, with the build directory and zig's own install path in it, so that two builds of the
+#: same sources in two directories would differ.
+ZIG_FLAGS = ("-g0",)
+
+
 def compile_c(sources, output: Path, *, includes=(), flags=(), shared: bool = True, libs=("m",),
-              target: str | None = None) -> Path:
+              target: str | None = None, cwd: Path | None = None) -> Path:
     """Compile ``sources`` with :data:`CFLAGS` into a shared library (or an executable).
 
     Parameters
@@ -157,7 +173,11 @@ def compile_c(sources, output: Path, *, includes=(), flags=(), shared: bool = Tr
         Libraries to link (``-l``), after the sources.
     target : str or None
         None: the host compiler (:func:`compiler`). Else a zig target triple (:func:`zig_command`):
-        the same flags, without ``-fPIC`` for Windows (PE code is position independent).
+        the same flags, without ``-fPIC`` for Windows (PE code is position independent), after
+        :data:`ZIG_FLAGS`.
+    cwd : Path or None
+        Directory to compile in (relative ``sources`` and includes are relative to it); None: the
+        current directory. ``output`` may be relative to it too.
 
     Raises
     ------
@@ -168,13 +188,13 @@ def compile_c(sources, output: Path, *, includes=(), flags=(), shared: bool = Tr
     if target is None:
         cmd = [compiler(), *CFLAGS]
     else:
-        cmd = [*zig_command(target), *(f for f in CFLAGS if not (f == "-fPIC" and "windows" in target))]
+        cmd = [*zig_command(target), *(f for f in CFLAGS if not (f == "-fPIC" and "windows" in target)), *ZIG_FLAGS]
     cmd += [*flags, *(["-shared"] if shared else [])]
     cmd += [f"-I{p}" for p in includes] + [str(s) for s in sources]
     cmd += ["-o", str(output)] + [f"-l{lib}" for lib in libs]
-    output.parent.mkdir(parents=True, exist_ok=True)
+    (Path(cwd) / output if cwd is not None else output).parent.mkdir(parents=True, exist_ok=True)
     log.debug("compiling: %s", " ".join(cmd))
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
     if proc.returncode != 0:
         raise BuildError(f"compilation of {output.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
     return output
@@ -228,18 +248,26 @@ def build_core_library(extra_flags=(), force: bool = False) -> Path:
     return out
 
 
+def tools_dir() -> Path:
+    """``fmu_src/tools``: the core's stand-alone programs (:data:`CORE_PROGRAMS`), beside, not
+    inside, its library sources."""
+    return fmu_src_dir() / "tools"
+
+
 def build_core_program(main: str, output: Path, extra_flags=()) -> Path:
-    """Compile one of the core's stand-alone programs (``fuzz_core.c``, ``bench_core.c``).
+    """Compile one of the core's stand-alone programs (:data:`CORE_PROGRAMS`) with the core.
 
     Parameters
     ----------
     main : str
-        File name in :func:`~hm_controller.resources.core_dir` holding ``main()``.
+        File name in :func:`tools_dir` holding ``main()`` (``fuzz_core.c``, ``bench_core.c``).
     output : Path
         Executable to write.
     extra_flags : sequence of str
         More flags (sanitizers, ``-g``, ``-O1``).
     """
+    if main not in CORE_PROGRAMS:
+        raise BuildError(f"main must be one of {', '.join(CORE_PROGRAMS)}, got {main!r}")
     src = core_dir()
-    return compile_c([src / main, *(src / s for s in CORE_SOURCES)], output,
+    return compile_c([tools_dir() / main, *(src / s for s in CORE_SOURCES)], output, includes=[src],
                      flags=(horizon_define(MAX_HORIZON), *extra_flags), shared=False)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import shutil
 import zipfile
 from pathlib import Path
@@ -183,10 +184,12 @@ def export_ssp(spec: PlatoonSpec, profile, initial_gaps, initial_plans, path, du
     ssd = "\n".join(lines)
     if path.suffix == ".ssp":
         path.parent.mkdir(parents=True, exist_ok=True)
-        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        part = path.with_name(f".{path.name}.{os.getpid()}.part")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", ssd)
             for model, fmu in fmus.items():
                 zf.write(fmu, f"resources/{model}.fmu")
+        os.replace(part, path)  # whole or not at all
     else:
         (path / "resources").mkdir(parents=True, exist_ok=True)
         (path / "SystemStructure.ssd").write_text(ssd, encoding="utf-8")
@@ -214,7 +217,14 @@ def run_libcosim(ssp_dir, dt: float, n_steps: int, n_vehicles: int) -> dict:
     dict
         ``x``, ``v``, ``a``: arrays (n_steps + 1, n_vehicles) of positions [m], speeds [m/s],
         accelerations [m/s^2] after each step (row 0: the initial values).
+
+    Raises
+    ------
+    ImportError
+        If libcosimpy is not installed (:func:`libcosim_available`).
     """
+    if not libcosim_available():
+        raise ImportError("run_libcosim needs libcosim's Python binding: pip install libcosimpy (the cosim extra)")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
     step_ns = int(round(dt * 1e9))
