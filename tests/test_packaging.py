@@ -143,7 +143,7 @@ def test_cli_lists_every_subcommand(installed):
 
 def test_fmu_build_from_installed_sources(installed):
     before = installed.package_files()
-    installed.run(installed.hmcacc, "fmu", "build", "--out", "fmus")
+    installed.run(installed.hmcacc, "fmu", "build", "--out", "fmus", "--platforms", "host")   # the cross builds: test_fmu_platforms
     fmus = sorted(p.relative_to(installed.run_dir / "fmus").as_posix()
                   for p in (installed.run_dir / "fmus").rglob("*.fmu"))
     assert fmus == sorted(f"fmi{v}/{m}.fmu" for v in (2, 3)
