@@ -32,7 +32,8 @@ def main(argv=None) -> int:
                          "of this many workers, as 'hmcacc verify' runs them (0: one per core; 1: skip)")
     args = ap.parse_args(argv)
     from hm_controller.studies.presets import get_preset
-    from hm_controller.verification import ballproof as bp
+    from hm_controller.verification.proofs.sweep import alpha_star_band_proof
+    from hm_controller.verification.robust import alpha_star_robust
     from hm_controller.verification.agreement import loop_from_preset
     from hm_controller.verification.bounds import alpha_star
     from hm_controller.verification.frequency import excitation_theta
@@ -43,15 +44,15 @@ def main(argv=None) -> int:
     rows = {}
     t = time.perf_counter()
     a_band = alpha_star(cfg, loop, "band", certify=False).value
-    r = bp.alpha_star_band_proof(cfg, loop, a_band, THETA_LO, budget_s=args.budget)
+    r = alpha_star_band_proof(cfg, loop, a_band, THETA_LO, budget_s=args.budget)
     rows["band_proof"] = (time.perf_counter() - t, r["alpha_range"], r["theta_range"])
     t = time.perf_counter()
     a0 = alpha_star(cfg, loop, "theta0", th0).value
-    r = bp.alpha_star_band_proof(cfg, loop, a0, th0, th0, budget_s=args.budget)
+    r = alpha_star_band_proof(cfg, loop, a0, th0, th0, budget_s=args.budget)
     rows["theta0_proof"] = (time.perf_counter() - t, r["alpha_range"], r["theta_range"])
     if args.robust:
         t = time.perf_counter()
-        rb = bp.alpha_star_robust(cfg, loop, th0)
+        rb = alpha_star_robust(cfg, loop, th0)
         rows["robust"] = (time.perf_counter() - t, rb["value"], rb["witness"])
     if args.workers != 1:
         from hm_controller.parallel import LazyClient
@@ -60,16 +61,16 @@ def main(argv=None) -> int:
         try:
             n, mapper = cluster.workers(), cluster.map
             t = time.perf_counter()
-            r = bp.alpha_star_band_proof(cfg, loop, a_band, THETA_LO, budget_s=args.budget,
-                                         chunks=BAND_CHUNKS_PER_WORKER * n, mapper=mapper)
+            r = alpha_star_band_proof(cfg, loop, a_band, THETA_LO, budget_s=args.budget,
+                                      chunks=BAND_CHUNKS_PER_WORKER * n, mapper=mapper)
             rows[f"band_proof_{n}_workers"] = (time.perf_counter() - t, r["alpha_range"], r["theta_range"])
             t = time.perf_counter()
-            r = bp.alpha_star_band_proof(cfg, loop, a0, th0, th0, budget_s=args.budget,
-                                         chunks=CHUNKS_PER_WORKER * n, mapper=mapper, spacing="top")
+            r = alpha_star_band_proof(cfg, loop, a0, th0, th0, budget_s=args.budget,
+                                      chunks=CHUNKS_PER_WORKER * n, mapper=mapper, spacing="top")
             rows[f"theta0_proof_{n}_workers"] = (time.perf_counter() - t, r["alpha_range"], r["theta_range"])
             if args.robust:
                 t = time.perf_counter()
-                rb = bp.alpha_star_robust(cfg, loop, th0, mapper=mapper)
+                rb = alpha_star_robust(cfg, loop, th0, mapper=mapper)
                 rows[f"robust_{n}_workers"] = (time.perf_counter() - t, rb["value"], rb["witness"])
         finally:
             cluster.close()

@@ -68,16 +68,16 @@ def test_proof_pieces_on_a_local_dask_cluster_give_the_serial_claim():
     pytest.importorskip("flint")
     from hm_controller.studies.presets import get_preset
     from hm_controller.parallel import make_client
-    from hm_controller.verification import ballproof as bp
+    from hm_controller.verification.proofs import sweep
     from hm_controller.verification.agreement import loop_from_preset
     from hm_controller.verification.frequency import excitation_theta
     p = get_preset("paper")
     cfg, loop = p.controller, loop_from_preset(p)
     th0 = excitation_theta(p.case2.period, p.dt)
-    serial = bp.alpha_star_band_proof(cfg, loop, 0.03, th0, th0, width=0.01)
+    serial = sweep.alpha_star_band_proof(cfg, loop, 0.03, th0, th0, width=0.01)
     client = make_client(None, 2)
     try:
-        dist = bp.alpha_star_band_proof(cfg, loop, 0.03, th0, th0, width=0.01, chunks=3,
+        dist = sweep.alpha_star_band_proof(cfg, loop, 0.03, th0, th0, width=0.01, chunks=3,
                                         mapper=lambda f, xs: client.gather(client.map(f, list(xs), pure=False)))
     finally:
         cluster = client.cluster

@@ -17,7 +17,7 @@ Checks
 ``crosscheck``            every cross-check error within its tolerance (``U_m`` 1e-6, human 1e-8)
 ``odd_certified``         every ``alpha*`` of the ODD map proven; ``alpha*`` independent of ``g_h^ref``
 
-Findings of :mod:`verification.ballproof`: ``alpha_star_band`` with ``alpha_star_band_proof``
+Findings of :mod:`verification.proofs.sweep` and :mod:`verification.robust`: ``alpha_star_band`` with ``alpha_star_band_proof``
 (every ``alpha_h`` of an interval, over ``[theta_lo, pi]``; also with ``--quick``),
 ``alpha_star_theta0_proof`` (the same at the Case 2 frequency) and the sampled
 ``alpha_star_robust`` over the driver box (full run only).
@@ -36,7 +36,6 @@ from hm_controller.studies.presets import Preset
 from hm_controller.files import commit_files
 from hm_controller.sim.output import json_text
 
-from . import ballproof
 from .agreement import (TOL_ALPHA, alpha_star_simulated, far_theta, far_theta_grid, loop_from_preset,
                         lti_vs_simulator_preset)
 from .bounds import alpha_star, band_certificate, band_sup, hinf_norm, rho_at
@@ -44,6 +43,9 @@ from .crosscheck import run_crosscheck
 from .frequency import bode_data, default_grid, excitation_theta, measures, response_at
 from .lti import follower_lti
 from .odd import ODD_GRIDS, QUICK_GRIDS, odd_map
+from .proofs.intervals import available as proofs_available
+from .proofs.sweep import alpha_star_band_proof
+from .robust import alpha_star_robust
 
 __all__ = ["run_verify", "write_outputs", "verify_markdown", "TOL_LTI", "TOL_FREQ"]
 
@@ -89,7 +91,7 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
         Dask client): the independent pieces of the Case 2 frequency proof (``chunks`` of
         ``[0, alpha*]``) and the drivers of the robust ``alpha*`` go through it.
     chunks : int
-        Pieces of ``[0, alpha*]`` for the Case 2 frequency proof (:func:`ballproof.prove_alpha_range`);
+        Pieces of ``[0, alpha*]`` for the Case 2 frequency proof (:func:`verification.proofs.sweep.prove_alpha_range`);
         a few per worker balance the narrow boxes near ``alpha*`` against the wide ones below.
     band_chunks : int
         Pieces of ``[0, alpha*_band]`` for the band proof (Taylor models, about equal cost per
@@ -145,8 +147,8 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
                                             "bracket ends proven by Stein inertia at the Case 2 frequency")
     # 2b. proofs for every alpha of an interval (Taylor models in alpha), and the robust alpha*
     with timed("alpha_star_band_proof"):
-        if ballproof.available():
-            bpf = ballproof.alpha_star_band_proof(cfg, loop, ab.value, THETA_LO, budget_s=BALL_BUDGET_S,
+        if proofs_available():
+            bpf = alpha_star_band_proof(cfg, loop, ab.value, THETA_LO, budget_s=BALL_BUDGET_S,
                                                   chunks=band_chunks, mapper=mapper)
         else:
             bpf = {"alpha_range": None, "theta_range": [THETA_LO, float(np.pi)], "continuous_in_alpha": False,
@@ -156,13 +158,13 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
         # separately, floating point, nothing between) is alpha_star_band_scan
         out["alpha_star_band"] = bpf["value"]
         out["alpha_star_band_scan"] = ab.value
-    if not quick and ballproof.available():
+    if not quick and proofs_available():
         with timed("alpha_star_theta0_proof"):
-            out["alpha_star_theta0_proof"] = ballproof.alpha_star_band_proof(
+            out["alpha_star_theta0_proof"] = alpha_star_band_proof(
                 cfg, loop, a0.value, theta0, theta0, budget_s=THETA0_BUDGET_S, chunks=chunks, mapper=mapper,
                 spacing="top")
         with timed("alpha_star_robust"):
-            out["alpha_star_robust"] = ballproof.alpha_star_robust(cfg, loop, theta0, mapper=mapper)
+            out["alpha_star_robust"] = alpha_star_robust(cfg, loop, theta0, mapper=mapper)
     band_ok = all(c.get("proven", True) for c in ab.certificate.values() if isinstance(c, dict))
     checks["alpha_star_band_certified"] = _check(band_ok, ab.value, ab.tol,
                                                  "witness of violation / certificate on [theta_lo, pi]")
@@ -274,7 +276,7 @@ def run_verify(preset: Preset, quick: bool = False, summary_path=None,
         "alpha": f"alpha* is the first crossing on a scan grid of step {SCAN_STEP} (0.05 in the ODD map) "
                  "refined by bisection to 1e-3; between scan points nothing is claimed",
         "alpha_interval": "alpha_star_band_proof / alpha_star_theta0_proof: Taylor models in alpha_h through the "
-                          "whole chain (verification/tmproof.py, on the chain of verification/ballproof.py), proven "
+                          "whole chain (verification/proofs/taylor.py, on the chain of verification/proofs/chain.py), proven "
                           "for every alpha_h of alpha_range and every theta of theta_range (linear regime, no active "
                           "constraint); alpha_star_band is that proven value",
         "robust": "alpha_star_robust is sampled (driver corners x delays, frequency grid), with the worst driver "
@@ -310,7 +312,7 @@ def _table(header, rows) -> list:
 
 
 def _proof_line(what: str, pf) -> str:
-    """One VERIFY.md line for an ``alpha_star_*_proof`` of :mod:`verification.ballproof`."""
+    """One VERIFY.md line for an ``alpha_star_*_proof`` of :mod:`verification.proofs.sweep`."""
     if pf is None:
         return f"- alpha\\* {what}: not run (quick subset)."
     th = pf["theta_range"]

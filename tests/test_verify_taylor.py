@@ -1,4 +1,4 @@
-"""Taylor models in alpha_h (verification/tmproof.py) against the float chain and exact arithmetic."""
+"""Taylor models in alpha_h (verification/proofs/taylor.py) against the float chain and exact arithmetic."""
 
 import math
 
@@ -13,8 +13,9 @@ from hm_controller.core.controller import condensed_cached  # noqa: E402
 from hm_controller.core.human import alpha_sequence  # noqa: E402
 from hm_controller.studies.presets import get_preset  # noqa: E402
 from hm_controller.validation import ParameterError  # noqa: E402
-from hm_controller.verification import ballproof as bp  # noqa: E402
-from hm_controller.verification import tmproof as tp  # noqa: E402
+from hm_controller.verification.proofs import sweep  # noqa: E402
+from hm_controller.verification.proofs import taylor as tp  # noqa: E402
+from hm_controller.verification.proofs.intervals import midpoint  # noqa: E402
 from hm_controller.verification.agreement import loop_from_preset  # noqa: E402
 from hm_controller.verification.frequency import excitation_theta, response_at  # noqa: E402
 from hm_controller.verification.lti import follower_lti  # noqa: E402
@@ -22,7 +23,7 @@ from hm_controller.verification.lti import follower_lti  # noqa: E402
 
 def _poly(M, t):
     """Midpoint polynomial of a TMat at t and its allowance (remainder + coefficient radii)."""
-    val = sum(bp._mid(C) * t ** k for k, C in enumerate(M.C))
+    val = sum(midpoint(C) * t ** k for k, C in enumerate(M.C))
     rad = M.R + sum(np.array([[float(x.rad()) for x in r] for r in C.tolist()]) * abs(t) ** k
                     for k, C in enumerate(M.C))
     return val, rad
@@ -84,7 +85,7 @@ def test_headway_band_box_is_proven_and_agrees_with_the_dense_grid():
     float rho sampled inside it is below 1 everywhere."""
     p = get_preset("headway")
     cfg, loop = p.controller, loop_from_preset(p)
-    res = bp.prove_box(cfg, loop, 0.5, 0.52, 0.03, math.pi, method="taylor-model")
+    res = sweep.prove_box(cfg, loop, 0.5, 0.52, 0.03, math.pi, method="taylor-model")
     assert res.status == "proven", res
     th = np.linspace(0.03, math.pi, 400)
     for a in (0.5, 0.51, 0.52):
@@ -97,7 +98,7 @@ def test_a_box_across_alpha_star_is_not_proven():
     p = get_preset("paper")
     cfg, loop = p.controller, loop_from_preset(p)
     th0 = excitation_theta(p.case2.period, p.dt)
-    assert bp.prove_box(cfg, loop, 0.33, 0.34, th0, th0, method="taylor-model").status != "proven"
-    assert bp.prove_box(cfg, loop, 0.2, 0.24, th0, th0, method="taylor-model").status == "proven"
+    assert sweep.prove_box(cfg, loop, 0.33, 0.34, th0, th0, method="taylor-model").status != "proven"
+    assert sweep.prove_box(cfg, loop, 0.2, 0.24, th0, th0, method="taylor-model").status == "proven"
     with pytest.raises(ParameterError, match="method"):
-        bp.prove_box(cfg, loop, 0.2, 0.24, th0, th0, method="nope")
+        sweep.prove_box(cfg, loop, 0.2, 0.24, th0, th0, method="nope")

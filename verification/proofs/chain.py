@@ -1,49 +1,43 @@
-"""The chain of the interval proofs in python-flint arb balls: Theorem 1, the condensed Theorem 2
-law and the closed loop (items 1-3 of :mod:`verification.ballproof`'s docstring), written
-independently of the floating-point controller.
+"""The closed-loop follower as a chain of exact operations in generic arithmetic: Theorem 1,
+the condensed Theorem 2 law and the loop of docs/simulation_loop.md, written independently of the
+floating-point controller (:mod:`hm_controller.core`) and of :func:`verification.lti.follower_lti`.
 
-The arithmetic is generic: ``alpha_h`` may be an arb ball, a forward derivative (:class:`_Dual`,
-the mean-value form of :mod:`verification.ballproof`) or a Taylor model
-(:class:`verification.tmproof.TM`, which names its matrix class in ``MATRIX``).
+What the chain computes
+-----------------------
+1. **Theorem 1** (the human's reaction, Eqs. (19)-(26)) by the printed 2x2 recursion, with
+   ``M_{h,k} = 0`` (docs/conventions.md, section 3.1) and ``F_k`` carried as an affine map
+   ``F_k = Phi_k U_m + g phi_k`` of the machine's sequence (section 3.2): the rows of Eq. (44),
+   ``u_{h,k} = K_{h,k} x_k + L_k U_m + g_h^ref ell_k``;
+2. **Theorem 2** without active constraints (section 4): the machine's QP condensed by
+   step-by-step substitution of the shared dynamics (40) (Eq. (12), fusion Eq. (6)) into the cost
+   (34), ``H = r I + sum_k X_U^T Q X_U``, ``F_p = sum_k X_U^T Q (X_p - X_ref)``, and the law
+   ``U_m = -H^{-1} F_p p`` by a solve; with a time-headway machine the gap error is
+   ``g_k - g0 - h s_k`` (``s_k = v_k`` predicted or ``v_1`` frozen, section 8.3);
+3. the **closed loop** (driver delay line, V2V queue aligned by ``shift_plan``, fusion Eq. (6),
+   actuator lag ``a(k+1) = (1 - beta) a(k) + beta u(k)``) as the matrices ``(A, B, C, D)`` of the
+   realisation of :func:`verification.lti.follower_lti` (same state, input and output order).
+
+The parameter vector ``p = [dv, g, v, g_h^ref, g_m^ref, a^p_1..a^p_n]`` is that of
+:mod:`hm_controller.core.gmpc`.
+
+The arithmetic is generic: ``alpha_h`` may be an arb ball, a forward derivative (:class:`Dual`,
+for the mean-value form of :mod:`verification.proofs.balls`) or a Taylor model
+(:class:`verification.proofs.taylor.TM`, which names its matrix class in ``MATRIX``); every other
+input is an exact arb ball of a binary64 parameter. :func:`follower_chain` returns the matrices in
+the matrix class of ``alpha_h``.
 """
 
 from __future__ import annotations
 
-import math
+from .intervals import arb, arb_mat
 
-import numpy as np
-
-from hm_controller.validation import ParameterError
-
-try:  # python-flint is in the [test] and [verify] extras; the float verification works without it
-    from flint import acb, acb_mat, arb, arb_mat
-except ImportError:  # pragma: no cover - exercised only without python-flint
-    acb = acb_mat = arb = arb_mat = None
+__all__ = ["Dual", "follower_chain"]
 
 #: Layout of the parameter vector p (Theorem 2, :mod:`hm_controller.core.gmpc`).
 _P_DV, _P_GAP, _P_V, _P_GH, _P_GM, _P_AP = 0, 1, 2, 3, 4, 5
 
 
-def available() -> bool:
-    """True if python-flint (arb balls) is installed."""
-    return arb is not None
-
-
-def _need_flint():
-    if arb is None:
-        raise ParameterError("the ball-arithmetic proofs need python-flint (pip install python-flint)")
-
-
-def ball(lo: float, hi: float | None = None):
-    """The arb ball enclosing ``[lo, hi]`` (a point if ``hi`` is ``None``)."""
-    _need_flint()
-    if hi is None or hi == lo:
-        return arb(float(lo))
-    return arb(float(lo)).union(arb(float(hi)))
-
-
-
-class _Dual:
+class Dual:
     """``v + d eps`` with arb parts (forward-mode derivative in ``alpha_h``, for the mean-value form)."""
 
     __slots__ = ("v", "d")
@@ -53,48 +47,48 @@ class _Dual:
 
     @staticmethod
     def _vd(o):
-        return (o.v, o.d) if isinstance(o, _Dual) else (o, 0)
+        return (o.v, o.d) if isinstance(o, Dual) else (o, 0)
 
     def __add__(self, o):
         v, d = self._vd(o)
-        return _Dual(self.v + v, self.d + d)
+        return Dual(self.v + v, self.d + d)
 
     __radd__ = __add__
 
     def __sub__(self, o):
         v, d = self._vd(o)
-        return _Dual(self.v - v, self.d - d)
+        return Dual(self.v - v, self.d - d)
 
     def __rsub__(self, o):
         v, d = self._vd(o)
-        return _Dual(v - self.v, d - self.d)
+        return Dual(v - self.v, d - self.d)
 
     def __neg__(self):
-        return _Dual(-self.v, -self.d)
+        return Dual(-self.v, -self.d)
 
     def __mul__(self, o):
         v, d = self._vd(o)
-        return _Dual(self.v * v, self.d * v + self.v * d)
+        return Dual(self.v * v, self.d * v + self.v * d)
 
     __rmul__ = __mul__
 
     def __truediv__(self, o):
         v, d = self._vd(o)
         q = self.v / v
-        return _Dual(q, (self.d - q * d) / v)
+        return Dual(q, (self.d - q * d) / v)
 
     def __rtruediv__(self, o):
         v, d = self._vd(o)
         q = v / self.v
-        return _Dual(q, (d - q * self.d) / self.v)
+        return Dual(q, (d - q * self.d) / self.v)
 
 
 def _val(x):
-    return x.v if isinstance(x, _Dual) else arb(x)
+    return x.v if isinstance(x, Dual) else arb(x)
 
 
 def _der(x):
-    return x.d if isinstance(x, _Dual) else arb(0)
+    return x.d if isinstance(x, Dual) else arb(0)
 
 
 class _DMat:
@@ -124,7 +118,7 @@ class _DMat:
         return _DMat(X, -self.V.solve(F.D + self.D * X))
 
     def tolist(self):
-        return [[_Dual(v, d) for v, d in zip(rv, rd)] for rv, rd in zip(self.V.tolist(), self.D.tolist())]
+        return [[Dual(v, d) for v, d in zip(rv, rd)] for rv, rd in zip(self.V.tolist(), self.D.tolist())]
 
 # --- 1. Theorem 1 in balls -------------------------------------------------------------------
 
@@ -250,8 +244,31 @@ def _weights_balls(w, scale_v=None, scale_g=None):
     return arb(w.q_v) * sv, arb(w.q_g) * sg, arb(w.r), arb(qvK) * sv, arb(qgK) * sg
 
 
-def _chain(config, alpha, loop, driver_scale):
-    """``(A, B, C, D, gain)`` as :class:`_DMat` for the dual ``alpha`` (items 1-3 of the module doc)."""
+def follower_chain(config, alpha, loop, driver_scale=None):
+    """The follower's ``(A, B, C, D)`` and the Theorem 2 gain for ``alpha_h`` in generic arithmetic.
+
+    Items 1-3 of the module docstring, in this order.
+
+    Parameters
+    ----------
+    config : hm_controller.core.controller.ControllerConfig
+        Controller (its constraints are assumed inactive).
+    alpha : Dual or verification.proofs.taylor.TM
+        ``alpha_h`` [-]: a :class:`Dual` (value and derivative balls) or a Taylor model.
+    loop : verification.lti.LoopParams
+        Driver delay [steps], V2V delay [steps], actuator lag [s].
+    driver_scale : (flint.arb, flint.arb) or None
+        The true driver (docs/conventions.md, section 8.1): multipliers of the belief's ``q_v``
+        and ``q_g`` [-]; the driver commands the first element of its own Theorem 1 reaction to
+        the machine's plan. ``None``: the driver is the machine's belief.
+
+    Returns
+    -------
+    tuple
+        ``(A, B, C, D, gain)`` in the matrix class of ``alpha`` (value and derivative for a
+        :class:`Dual`; :class:`verification.proofs.taylor.TMat` for a Taylor model); ``gain``
+        (n, 5+n) is the law ``U_m = gain @ p``.
+    """
     n = config.horizon - 1
     dt = arb(config.dt)
     hw = _weights_balls(config.human)
@@ -340,31 +357,3 @@ def _assemble(dt_f, alpha, loop, n, row_um, row_drv, rows_plan, with_speed=False
     Y = [over_z(rp) for rp in rows_plan] + [z_an]
     return (mat.of([row[:ns] for row in N]), mat.of([row[ns:] for row in N]),
             mat.of([row[:ns] for row in Y]), mat.of([row[ns:] for row in Y]))
-
-
-def no_crossing(resolvent_norm, max_intervals: int = 4000) -> bool:
-    """True if ``z I - A`` is proven invertible on the whole unit half circle: ``resolvent_norm(theta)``
-    bounds ``||(exp(j theta) I - A)^{-1}||`` above (for every ``A`` of an enclosure; ``inf`` if not
-    proven), and the arcs ``|theta' - theta| <= h`` with ``h ||R|| < 1`` cover ``[0, pi]``. With
-    ``A`` real the whole circle follows, so no eigenvalue crosses it.
-    """
-    stack = [(float(a), float(b)) for a, b in zip(np.linspace(0, math.pi, 33)[:-1], np.linspace(0, math.pi, 33)[1:])]
-    stack.reverse()
-    count = 0
-    while stack:
-        a, b = stack.pop()
-        count += 1
-        if count > max_intervals:
-            return False
-        # h slightly inflated: the float centre +- h covers [a, b] (and the true pi above the float pi)
-        c, h = 0.5 * (a + b), 0.5 * (b - a) * (1.0 + 1e-9) + 1e-15
-        rn = resolvent_norm(c)
-        if h * rn < 1.0:
-            continue
-        if h < 1e-9:
-            return False
-        # the interval needs about h rn pieces
-        k = int(min(max(2, math.ceil(2 * h * rn)), 64)) if rn < math.inf else 2
-        e = np.linspace(a, b, k + 1)
-        stack += [(float(x), float(y)) for x, y in zip(e[:-1], e[1:])][::-1]
-    return True

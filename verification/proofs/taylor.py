@@ -11,7 +11,7 @@ polynomial and bounds ``1 - b d`` over the box; a linear solve ``H X = -F`` take
 coefficients from the coefficient recursion and bounds ``X - X_poly = -H^{-1} (H X_poly + F)``
 with ``||H(t)^{-1}||_inf <= ||H_0^{-1}||_inf / (1 - ||H_0^{-1}||_inf ||H(t) - H_0||_inf)``.
 
-The whole chain of :mod:`verification.ballchain` (Theorem 1, the condensed Theorem 2 law, the
+The whole chain of :mod:`verification.proofs.chain` (Theorem 1, the condensed Theorem 2 law, the
 closed loop) runs unchanged on them: ``alpha_h = alpha_c + t`` is the model ``[alpha_c, 1, 0, ...]``
 with remainder 0. The result, ``A(t) = sum_k A_k t^k + E_A`` with ``|E_A| <= r_A`` entrywise, has
 point-like coefficients: a plain ball chain over an ``alpha`` box of half-width 1e-2 gives ``A``
@@ -21,8 +21,8 @@ coefficient radii of a few ulps.
 Remainders are bounded in binary64 from the balls' upper moduli, with a relative allowance
 :data:`ALLOWANCE` (each bound is a sum of fewer than 1e4 non-negative terms, each rounded once).
 
-The certificate of one ``alpha`` x ``theta`` box (:meth:`TMLTI.bound`)
------------------------------------------------------------------------
+The certificate of one ``alpha`` x ``theta`` box (:meth:`TaylorLTI.bound`)
+---------------------------------------------------------------------------
 The models' coefficients are taken as binary64 matrices (their radii join the remainders) and the
 rest is floating point with a-priori rounding-error bounds (a ``k``-term complex dot product errs by
 at most ``gamma_k = 2 (2k + 8) u / (1 - (2k + 8) u)`` of the sum of moduli, :func:`_gamma`;
@@ -44,7 +44,7 @@ Frobenius norms bound spectral ones). At the box centre ``z = exp(j theta)``:
    over the box are at its four corners; ``min lambda_min > max (2 ||P G|| e + ||P|| e^2)`` proves
    ``P - G^H P G > 0``, hence ``rho(G) < 1``, for every ``G`` of the box.
 
-Internal stability (:meth:`TMLTI.stable`) is a Lyapunov certificate at the corners in ``t``, or,
+Internal stability (:meth:`TaylorLTI.stable`) is a Lyapunov certificate at the corners in ``t``, or,
 failing that, one at the centre and ``z I - A(t)`` proven invertible on arcs covering the circle.
 """
 
@@ -56,12 +56,12 @@ import numpy as np
 
 from hm_controller.validation import ParameterError
 
-try:
-    from flint import arb, arb_mat
-except ImportError:  # pragma: no cover - exercised only without python-flint
-    arb = arb_mat = None
+from .certificates import no_crossing
+from .chain import follower_chain
+from .enclosure import WITNESS_MARGIN, Enclosure
+from .intervals import arb, arb_mat, require_flint
 
-__all__ = ["TM", "TMat", "TMLTI", "domain", "alpha_model", "chain_models", "ALLOWANCE", "EIG_REL"]
+__all__ = ["TM", "TMat", "TaylorLTI", "domain", "alpha_model", "chain_models", "ALLOWANCE", "EIG_REL"]
 
 #: Relative allowance on the floating-point sums that bound remainders (rounding of < 1e4 terms).
 ALLOWANCE = 1e-12
@@ -289,13 +289,26 @@ def alpha_model(alpha_c: float):
 
 
 def chain_models(config, loop, alpha_lo: float, alpha_hi: float, degree: int = 4, driver_scale=None):
-    """``(A, B, C, D, gain)`` of :func:`verification.ballchain._chain` as :class:`TMat` on
-    ``alpha_h in [alpha_lo, alpha_hi]`` (``t`` around the centre, half-width as the domain)."""
-    from .ballchain import _chain, _need_flint
-    _need_flint()
+    """``(A, B, C, D, gain)`` of :func:`verification.proofs.chain.follower_chain` as :class:`TMat` on
+    ``alpha_h in [alpha_lo, alpha_hi]`` (``t`` around the centre, half-width as the domain).
+
+    Parameters
+    ----------
+    config : hm_controller.core.controller.ControllerConfig
+        Controller (constraints assumed inactive).
+    loop : verification.lti.LoopParams
+        Driver delay, V2V delay and actuator lag.
+    alpha_lo, alpha_hi : float
+        The ``alpha_h`` box [-].
+    degree : int
+        Degree of the models in ``t = alpha_h - alpha_c`` [-].
+    driver_scale : (flint.arb, flint.arb) or None
+        True driver's multipliers of ``q_v``, ``q_g`` [-] (:func:`verification.proofs.chain.follower_chain`).
+    """
+    require_flint()
     c, w = 0.5 * (alpha_lo + alpha_hi), 0.5 * (alpha_hi - alpha_lo)
     domain(w * (1 + 1e-12), degree)
-    return _chain(config, alpha_model(c), loop, driver_scale)
+    return follower_chain(config, alpha_model(c), loop, driver_scale)
 
 
 # --- the follower over an alpha box, and its certificates -------------------------------------------
@@ -382,11 +395,31 @@ def _mats(M: TMat):
     return np.array(mids), rad
 
 
-class TMLTI:
+class TaylorLTI(Enclosure):
     """The follower over ``alpha_h in [alpha_c - w, alpha_c + w]`` as Taylor models (float
-    coefficients, spectral-norm tails), with the certificates of :meth:`bound` and :meth:`stable`.
+    coefficients, spectral-norm tails), with the certificates of :meth:`bound` and :meth:`stable`
+    (the :class:`~verification.proofs.enclosure.Enclosure` contract).
 
     ``A(t) = sum_k A_k t^k + E_A`` etc. (``t = alpha_h - alpha_c``), from :func:`chain_models`.
+
+    Parameters
+    ----------
+    config : hm_controller.core.controller.ControllerConfig
+        Controller (constraints assumed inactive).
+    loop : verification.lti.LoopParams
+        Driver delay, V2V delay and actuator lag.
+    alpha_lo, alpha_hi : float
+        The ``alpha_h`` box [-].
+    degree : int
+        Degree of the Taylor models [-].
+    driver_scale : (flint.arb, flint.arb) or None
+        True driver's multipliers of ``q_v``, ``q_g`` [-], or ``None`` (the belief).
+
+    Raises
+    ------
+    ZeroDivisionError
+        If the models cannot be had on so wide a box (a divisor or the condensed Hessian not
+        proven away from 0).
     """
 
     def __init__(self, config, loop, alpha_lo: float, alpha_hi: float, degree: int = 6, driver_scale=None):
@@ -398,8 +431,8 @@ class TMLTI:
         (self.A, self.rA), (B, self.rB), (C, self.rC), (D, self.rD) = (_mats(M) for M in models[:4])
         # complex copies once: the products with the complex resolvent then stay on the BLAS path
         self.Ac, self.Bc, self.Cc, self.Dc = (X.astype(complex) for X in (self.A, B, C, D))
-        self.n = self.A[0].shape[0]
-        self.speed_index = self.n - 1 if getattr(config.machine, "headway", 0.0) > 0 else None
+        self.n_states = self.A[0].shape[0]
+        self.speed_index = self.n_states - 1 if getattr(config.machine, "headway", 0.0) > 0 else None
 
     def _domain(self):
         _Domain.n, _Domain.w, _Domain.pw = self.degree, self.w, self.pw
@@ -458,9 +491,9 @@ class TMLTI:
         X = _Poly(X.P + D.P, X.T + D.T)
         return X, Z @ W, R, Z, W
 
-    def bound(self, theta: float, h: float):
+    def _bound_impl(self, theta: float, h: float):
         """Certificate of ``rho(G(exp(j theta'), alpha)) < 1`` for ``|theta' - theta| <= h`` and every
-        ``alpha_h`` of the box: ``(status, rho_mid)`` as :func:`verification.ballproof._point_bound`.
+        ``alpha_h`` of the box: ``(status, rho_mid)`` as :meth:`verification.proofs.enclosure.Enclosure.bound`.
 
         ``G = X(t) - delta Y(t) + delta^2 Z(t) R(z', t) W(t)`` (``delta = z' - z``, resolvent identity;
         resolvents of one ``A`` commute); the affine part ``X_0 + t X_1 - j z s Y_0`` is tested at the
@@ -473,7 +506,7 @@ class TMLTI:
         X, Y, R, Z, W = out
         X0 = X.P[0]
         rho = float(np.max(np.abs(np.linalg.eigvals(X0))))
-        if rho > 1.0 + 1e-9:
+        if rho > 1.0 + WITNESS_MARGIN:
             return "witness", rho
         sc = _balance(X0)
         Si, S = 1.0 / sc, sc
@@ -523,19 +556,15 @@ class TMLTI:
             return "open", rho
         return "proven", rho
 
-    def point(self, theta: float) -> str:
-        """Status of :meth:`bound` at ``theta`` alone (``h = 0``)."""
-        return self.bound(theta, 0.0)[0]
-
-    def stable(self, max_intervals: int = 4000) -> bool:
+    def _stable_impl(self, max_intervals: int) -> bool:
         """Proof that ``rho(A(alpha)) < 1`` on the box (the cruise-speed mode left out, as
-        :meth:`verification.ballproof.BallLTI.relative_A`).
+        :meth:`verification.proofs.balls.BallLTI.relative_A`).
 
         First a Lyapunov ``P`` of ``A_0`` with ``P - A^T P A > tau I`` at ``t = +-w`` for the affine
         part (``tau`` from the rest); else a Lyapunov certificate at the centre and no eigenvalue
         crossing the unit circle: ``z I - A(t)`` is proven invertible for every ``t`` and every ``z``
         of arcs covering the half circle (the resolvent series of :meth:`_resolvent`, and
-        ``h ||R(z_i, t)|| < 1`` on ``|z - z_i| <= h``), as :func:`verification.ballproof.certify_stability`.
+        ``h ||R(z_i, t)|| < 1`` on ``|z - z_i| <= h``), as :func:`verification.proofs.balls.certify_stability`.
         """
         self._domain()
         A = np.array([_relative(M, self.speed_index) for M in self.A])
@@ -544,7 +573,6 @@ class TMLTI:
             return True
         if not self._lyapunov(A[:1], rA, 0.0):
             return False
-        from .ballchain import no_crossing
         Ac = A.astype(complex)
 
         def norm(theta):
@@ -577,7 +605,7 @@ class TMLTI:
 
 
 def _relative(A, speed_index, absolute: bool = False):
-    """``A`` without the cruise-speed mode (:meth:`verification.ballproof.BallLTI.relative_A`); for
+    """``A`` without the cruise-speed mode (:meth:`verification.proofs.balls.BallLTI.relative_A`); for
     an entrywise bound matrix (``absolute``) the column difference becomes a sum."""
     if speed_index is None:
         return A
