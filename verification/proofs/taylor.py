@@ -415,6 +415,18 @@ class TaylorLTI(Enclosure):
     driver_scale : (flint.arb, flint.arb) or None
         True driver's multipliers of ``q_v``, ``q_g`` [-], or ``None`` (the belief).
 
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        Float coefficient stacks ``X[k]`` of ``X(t) = sum_k X[k] t^k`` (shape ``(degree + 1, m, n)``).
+    rA, rB, rC, rD : ndarray
+        Entrywise allowances: for every ``|t| <= w`` the exact matrix lies within them of the
+        polynomial (the models' remainders and their coefficients' radii).
+    half_width : float
+        ``w`` [-].
+    speed_index : int or None
+        The own-speed state of a time-headway follower (the last), else ``None``.
+
     Raises
     ------
     ZeroDivisionError
@@ -428,9 +440,9 @@ class TaylorLTI(Enclosure):
         self.degree = degree
         models = chain_models(config, loop, alpha_lo, alpha_hi, degree, driver_scale)
         self.w, self.pw = _Domain.w, _Domain.pw
-        (self.A, self.rA), (B, self.rB), (C, self.rC), (D, self.rD) = (_mats(M) for M in models[:4])
+        (self.A, self.rA), (self.B, self.rB), (self.C, self.rC), (self.D, self.rD) = (_mats(M) for M in models[:4])
         # complex copies once: the products with the complex resolvent then stay on the BLAS path
-        self.Ac, self.Bc, self.Cc, self.Dc = (X.astype(complex) for X in (self.A, B, C, D))
+        self.Ac, self.Bc, self.Cc, self.Dc = (X.astype(complex) for X in (self.A, self.B, self.C, self.D))
         self.n_states = self.A[0].shape[0]
         self.speed_index = self.n_states - 1 if getattr(config.machine, "headway", 0.0) > 0 else None
 
