@@ -1,13 +1,22 @@
-"""The steps of ``hmcacc verify`` one by one (verification/checks.py)."""
+"""The steps of ``hmcacc verify`` one by one (verification/checks.py) and the index from each claim
+to the function that establishes it and its tests (verification/claims.py, docs/proofs.md)."""
 
+import ast
+import importlib
 import json
+import re
+from pathlib import Path
 
 import pytest
 
 from hm_controller.studies.presets import get_preset
 from hm_controller.verification import checks as ck
+from hm_controller.verification.claims import CLAIMS, claims_markdown
 from hm_controller.verification.frequency import measures
 from hm_controller.verification.lti import follower_lti
+
+ROOT = Path(__file__).resolve().parents[1]
+
 
 @pytest.fixture(scope="module")
 def paper():
@@ -100,3 +109,50 @@ def test_failed_comparisons_fail_their_checks():
     assert not ck.OddMap({**base, "gap_ref_invariance": 2e-3}).checks()["odd_certified"].passed
     assert not ck.OddMap({**base, "reaction_delay": {"proven": [True, False]}}).checks()["odd_certified"].passed
     assert not ck.OddMap({**base, "gap_ref_invariance": None}).checks()["odd_certified"].passed
+
+
+def test_every_claim_names_a_function_and_tests_that_exist():
+    """The index does not rot: functions import, tests are defined in the files named."""
+    keys = [c.key for c in CLAIMS]
+    assert len(keys) == len(set(keys))
+    for c in CLAIMS:
+        assert c.kind in ("check", "finding")
+        for dotted in (c.function, c.step):
+            mod, _, name = dotted.rpartition(".")
+            assert callable(getattr(importlib.import_module(f"hm_controller.verification.{mod}"), name)), dotted
+        assert c.tests
+        for t in c.tests:
+            path, _, name = t.partition("::")
+            tree = ast.parse((ROOT / path).read_text(encoding="utf-8"))
+            assert name in {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}, t
+
+
+def test_the_checks_of_the_steps_are_the_claimed_checks(paper, stars):
+    """Every check a step returns has a claim of kind "check" and the same step, and back."""
+    claimed = {c.key: c.step for c in CLAIMS if c.kind == "check"}
+    produced = {}
+    fake = {
+        "checks.check_lti_vs_simulator": ck.LtiAgreement([{"max": 0.0}]),
+        "checks.check_frequency_responses": ck.FrequencyResponses([{"alpha_h": 0.0, "sigma_max_grid": 2.0}], {}, 0.0),
+        "checks.check_hinf": ck.HinfConsistency([]),
+        "checks.check_far_theta": ck.FarTheta({"passed": True, "max_rel_error": 0.0, "tolerance": 0.03}, []),
+        "checks.check_alpha_star_simulated": ck.SimulatedAlphaStar({"value": 0.3, "source": "summary"}, 0.3),
+        "checks.check_odd": ck.OddMap({"gap_ref_invariance": 0.0}),
+        "checks.check_crosscheck": ck.CrossChecks({"passed": {"a": True}, "max_error": {"a": 0.0}}),
+    }
+    for step, outcome in fake.items():
+        produced.update({name: step for name in outcome.checks()})
+    for name in stars.checks():
+        produced[name] = claimed[name]           # the three bisections share one outcome
+    assert produced == claimed
+    assert claimed["alpha_star_certified"] == "checks.alpha_star_theta0"
+
+
+def test_docs_hold_the_index_and_verify_md_lists_the_claims_of_its_run():
+    doc = (ROOT / "docs" / "proofs.md").read_text(encoding="utf-8")
+    assert "\n".join(claims_markdown()) in doc
+    quick = {"checks": {"crosscheck": {}}, "alpha_star_band_proof": {"value": None}, "alpha_star_theta0_proof": None,
+             "far_theta_preset_run": []}
+    rows = claims_markdown(quick)[2:]
+    assert [r.split("`")[1] for r in rows] == ["crosscheck", "alpha_star_band_proof"]
+    assert all(len(re.findall(r"(?<!\\)\|", r)) == 6 for r in claims_markdown())     # pipes escaped in cells

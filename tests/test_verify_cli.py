@@ -32,6 +32,19 @@ def test_verify_quick_passes_on_paper_preset(quick_run):
     assert "alpha\\* at the Case 2 frequency" in (out / "VERIFY.md").read_text()
 
 
+def test_verify_md_indexes_every_claim_of_the_run(quick_run):
+    """VERIFY.md lists each claim of its run with the function that establishes it and its tests,
+    and every check of verify.json is a claim of the index (verification/claims.py)."""
+    from hm_controller.verification.claims import CLAIMS, claims_markdown
+    _, out = quick_run
+    res = json.loads((out / "verify.json").read_text())
+    md = (out / "VERIFY.md").read_text()
+    assert "## Claims, the functions that establish them and their tests" in md
+    assert "\n".join(claims_markdown(res)) in md
+    assert set(res["checks"]) == {c.key for c in CLAIMS if c.kind == "check"}
+    assert "`alpha_star_theta0_proof`" not in md.split("## Claims")[1]          # not run with --quick
+
+
 def test_exit_code_counts_failed_checks(quick_run, tmp_path, monkeypatch):
     """Failed checks show in the exit code (the result of the real run, with three checks failed)."""
     _, out = quick_run

@@ -3,7 +3,8 @@
 Each step computes one thing of ``verify.json`` and returns an :class:`Outcome`: its *findings*
 (the entries of ``verify.json`` it writes) and its *checks* (:class:`Check`, statements that hold
 or not; the exit code of ``hmcacc verify`` is the number that fail). :func:`verification.report.run_verify`
-composes the steps in the order below and times each.
+composes the steps in the order below and times each; :data:`verification.claims.CLAIMS` names,
+for every claim of ``VERIFY.md``, the function that establishes it and the test that checks it.
 
 * :func:`check_lti_vs_simulator` -> :class:`LtiAgreement`: check ``lti_vs_simulator``;
 * :func:`alpha_star_theta0`, :func:`alpha_star_scalar`, :func:`alpha_star_band_scan` ->

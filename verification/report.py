@@ -4,7 +4,8 @@ Each *check* is a statement that either holds or not (its value, its tolerance, 
 the exit code of ``hmcacc verify`` is the number of failed checks. *Findings* (``alpha*`` values,
 amplifications, the ODD map) are reported with their certificates but are not pass/fail.
 :func:`run_verify` composes the steps of :mod:`verification.checks`, one function per check or
-finding, and times each.
+finding, and times each; :data:`verification.claims.CLAIMS` names the function that establishes
+each claim and the tests that check it (a section of ``VERIFY.md``; docs/proofs.md).
 
 Checks
 ------
@@ -43,6 +44,7 @@ from .checks import (SCAN_STEP, THETA_LO, TOL_FREQ, TOL_LTI, AlphaStars, VerifyI
                      alpha_star_scalar, alpha_star_theta0, check_alpha_star_simulated, check_crosscheck,
                      check_far_theta, check_frequency_responses, check_hinf, check_lti_vs_simulator, check_odd,
                      prove_band, prove_theta0, robust_alpha_star)
+from .claims import claims_markdown
 from .proofs.intervals import available as proofs_available
 
 __all__ = ["run_verify", "write_outputs", "verify_markdown", "certificate_statements", "TOL_LTI", "TOL_FREQ",
@@ -234,6 +236,10 @@ def verify_markdown(res: dict) -> str:
         ("check", "value", "tolerance", "passed", "note"),
         [(f"`{k}`", _fmt(c["value"]), _fmt(c["tolerance"]), "yes" if c["passed"] else "**NO**", c["note"])
          for k, c in res["checks"].items()])
+    L += ["", "## Claims, the functions that establish them and their tests", "",
+          "Each claim of this report, the function that establishes it (below `hm_controller.verification`), "
+          "the step of `hmcacc verify` that runs it and the tests that check them (docs/proofs.md has the "
+          "whole index and the mathematics of each proof).", ""] + claims_markdown(res)
     L += ["", "## Amplification over alpha_h", ""] + _table(
         ("alpha_h", "rho(theta0)", "sup rho (at Hz)", "max sigma", "abs T(theta0)", "sup abs T", "slowest pole"),
         [(f"{r['alpha_h']:.4g}", f"{r['rho_theta0']:.4f}", f"{r['sup_rho']:.4f} ({r['sup_rho_f_hz']:.3g})",
