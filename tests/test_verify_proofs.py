@@ -181,7 +181,7 @@ def _rho_grid(sys, thetas):
     return np.array([float(np.max(np.abs(np.linalg.eigvals(G)))) for G in response_at(sys, thetas)])
 
 
-def test_taylor_bound_refuses_an_interval_that_crosses_rho_one():
+def test_first_order_bound_refuses_an_interval_that_crosses_rho_one():
     """A theta interval whose centre has rho < 1 but which holds rho > 1 (paper, alpha_h = 0) is not proven."""
     p = get_preset("paper")
     cfg, loop = p.controller, loop_from_preset(p)
@@ -194,7 +194,7 @@ def test_taylor_bound_refuses_an_interval_that_crosses_rho_one():
     assert b.bound(c, h)[0] != "proven"
 
 
-def test_taylor_bound_proves_wide_theta_intervals_that_hold():
+def test_first_order_bound_proves_wide_theta_intervals_that_hold():
     """Where rho < 1 on a dense grid, the first-order form proves theta intervals the resolvent form
     cannot, at one alpha_h and over an alpha box."""
     p = get_preset("headway")

@@ -19,6 +19,6 @@ controller, over boxes of ``alpha_h``; certificates checked in that arithmetic p
 * :mod:`verification.proofs.sweep` - one ``alpha`` x ``theta`` box, the sweep over ``[0, a]`` and
   ``alpha_star_band_proof`` of ``verify.json``.
 
-The modules import one way: ``intervals`` <- ``chain``, ``certificates``, ``enclosure`` <- ``taylor``,
-``balls`` <- ``sweep``.
+The modules import one way: ``chain`` and ``certificates`` use ``intervals``; ``taylor`` and
+``balls`` use those and ``enclosure``; ``sweep`` uses ``taylor`` and ``balls``.
 """
