@@ -32,6 +32,19 @@ def test_verify_quick_passes_on_paper_preset(quick_run):
     assert "alpha\\* at the Case 2 frequency" in (out / "VERIFY.md").read_text()
 
 
+def test_verify_md_indexes_every_claim_of_the_run(quick_run):
+    """VERIFY.md lists each claim of its run with the function that establishes it and its tests,
+    and every check of verify.json is a claim of the index (verification/claims.py)."""
+    from hm_controller.verification.claims import CLAIMS, claims_markdown
+    _, out = quick_run
+    res = json.loads((out / "verify.json").read_text())
+    md = (out / "VERIFY.md").read_text()
+    assert "## Claims, the functions that establish them and their tests" in md
+    assert "\n".join(claims_markdown(res)) in md
+    assert set(res["checks"]) == {c.key for c in CLAIMS if c.kind == "check"}
+    assert "`alpha_star_theta0_proof`" not in md.split("## Claims")[1]          # not run with --quick
+
+
 def test_exit_code_counts_failed_checks(quick_run, tmp_path, monkeypatch):
     """Failed checks show in the exit code (the result of the real run, with three checks failed)."""
     _, out = quick_run
@@ -68,16 +81,16 @@ def test_proof_pieces_on_a_local_dask_cluster_give_the_serial_claim():
     pytest.importorskip("flint")
     from hm_controller.studies.presets import get_preset
     from hm_controller.parallel import make_client
-    from hm_controller.verification import ballproof as bp
+    from hm_controller.verification.proofs import sweep
     from hm_controller.verification.agreement import loop_from_preset
     from hm_controller.verification.frequency import excitation_theta
     p = get_preset("paper")
     cfg, loop = p.controller, loop_from_preset(p)
     th0 = excitation_theta(p.case2.period, p.dt)
-    serial = bp.alpha_star_band_proof(cfg, loop, 0.03, th0, th0, width=0.01)
+    serial = sweep.alpha_star_band_proof(cfg, loop, 0.03, th0, th0, width=0.01)
     client = make_client(None, 2)
     try:
-        dist = bp.alpha_star_band_proof(cfg, loop, 0.03, th0, th0, width=0.01, chunks=3,
+        dist = sweep.alpha_star_band_proof(cfg, loop, 0.03, th0, th0, width=0.01, chunks=3,
                                         mapper=lambda f, xs: client.gather(client.map(f, list(xs), pure=False)))
     finally:
         cluster = client.cluster
