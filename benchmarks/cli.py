@@ -7,7 +7,7 @@ both backends with their ratio side by side;
 (``hm_controller.benchmarks.bench_fmu``), the sweep throughput
 (``hm_controller.benchmarks.bench_sweep``), the analytic alpha* timing
 (``hm_controller.verification.bench``) and the interval proofs
-(``hm_controller.benchmarks.bench_ballproof``), each with its defaults.
+(``hm_controller.benchmarks.bench_proofs``), each with its defaults.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ SUITES = {"c-core": "hm_controller.benchmarks.bench_c_core", "fmu": "hm_controll
           "alpha-star": "hm_controller.verification.bench", "sumo": "hm_controller.benchmarks.bench_sumo",
           "identify": "hm_controller.benchmarks.bench_identify",
           "sweep": "hm_controller.benchmarks.bench_sweep",
-          "ballproof": "hm_controller.benchmarks.bench_ballproof"}
+          "proofs": "hm_controller.benchmarks.bench_proofs"}
 
 
 def _cmd(args) -> int:

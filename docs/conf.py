@@ -33,9 +33,6 @@ root_doc = "index"
 templates_path = ["_templates"]
 exclude_patterns = ["_build", "Thumbs.db", ".DS_Store"]
 
-# The Reference toctree of index.md names docs/proofs.md, a page that arrives from another branch:
-# until the file exists, _drop_missing_proofs takes the entry out, so the build stays clean.
-HAS_PROOFS = (DOCS / "proofs.md").exists()
 
 # --- MyST ---------------------------------------------------------------------------------------
 myst_enable_extensions = ["colon_fence"]
@@ -97,13 +94,6 @@ def _write_public_api(app) -> None:
         path.write_text(text, encoding="utf-8")
 
 
-def _drop_missing_proofs(app, docname, source) -> None:
-    """Remove the ``proofs`` entry of index.md's toctree while docs/proofs.md does not exist."""
-    if docname == "index" and not HAS_PROOFS:
-        source[0] = "\n".join(line for line in source[0].split("\n") if line.strip() != "proofs")
-
-
 def setup(app):
-    app.connect("source-read", _drop_missing_proofs)
     app.connect("builder-inited", _write_public_api, priority=100)
     return {"parallel_read_safe": True}

@@ -173,3 +173,26 @@ def test_c_core_units_depend_one_way(tmp_path):
     graph = {u: {owner[s] for s in needed[u]} - {u} for u in defined}
     assert graph["hmc_schedule"] == set() and graph["hmc_qp"] == set()
     assert _cycles(graph) == []
+
+
+#: Largest cyclomatic complexity of one function (lizard's count: branches, loops, boolean
+#: operators, cases), in the Python and C of the project: a denser function is split into named
+#: steps.
+MAX_CCN = 25
+
+
+def test_no_function_is_too_complex():
+    """Every function of the package, the verification suite, the benchmarks and the C sources has
+    a cyclomatic complexity of at most MAX_CCN (the source tree, as lizard measures it)."""
+    import lizard                      # the test extra installs it
+    files = [f for folder in ("hm_controller", "verification", "benchmarks") for f in (ROOT / folder).rglob("*.py")]
+    files += [f for f in (ROOT / "fmu_src").rglob("*") if f.suffix in (".c", ".h")]
+    assert len(files) > 100
+    measured, dense = 0, []
+    for f in files:
+        for fn in lizard.analyze_file(str(f)).function_list:
+            measured += 1
+            if fn.cyclomatic_complexity > MAX_CCN:
+                dense.append(f"{f.relative_to(ROOT)}:{fn.start_line} {fn.name} CCN {fn.cyclomatic_complexity}")
+    assert measured > 1000
+    assert dense == []

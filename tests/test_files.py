@@ -4,7 +4,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -71,14 +70,24 @@ def test_simulate_with_a_directory_as_json_keeps_the_csv(tmp_path):
     assert "Traceback" not in p.stderr and keep.read_text() == "earlier result"
 
 
+def _must_not_compute(*args, **kwargs):
+    raise AssertionError("the command computed before refusing its input")
+
+
+#: The entry point of each command's computing: refused input must never reach it.
+COMPUTING = {"reproduce": "hm_controller.studies.reproduce.reproduce",
+             "verify": "hm_controller.verification.report.run_verify"}
+
+
 @pytest.mark.parametrize("cmd", [["reproduce", "--no-plots"], ["verify", "--quick", "--no-plots"]])
-def test_out_that_is_a_file_is_refused_before_computing(tmp_path, cmd):
+def test_out_that_is_a_file_is_refused_before_computing(tmp_path, cmd, monkeypatch, capsys):
+    from hm_controller.cli import main
+    monkeypatch.setattr(COMPUTING[cmd[0]], _must_not_compute)
     f = tmp_path / "afile"
     f.write_text("x")
-    t0 = time.perf_counter()
-    p = _cli(*cmd, "--out", str(f))
-    assert p.returncode == 2 and "--out" in p.stderr and "not a directory" in p.stderr
-    assert time.perf_counter() - t0 < 10.0     # refused at once, not after the whole evaluation
+    assert main([*cmd, "--out", str(f)]) == 2          # refused at once, not after the whole evaluation
+    err = capsys.readouterr().err
+    assert "--out" in err and "not a directory" in err
     assert f.read_text() == "x"
 
 
@@ -109,10 +118,11 @@ def test_bad_command_input_exits_2_without_traceback(args, message):
 
 
 @pytest.mark.parametrize("value", ["null", '"abc"', "true", "1.5"])
-def test_verify_refuses_a_bad_summary_before_computing(tmp_path, value):
+def test_verify_refuses_a_bad_summary_before_computing(tmp_path, value, monkeypatch, capsys):
+    from hm_controller.cli import main
+    monkeypatch.setattr(COMPUTING["verify"], _must_not_compute)
     f = tmp_path / "summary.json"
     f.write_text('{"claims": {"string_stability_odd": {"alpha_star_simulated": %s}}}' % value)
-    t0 = time.perf_counter()
-    p = _cli("verify", "--quick", "--no-plots", "--summary", str(f), "--out", str(tmp_path / "v"))
-    assert p.returncode == 2 and "alpha_star_simulated must be a number in [0, 1]" in p.stderr
-    assert time.perf_counter() - t0 < 10.0 and not (tmp_path / "v").exists()
+    assert main(["verify", "--quick", "--no-plots", "--summary", str(f), "--out", str(tmp_path / "v")]) == 2
+    assert "alpha_star_simulated must be a number in [0, 1]" in capsys.readouterr().err
+    assert not (tmp_path / "v").exists()

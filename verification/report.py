@@ -7,18 +7,18 @@ amplifications, the ODD map) are reported with their certificates but are not pa
 finding, and times each; :data:`verification.claims.CLAIMS` names the function that establishes
 each claim and the tests that check it (a section of ``VERIFY.md``; docs/proofs.md).
 
-Checks
-------
-``lti_vs_simulator``      LTI follower vs :func:`hm_controller.sim.engines.python.simulate_follower`, <= 1e-9
-``freq_vs_python_control`` resolvent frequency response vs :func:`control.frequency_response`, <= 1e-9 (relative)
-``alpha_star_certified``  both ends of the ``alpha*`` bracket at the Case 2 frequency proven (Stein inertia)
-``alpha_star_band_certified`` the band result is proven (a witness, or a certificate on ``[theta_lo, pi]``)
-``hinf_consistent``       grid samples <= ab13dd H-inf norm, and the branch-and-bound certifies 1.001 x it
-                          (infinite, and passed as structural, only for a time-headway follower)
-``alpha_star_vs_simulated`` ``|alpha*_analytic - alpha_star_simulated| <= 0.01``
-``far_theta``             far-pair Θ of a 12-CAV platoon within 3 % of ``rho``, in the linear regime
-``crosscheck``            every cross-check error within its tolerance (``U_m`` 1e-6, human 1e-8)
-``odd_certified``         every ``alpha*`` of the ODD map proven; ``alpha*`` independent of ``g_h^ref``
+The checks::
+
+    lti_vs_simulator      LTI follower vs simulate_follower, <= 1e-9
+    freq_vs_python_control resolvent frequency response vs control.frequency_response, <= 1e-9 (relative)
+    alpha_star_certified  both ends of the alpha* bracket at the Case 2 frequency proven (Stein inertia)
+    alpha_star_band_certified the band result is proven (a witness, or a certificate on [theta_lo, pi])
+    hinf_consistent       grid samples <= ab13dd H-inf norm, and the branch-and-bound certifies 1.001 x it
+                              (infinite, and passed as structural, only for a time-headway follower)
+    alpha_star_vs_simulated |alpha*_analytic - alpha_star_simulated| <= 0.01
+    far_theta             far-pair Θ of a 12-CAV platoon within 3 % of rho, in the linear regime
+    crosscheck            every cross-check error within its tolerance (U_m 1e-6, human 1e-8)
+    odd_certified         every alpha* of the ODD map proven; alpha* independent of g_h^ref
 
 Findings of :mod:`verification.proofs.sweep` and :mod:`verification.robust`: ``alpha_star_band``
 with ``alpha_star_band_proof`` (every ``alpha_h`` of an interval, over ``[theta_lo, pi]``; also with

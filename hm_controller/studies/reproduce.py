@@ -8,7 +8,7 @@
 5. Traffic influence (Case 2 burst): duration of the oscillation in the upstream IDM traffic.
 
 :func:`evaluate` computes everything into an :class:`Evaluation`; :func:`reproduce` also writes
-the CSVs, figures (:mod:`.plots`), ``summary.json`` and ``REPORT.md`` (:mod:`.report`), and,
+the CSVs, figures (:mod:`hm_controller.studies.plots`), ``summary.json`` and ``REPORT.md`` (:mod:`hm_controller.studies.report`), and,
 beyond the paper, the vehicle-mismatch study (:mod:`hm_controller.studies.mismatch`:
 ``vehicle_mismatch.md``, a section of ``REPORT.md`` and ``summary.json``).
 """

@@ -1,6 +1,6 @@
 """One ``hmcacc simulate`` run apart from its files: the options, their checks, the run and its measures.
 
-``hmcacc simulate`` (:mod:`.cli`) and every run of ``hmcacc sweep`` (:mod:`.sweep`) go through
+``hmcacc simulate`` (:mod:`hm_controller.cli.studies`) and every run of ``hmcacc sweep`` (:mod:`hm_controller.studies.sweep`) go through
 :func:`prepare_simulation` and :func:`run_simulation` with options parsed by
 :func:`add_simulate_arguments`, so a sweep run is exactly a ``simulate`` run.
 """

@@ -1,4 +1,4 @@
-"""Figures of a sweep table (:mod:`.sweep`): a measure over one parameter (lines) or two (heatmap).
+"""Figures of a sweep table (:mod:`hm_controller.studies.sweep`): a measure over one parameter (lines) or two (heatmap).
 
 Only drawing: the numbers are the table's. Runs with an error or a missing measure are left out;
 the runs that share a cell (other parameters, Monte-Carlo samples) are averaged, and a line figure

@@ -1,6 +1,6 @@
-"""Speed of the ball-arithmetic proofs over alpha intervals (verification/ballproof.py), printed as ratios.
+"""Speed of the interval proofs over alpha intervals (verification/proofs/), printed as ratios.
 
-``python -m hm_controller.benchmarks.bench_ballproof [--preset headway]`` times, on one preset: the
+``python -m hm_controller.benchmarks.bench_proofs [--preset headway]`` times, on one preset: the
 band proof (``alpha_star_band_proof``, target 60 s), the continuous-in-alpha proof at the Case 2
 frequency on ``[0, alpha*]``, and the sampled robust ``alpha*`` over the driver box (target 600 s,
 ``--robust``), in this process and (``--workers``, default one per core) on a local Dask cluster as
@@ -22,7 +22,7 @@ TARGETS = {"band_proof": 60.0, "theta0_proof": 60.0, "robust": 600.0}
 
 def main(argv=None) -> int:
     """Print ``name: time [s] / target [s] = ratio`` and what was proven; exit 0."""
-    ap = argparse.ArgumentParser(prog="python -m hm_controller.benchmarks.bench_ballproof",
+    ap = argparse.ArgumentParser(prog="python -m hm_controller.benchmarks.bench_proofs",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="headway")
     ap.add_argument("--robust", action="store_true", help="also time the robust alpha* (minutes)")
